@@ -1,0 +1,67 @@
+cmake_minimum_required(VERSION 3.25)
+project(OrganBEM VERSION 0.1.0 LANGUAGES CXX)
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+
+find_program(CCACHE_PROGRAM ccache)
+if(CCACHE_PROGRAM)
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
+endif()
+
+option(ORGANBEM_BUILD_TESTS "Build the test suite and benchmarks" ON)
+
+include(GNUInstallDirs)
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(OpenMP REQUIRED COMPONENTS CXX)
+find_package(OpenBLAS CONFIG REQUIRED)
+find_package(assimp REQUIRED)
+find_package(yaml-cpp REQUIRED)
+
+# --- core numerics: Eigen (+ OpenBLAS LAPACK for the dense LU) only -----------------------------
+file(GLOB ORGANBEM_CORE_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/plugin/core/*.cpp)
+# --- scene and mesh IO: assimp, yaml-cpp ---------------------------------------------------------
+file(GLOB ORGANBEM_IO_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/plugin/io/*.cpp)
+
+add_library(organbem SHARED ${ORGANBEM_CORE_SOURCES} ${ORGANBEM_IO_SOURCES})
+add_library(organbem::organbem ALIAS organbem)
+target_include_directories(organbem PUBLIC
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(organbem PUBLIC Eigen3::Eigen
+  PRIVATE OpenMP::OpenMP_CXX ${OpenBLAS_LIBRARIES} assimp::assimp yaml-cpp)
+target_compile_options(organbem PRIVATE -Wall -Wextra)
+set_target_properties(organbem PROPERTIES EXPORT_NAME organbem VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
+
+file(GLOB ORGANBEM_CLI_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/plugin/cli/*.cpp)
+add_executable(organbem_cli ${ORGANBEM_CLI_SOURCES})
+set_target_properties(organbem_cli PROPERTIES OUTPUT_NAME organbem INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
+target_link_libraries(organbem_cli PRIVATE organbem)
+
+# --- install + CMake package ---------------------------------------------------------------------
+include(CMakePackageConfigHelpers)
+install(TARGETS organbem EXPORT OrganBEMTargets
+  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(TARGETS organbem_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(DIRECTORY include/organbem DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(EXPORT OrganBEMTargets NAMESPACE organbem::
+  DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/OrganBEM)
+configure_package_config_file(cmake/OrganBEMConfig.cmake.in
+  ${PROJECT_BINARY_DIR}/OrganBEMConfig.cmake
+  INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/OrganBEM)
+write_basic_package_version_file(${PROJECT_BINARY_DIR}/OrganBEMConfigVersion.cmake
+  COMPATIBILITY SameMinorVersion)
+install(FILES ${PROJECT_BINARY_DIR}/OrganBEMConfig.cmake ${PROJECT_BINARY_DIR}/OrganBEMConfigVersion.cmake
+  DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/OrganBEM)
+
+if(ORGANBEM_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

@@ -1,0 +1,25 @@
+#pragma once
+/// @file Deformation basis: precomputed response of every unknown to unit tractions at loadable vertices (columns of A^-1 B).
+#include <vector>
+
+#include <Eigen/Core>
+
+namespace organbem {
+
+/// Columns of A^-1 B for the loadable vertices; each load node owns 3 traction columns (x, y, z) and maybe 1 pressure column.
+///
+/// A load node is a loadable vertex, or one group of its triangles when static loads of the scene jump across it.
+struct DeformationBasis {
+  std::vector<int> node_vertex;         ///< Per load node: its vertex.
+  std::vector<int> node_column;         ///< Per load node: first of its 3 traction columns.
+  std::vector<int> node_pressure_column;  ///< Per load node: its pressure column, or -1.
+  std::vector<int> corner_node;         ///< 3 #F: load node of a free (triangle, corner), -1 if not loadable.
+  std::vector<int> vertex_node_offset;  ///< #V + 1 offsets into vertex_nodes (CSR).
+  std::vector<int> vertex_nodes;        ///< Load nodes of each vertex.
+  Eigen::MatrixXd columns;              ///< n unknowns by m: scaled response to 1 Pa (traction) or 1 Pa (pressure).
+  Eigen::VectorXd prescribed_response;  ///< n: scaled response to the prescribed displacements.
+  /// Number of basis columns.
+  int column_count() const { return static_cast<int>(columns.cols()); }
+};
+
+}  // namespace organbem

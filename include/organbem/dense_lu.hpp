@@ -1,0 +1,22 @@
+#pragma once
+/// @file Dense LU factorisation (OpenBLAS LAPACK dgetrf/dgetrs) with a condition estimate.
+#include <vector>
+
+#include <Eigen/Core>
+
+namespace organbem {
+
+/// LU factors of a square matrix with partial pivoting.
+struct DenseLu {
+  Eigen::MatrixXd lu;          ///< n by n packed L and U factors.
+  std::vector<int> pivots;     ///< n LAPACK pivot indices (1-based).
+  double rcond = 0.0;          ///< Reciprocal 1-norm condition estimate.
+};
+
+/// Factors `a` (consumed); throws Error if it is exactly singular.
+DenseLu dense_lu_factor(Eigen::MatrixXd&& a);
+
+/// Solves A X = B in place for all columns of `b` (n by m).
+void dense_lu_solve(const DenseLu& lu, Eigen::MatrixXd& b);
+
+}  // namespace organbem

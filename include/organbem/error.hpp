@@ -1,0 +1,15 @@
+#pragma once
+/// @file Error type thrown at load and precompute time (never inside a step loop).
+#include <stdexcept>
+#include <string>
+
+namespace organbem {
+
+/// Exception for bad input or a failed precompute; what() starts with the file:line:column or field it concerns.
+class Error : public std::runtime_error {
+ public:
+  /// Wraps a complete, user-facing message.
+  explicit Error(const std::string& message) : std::runtime_error(message) {}
+};
+
+}  // namespace organbem

@@ -1,0 +1,84 @@
+#pragma once
+/// @file OrganModel: mesh, material, boundary conditions and deformation basis, built once and shared read-only.
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "organbem/bem_layout.hpp"
+#include "organbem/boundary_conditions.hpp"
+#include "organbem/deformation_basis.hpp"
+#include "organbem/dense_lu.hpp"
+#include "organbem/material.hpp"
+#include "organbem/quadrature.hpp"
+#include "organbem/static_solution.hpp"
+#include "organbem/surface_mesh.hpp"
+
+namespace organbem {
+
+/// Numerical settings of a model.
+struct ModelOptions {
+  QuadratureOptions quadrature;     ///< Boundary integration settings.
+  double feature_angle_deg = 40.0;  ///< Dihedral angle (degrees) above which traction is discontinuous.
+  int threads = 0;                  ///< Assembly threads, 0 = all cores; results do not depend on it.
+};
+
+/// Everything a model depends on (and its cache key is computed from).
+struct OrganModelSpec {
+  SurfaceMesh mesh;                 ///< Closed, outward-oriented surface (m).
+  Material material;                ///< Elastic constants.
+  BoundaryConditions bc;            ///< Fixed vertices and their prescribed displacement.
+  std::vector<SurfaceLoad> loads;   ///< Static load cases (their borders get their own load nodes).
+  std::vector<char> loadable;       ///< #V flags of vertices a load or tool may touch; empty = every free vertex.
+  ModelOptions options;             ///< Numerics.
+};
+
+/// Wall times of the precompute phases (s).
+struct ModelTimings {
+  double assembly_seconds = 0.0;  ///< Boundary integration.
+  double factor_seconds = 0.0;    ///< LU factorisation.
+  double basis_seconds = 0.0;     ///< Basis columns (LU solves).
+  bool from_cache = false;        ///< True when loaded from a cache file.
+};
+
+/// Immutable precomputed organ; share it as std::shared_ptr<const OrganModel>.
+struct OrganModel {
+  OrganModelSpec spec;         ///< Inputs.
+  BemLayout layout;            ///< Unknowns and collocation points.
+  DenseLu lu;                  ///< LU of the scaled system matrix A.
+  DeformationBasis basis;      ///< Scaled columns of A^-1 B.
+  double length_scale = 1.0;   ///< L (m): coordinates are divided by it.
+  double traction_scale = 1.0; ///< G (Pa): tractions are divided by it.
+  ModelTimings timings;        ///< Precompute timings.
+  std::uint64_t key = 0;       ///< Hash of spec and format version.
+};
+
+/// Validates the spec and precomputes the model; throws Error (field named) on bad input or a singular system.
+std::shared_ptr<const OrganModel> build_organ_model(const OrganModelSpec& spec);
+
+/// 64-bit hash of everything the model depends on (mesh, material, bc, loads, loadable set, options, format version).
+std::uint64_t organ_model_key(const OrganModelSpec& spec);
+
+/// Writes the model to a binary cache file; throws Error if the file cannot be written.
+void save_organ_model(const OrganModel& model, const std::filesystem::path& file);
+
+/// Loads a cache file if it matches the spec; returns null and sets `why` if missing, stale or corrupt.
+std::shared_ptr<const OrganModel> load_organ_model(const OrganModelSpec& spec, const std::filesystem::path& file,
+                                                   std::string* why);
+
+/// Loads from the cache when valid, else builds and rewrites it; `note` says which happened and why.
+std::shared_ptr<const OrganModel> load_or_build_organ_model(const OrganModelSpec& spec,
+                                                            const std::filesystem::path& file, std::string* note);
+
+/// Standard BEM: integrates the load per triangle and solves with the cached LU (throws Error on size mismatch).
+StaticSolution solve_static_direct(const OrganModel& model, const SurfaceLoad& load);
+
+/// Deformation-basis path: a product of the basis with the load's nonzero nodal values; throws Error if the load touches a non-loadable vertex.
+StaticSolution solve_static_by_basis(const OrganModel& model, const SurfaceLoad& load);
+
+/// Standard BEM without any cache: assembles, factors and solves for one load (the paper's baseline).
+StaticSolution solve_static_full(const OrganModelSpec& spec, const SurfaceLoad& load);
+
+}  // namespace organbem
