@@ -22,4 +22,13 @@ struct DeformationBasis {
   int column_count() const { return static_cast<int>(columns.cols()); }
 };
 
+/// A load expressed on basis columns: nonzero (column, value) pairs, values in Pa.
+struct BasisLoad {
+  std::vector<int> columns;   ///< Basis column indices.
+  std::vector<double> values; ///< Traction component or pressure (Pa) of each column.
+};
+
+/// Scaled unknowns x = prescribed_response + sum of columns * values / traction_scale (n entries, resized).
+void apply_basis(const DeformationBasis& basis, double traction_scale, const BasisLoad& load, Eigen::VectorXd& x);
+
 }  // namespace organbem

@@ -78,6 +78,12 @@ StaticSolution solve_static_direct(const OrganModel& model, const SurfaceLoad& l
 /// Deformation-basis path: a product of the basis with the load's nonzero nodal values; throws Error if the load touches a non-loadable vertex.
 StaticSolution solve_static_by_basis(const OrganModel& model, const SurfaceLoad& load);
 
+/// Expresses a load on the basis columns; throws Error if it touches a non-loadable vertex or varies inside a load node.
+BasisLoad basis_load(const OrganModel& model, const SurfaceLoad& load);
+
+/// Turns scaled unknowns into nodal displacement/traction and forces (physical units).
+StaticSolution expand_solution(const OrganModel& model, const Eigen::VectorXd& x, const SurfaceLoad& load);
+
 /// Standard BEM without any cache: assembles, factors and solves for one load (the paper's baseline).
 StaticSolution solve_static_full(const OrganModelSpec& spec, const SurfaceLoad& load);
 

@@ -22,7 +22,7 @@ struct TriangleRule {
   std::vector<double> weights;          ///< Sum to 1/2 (area of the reference triangle).
 };
 
-/// Collapsed (Stroud conical) Gauss-Legendre rule with n*n points, exact to degree 2n-1; throws Error if n not in 1..10.
+/// Collapsed (Duffy) Gauss-Legendre rule with n*n points, exact for polynomials of degree 2n-2; throws Error if n not in 1..10.
 TriangleRule collapsed_gauss_rule(int n);
 
 /// Duffy rule for a 1/r singularity at reference vertex (0,0): n*n points, weights include the Duffy Jacobian.

@@ -1,0 +1,175 @@
+#include "bem_assembly.hpp"
+
+#include <omp.h>
+
+#include <cstring>
+
+namespace organbem {
+
+ScaledGeometry make_scaled_geometry(const SurfaceMesh& mesh, double length_scale) {
+  ScaledGeometry geo;
+  geo.mesh.vertices = mesh.vertices / length_scale;
+  geo.mesh.triangles = mesh.triangles;
+  const auto& V = geo.mesh.vertices;
+  geo.elements.reserve(mesh.triangles.rows());
+  for (Eigen::Index t = 0; t < mesh.triangles.rows(); ++t)
+    geo.elements.push_back(make_element(V.row(mesh.triangles(t, 0)).transpose(), V.row(mesh.triangles(t, 1)).transpose(),
+                                        V.row(mesh.triangles(t, 2)).transpose()));
+  return geo;
+}
+
+namespace {
+
+// Is collocation point p on triangle t? Returns its barycentric coordinates there.
+bool on_element(const CollocationPoint& p, const Triangles& tri, int t, Eigen::Vector3d& bx) {
+  if (p.vertex >= 0) {
+    for (int k = 0; k < 3; ++k)
+      if (tri(t, k) == p.vertex) {
+        bx.setZero();
+        bx[k] = 1.0;
+        return true;
+      }
+    return false;
+  }
+  if (p.triangle == t) {
+    bx = p.barycentric;
+    return true;
+  }
+  return false;
+}
+
+inline void add_block(Eigen::MatrixXd& m, int row, int col, const double* blk, double scale) {
+  for (int l = 0; l < 3; ++l)
+    for (int k = 0; k < 3; ++k) m(row + l, col + k) += scale * blk[3 * l + k];
+}
+
+int thread_count(int threads) { return threads > 0 ? threads : omp_get_max_threads(); }
+
+}  // namespace
+
+AssembledSystem assemble_system(const ScaledGeometry& geo, const BemLayout& layout,
+                                const Eigen::Matrix<double, Eigen::Dynamic, 3>& ubar, const IntegrationRules& rules,
+                                const CornerColumns* columns, int column_count, int threads) {
+  const int n = layout.size();
+  const int npts = static_cast<int>(layout.points.size());
+  const Triangles& tri = geo.mesh.triangles;
+  const int nf = static_cast<int>(tri.rows());
+  const bool has_ubar = ubar.rows() > 0 && ubar.cwiseAbs().maxCoeff() > 0.0;
+  AssembledSystem sys;
+  sys.a = Eigen::MatrixXd::Zero(n, n);
+  sys.b = Eigen::MatrixXd::Zero(n, column_count);
+  sys.prescribed_rhs = Eigen::VectorXd::Zero(n);
+
+#pragma omp parallel for schedule(dynamic, 4) num_threads(thread_count(threads))
+  for (int i = 0; i < npts; ++i) {
+    const CollocationPoint& cp = layout.points[i];
+    // Collocation position in scaled units.
+    Eigen::Vector3d xs;
+    if (cp.vertex >= 0) {
+      xs = geo.mesh.vertices.row(cp.vertex).transpose();
+    } else {
+      xs.setZero();
+      for (int k = 0; k < 3; ++k) xs += cp.barycentric[k] * geo.mesh.vertices.row(tri(cp.triangle, k)).transpose();
+    }
+    const int row = 3 * i;
+    double hsum[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0};
+    ElementIntegrals ei;
+    Eigen::Vector3d bx;
+    // Adds an H block acting on vertex v's displacement.
+    auto add_h = [&](int v, const double* blk, double scale) {
+      const int fi = layout.free_index[v];
+      if (fi >= 0) {
+        add_block(sys.a, row, 3 * fi, blk, scale);
+      } else if (has_ubar) {
+        for (int l = 0; l < 3; ++l)
+          for (int k = 0; k < 3; ++k) sys.prescribed_rhs[row + l] -= scale * blk[3 * l + k] * ubar(v, k);
+      }
+    };
+    for (int t = 0; t < nf; ++t) {
+      const ElementGeometry& e = geo.elements[t];
+      const bool singular = on_element(cp, tri, t, bx);
+      if (singular) {
+        integrate_singular(xs, bx, e, rules, ei);
+      } else {
+        integrate_regular(xs, e, rules, ei);
+        for (int c = 0; c < 3; ++c)
+          for (int q = 0; q < 9; ++q) hsum[q] += ei.h[c][q];
+      }
+      for (int c = 0; c < 3; ++c) {
+        add_h(tri(t, c), ei.h[c], 1.0);
+        const int node = layout.corner_node[3 * t + c];
+        if (node >= 0) {
+          add_block(sys.a, row, 3 * (layout.free_count + node), ei.g[c], -1.0);
+        } else if (columns) {
+          for (int j = columns->offset[3 * t + c]; j < columns->offset[3 * t + c + 1]; ++j) {
+            const int col = columns->column[j];
+            const int kind = columns->kind[j];
+            for (int l = 0; l < 3; ++l) {
+              if (kind < 3) {
+                sys.b(row + l, col) += ei.g[c][3 * l + kind];
+              } else {
+                double s = 0.0;
+                for (int k = 0; k < 3; ++k) s -= ei.g[c][3 * l + k] * e.n[k];
+                sys.b(row + l, col) += s;
+              }
+            }
+          }
+        }
+      }
+    }
+    // Rigid-translation regularisation: minus the summed H of the non-singular elements times u(x).
+    if (cp.vertex >= 0) {
+      add_h(cp.vertex, hsum, -1.0);
+    } else {
+      for (int k = 0; k < 3; ++k) add_h(tri(cp.triangle, k), hsum, -cp.barycentric[k]);
+    }
+  }
+  return sys;
+}
+
+Eigen::VectorXd assemble_traction_rhs(const ScaledGeometry& geo, const BemLayout& layout,
+                                      const Eigen::Matrix<double, Eigen::Dynamic, 3>& traction,
+                                      const IntegrationRules& rules, int threads) {
+  const int n = layout.size();
+  const int npts = static_cast<int>(layout.points.size());
+  const Triangles& tri = geo.mesh.triangles;
+  const int nf = static_cast<int>(tri.rows());
+  // Loaded triangles with at least one free corner.
+  std::vector<int> loaded;
+  for (int t = 0; t < nf; ++t) {
+    if (traction.row(t).cwiseAbs().maxCoeff() == 0.0) continue;
+    bool any_free = false;
+    for (int c = 0; c < 3; ++c) any_free |= layout.corner_node[3 * t + c] < 0;
+    if (any_free) loaded.push_back(t);
+  }
+  Eigen::VectorXd rhs = Eigen::VectorXd::Zero(n);
+#pragma omp parallel for schedule(dynamic, 16) num_threads(thread_count(threads))
+  for (int i = 0; i < npts; ++i) {
+    const CollocationPoint& cp = layout.points[i];
+    Eigen::Vector3d xs;
+    if (cp.vertex >= 0) {
+      xs = geo.mesh.vertices.row(cp.vertex).transpose();
+    } else {
+      xs.setZero();
+      for (int k = 0; k < 3; ++k) xs += cp.barycentric[k] * geo.mesh.vertices.row(tri(cp.triangle, k)).transpose();
+    }
+    ElementIntegrals ei;
+    Eigen::Vector3d bx;
+    for (const int t : loaded) {
+      const ElementGeometry& e = geo.elements[t];
+      if (on_element(cp, tri, t, bx)) {
+        integrate_singular(xs, bx, e, rules, ei);
+      } else {
+        integrate_regular_g(xs, e, rules, ei.g);
+      }
+      for (int c = 0; c < 3; ++c) {
+        if (layout.corner_node[3 * t + c] >= 0) continue;
+        for (int l = 0; l < 3; ++l)
+          for (int k = 0; k < 3; ++k) rhs[3 * i + l] += ei.g[c][3 * l + k] * traction(t, k);
+      }
+    }
+  }
+  return rhs;
+}
+
+}  // namespace organbem

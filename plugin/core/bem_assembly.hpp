@@ -1,0 +1,47 @@
+#pragma once
+// Internal: assembly of the scaled mixed system A x = b (G = 1, coordinates divided by L).
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "bem_integrals.hpp"
+#include "organbem/bem_layout.hpp"
+#include "organbem/surface_mesh.hpp"
+
+namespace organbem {
+
+/// Right-hand-side columns driven by known tractions on free triangle corners (CSR over the 3 #F corners).
+struct CornerColumns {
+  std::vector<int> offset;  ///< 3 #F + 1.
+  std::vector<int> column;  ///< Column index.
+  std::vector<int> kind;    ///< 0, 1, 2: unit traction along x, y, z; 3: unit pressure (along -n).
+};
+
+/// Scaled geometry shared by assembly passes.
+struct ScaledGeometry {
+  SurfaceMesh mesh;                      ///< Coordinates divided by L.
+  std::vector<ElementGeometry> elements; ///< Per triangle.
+};
+
+/// Builds the scaled geometry.
+ScaledGeometry make_scaled_geometry(const SurfaceMesh& mesh, double length_scale);
+
+/// System matrix, basis right-hand sides and the prescribed-displacement right-hand side.
+struct AssembledSystem {
+  Eigen::MatrixXd a;  ///< n by n.
+  Eigen::MatrixXd b;  ///< n by columns (unit scaled traction / pressure per column).
+  Eigen::VectorXd prescribed_rhs;  ///< n: -H u_bar (scaled).
+};
+
+/// Assembles A, B and the prescribed right-hand side in parallel over collocation rows (deterministic).
+AssembledSystem assemble_system(const ScaledGeometry& geo, const BemLayout& layout,
+                                const Eigen::Matrix<double, Eigen::Dynamic, 3>& scaled_displacement,
+                                const IntegrationRules& rules, const CornerColumns* columns, int column_count,
+                                int threads);
+
+/// Right-hand side of a known scaled traction per triangle (#F by 3), integrated per triangle on free corners.
+Eigen::VectorXd assemble_traction_rhs(const ScaledGeometry& geo, const BemLayout& layout,
+                                      const Eigen::Matrix<double, Eigen::Dynamic, 3>& scaled_traction,
+                                      const IntegrationRules& rules, int threads);
+
+}  // namespace organbem

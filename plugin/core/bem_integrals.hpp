@@ -1,0 +1,53 @@
+#pragma once
+// Internal: element integrals of the Kelvin kernels against linear shape functions (G = 1, scaled units).
+#include <array>
+
+#include <Eigen/Core>
+
+#include "organbem/quadrature.hpp"
+
+namespace organbem {
+
+/// A flat triangle: corners, unit outward normal, area, longest edge and centroid.
+struct ElementGeometry {
+  std::array<Eigen::Vector3d, 3> p;  ///< Corners.
+  Eigen::Vector3d n;                 ///< Unit outward normal.
+  double area = 0.0;                 ///< Area.
+  double size = 0.0;                 ///< Longest edge.
+  Eigen::Vector3d centroid;          ///< Centroid.
+};
+
+/// h[k] = integral of p* N_k, g[k] = integral of u* N_k over one element (row-major 3x3 blocks, row = load direction).
+struct ElementIntegrals {
+  double h[3][9];  ///< Traction kernel moments per corner.
+  double g[3][9];  ///< Displacement kernel moments per corner.
+};
+
+/// Rules prepared once per model.
+struct IntegrationRules {
+  QuadratureOptions options;  ///< Settings.
+  TriangleRule near_rule;     ///< near_order rule.
+  TriangleRule far_rule;      ///< far_order rule.
+  TriangleRule singular_rule; ///< Duffy rule.
+  double poisson_ratio = 0.3; ///< nu.
+};
+
+/// Prepares the rules.
+IntegrationRules make_integration_rules(const QuadratureOptions& options, double poisson_ratio);
+
+/// Element geometry from three corners.
+ElementGeometry make_element(const Eigen::Vector3d& a, const Eigen::Vector3d& b, const Eigen::Vector3d& c);
+
+/// Integrals for a collocation point x outside the element (adaptive subdivision when near).
+void integrate_regular(const Eigen::Vector3d& x, const ElementGeometry& e, const IntegrationRules& rules,
+                       ElementIntegrals& out);
+
+/// Integrals for x on the element (barycentric bx): h[k] holds the regularised integral of p* (N_k - N_k(x)).
+void integrate_singular(const Eigen::Vector3d& x, const Eigen::Vector3d& bx, const ElementGeometry& e,
+                        const IntegrationRules& rules, ElementIntegrals& out);
+
+/// Only the g part for x outside the element (used for known-traction right-hand sides).
+void integrate_regular_g(const Eigen::Vector3d& x, const ElementGeometry& e, const IntegrationRules& rules,
+                         double g[3][9]);
+
+}  // namespace organbem

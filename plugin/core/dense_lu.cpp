@@ -1,0 +1,48 @@
+#include "organbem/dense_lu.hpp"
+
+#include <string>
+
+#include "organbem/error.hpp"
+
+extern "C" {
+void dgetrf_(const int* m, const int* n, double* a, const int* lda, int* ipiv, int* info);
+void dgetrs_(const char* trans, const int* n, const int* nrhs, const double* a, const int* lda, const int* ipiv,
+             double* b, const int* ldb, int* info, std::size_t trans_len);
+void dgecon_(const char* norm, const int* n, const double* a, const int* lda, const double* anorm, double* rcond,
+             double* work, int* iwork, int* info, std::size_t norm_len);
+}
+
+namespace organbem {
+
+DenseLu dense_lu_factor(Eigen::MatrixXd&& a) {
+  if (a.rows() != a.cols()) throw Error("dense_lu_factor: matrix is not square");
+  DenseLu f;
+  const int n = static_cast<int>(a.rows());
+  const double anorm = n > 0 ? a.cwiseAbs().colwise().sum().maxCoeff() : 0.0;
+  f.lu = std::move(a);
+  f.pivots.resize(n);
+  int info = 0;
+  if (n > 0) dgetrf_(&n, &n, f.lu.data(), &n, f.pivots.data(), &info);
+  if (info < 0) throw Error("dense_lu_factor: dgetrf argument " + std::to_string(-info) + " is invalid");
+  if (info > 0)
+    throw Error("dense_lu_factor: the system matrix is exactly singular (zero pivot in column " +
+                std::to_string(info) + ")");
+  if (n > 0) {
+    std::vector<double> work(4 * static_cast<size_t>(n));
+    std::vector<int> iwork(n);
+    dgecon_("1", &n, f.lu.data(), &n, &anorm, &f.rcond, work.data(), iwork.data(), &info, 1);
+  }
+  return f;
+}
+
+void dense_lu_solve(const DenseLu& f, Eigen::MatrixXd& b) {
+  const int n = static_cast<int>(f.lu.rows());
+  if (b.rows() != n) throw Error("dense_lu_solve: right-hand side has the wrong number of rows");
+  const int nrhs = static_cast<int>(b.cols());
+  if (n == 0 || nrhs == 0) return;
+  int info = 0;
+  dgetrs_("N", &n, &nrhs, f.lu.data(), &n, f.pivots.data(), b.data(), &n, &info, 1);
+  if (info != 0) throw Error("dense_lu_solve: dgetrs failed");
+}
+
+}  // namespace organbem

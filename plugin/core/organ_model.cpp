@@ -1,0 +1,488 @@
+#include "organbem/organ_model.hpp"
+
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <string>
+
+#include "bem_assembly.hpp"
+#include "mesh_topology.hpp"
+#include "organbem/error.hpp"
+
+namespace organbem {
+
+namespace {
+
+constexpr std::uint32_t kFormatVersion = 1;
+
+double seconds_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+void validate_spec(const OrganModelSpec& spec) {
+  const auto nv = spec.mesh.vertices.rows();
+  const auto nf = spec.mesh.triangles.rows();
+  if (nv < 4 || nf < 4) throw Error("organ.mesh: needs a closed surface (at least 4 vertices and 4 triangles)");
+  if (!spec.mesh.vertices.allFinite()) throw Error("organ.mesh: vertex coordinates contain NaN or infinity");
+  if (spec.mesh.triangles.minCoeff() < 0 || spec.mesh.triangles.maxCoeff() >= nv)
+    throw Error("organ.mesh: a triangle references a vertex index out of range");
+  validate_material(spec.material);
+  validate_quadrature(spec.options.quadrature);
+  if (static_cast<Eigen::Index>(spec.bc.fixed.size()) != nv)
+    throw Error("organ.fixed: " + std::to_string(spec.bc.fixed.size()) + " flags given for " + std::to_string(nv) +
+                " vertices");
+  if (spec.bc.displacement.rows() != 0 && spec.bc.displacement.rows() != nv)
+    throw Error("organ.displaced: displacement has " + std::to_string(spec.bc.displacement.rows()) + " rows for " +
+                std::to_string(nv) + " vertices");
+  if (spec.bc.displacement.rows() != 0 && !spec.bc.displacement.allFinite())
+    throw Error("organ.displaced: prescribed displacement contains NaN or infinity");
+  int fixed = 0;
+  for (char f : spec.bc.fixed) fixed += f ? 1 : 0;
+  if (fixed == 0)
+    throw Error(
+        "organ.fixed: no vertex has a prescribed displacement, so the body has 6 rigid-body modes and the problem "
+        "has no unique solution: add a `fixed` region holding at least three non-collinear vertices");
+  if (!spec.loadable.empty() && static_cast<Eigen::Index>(spec.loadable.size()) != nv)
+    throw Error("organ.loadable: " + std::to_string(spec.loadable.size()) + " flags given for " + std::to_string(nv) +
+                " vertices");
+  for (const SurfaceLoad& l : spec.loads) {
+    if (l.traction.rows() != 0 && l.traction.rows() != nf)
+      throw Error("loads." + l.name + ".traction: has " + std::to_string(l.traction.rows()) + " rows for " +
+                  std::to_string(nf) + " triangles");
+    if (l.pressure.size() != 0 && l.pressure.size() != nf)
+      throw Error("loads." + l.name + ".pressure: has " + std::to_string(l.pressure.size()) + " entries for " +
+                  std::to_string(nf) + " triangles");
+    if ((l.traction.rows() && !l.traction.allFinite()) || (l.pressure.size() && !l.pressure.allFinite()))
+      throw Error("loads." + l.name + ": contains NaN or infinity");
+  }
+}
+
+double length_scale_of(const SurfaceMesh& mesh) {
+  const Eigen::Vector3d ext = mesh.vertices.colwise().maxCoeff() - mesh.vertices.colwise().minCoeff();
+  return ext.maxCoeff();
+}
+
+// Per-triangle load signature value for case c: traction (3) and pressure.
+void load_value(const SurfaceLoad& l, int t, double out[4]) {
+  for (int k = 0; k < 3; ++k) out[k] = l.traction.rows() ? l.traction(t, k) : 0.0;
+  out[3] = l.pressure.size() ? l.pressure[t] : 0.0;
+}
+
+bool same_signature(const OrganModelSpec& spec, int a, int b) {
+  double va[4], vb[4];
+  for (const SurfaceLoad& l : spec.loads) {
+    load_value(l, a, va);
+    load_value(l, b, vb);
+    for (int k = 0; k < 4; ++k)
+      if (va[k] != vb[k]) return false;
+  }
+  return true;
+}
+
+// Load nodes: one per loadable free vertex and group of incident triangles with equal static loads.
+void make_load_nodes(const OrganModelSpec& spec, const BemLayout& layout, DeformationBasis& basis,
+                     CornerColumns& cols) {
+  const SurfaceMesh& mesh = spec.mesh;
+  const int nv = static_cast<int>(mesh.vertices.rows());
+  const int nf = static_cast<int>(mesh.triangles.rows());
+  const VertexTriangles adj = vertex_triangles(mesh);
+  basis.corner_node.assign(3 * static_cast<size_t>(nf), -1);
+  basis.vertex_node_offset.assign(nv + 1, 0);
+  basis.vertex_nodes.clear();
+  basis.node_vertex.clear();
+  basis.node_column.clear();
+  basis.node_pressure_column.clear();
+  int column = 0;
+  std::vector<int> group;
+  for (int v = 0; v < nv; ++v) {
+    basis.vertex_node_offset[v] = static_cast<int>(basis.vertex_nodes.size());
+    const bool loadable = spec.loadable.empty() ? !spec.bc.fixed[v] : (spec.loadable[v] && !spec.bc.fixed[v]);
+    if (!loadable || layout.free_index[v] < 0) continue;
+    const int begin = adj.offset[v], end = adj.offset[v + 1];
+    group.assign(end - begin, -1);
+    for (int a = 0; a < end - begin; ++a) {
+      if (group[a] >= 0) continue;
+      const int node = static_cast<int>(basis.node_vertex.size());
+      basis.node_vertex.push_back(v);
+      basis.vertex_nodes.push_back(node);
+      basis.node_column.push_back(column);
+      column += 3;
+      bool pressure = false;
+      for (int b = a; b < end - begin; ++b) {
+        if (group[b] >= 0) continue;
+        const int tb = adj.triangles[begin + b];
+        if (b != a && !same_signature(spec, adj.triangles[begin + a], tb)) continue;
+        group[b] = node;
+        for (const SurfaceLoad& l : spec.loads) pressure |= l.pressure.size() && l.pressure[tb] != 0.0;
+        for (int k = 0; k < 3; ++k)
+          if (mesh.triangles(tb, k) == v) basis.corner_node[3 * tb + k] = node;
+      }
+      basis.node_pressure_column.push_back(pressure ? column++ : -1);
+    }
+  }
+  basis.vertex_node_offset[nv] = static_cast<int>(basis.vertex_nodes.size());
+  cols.offset.assign(3 * static_cast<size_t>(nf) + 1, 0);
+  cols.column.clear();
+  cols.kind.clear();
+  for (int c = 0; c < 3 * nf; ++c) {
+    const int node = basis.corner_node[c];
+    if (node >= 0) {
+      for (int k = 0; k < 3; ++k) {
+        cols.column.push_back(basis.node_column[node] + k);
+        cols.kind.push_back(k);
+      }
+      if (basis.node_pressure_column[node] >= 0) {
+        cols.column.push_back(basis.node_pressure_column[node]);
+        cols.kind.push_back(3);
+      }
+    }
+    cols.offset[c + 1] = static_cast<int>(cols.column.size());
+  }
+  basis.columns.resize(0, column);
+}
+
+Eigen::Matrix<double, Eigen::Dynamic, 3> scaled_displacement(const OrganModelSpec& spec, double length_scale) {
+  if (spec.bc.displacement.rows() == 0) return {};
+  return spec.bc.displacement / length_scale;
+}
+
+void check_conditioning(const DenseLu& lu) {
+  if (!(lu.rcond > 1e-13))
+    throw Error("organ.fixed: the system matrix is singular to working precision (reciprocal condition " +
+                std::to_string(lu.rcond) +
+                "): the fixed vertices do not remove all rigid-body motions; fix at least three non-collinear "
+                "vertices");
+}
+
+// ---- hashing and cache IO ---------------------------------------------------------------------
+
+struct Hasher {
+  std::uint64_t h = 1469598103934665603ull;
+  void bytes(const void* p, size_t n) {
+    const auto* c = static_cast<const unsigned char*>(p);
+    for (size_t i = 0; i < n; ++i) {
+      h ^= c[i];
+      h *= 1099511628211ull;
+    }
+  }
+  template <class T>
+  void pod(const T& v) { bytes(&v, sizeof(v)); }
+  template <class M>
+  void matrix(const M& m) {
+    pod(static_cast<std::int64_t>(m.rows()));
+    pod(static_cast<std::int64_t>(m.cols()));
+    bytes(m.data(), sizeof(typename M::Scalar) * m.size());
+  }
+  void string(const std::string& s) {
+    pod(s.size());
+    bytes(s.data(), s.size());
+  }
+};
+
+template <class T>
+void write_pod(std::ostream& o, const T& v) { o.write(reinterpret_cast<const char*>(&v), sizeof(v)); }
+template <class T>
+bool read_pod(std::istream& i, T& v) { return static_cast<bool>(i.read(reinterpret_cast<char*>(&v), sizeof(v))); }
+
+constexpr char kMagic[8] = {'O', 'B', 'E', 'M', 'C', 'A', 'C', 'H'};
+
+}  // namespace
+
+void apply_basis(const DeformationBasis& basis, double traction_scale, const BasisLoad& load, Eigen::VectorXd& x) {
+  x = basis.prescribed_response;
+  const double s = 1.0 / traction_scale;
+  for (size_t j = 0; j < load.columns.size(); ++j) x.noalias() += (load.values[j] * s) * basis.columns.col(load.columns[j]);
+}
+
+std::uint64_t organ_model_key(const OrganModelSpec& spec) {
+  Hasher h;
+  h.pod(kFormatVersion);
+  h.matrix(spec.mesh.vertices);
+  h.matrix(spec.mesh.triangles);
+  h.pod(spec.material.shear_modulus);
+  h.pod(spec.material.poisson_ratio);
+  h.pod(spec.bc.fixed.size());
+  h.bytes(spec.bc.fixed.data(), spec.bc.fixed.size());
+  h.matrix(spec.bc.displacement);
+  h.pod(spec.loads.size());
+  for (const SurfaceLoad& l : spec.loads) {
+    h.string(l.name);
+    h.matrix(l.traction);
+    h.matrix(l.pressure);
+  }
+  h.pod(spec.loadable.size());
+  h.bytes(spec.loadable.data(), spec.loadable.size());
+  const QuadratureOptions& q = spec.options.quadrature;
+  h.pod(q.near_order);
+  h.pod(q.far_order);
+  h.pod(q.far_ratio);
+  h.pod(q.subdivide_ratio);
+  h.pod(q.max_depth);
+  h.pod(q.singular_order);
+  h.pod(spec.options.feature_angle_deg);
+  return h.h;
+}
+
+std::shared_ptr<const OrganModel> build_organ_model(const OrganModelSpec& spec) {
+  validate_spec(spec);
+  auto model = std::make_shared<OrganModel>();
+  model->spec = spec;
+  model->key = organ_model_key(spec);
+  model->length_scale = length_scale_of(spec.mesh);
+  model->traction_scale = spec.material.shear_modulus;
+  model->layout = make_bem_layout(spec.mesh, spec.bc, spec.options.feature_angle_deg);
+  CornerColumns cols;
+  make_load_nodes(spec, model->layout, model->basis, cols);
+
+  auto t0 = std::chrono::steady_clock::now();
+  const ScaledGeometry geo = make_scaled_geometry(spec.mesh, model->length_scale);
+  const IntegrationRules rules = make_integration_rules(spec.options.quadrature, spec.material.poisson_ratio);
+  AssembledSystem sys = assemble_system(geo, model->layout, scaled_displacement(spec, model->length_scale), rules, &cols,
+                                        model->basis.column_count(), spec.options.threads);
+  model->timings.assembly_seconds = seconds_since(t0);
+
+  t0 = std::chrono::steady_clock::now();
+  model->lu = dense_lu_factor(std::move(sys.a));
+  check_conditioning(model->lu);
+  model->timings.factor_seconds = seconds_since(t0);
+
+  t0 = std::chrono::steady_clock::now();
+  dense_lu_solve(model->lu, sys.b);
+  model->basis.columns = std::move(sys.b);
+  Eigen::MatrixXd pr = sys.prescribed_rhs;
+  dense_lu_solve(model->lu, pr);
+  model->basis.prescribed_response = pr.col(0);
+  model->timings.basis_seconds = seconds_since(t0);
+  return model;
+}
+
+BasisLoad basis_load(const OrganModel& model, const SurfaceLoad& load) {
+  const SurfaceMesh& mesh = model.spec.mesh;
+  const int nf = static_cast<int>(mesh.triangles.rows());
+  if ((load.traction.rows() && load.traction.rows() != nf) || (load.pressure.size() && load.pressure.size() != nf))
+    throw Error("load '" + load.name + "': size does not match the model's " + std::to_string(nf) + " triangles");
+  const DeformationBasis& b = model.basis;
+  const int nodes = static_cast<int>(b.node_vertex.size());
+  std::vector<double> value(4 * static_cast<size_t>(nodes), 0.0);
+  std::vector<char> seen(nodes, 0);
+  double v[4];
+  for (int t = 0; t < nf; ++t) {
+    load_value(load, t, v);
+    const bool loaded = v[0] != 0.0 || v[1] != 0.0 || v[2] != 0.0 || v[3] != 0.0;
+    for (int k = 0; k < 3; ++k) {
+      const int c = 3 * t + k;
+      if (model.layout.corner_node[c] >= 0) continue;  // fixed corner: traction unknown, load has no effect
+      const int node = b.corner_node[c];
+      if (node < 0) {
+        if (loaded)
+          throw Error("load '" + load.name + "': acts on vertex " + std::to_string(mesh.triangles(t, k)) +
+                      ", which is not loadable in this model (add it to organ.loadable)");
+        continue;
+      }
+      if (!seen[node]) {
+        seen[node] = 1;
+        std::memcpy(&value[4 * node], v, sizeof(v));
+      } else if (std::memcmp(&value[4 * node], v, sizeof(v)) != 0) {
+        throw Error("load '" + load.name + "': changes between the triangles around vertex " +
+                    std::to_string(b.node_vertex[node]) +
+                    "; build the model with this load case in its spec so that its border gets own load nodes");
+      }
+      if (v[3] != 0.0 && b.node_pressure_column[node] < 0)
+        throw Error("load '" + load.name + "': pressure at vertex " + std::to_string(b.node_vertex[node]) +
+                    " has no pressure column; build the model with this load case in its spec");
+    }
+  }
+  BasisLoad out;
+  for (int node = 0; node < nodes; ++node) {
+    for (int k = 0; k < 3; ++k)
+      if (value[4 * node + k] != 0.0) {
+        out.columns.push_back(b.node_column[node] + k);
+        out.values.push_back(value[4 * node + k]);
+      }
+    if (value[4 * node + 3] != 0.0) {
+      out.columns.push_back(b.node_pressure_column[node]);
+      out.values.push_back(value[4 * node + 3]);
+    }
+  }
+  return out;
+}
+
+StaticSolution expand_solution(const OrganModel& model, const Eigen::VectorXd& x, const SurfaceLoad& load) {
+  const SurfaceMesh& mesh = model.spec.mesh;
+  const BemLayout& lay = model.layout;
+  const int nv = static_cast<int>(mesh.vertices.rows());
+  const int nf = static_cast<int>(mesh.triangles.rows());
+  const double L = model.length_scale, G = model.traction_scale;
+  StaticSolution s;
+  s.name = load.name;
+  s.displacement.setZero(nv, 3);
+  for (int v = 0; v < nv; ++v) {
+    const int fi = lay.free_index[v];
+    if (fi >= 0) {
+      s.displacement.row(v) = L * x.segment<3>(3 * fi).transpose();
+    } else if (model.spec.bc.displacement.rows()) {
+      s.displacement.row(v) = model.spec.bc.displacement.row(v);
+    }
+  }
+  const Eigen::Matrix<double, Eigen::Dynamic, 3> known =
+      (load.traction.rows() || load.pressure.size()) ? load_traction(mesh, load)
+                                                     : Eigen::Matrix<double, Eigen::Dynamic, 3>::Zero(nf, 3);
+  const Eigen::VectorXd area = triangle_areas(mesh);
+  s.traction.setZero(nv, 3);
+  Eigen::VectorXd weight = Eigen::VectorXd::Zero(nv);
+  for (int t = 0; t < nf; ++t) {
+    for (int k = 0; k < 3; ++k) {
+      const int v = mesh.triangles(t, k);
+      const int node = lay.corner_node[3 * t + k];
+      Eigen::Vector3d tc;
+      if (node >= 0) {
+        tc = G * x.segment<3>(3 * (lay.free_count + node));
+        s.reaction_force += area[t] / 3.0 * tc;
+      } else {
+        tc = known.row(t).transpose();
+        s.applied_force += area[t] / 3.0 * tc;
+      }
+      s.traction.row(v) += area[t] * tc.transpose();
+      weight[v] += area[t];
+    }
+  }
+  for (int v = 0; v < nv; ++v)
+    if (weight[v] > 0.0) s.traction.row(v) /= weight[v];
+  return s;
+}
+
+StaticSolution solve_static_direct(const OrganModel& model, const SurfaceLoad& load) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const SurfaceMesh& mesh = model.spec.mesh;
+  const int nf = static_cast<int>(mesh.triangles.rows());
+  if ((load.traction.rows() && load.traction.rows() != nf) || (load.pressure.size() && load.pressure.size() != nf))
+    throw Error("load '" + load.name + "': size does not match the model's " + std::to_string(nf) + " triangles");
+  const ScaledGeometry geo = make_scaled_geometry(mesh, model.length_scale);
+  const IntegrationRules rules =
+      make_integration_rules(model.spec.options.quadrature, model.spec.material.poisson_ratio);
+  Eigen::Matrix<double, Eigen::Dynamic, 3> t = Eigen::Matrix<double, Eigen::Dynamic, 3>::Zero(nf, 3);
+  if (load.traction.rows() || load.pressure.size()) t = load_traction(mesh, load) / model.traction_scale;
+  Eigen::MatrixXd rhs = assemble_traction_rhs(geo, model.layout, t, rules, model.spec.options.threads);
+  dense_lu_solve(model.lu, rhs);
+  const Eigen::VectorXd x = rhs.col(0) + model.basis.prescribed_response;
+  StaticSolution s = expand_solution(model, x, load);
+  s.solve_seconds = seconds_since(t0);
+  return s;
+}
+
+StaticSolution solve_static_by_basis(const OrganModel& model, const SurfaceLoad& load) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const BasisLoad bl = basis_load(model, load);
+  Eigen::VectorXd x;
+  apply_basis(model.basis, model.traction_scale, bl, x);
+  StaticSolution s = expand_solution(model, x, load);
+  s.solve_seconds = seconds_since(t0);
+  return s;
+}
+
+StaticSolution solve_static_full(const OrganModelSpec& spec, const SurfaceLoad& load) {
+  const auto t0 = std::chrono::steady_clock::now();
+  OrganModelSpec bare = spec;
+  bare.loads.clear();
+  bare.loadable.assign(spec.mesh.vertices.rows(), 0);  // no basis columns
+  const auto model = build_organ_model(bare);
+  StaticSolution s = solve_static_direct(*model, load);
+  s.solve_seconds = seconds_since(t0);
+  return s;
+}
+
+void save_organ_model(const OrganModel& model, const std::filesystem::path& file) {
+  const std::filesystem::path tmp = file.string() + ".tmp";
+  {
+    std::ofstream o(tmp, std::ios::binary | std::ios::trunc);
+    if (!o) throw Error(file.string() + ": cannot write the model cache");
+    Hasher check;
+    o.write(kMagic, sizeof(kMagic));
+    write_pod(o, kFormatVersion);
+    write_pod(o, model.key);
+    const std::int64_t n = model.lu.lu.rows(), m = model.basis.columns.cols();
+    write_pod(o, n);
+    write_pod(o, m);
+    write_pod(o, model.lu.rcond);
+    write_pod(o, model.timings.assembly_seconds);
+    write_pod(o, model.timings.factor_seconds);
+    write_pod(o, model.timings.basis_seconds);
+    auto payload = [&](const void* p, size_t bytes) {
+      o.write(static_cast<const char*>(p), static_cast<std::streamsize>(bytes));
+      check.bytes(p, bytes);
+    };
+    payload(model.lu.lu.data(), sizeof(double) * n * n);
+    payload(model.lu.pivots.data(), sizeof(int) * n);
+    payload(model.basis.columns.data(), sizeof(double) * n * m);
+    payload(model.basis.prescribed_response.data(), sizeof(double) * n);
+    write_pod(o, check.h);
+    if (!o) throw Error(file.string() + ": writing the model cache failed");
+  }
+  std::filesystem::rename(tmp, file);
+}
+
+std::shared_ptr<const OrganModel> load_organ_model(const OrganModelSpec& spec, const std::filesystem::path& file,
+                                                   std::string* why) {
+  auto fail = [&](const std::string& reason) -> std::shared_ptr<const OrganModel> {
+    if (why) *why = reason;
+    return nullptr;
+  };
+  std::ifstream in(file, std::ios::binary);
+  if (!in) return fail("no cache file");
+  char magic[8];
+  if (!in.read(magic, 8) || std::memcmp(magic, kMagic, 8) != 0) return fail("not an OrganBEM cache file");
+  std::uint32_t version = 0;
+  std::uint64_t key = 0;
+  if (!read_pod(in, version) || version != kFormatVersion) return fail("cache format version differs");
+  validate_spec(spec);
+  if (!read_pod(in, key) || key != organ_model_key(spec)) return fail("stale cache (the scene or mesh changed)");
+  auto model = std::make_shared<OrganModel>();
+  model->spec = spec;
+  model->key = key;
+  model->length_scale = length_scale_of(spec.mesh);
+  model->traction_scale = spec.material.shear_modulus;
+  model->layout = make_bem_layout(spec.mesh, spec.bc, spec.options.feature_angle_deg);
+  CornerColumns cols;
+  make_load_nodes(spec, model->layout, model->basis, cols);
+  std::int64_t n = 0, m = 0;
+  if (!read_pod(in, n) || !read_pod(in, m) || n != model->layout.size() || m != model->basis.column_count())
+    return fail("corrupt cache (sizes do not match)");
+  read_pod(in, model->lu.rcond);
+  read_pod(in, model->timings.assembly_seconds);
+  read_pod(in, model->timings.factor_seconds);
+  read_pod(in, model->timings.basis_seconds);
+  model->lu.lu.resize(n, n);
+  model->lu.pivots.resize(n);
+  model->basis.columns.resize(n, m);
+  model->basis.prescribed_response.resize(n);
+  Hasher check;
+  auto payload = [&](void* p, size_t bytes) {
+    in.read(static_cast<char*>(p), static_cast<std::streamsize>(bytes));
+    check.bytes(p, bytes);
+  };
+  payload(model->lu.lu.data(), sizeof(double) * n * n);
+  payload(model->lu.pivots.data(), sizeof(int) * n);
+  payload(model->basis.columns.data(), sizeof(double) * n * m);
+  payload(model->basis.prescribed_response.data(), sizeof(double) * n);
+  std::uint64_t stored = 0;
+  if (!in || !read_pod(in, stored) || stored != check.h) return fail("corrupt cache (checksum mismatch or truncated)");
+  if (in.peek() != std::char_traits<char>::eof()) return fail("corrupt cache (trailing bytes)");
+  model->timings.from_cache = true;
+  return model;
+}
+
+std::shared_ptr<const OrganModel> load_or_build_organ_model(const OrganModelSpec& spec,
+                                                            const std::filesystem::path& file, std::string* note) {
+  std::string why;
+  if (auto model = load_organ_model(spec, file, &why)) {
+    if (note) *note = "loaded from cache " + file.string();
+    return model;
+  }
+  auto model = build_organ_model(spec);
+  save_organ_model(*model, file);
+  if (note) *note = "built (" + why + "), cache written to " + file.string();
+  return model;
+}
+
+}  // namespace organbem

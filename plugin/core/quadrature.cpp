@@ -1,0 +1,79 @@
+#include "organbem/quadrature.hpp"
+
+#include <cmath>
+#include <numbers>
+#include <string>
+
+#include "organbem/error.hpp"
+
+namespace organbem {
+
+void gauss_legendre_01(int n, std::vector<double>& nodes, std::vector<double>& weights) {
+  if (n < 1 || n > 10) throw Error("quadrature: order must be in 1..10, got " + std::to_string(n));
+  nodes.assign(n, 0.0);
+  weights.assign(n, 0.0);
+  for (int i = 0; i < n; ++i) {
+    double x = std::cos(std::numbers::pi * (i + 0.75) / (n + 0.5));
+    double dp = 0.0;
+    for (int iter = 0; iter < 100; ++iter) {
+      double p0 = 1.0, p1 = x;
+      for (int k = 2; k <= n; ++k) {
+        const double p2 = ((2.0 * k - 1.0) * x * p1 - (k - 1.0) * p0) / k;
+        p0 = p1;
+        p1 = p2;
+      }
+      if (n == 1) { p1 = x; p0 = 1.0; }
+      dp = n * (x * p1 - p0) / (x * x - 1.0);
+      const double dx = p1 / dp;
+      x -= dx;
+      if (std::abs(dx) < 1e-16) break;
+    }
+    // Recompute derivative at the converged node.
+    double p0 = 1.0, p1 = x;
+    for (int k = 2; k <= n; ++k) {
+      const double p2 = ((2.0 * k - 1.0) * x * p1 - (k - 1.0) * p0) / k;
+      p0 = p1;
+      p1 = p2;
+    }
+    if (n == 1) { p1 = x; p0 = 1.0; }
+    dp = n * (x * p1 - p0) / (x * x - 1.0);
+    nodes[i] = 0.5 * (1.0 - x);
+    weights[i] = 1.0 / ((1.0 - x * x) * dp * dp);  // 2/((1-x^2)P'^2) halved for [0, 1]
+  }
+}
+
+TriangleRule collapsed_gauss_rule(int n) {
+  std::vector<double> t, w;
+  gauss_legendre_01(n, t, w);
+  TriangleRule rule;
+  for (int a = 0; a < n; ++a) {
+    for (int b = 0; b < n; ++b) {
+      const double u = t[a], v = t[b];
+      rule.points.emplace_back(u * (1.0 - v), u * v);
+      rule.weights.push_back(w[a] * w[b] * u);
+    }
+  }
+  return rule;
+}
+
+TriangleRule duffy_rule(int n) {
+  // The collapsed map (L1, L2) = (u(1-v), uv) sends the edge u = 0 to vertex 0; its Jacobian u cancels a 1/r there.
+  return collapsed_gauss_rule(n);
+}
+
+void validate_quadrature(const QuadratureOptions& q) {
+  auto order = [](int v, const char* name) {
+    if (v < 1 || v > 10) throw Error(std::string("quadrature.") + name + ": must be in 1..10, got " + std::to_string(v));
+  };
+  order(q.near_order, "near_order");
+  order(q.far_order, "far_order");
+  order(q.singular_order, "singular_order");
+  if (!(q.far_ratio > 0.0) || !std::isfinite(q.far_ratio))
+    throw Error("quadrature.far_ratio: must be a positive number");
+  if (!(q.subdivide_ratio >= 0.0) || !std::isfinite(q.subdivide_ratio))
+    throw Error("quadrature.subdivide_ratio: must be a number >= 0");
+  if (q.max_depth < 0 || q.max_depth > 12)
+    throw Error("quadrature.max_depth: must be in 0..12, got " + std::to_string(q.max_depth));
+}
+
+}  // namespace organbem
