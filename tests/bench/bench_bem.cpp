@@ -1,0 +1,193 @@
+// Precompute, basis-update, direct-solve and dense-LU timings on the generated organ meshes.
+//
+// Each mesh has the vertices in the bottom 15% of its z-range fixed and every other vertex loadable.
+// The one load case is a downward traction on the ~10 vertices nearest the top vertex.
+#include <algorithm>
+#include <map>
+#include <memory>
+#include <numeric>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+#include <Eigen/LU>
+#include <benchmark/benchmark.h>
+
+#include "organbem/dense_lu.hpp"
+#include "organbem/mesh_generate.hpp"
+#include "organbem/organ_model.hpp"
+
+namespace {
+
+constexpr int kLoadedVertices = 10;
+
+struct Case {
+  organbem::OrganModelSpec spec;
+  int loaded_vertices = 0;
+  std::shared_ptr<const organbem::OrganModel> model;  // built on first use
+};
+
+// Triangles nearest (by centroid) the top vertex, taken while their corners number at most kLoadedVertices.
+organbem::SurfaceLoad top_patch_load(const organbem::SurfaceMesh& mesh, int* loaded) {
+  const auto& v = mesh.vertices;
+  const auto& f = mesh.triangles;
+  int top = 0;
+  v.col(2).maxCoeff(&top);
+  std::vector<double> dist(f.rows());
+  for (int t = 0; t < f.rows(); ++t) {
+    const Eigen::RowVector3d c = (v.row(f(t, 0)) + v.row(f(t, 1)) + v.row(f(t, 2))) / 3.0;
+    dist[t] = (c - v.row(top)).norm();
+  }
+  std::vector<int> order(f.rows());
+  std::iota(order.begin(), order.end(), 0);
+  std::sort(order.begin(), order.end(), [&](int a, int b) { return dist[a] < dist[b]; });
+
+  organbem::SurfaceLoad load;
+  load.name = "top_patch";
+  load.traction.setZero(f.rows(), 3);
+  std::vector<char> used(v.rows(), 0);
+  int count = 0;
+  for (int t : order) {
+    int extra = 0;
+    for (int k = 0; k < 3; ++k) extra += !used[f(t, k)];
+    if (count + extra > kLoadedVertices) break;
+    for (int k = 0; k < 3; ++k) used[f(t, k)] = 1;
+    count += extra;
+    load.traction.row(t) << 0.0, 0.0, -1000.0;
+  }
+  *loaded = count;
+  return load;
+}
+
+Case make_case(const std::string& kind) {
+  Case c;
+  c.spec.mesh = organbem::generate_mesh({kind, {}});
+  const auto z = c.spec.mesh.vertices.col(2);
+  const double z_fix = z.minCoeff() + 0.15 * (z.maxCoeff() - z.minCoeff());
+  c.spec.bc.fixed.resize(z.size());
+  for (int i = 0; i < z.size(); ++i) c.spec.bc.fixed[i] = z(i) <= z_fix;
+  // spec.loadable stays empty: every free vertex is loadable.
+  c.spec.loads.push_back(top_patch_load(c.spec.mesh, &c.loaded_vertices));
+  return c;
+}
+
+// Specs are made once per mesh; models are built once, on first use, outside the timed loops.
+Case& get_case(const std::string& kind, bool with_model) {
+  static std::map<std::string, Case> cases;
+  auto it = cases.find(kind);
+  if (it == cases.end()) it = cases.emplace(kind, make_case(kind)).first;
+  if (with_model && !it->second.model) it->second.model = organbem::build_organ_model(it->second.spec);
+  return it->second;
+}
+
+void set_size_counters(benchmark::State& state, const Case& c) {
+  state.counters["vertices"] = static_cast<double>(c.spec.mesh.vertices.rows());
+  state.counters["loaded_vertices"] = c.loaded_vertices;
+  if (c.model) {
+    state.counters["unknowns"] = c.model->layout.size();
+    state.counters["basis_columns"] = c.model->basis.column_count();
+  }
+}
+
+// Precompute: boundary integration, LU factorisation and basis columns, with each phase as a counter.
+void BM_Assembly(benchmark::State& state, const std::string& kind) {
+  Case& c = get_case(kind, false);
+  double assembly = 0, factor = 0, basis = 0;
+  for (auto _ : state) {
+    auto model = organbem::build_organ_model(c.spec);
+    assembly += model->timings.assembly_seconds;
+    factor += model->timings.factor_seconds;
+    basis += model->timings.basis_seconds;
+    if (!c.model) c.model = std::move(model);
+  }
+  set_size_counters(state, c);
+  using benchmark::Counter;
+  state.counters["assembly_s"] = Counter(assembly, Counter::kAvgIterations);
+  state.counters["factor_s"] = Counter(factor, Counter::kAvgIterations);
+  state.counters["basis_s"] = Counter(basis, Counter::kAvgIterations);
+}
+
+// Real-time path: one load update through the precomputed basis (target <= 20 us for 10 loaded vertices).
+void BM_BasisUpdate(benchmark::State& state, const std::string& kind) {
+  const Case& c = get_case(kind, true);
+  const organbem::SurfaceLoad& load = c.model->spec.loads.front();
+  for (auto _ : state) {
+    organbem::StaticSolution s = organbem::solve_static_by_basis(*c.model, load);
+    benchmark::DoNotOptimize(s.displacement.data());
+  }
+  set_size_counters(state, c);
+}
+
+// Standard BEM with the cached LU: load integration plus one forward/back substitution.
+void BM_DirectSolve(benchmark::State& state, const std::string& kind) {
+  const Case& c = get_case(kind, true);
+  const organbem::SurfaceLoad& load = c.model->spec.loads.front();
+  for (auto _ : state) {
+    organbem::StaticSolution s = organbem::solve_static_direct(*c.model, load);
+    benchmark::DoNotOptimize(s.displacement.data());
+  }
+  set_size_counters(state, c);
+}
+
+// Dense LU of the kidney system's size (3 * 1294 unknowns): Eigen's PartialPivLU against OpenBLAS dgetrf.
+constexpr int kLuSize = 3882;
+
+const Eigen::MatrixXd& lu_matrix() {
+  static const Eigen::MatrixXd a = [] {
+    std::srand(42);
+    Eigen::MatrixXd m = Eigen::MatrixXd::Random(kLuSize, kLuSize);
+    m.diagonal().array() += kLuSize;  // diagonally dominant: well conditioned
+    return m;
+  }();
+  return a;
+}
+
+void BM_EigenLU(benchmark::State& state) {
+  Eigen::MatrixXd work;
+  for (auto _ : state) {
+    state.PauseTiming();
+    work = lu_matrix();
+    state.ResumeTiming();
+    Eigen::PartialPivLU<Eigen::Ref<Eigen::MatrixXd>> lu(work);  // in place, like dgetrf
+    benchmark::DoNotOptimize(lu.matrixLU().data());
+  }
+  state.counters["n"] = kLuSize;
+  state.counters["eigen_threads"] = Eigen::nbThreads();
+}
+
+void BM_OpenBlasLU(benchmark::State& state) {
+  Eigen::MatrixXd work;
+  for (auto _ : state) {
+    state.PauseTiming();
+    work = lu_matrix();
+    state.ResumeTiming();
+    organbem::DenseLu lu = organbem::dense_lu_factor(std::move(work));
+    benchmark::DoNotOptimize(lu.lu.data());
+  }
+  state.counters["n"] = kLuSize;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  using benchmark::RegisterBenchmark;
+  const auto ms = benchmark::kMillisecond;
+  const auto us = benchmark::kMicrosecond;
+  for (const std::string kind : {"tissue", "tumor", "kidney"}) {
+    RegisterBenchmark(("BM_Assembly/" + kind).c_str(), BM_Assembly, kind)->Unit(ms)->Iterations(1)
+        ->Repetitions(5)->ReportAggregatesOnly(true);
+    RegisterBenchmark(("BM_BasisUpdate/" + kind).c_str(), BM_BasisUpdate, kind)->Unit(us)
+        ->Repetitions(5)->ReportAggregatesOnly(true);
+    RegisterBenchmark(("BM_DirectSolve/" + kind).c_str(), BM_DirectSolve, kind)->Unit(ms)
+        ->Repetitions(5)->ReportAggregatesOnly(true);
+  }
+  RegisterBenchmark("BM_EigenLU", BM_EigenLU)->Unit(ms)->Iterations(1)->Repetitions(5)->ReportAggregatesOnly(true);
+  RegisterBenchmark("BM_OpenBlasLU", BM_OpenBlasLU)->Unit(ms)->Iterations(1)->Repetitions(5)
+      ->ReportAggregatesOnly(true);
+
+  benchmark::Initialize(&argc, argv);
+  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}
