@@ -1,0 +1,58 @@
+#pragma once
+/// @file Writing static results: per-vertex CSV, VTK XML PolyData (ParaView) and a JSON run summary.
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "organbem/organ_model.hpp"
+#include "organbem/static_solution.hpp"
+#include "organbem/surface_mesh.hpp"
+
+namespace organbem {
+
+/// What a run summary reports besides the solutions (filled from the scene and the model).
+struct RunSummary {
+  std::string scene;                 ///< Scene file as given.
+  std::string mesh_source;           ///< "generate: KIND" or the mesh file path.
+  int vertices = 0;                  ///< #V.
+  int triangles = 0;                 ///< #F.
+  int fixed_vertices = 0;            ///< Vertices with a prescribed displacement.
+  int loadable_vertices = 0;         ///< Vertices a load may touch.
+  int basis_columns = 0;             ///< Columns of the deformation basis.
+  ModelTimings timings;              ///< Precompute timings (and whether the model came from a cache).
+  std::string cache_file;            ///< Basis cache file, empty when caching is off.
+  std::string cache_note;            ///< What happened with the cache (loaded / rebuilt and why), empty when off.
+  std::string solver;                ///< "direct" or "basis".
+  std::vector<std::string> warnings; ///< Scene warnings (repairs done while loading).
+};
+
+/// Fills the model part of a summary (counts, timings) from a model.
+RunSummary make_run_summary(const OrganModel& model);
+
+/// |residual| / |applied force|, or NaN when no force is applied.
+double relative_residual(const StaticSolution& solution);
+
+/// Scale-robust equilibrium measure: StaticSolution::residual_ratio() where the solver provides it (|residual| over
+/// the larger of the applied / reaction magnitudes), else relative_residual().
+double equilibrium_ratio(const StaticSolution& solution);
+
+/// CSV, header `vertex,x,y,z,ux,uy,uz,tx,ty,tz`, one row per vertex (rest position, displacement, traction), round-trip
+/// precision; creates parent folders; throws Error if the sizes disagree or the file cannot be written.
+void write_displacement_csv(const std::filesystem::path& path, const SurfaceMesh& mesh, const StaticSolution& solution);
+
+/// VTK XML PolyData (ASCII .vtp): rest points, triangles, point data "displacement" and "traction" (Float64 x 3);
+/// creates parent folders; throws Error like write_displacement_csv.
+void write_vtp(const std::filesystem::path& path, const SurfaceMesh& mesh, const StaticSolution& solution);
+
+/// JSON summary: counts, precompute timings, cache note and per load: solve seconds, applied force, reaction force,
+/// equilibrium residual (vector and relative); non-finite numbers are written as null. Throws Error on write failure.
+void write_summary_json(const std::filesystem::path& path, const RunSummary& summary,
+                        const std::vector<StaticSolution>& solutions);
+
+/// A JSON string literal (quotes included) with ", \, control characters escaped; invalid UTF-8 bytes become U+FFFD.
+std::string json_quote(const std::string& text);
+
+/// Shortest text that reads back to the same double (std::to_chars); "null" if not finite.
+std::string json_number(double value);
+
+}  // namespace organbem

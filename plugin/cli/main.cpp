@@ -1,0 +1,409 @@
+/// @file The `organbem` command line: solve, run, check-mesh, mesh, report.
+#include <charconv>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <exception>
+#include <filesystem>
+#include <iostream>
+#include <optional>
+#include <string>
+#include <system_error>
+#include <vector>
+
+#include "organbem/error.hpp"
+#include "organbem/mesh_check.hpp"
+#include "organbem/mesh_generate.hpp"
+#include "organbem/mesh_io.hpp"
+#include "organbem/organ_model.hpp"
+#include "organbem/result_io.hpp"
+#include "organbem/scene.hpp"
+#include "report_command.hpp"
+
+namespace fs = std::filesystem;
+using organbem::Error;
+
+namespace {
+
+constexpr int kOk = 0;
+constexpr int kFailed = 1;
+constexpr int kUsage = 2;
+
+/// A wrong command line: printed with a pointer to --help, exit code 2.
+struct UsageError {
+  std::string command;
+  std::string message;
+};
+
+const char* const kMainHelp =
+    "usage: organbem COMMAND [ARGS]\n"
+    "\n"
+    "Boundary-element soft-organ deformation.\n"
+    "\n"
+    "commands:\n"
+    "  solve SCENE [--out DIR] [--basis]   solve the static load cases of a scene, write results\n"
+    "  run [SCENE]                         run a scene (default: the demo scenes/kidney_static.yaml) into ./out\n"
+    "  check-mesh FILE [--scale S]         validate a surface mesh and print its statistics\n"
+    "  mesh KIND [--PARAM V,...] --out FILE  generate a mesh (organbem mesh --help lists the kinds)\n"
+    "  report ...                          report on results (organbem report --help)\n"
+    "\n"
+    "`organbem COMMAND --help` describes a command. Exit codes: 0 success, 1 error (message on stderr),\n"
+    "2 wrong command line.\n";
+
+const char* const kSolveHelp =
+    "usage: organbem solve SCENE [--out DIR] [--basis]\n"
+    "\n"
+    "Loads the scene (YAML), builds the organ model (or loads it from the basis cache when the scene\n"
+    "says `cache:`), solves every static load case and writes\n"
+    "  DIR/<load>/displacement.csv   vertex,x,y,z,ux,uy,uz,tx,ty,tz (rest position, displacement m, traction Pa)\n"
+    "  DIR/<load>/result.vtp         VTK PolyData for ParaView (point data: displacement, traction)\n"
+    "  DIR/summary.json              counts, timings, forces and equilibrium residual per load\n"
+    "\n"
+    "options:\n"
+    "  --out DIR   output folder (default: out/<scene name>)\n"
+    "  --basis     solve with the precomputed deformation basis instead of the direct LU solve\n"
+    "  -h, --help  this text\n";
+
+const char* const kRunHelp =
+    "usage: organbem run [SCENE] [--out DIR] [--basis]\n"
+    "\n"
+    "Runs a scene like `organbem solve` into ./out/<scene name>. Without SCENE it runs the demo\n"
+    "kidney_static.yaml, looked up in $ORGANBEM_SCENES, ./scenes, then next to the executable\n"
+    "(../scenes, ../../scenes, ../share/organbem/scenes).\n";
+
+const char* const kCheckMeshHelp =
+    "usage: organbem check-mesh FILE [--scale S]\n"
+    "\n"
+    "Reads a mesh (OBJ, STL, PLY, OFF, glTF; vertices welded) without repairing it, prints the verdict\n"
+    "(OK / INVALID), every error and warning, and statistics. Exit code 0 if the mesh is usable, else 1.\n"
+    "\n"
+    "options:\n"
+    "  --scale S   multiply coordinates by S (e.g. 0.001 for a file in millimetres)\n";
+
+std::string fmt(const char* format, double value) {
+  char buffer[64];
+  std::snprintf(buffer, sizeof(buffer), format, value);
+  return buffer;
+}
+
+std::string vec_text(const Eigen::Vector3d& v) {
+  return "(" + fmt("%.4g", v.x()) + ", " + fmt("%.4g", v.y()) + ", " + fmt("%.4g", v.z()) + ")";
+}
+
+bool is_help(const std::string& arg) { return arg == "--help" || arg == "-h"; }
+
+/// Splits `--name=value` or takes the next argument as the value of `--name`.
+std::string option_value(const std::string& command, const std::vector<std::string>& args, std::size_t& i,
+                         const std::string& name) {
+  const std::string& arg = args[i];
+  if (arg.size() > name.size() && arg.compare(0, name.size(), name) == 0 && arg[name.size()] == '=') {
+    return arg.substr(name.size() + 1);
+  }
+  if (i + 1 >= args.size()) throw UsageError{command, name + " needs a value"};
+  return args[++i];
+}
+
+bool option_is(const std::string& arg, const std::string& name) {
+  return arg == name || (arg.size() > name.size() && arg.compare(0, name.size(), name) == 0 && arg[name.size()] == '=');
+}
+
+double parse_number(const std::string& command, const std::string& option, const std::string& text) {
+  double value = 0.0;
+  const char* begin = text.data();
+  const char* end = begin + text.size();
+  if (begin != end && *begin == '+') ++begin;
+  const auto result = std::from_chars(begin, end, value);
+  if (begin == end || result.ec != std::errc() || result.ptr != end || !std::isfinite(value)) {
+    throw UsageError{command, option + ": expected a number, got '" + text + "'"};
+  }
+  return value;
+}
+
+// --- solve / run -----------------------------------------------------------------------------------------------
+
+struct SolveArgs {
+  std::string scene;
+  std::string out;
+  bool basis = false;
+};
+
+int solve_scene(const SolveArgs& a) {
+  organbem::Scene scene = organbem::load_scene(a.scene);
+  const fs::path out = a.out.empty() ? fs::path("out") / fs::path(a.scene).stem() : fs::path(a.out);
+  for (const std::string& w : scene.warnings) std::cerr << "warning: " << w << "\n";
+
+  const organbem::OrganModelSpec& spec = scene.spec;
+  std::cout << "scene: " << a.scene << "\n";
+  std::shared_ptr<const organbem::OrganModel> model;
+  std::string cache_note;
+  if (!scene.cache_file.empty()) {
+    model = organbem::load_or_build_organ_model(spec, scene.cache_file, &cache_note);
+  } else {
+    model = organbem::build_organ_model(spec);
+  }
+  organbem::RunSummary summary = organbem::make_run_summary(*model);
+  summary.scene = a.scene;
+  summary.mesh_source = scene.mesh_source;
+  summary.cache_file = scene.cache_file.empty() ? std::string() : scene.cache_file.string();
+  summary.cache_note = cache_note;
+  summary.solver = a.basis ? "basis" : "direct";
+  summary.warnings = scene.warnings;
+
+  std::cout << "mesh: " << scene.mesh_source << ": " << summary.vertices << " vertices, " << summary.triangles
+            << " triangles, " << summary.fixed_vertices << " fixed, " << summary.loadable_vertices << " loadable\n";
+  const organbem::ModelTimings& t = model->timings;
+  if (t.from_cache) {
+    std::cout << "model: loaded from " << scene.cache_file.string() << "\n";
+  } else {
+    std::cout << "model: assembly " << fmt("%.3f", t.assembly_seconds) << " s, factor " << fmt("%.3f", t.factor_seconds)
+              << " s, basis " << fmt("%.3f", t.basis_seconds) << " s (" << summary.basis_columns << " columns)\n";
+  }
+  if (!cache_note.empty()) std::cout << "cache: " << cache_note << "\n";
+
+  std::vector<organbem::StaticSolution> solutions;
+  for (const organbem::SurfaceLoad& load : spec.loads) {
+    organbem::StaticSolution s =
+        a.basis ? organbem::solve_static_by_basis(*model, load) : organbem::solve_static_direct(*model, load);
+    if (s.name.empty()) s.name = load.name;
+    const fs::path folder = out / load.name;
+    organbem::write_displacement_csv(folder / "displacement.csv", spec.mesh, s);
+    organbem::write_vtp(folder / "result.vtp", spec.mesh, s);
+    const double rel = organbem::equilibrium_ratio(s);
+    double max_u = 0.0;
+    for (Eigen::Index v = 0; v < s.displacement.rows(); ++v) max_u = std::max(max_u, s.displacement.row(v).norm());
+    std::cout << "load '" << load.name << "' (" << summary.solver << ", " << fmt("%.4f", s.solve_seconds)
+              << " s): applied " << vec_text(s.applied_force) << " N, reaction " << vec_text(s.reaction_force)
+              << " N, residual " << (std::isfinite(rel) ? fmt("%.3g", 100.0 * rel) + " %" : "n/a (no applied force)")
+              << ", max |u| " << fmt("%.4g", max_u) << " m\n";
+    solutions.push_back(std::move(s));
+  }
+  if (spec.loads.empty()) std::cout << "no load cases in the scene (`loads:`): only the model was built\n";
+  organbem::write_summary_json(out / "summary.json", summary, solutions);
+  std::cout << "wrote " << out.string() << "\n";
+  return kOk;
+}
+
+SolveArgs parse_solve_args(const std::string& command, const std::vector<std::string>& args) {
+  SolveArgs a;
+  for (std::size_t i = 0; i < args.size(); ++i) {
+    const std::string& arg = args[i];
+    if (option_is(arg, "--out")) {
+      a.out = option_value(command, args, i, "--out");
+    } else if (arg == "--basis") {
+      a.basis = true;
+    } else if (!arg.empty() && arg[0] == '-') {
+      throw UsageError{command, "unknown option '" + arg + "'"};
+    } else if (a.scene.empty()) {
+      a.scene = arg;
+    } else {
+      throw UsageError{command, "unexpected argument '" + arg + "' (one scene at a time)"};
+    }
+  }
+  return a;
+}
+
+int cmd_solve(const std::vector<std::string>& args) {
+  for (const auto& arg : args) {
+    if (is_help(arg)) {
+      std::cout << kSolveHelp;
+      return kOk;
+    }
+  }
+  SolveArgs a = parse_solve_args("solve", args);
+  if (a.scene.empty()) throw UsageError{"solve", "missing SCENE"};
+  return solve_scene(a);
+}
+
+fs::path executable_dir(const char* argv0) {
+  std::error_code ec;
+  fs::path exe = fs::read_symlink("/proc/self/exe", ec);
+  if (ec || exe.empty()) exe = fs::absolute(argv0, ec);
+  return exe.parent_path();
+}
+
+std::optional<fs::path> find_demo_scene(const fs::path& exe_dir, std::vector<fs::path>* tried) {
+  const std::string name = "kidney_static.yaml";
+  std::vector<fs::path> candidates;
+  if (const char* env = std::getenv("ORGANBEM_SCENES"); env != nullptr && *env) candidates.push_back(fs::path(env) / name);
+  candidates.push_back(fs::path("scenes") / name);
+  candidates.push_back(exe_dir / ".." / "scenes" / name);
+  candidates.push_back(exe_dir / ".." / ".." / "scenes" / name);
+  candidates.push_back(exe_dir / ".." / "share" / "organbem" / "scenes" / name);
+  for (const fs::path& c : candidates) {
+    std::error_code ec;
+    if (fs::is_regular_file(c, ec)) return c.lexically_normal();
+    tried->push_back(c.lexically_normal());
+  }
+  return std::nullopt;
+}
+
+int cmd_run(const std::vector<std::string>& args, const char* argv0) {
+  for (const auto& arg : args) {
+    if (is_help(arg)) {
+      std::cout << kRunHelp;
+      return kOk;
+    }
+  }
+  SolveArgs a = parse_solve_args("run", args);
+  if (a.scene.empty()) {
+    std::vector<fs::path> tried;
+    const auto found = find_demo_scene(executable_dir(argv0), &tried);
+    if (!found) {
+      std::string list;
+      for (const auto& p : tried) list += "\n  " + p.string();
+      throw Error("organbem run: cannot find the demo scene kidney_static.yaml; looked at:" + list +
+                  "\nset ORGANBEM_SCENES to the scenes folder or give a scene: organbem run SCENE");
+    }
+    a.scene = found->string();
+  }
+  if (a.out.empty()) a.out = (fs::path("out") / fs::path(a.scene).stem()).string();
+  return solve_scene(a);
+}
+
+// --- check-mesh ------------------------------------------------------------------------------------------------
+
+int cmd_check_mesh(const std::vector<std::string>& args) {
+  std::string file;
+  double scale = 1.0;
+  for (std::size_t i = 0; i < args.size(); ++i) {
+    const std::string& arg = args[i];
+    if (is_help(arg)) {
+      std::cout << kCheckMeshHelp;
+      return kOk;
+    }
+    if (option_is(arg, "--scale")) {
+      scale = parse_number("check-mesh", "--scale", option_value("check-mesh", args, i, "--scale"));
+      if (!(scale > 0.0)) throw UsageError{"check-mesh", "--scale must be > 0"};
+    } else if (!arg.empty() && arg[0] == '-') {
+      throw UsageError{"check-mesh", "unknown option '" + arg + "'"};
+    } else if (file.empty()) {
+      file = arg;
+    } else {
+      throw UsageError{"check-mesh", "unexpected argument '" + arg + "'"};
+    }
+  }
+  if (file.empty()) throw UsageError{"check-mesh", "missing FILE"};
+  const organbem::SurfaceMesh mesh = organbem::read_mesh_raw(file, scale);
+  const organbem::MeshCheck c = organbem::check_mesh(mesh);
+  const auto yes = [](bool b) { return b ? "yes" : "no"; };
+  std::cout << "mesh: " << file << "\n";
+  std::cout << "verdict: " << (c.ok() ? "OK" : "INVALID") << "\n";
+  for (const std::string& e : c.errors) std::cout << "error: " << e << "\n";
+  for (const std::string& w : c.warnings) std::cout << "warning: " << w << "\n";
+  std::cout << "vertices: " << c.vertices << "\n"
+            << "triangles: " << c.triangles << "\n"
+            << "shells: " << c.shells << "\n"
+            << "closed: " << yes(c.closed) << "\n"
+            << "edge manifold: " << yes(c.edge_manifold) << "\n"
+            << "consistently oriented: " << yes(c.consistently_oriented) << "\n"
+            << "outward: " << yes(c.outward) << "\n"
+            << "area: " << fmt("%.6g", c.area) << " m^2\n"
+            << "volume: " << fmt("%.6g", c.volume) << " m^3\n"
+            << "worst aspect ratio: " << fmt("%.4g", c.worst_aspect_ratio) << "\n"
+            << "smallest angle: " << fmt("%.4g", c.smallest_angle_deg) << " deg\n"
+            << "self-intersecting pairs: " << c.self_intersecting_pairs << "\n";
+  return c.ok() ? kOk : kFailed;
+}
+
+// --- mesh ------------------------------------------------------------------------------------------------------
+
+int mesh_help() {
+  std::cout << "usage: organbem mesh KIND [--PARAM V1,V2,...]... --out FILE\n"
+               "\n"
+               "Generates a closed surface mesh and writes it (OBJ, STL, PLY or OFF by the extension of FILE).\n"
+               "Lengths are in metres. `organbem mesh KIND --help` describes one kind.\n"
+               "\n"
+               "kinds:\n";
+  for (const std::string& kind : organbem::mesh_generator_kinds()) {
+    std::cout << "  " << kind << ": " << organbem::mesh_generator_help(kind) << "\n";
+  }
+  return kOk;
+}
+
+int cmd_mesh(const std::vector<std::string>& args) {
+  organbem::MeshRecipe recipe;
+  std::string out;
+  bool help = false;
+  for (std::size_t i = 0; i < args.size(); ++i) {
+    const std::string& arg = args[i];
+    if (is_help(arg)) {
+      help = true;
+    } else if (option_is(arg, "--out")) {
+      out = option_value("mesh", args, i, "--out");
+    } else if (arg.size() > 2 && arg.compare(0, 2, "--") == 0) {
+      std::string name = arg.substr(2);
+      const std::size_t eq = name.find('=');
+      if (eq != std::string::npos) name = name.substr(0, eq);
+      const std::string option = "--" + name;
+      const std::string text = option_value("mesh", args, i, option);
+      std::vector<double> values;
+      std::size_t start = 0;
+      while (true) {
+        const std::size_t comma = text.find(',', start);
+        values.push_back(parse_number("mesh", option, text.substr(start, comma - start)));
+        if (comma == std::string::npos) break;
+        start = comma + 1;
+      }
+      if (recipe.params.count(name)) throw UsageError{"mesh", option + " given twice"};
+      recipe.params[name] = values;
+    } else if (!arg.empty() && arg[0] == '-') {
+      throw UsageError{"mesh", "unknown option '" + arg + "'"};
+    } else if (recipe.kind.empty()) {
+      recipe.kind = arg;
+    } else {
+      throw UsageError{"mesh", "unexpected argument '" + arg + "' (one KIND)"};
+    }
+  }
+  if (help) {
+    if (recipe.kind.empty()) return mesh_help();
+    std::cout << recipe.kind << ": " << organbem::mesh_generator_help(recipe.kind) << "\n";
+    return kOk;
+  }
+  if (recipe.kind.empty()) throw UsageError{"mesh", "missing KIND (organbem mesh --help lists them)"};
+  if (out.empty()) throw UsageError{"mesh", "missing --out FILE"};
+  const organbem::SurfaceMesh mesh = organbem::generate_mesh(recipe);
+  organbem::save_mesh(mesh, out);
+  std::cout << "wrote " << out << ": " << recipe.kind << ", " << mesh.vertices.rows() << " vertices, "
+            << mesh.triangles.rows() << " triangles\n";
+  return kOk;
+}
+
+int dispatch(int argc, char** argv) {
+  if (argc < 2) {
+    std::cerr << kMainHelp;
+    return kUsage;
+  }
+  const std::string command = argv[1];
+  const std::vector<std::string> args(argv + 2, argv + argc);
+  if (is_help(command) || command == "help") {
+    std::cout << kMainHelp;
+    return kOk;
+  }
+  if (command == "solve") return cmd_solve(args);
+  if (command == "run") return cmd_run(args, argv[0]);
+  if (command == "check-mesh") return cmd_check_mesh(args);
+  if (command == "mesh") return cmd_mesh(args);
+  if (command == "report") return organbem::cli::report_command(args);
+  throw UsageError{"", "unknown command '" + command + "'"};
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  try {
+    return dispatch(argc, argv);
+  } catch (const UsageError& e) {
+    const std::string who = e.command.empty() ? "organbem" : "organbem " + e.command;
+    std::cerr << who << ": " << e.message << " (see " << who << " --help)\n";
+    return kUsage;
+  } catch (const organbem::Error& e) {
+    std::cerr << e.what() << "\n";
+    return kFailed;
+  } catch (const std::bad_alloc&) {
+    std::cerr << "organbem: out of memory\n";
+    return kFailed;
+  } catch (const std::exception& e) {
+    std::cerr << "organbem: " << e.what() << "\n";
+    return kFailed;
+  }
+}

@@ -1,0 +1,641 @@
+/// @file Scene files (YAML) parsed into an OrganModelSpec, with "FILE:LINE:COLUMN: FIELD: what" errors.
+#include "organbem/scene.hpp"
+
+#include <yaml-cpp/yaml.h>
+
+#include <algorithm>
+#include <charconv>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <limits>
+#include <map>
+#include <set>
+#include <sstream>
+
+#include "organbem/error.hpp"
+#include "organbem/material.hpp"
+#include "organbem/mesh_generate.hpp"
+#include "organbem/mesh_io.hpp"
+#include "organbem/quadrature.hpp"
+#include "organbem/region.hpp"
+
+namespace organbem {
+namespace fs = std::filesystem;
+namespace {
+
+constexpr const char* kRegionKeys = "box, sphere, half_space, vertices, not";
+
+/// A key of a mapping and its value.
+struct Entry {
+  YAML::Node key;
+  YAML::Node value;
+};
+
+/// The checked keys of one mapping, by name.
+using Fields = std::map<std::string, Entry>;
+
+std::string join(const std::vector<std::string>& names) {
+  std::string out;
+  for (std::size_t i = 0; i < names.size(); ++i) {
+    if (i) out += ", ";
+    out += names[i];
+  }
+  return out;
+}
+
+std::string child_path(const std::string& parent, const std::string& key) {
+  return parent.empty() ? key : parent + "." + key;
+}
+
+std::string index_path(const std::string& parent, std::size_t index) {
+  return parent + "[" + std::to_string(index) + "]";
+}
+
+/// How a node looks, for "expected X, got Y" messages.
+std::string describe(const YAML::Node& node) {
+  if (!node.IsDefined() || node.IsNull()) return "nothing";
+  if (node.IsSequence()) return "a list";
+  if (node.IsMap()) return "a mapping";
+  if (node.Tag() == "!") return "the string \"" + node.Scalar() + "\"";
+  return "'" + node.Scalar() + "'";
+}
+
+std::string format_g(double value) {
+  char buffer[32];
+  std::snprintf(buffer, sizeof(buffer), "%g", value);
+  return buffer;
+}
+
+/// Parses a YAML plain scalar as a double (locale independent, whole text); accepts .inf / .nan spellings.
+bool parse_double(const std::string& text, double& value) {
+  static const std::set<std::string> kNan = {".nan", ".NaN", ".NAN"};
+  static const std::set<std::string> kInf = {".inf", ".Inf", ".INF", "+.inf", "+.Inf", "+.INF"};
+  static const std::set<std::string> kNegInf = {"-.inf", "-.Inf", "-.INF"};
+  if (kNan.count(text)) {
+    value = std::numeric_limits<double>::quiet_NaN();
+    return true;
+  }
+  if (kInf.count(text)) {
+    value = std::numeric_limits<double>::infinity();
+    return true;
+  }
+  if (kNegInf.count(text)) {
+    value = -std::numeric_limits<double>::infinity();
+    return true;
+  }
+  const char* begin = text.data();
+  const char* end = begin + text.size();
+  if (begin != end && *begin == '+') ++begin;
+  if (begin == end) return false;
+  const auto result = std::from_chars(begin, end, value, std::chars_format::general);
+  return result.ec == std::errc() && result.ptr == end;
+}
+
+class Parser {
+ public:
+  Parser(const fs::path& file) : file_(file), dir_(file.parent_path()) {}
+
+  Scene parse(const std::string& text) {
+    YAML::Node root;
+    try {
+      root = YAML::Load(text);
+    } catch (const YAML::Exception& e) {
+      fail(e.mark, "", "invalid YAML: " + e.msg);
+    }
+    scene_.file = file_;
+    if (!root.IsDefined() || root.IsNull()) {
+      fail(YAML::Mark(), "", "the scene is empty: it needs at least an `organ`");
+    }
+    if (!root.IsMap()) {
+      fail(root.Mark(), "", "expected a mapping with the keys organ, loads, bem, cache, got " + describe(root));
+    }
+    const Fields top = fields(root, "", {"description", "organ", "loads", "bem", "cache"},
+                              {"instruments", "script", "simulation", "output"});
+    if (top.count("description")) string_value(top.at("description").value, "description");
+    const Entry& organ = require(top, "organ", root, "");
+    parse_organ(organ);
+    if (top.count("loads")) parse_loads(top.at("loads").value);
+    if (top.count("bem")) parse_bem(top.at("bem").value);
+    if (top.count("cache")) parse_cache(top.at("cache").value);
+    return std::move(scene_);
+  }
+
+ private:
+  // --- errors ---------------------------------------------------------------------------------------------------
+  std::string where(const YAML::Mark& mark) const {
+    if (mark.is_null() || mark.line < 0) return file_.string();
+    return file_.string() + ":" + std::to_string(mark.line + 1) + ":" + std::to_string(mark.column + 1);
+  }
+
+  [[noreturn]] void fail(const YAML::Mark& mark, const std::string& path, const std::string& what) const {
+    throw Error(where(mark) + ": " + (path.empty() ? "" : path + ": ") + what);
+  }
+
+  // --- generic value readers ------------------------------------------------------------------------------------
+  /// Checks a mapping: only `allowed` keys (reserved ones get "not supported yet"), no duplicates.
+  Fields fields(const YAML::Node& node, const std::string& path, const std::vector<std::string>& allowed,
+                const std::vector<std::string>& reserved = {}) const {
+    if (!node.IsMap()) {
+      fail(node.Mark(), path, "expected a mapping with the keys " + join(allowed) + ", got " + describe(node));
+    }
+    Fields out;
+    for (auto it = node.begin(); it != node.end(); ++it) {
+      const YAML::Node key = it->first;
+      if (!key.IsScalar()) fail(key.Mark(), path, "a key must be a plain name, got " + describe(key));
+      const std::string name = key.Scalar();
+      const std::string full = child_path(path, name);
+      if (std::find(reserved.begin(), reserved.end(), name) != reserved.end()) {
+        fail(key.Mark(), full, "'" + name + "' is not supported yet by this version");
+      }
+      if (std::find(allowed.begin(), allowed.end(), name) == allowed.end()) {
+        fail(key.Mark(), full, "unknown key (expected one of: " + join(allowed) + ")");
+      }
+      const auto found = out.find(name);
+      if (found != out.end()) {
+        fail(key.Mark(), full,
+             "duplicate key (first given at line " + std::to_string(found->second.key.Mark().line + 1) + ")");
+      }
+      out.emplace(name, Entry{key, it->second});
+    }
+    return out;
+  }
+
+  const Entry& require(const Fields& f, const std::string& name, const YAML::Node& parent,
+                       const std::string& path) const {
+    const auto it = f.find(name);
+    if (it == f.end()) fail(parent.Mark(), child_path(path, name), "required field is missing");
+    return it->second;
+  }
+
+  double number(const YAML::Node& node, const std::string& path) const {
+    double value = 0.0;
+    if (!node.IsScalar() || node.Tag() == "!" || !parse_double(node.Scalar(), value)) {
+      fail(node.Mark(), path, "expected a number, got " + describe(node));
+    }
+    if (!std::isfinite(value)) fail(node.Mark(), path, "must be a finite number, got " + describe(node));
+    return value;
+  }
+
+  int integer(const YAML::Node& node, const std::string& path) const {
+    double value = 0.0;
+    if (!node.IsScalar() || node.Tag() == "!" || !parse_double(node.Scalar(), value) || !std::isfinite(value) ||
+        value != std::floor(value) || std::fabs(value) > 1.0e9) {
+      fail(node.Mark(), path, "expected an integer, got " + describe(node));
+    }
+    return static_cast<int>(value);
+  }
+
+  std::string string_value(const YAML::Node& node, const std::string& path) const {
+    if (!node.IsScalar() || node.Scalar().empty()) fail(node.Mark(), path, "expected a text, got " + describe(node));
+    return node.Scalar();
+  }
+
+  Eigen::Vector3d vec3(const YAML::Node& node, const std::string& path) const {
+    if (!node.IsSequence() || node.size() != 3) {
+      fail(node.Mark(), path,
+           "expected a list of 3 numbers, got " +
+               (node.IsSequence() ? "a list of " + std::to_string(node.size()) : describe(node)));
+    }
+    Eigen::Vector3d v;
+    for (std::size_t i = 0; i < 3; ++i) v[static_cast<Eigen::Index>(i)] = number(node[i], index_path(path, i));
+    return v;
+  }
+
+  fs::path resolve(const std::string& relative) const { return (dir_ / fs::path(relative)).lexically_normal(); }
+
+  std::string mesh_extent() const {
+    const auto& v = scene_.spec.mesh.vertices;
+    const Eigen::RowVector3d lo = v.colwise().minCoeff();
+    const Eigen::RowVector3d hi = v.colwise().maxCoeff();
+    return "x [" + format_g(lo.x()) + ", " + format_g(hi.x()) + "], y [" + format_g(lo.y()) + ", " +
+           format_g(hi.y()) + "], z [" + format_g(lo.z()) + ", " + format_g(hi.z()) + "]";
+  }
+
+  // --- regions --------------------------------------------------------------------------------------------------
+  /// A region: one selector mapping, or a list of them (their union).
+  Region region(const YAML::Node& node, const std::string& path) const {
+    if (node.IsSequence()) {
+      if (node.size() == 0) fail(node.Mark(), path, "an empty list of regions selects nothing");
+      Region out;
+      out.kind = Region::Kind::kUnion;
+      for (std::size_t i = 0; i < node.size(); ++i) out.children.push_back(selector(node[i], index_path(path, i)));
+      return out;
+    }
+    return selector(node, path);
+  }
+
+  Region selector(const YAML::Node& node, const std::string& path) const {
+    if (!node.IsMap()) {
+      fail(node.Mark(), path,
+           std::string("expected a region (a mapping with one of ") + kRegionKeys + ") or a list of regions, got " +
+               describe(node));
+    }
+    const Fields f = fields(node, path, {"box", "sphere", "half_space", "vertices", "not"});
+    if (f.size() != 1) {
+      fail(node.Mark(), path,
+           std::string("a region needs exactly one of ") + kRegionKeys + " (got " + std::to_string(f.size()) + ")");
+    }
+    const std::string& kind = f.begin()->first;
+    const YAML::Node& value = f.begin()->second.value;
+    const std::string sub = child_path(path, kind);
+    Region out;
+    if (kind == "box") {
+      const Fields g = fields(value, sub, {"min", "max"});
+      out.kind = Region::Kind::kBox;
+      out.a = vec3(require(g, "min", value, sub).value, child_path(sub, "min"));
+      const YAML::Node& max = require(g, "max", value, sub).value;
+      out.b = vec3(max, child_path(sub, "max"));
+      if ((out.b.array() < out.a.array()).any()) {
+        fail(max.Mark(), child_path(sub, "max"), "must not be below box.min in any coordinate");
+      }
+    } else if (kind == "sphere") {
+      const Fields g = fields(value, sub, {"center", "radius"});
+      out.kind = Region::Kind::kSphere;
+      out.a = vec3(require(g, "center", value, sub).value, child_path(sub, "center"));
+      const YAML::Node& radius = require(g, "radius", value, sub).value;
+      out.radius = number(radius, child_path(sub, "radius"));
+      if (!(out.radius > 0.0)) fail(radius.Mark(), child_path(sub, "radius"), "must be > 0 m, got " + describe(radius));
+    } else if (kind == "half_space") {
+      const Fields g = fields(value, sub, {"point", "normal"});
+      out.kind = Region::Kind::kHalfSpace;
+      out.a = vec3(require(g, "point", value, sub).value, child_path(sub, "point"));
+      const YAML::Node& normal = require(g, "normal", value, sub).value;
+      out.b = vec3(normal, child_path(sub, "normal"));
+      if (!(out.b.norm() > 0.0)) fail(normal.Mark(), child_path(sub, "normal"), "must not be the zero vector");
+    } else if (kind == "vertices") {
+      out.kind = Region::Kind::kVertices;
+      out.vertex_ids = vertex_list(value, sub);
+    } else {  // not
+      out.kind = Region::Kind::kNot;
+      out.children.push_back(region(value, sub));
+    }
+    return out;
+  }
+
+  /// Reads a vertex-list file: one zero-based index per line; blank lines and `#` comments allowed.
+  std::vector<int> vertex_list(const YAML::Node& node, const std::string& path) const {
+    const std::string name = string_value(node, path);
+    const fs::path file = resolve(name);
+    std::ifstream in(file, std::ios::binary);
+    if (!in) fail(node.Mark(), path, "cannot read the vertex list '" + file.string() + "'");
+    const long long count = scene_.spec.mesh.vertices.rows();
+    std::vector<int> ids;
+    std::string line;
+    int line_number = 0;
+    while (std::getline(in, line)) {
+      ++line_number;
+      const std::size_t hash = line.find('#');
+      std::string text = hash == std::string::npos ? line : line.substr(0, hash);
+      const std::size_t first = text.find_first_not_of(" \t\r");
+      if (first == std::string::npos) continue;
+      const std::size_t last = text.find_last_not_of(" \t\r");
+      text = text.substr(first, last - first + 1);
+      const std::string at = file.string() + ":" + std::to_string(line_number) + ": " + path + ": ";
+      long long id = 0;
+      const auto result = std::from_chars(text.data(), text.data() + text.size(), id);
+      if (result.ec != std::errc() || result.ptr != text.data() + text.size()) {
+        throw Error(at + "expected one zero-based vertex index, got '" + text + "'");
+      }
+      if (id < 0 || id >= count) {
+        throw Error(at + "vertex index " + text + " is out of range (the mesh has " + std::to_string(count) +
+                    " vertices: 0.." + std::to_string(count - 1) + ")");
+      }
+      ids.push_back(static_cast<int>(id));
+    }
+    std::sort(ids.begin(), ids.end());
+    ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
+    return ids;
+  }
+
+  /// Errors if the region (each element of a list) selects no vertex; returns the #V flags.
+  std::vector<char> vertices_of(const Region& r, const YAML::Node& node, const std::string& path) const {
+    const auto check = [&](const Region& part, const YAML::Node& at, const std::string& at_path) {
+      const std::vector<char> flags = select_vertices(part, scene_.spec.mesh);
+      if (std::find(flags.begin(), flags.end(), 1) == flags.end()) {
+        fail(at.Mark(), at_path, "selects no vertex (the mesh spans " + mesh_extent() + ")");
+      }
+    };
+    if (node.IsSequence()) {
+      for (std::size_t i = 0; i < r.children.size(); ++i) check(r.children[i], node[i], index_path(path, i));
+    } else {
+      check(r, node, path);
+    }
+    return select_vertices(r, scene_.spec.mesh);
+  }
+
+  /// Errors if the region (each element of a list) selects no triangle; returns the #F flags.
+  std::vector<char> triangles_of(const Region& r, const YAML::Node& node, const std::string& path) const {
+    const auto check = [&](const Region& part, const YAML::Node& at, const std::string& at_path) {
+      const std::vector<char> flags = select_triangles(part, scene_.spec.mesh);
+      if (std::find(flags.begin(), flags.end(), 1) == flags.end()) {
+        fail(at.Mark(), at_path,
+             "selects no triangle (a load acts on the triangles whose centroid lies inside; the mesh spans " +
+                 mesh_extent() + ")");
+      }
+    };
+    if (node.IsSequence()) {
+      for (std::size_t i = 0; i < r.children.size(); ++i) check(r.children[i], node[i], index_path(path, i));
+    } else {
+      check(r, node, path);
+    }
+    return select_triangles(r, scene_.spec.mesh);
+  }
+
+  // --- organ ----------------------------------------------------------------------------------------------------
+  void parse_organ(const Entry& organ) {
+    const YAML::Node& node = organ.value;
+    const Fields f = fields(node, "organ", {"mesh", "mesh_scale", "material", "fixed", "displaced", "loadable"});
+    const Entry& mesh = require(f, "mesh", node, "organ");
+    parse_mesh(mesh.value, f.count("mesh_scale") ? &f.at("mesh_scale").value : nullptr);
+    parse_material(require(f, "material", node, "organ").value);
+
+    OrganModelSpec& spec = scene_.spec;
+    const std::size_t v_count = static_cast<std::size_t>(spec.mesh.vertices.rows());
+    spec.bc.fixed.assign(v_count, 0);
+    if (f.count("fixed")) {
+      const YAML::Node& value = f.at("fixed").value;
+      const std::vector<char> flags = vertices_of(region(value, "organ.fixed"), value, "organ.fixed");
+      for (std::size_t v = 0; v < v_count; ++v) spec.bc.fixed[v] = flags[v];
+    }
+    if (f.count("displaced")) parse_displaced(f.at("displaced").value);
+    const long long fixed_count = std::count(spec.bc.fixed.begin(), spec.bc.fixed.end(), 1);
+    if (fixed_count == 0) {
+      fail(organ.key.Mark(), "organ",
+           "no vertex has a prescribed displacement (the body can move freely): add a `fixed` region");
+    }
+    if (fixed_count == static_cast<long long>(v_count)) {
+      const Entry& where_fixed = f.count("fixed") ? f.at("fixed") : f.at("displaced");
+      fail(where_fixed.value.Mark(), "organ." + where_fixed.key.Scalar(),
+           "every vertex of the mesh has a prescribed displacement: leave some free");
+    }
+
+    spec.loadable.assign(v_count, 0);
+    if (f.count("loadable") && !(f.at("loadable").value.IsScalar() && f.at("loadable").value.Scalar() == "all")) {
+      const YAML::Node& value = f.at("loadable").value;
+      if (value.IsScalar() || value.IsNull()) {
+        fail(value.Mark(), "organ.loadable", "expected `all` or a region, got " + describe(value));
+      }
+      const std::vector<char> flags = vertices_of(region(value, "organ.loadable"), value, "organ.loadable");
+      bool any = false;
+      for (std::size_t v = 0; v < v_count; ++v) {
+        spec.loadable[v] = flags[v] && !spec.bc.fixed[v] ? 1 : 0;
+        any = any || spec.loadable[v];
+      }
+      if (!any) fail(value.Mark(), "organ.loadable", "selects only fixed vertices: a load needs free vertices");
+    } else {
+      for (std::size_t v = 0; v < v_count; ++v) spec.loadable[v] = spec.bc.fixed[v] ? 0 : 1;
+    }
+  }
+
+  void parse_mesh(const YAML::Node& node, const YAML::Node* scale_node) {
+    double scale = 1.0;
+    if (scale_node != nullptr) {
+      scale = number(*scale_node, "organ.mesh_scale");
+      if (!(scale > 0.0)) fail(scale_node->Mark(), "organ.mesh_scale", "must be > 0, got " + describe(*scale_node));
+    }
+    if (node.IsScalar() && !node.IsNull()) {
+      const fs::path file = resolve(node.Scalar());
+      scene_.mesh_source = file.string();
+      try {
+        scene_.spec.mesh = load_mesh(file, scale, &scene_.warnings);
+      } catch (const Error& e) {
+        fail(node.Mark(), "organ.mesh", e.what());
+      }
+    } else if (node.IsMap()) {
+      if (scale_node != nullptr) {
+        fail(scale_node->Mark(), "organ.mesh_scale",
+             "only applies to a mesh file (generator lengths are in metres)");
+      }
+      MeshRecipe recipe;
+      bool has_kind = false;
+      std::map<std::string, int> seen;
+      for (auto it = node.begin(); it != node.end(); ++it) {
+        const YAML::Node key = it->first;
+        const YAML::Node value = it->second;
+        if (!key.IsScalar()) fail(key.Mark(), "organ.mesh", "a key must be a plain name, got " + describe(key));
+        const std::string name = key.Scalar();
+        const std::string path = child_path("organ.mesh", name);
+        if (seen.count(name)) {
+          fail(key.Mark(), path, "duplicate key (first given at line " + std::to_string(seen[name]) + ")");
+        }
+        seen[name] = key.Mark().line + 1;
+        if (name == "generate") {
+          recipe.kind = string_value(value, path);
+          has_kind = true;
+        } else if (value.IsSequence()) {
+          std::vector<double> values;
+          for (std::size_t i = 0; i < value.size(); ++i) values.push_back(number(value[i], index_path(path, i)));
+          recipe.params[name] = values;
+        } else if (value.IsScalar()) {
+          recipe.params[name] = {number(value, path)};
+        } else {
+          fail(value.Mark(), path, "expected a number or a list of numbers, got " + describe(value));
+        }
+      }
+      if (!has_kind) {
+        fail(node.Mark(), "organ.mesh.generate",
+             "required field is missing (write `mesh: {generate: KIND, ...}` or `mesh: FILE`)");
+      }
+      scene_.mesh_source = "generate: " + recipe.kind;
+      try {
+        scene_.spec.mesh = generate_mesh(recipe);
+      } catch (const Error& e) {
+        fail(node.Mark(), "organ.mesh", e.what());
+      }
+    } else {
+      fail(node.Mark(), "organ.mesh",
+           "expected a mesh file path or `{generate: KIND, ...}`, got " + describe(node));
+    }
+    if (scene_.spec.mesh.vertices.rows() == 0 || scene_.spec.mesh.triangles.rows() == 0) {
+      fail(node.Mark(), "organ.mesh", "the mesh is empty");
+    }
+  }
+
+  void parse_material(const YAML::Node& node) {
+    const Fields f = fields(node, "organ.material", {"shear_modulus", "poisson_ratio"});
+    Material& m = scene_.spec.material;
+    const YAML::Node& g = require(f, "shear_modulus", node, "organ.material").value;
+    m.shear_modulus = number(g, "organ.material.shear_modulus");
+    if (!(m.shear_modulus > 0.0)) fail(g.Mark(), "organ.material.shear_modulus", "must be > 0 Pa, got " + describe(g));
+    const YAML::Node& nu = require(f, "poisson_ratio", node, "organ.material").value;
+    m.poisson_ratio = number(nu, "organ.material.poisson_ratio");
+    if (!(m.poisson_ratio > -1.0 && m.poisson_ratio <= 0.5)) {
+      fail(nu.Mark(), "organ.material.poisson_ratio", "must be in (-1, 0.5], got " + describe(nu));
+    }
+    try {
+      validate_material(m);
+    } catch (const Error& e) {
+      fail(node.Mark(), "organ.material", e.what());
+    }
+  }
+
+  void parse_displaced(const YAML::Node& node) {
+    if (!node.IsSequence() && !node.IsMap()) {
+      fail(node.Mark(), "organ.displaced",
+           "expected a list of {region: ..., displacement: [x, y, z]}, got " + describe(node));
+    }
+    OrganModelSpec& spec = scene_.spec;
+    const Eigen::Index v_count = spec.mesh.vertices.rows();
+    spec.bc.displacement = Vertices::Zero(v_count, 3);
+    const std::size_t count = node.IsSequence() ? node.size() : 1;
+    for (std::size_t i = 0; i < count; ++i) {
+      const YAML::Node item = node.IsSequence() ? node[i] : node;
+      const std::string path = node.IsSequence() ? index_path("organ.displaced", i) : "organ.displaced";
+      const Fields f = fields(item, path, {"region", "displacement"});
+      const YAML::Node& region_node = require(f, "region", item, path).value;
+      const Region r = region(region_node, child_path(path, "region"));
+      const Eigen::Vector3d u = vec3(require(f, "displacement", item, path).value, child_path(path, "displacement"));
+      const std::vector<char> flags = vertices_of(r, region_node, child_path(path, "region"));
+      for (Eigen::Index v = 0; v < v_count; ++v) {
+        if (!flags[static_cast<std::size_t>(v)]) continue;
+        spec.bc.fixed[static_cast<std::size_t>(v)] = 1;
+        spec.bc.displacement.row(v) = u.transpose();
+      }
+    }
+  }
+
+  // --- loads ----------------------------------------------------------------------------------------------------
+  static bool good_folder_name(const std::string& name) {
+    if (name.empty() || name.size() > 100 || name == "." || name == "..") return false;
+    if (name.front() == '-' || name.front() == '.') return false;
+    return std::all_of(name.begin(), name.end(), [](char c) {
+      return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '_' || c == '-' ||
+             c == '.';
+    });
+  }
+
+  void parse_loads(const YAML::Node& node) {
+    if (node.IsNull()) return;
+    if (!node.IsSequence()) {
+      fail(node.Mark(), "loads", "expected a list of load cases ({name, traction and/or pressure, region}), got " +
+                                     describe(node));
+    }
+    OrganModelSpec& spec = scene_.spec;
+    const Eigen::Index f_count = spec.mesh.triangles.rows();
+    std::map<std::string, std::size_t> names;
+    for (std::size_t i = 0; i < node.size(); ++i) {
+      const YAML::Node item = node[i];
+      const std::string path = index_path("loads", i);
+      const Fields f = fields(item, path, {"name", "traction", "pressure", "region"});
+      const YAML::Node& name_node = require(f, "name", item, path).value;
+      SurfaceLoad load;
+      load.name = string_value(name_node, child_path(path, "name"));
+      if (!good_folder_name(load.name)) {
+        fail(name_node.Mark(), child_path(path, "name"),
+             "'" + load.name +
+                 "' is not usable as a folder name (use letters, digits, '_', '-', '.'; not starting with '.' or '-')");
+      }
+      if (names.count(load.name)) {
+        fail(name_node.Mark(), child_path(path, "name"),
+             "duplicate load name '" + load.name + "' (also " + index_path("loads", names[load.name]) + ")");
+      }
+      names[load.name] = i;
+      if (!f.count("traction") && !f.count("pressure")) {
+        fail(item.Mark(), path, "a load case needs a `traction` and/or a `pressure`");
+      }
+      Eigen::Vector3d traction = Eigen::Vector3d::Zero();
+      double pressure = 0.0;
+      if (f.count("traction")) traction = vec3(f.at("traction").value, child_path(path, "traction"));
+      if (f.count("pressure")) pressure = number(f.at("pressure").value, child_path(path, "pressure"));
+      const YAML::Node& region_node = require(f, "region", item, path).value;
+      const std::string region_path = child_path(path, "region");
+      const std::vector<char> flags = triangles_of(region(region_node, region_path), region_node, region_path);
+      load.traction = Eigen::Matrix<double, Eigen::Dynamic, 3>::Zero(f_count, 3);
+      load.pressure = Eigen::VectorXd::Zero(f_count);
+      std::set<int> outside;
+      for (Eigen::Index t = 0; t < f_count; ++t) {
+        if (!flags[static_cast<std::size_t>(t)]) continue;
+        load.traction.row(t) = traction.transpose();
+        load.pressure[t] = pressure;
+        for (int k = 0; k < 3; ++k) {
+          const int v = spec.mesh.triangles(t, k);
+          if (!spec.bc.fixed[static_cast<std::size_t>(v)] && !spec.loadable[static_cast<std::size_t>(v)]) {
+            outside.insert(v);
+          }
+        }
+      }
+      if (!outside.empty()) {
+        scene_.warnings.push_back(where(region_node.Mark()) + ": " + region_path + ": load '" + load.name +
+                                  "' touches " + std::to_string(outside.size()) +
+                                  " free vertices outside organ.loadable (solve_static_by_basis will refuse it)");
+      }
+      spec.loads.push_back(std::move(load));
+    }
+  }
+
+  // --- numerics, cache ------------------------------------------------------------------------------------------
+  void parse_bem(const YAML::Node& node) {
+    ModelOptions& options = scene_.spec.options;
+    const Fields f = fields(node, "bem", {"feature_angle", "threads", "quadrature"});
+    if (f.count("feature_angle")) {
+      const YAML::Node& value = f.at("feature_angle").value;
+      options.feature_angle_deg = number(value, "bem.feature_angle");
+      if (!(options.feature_angle_deg > 0.0 && options.feature_angle_deg <= 180.0)) {
+        fail(value.Mark(), "bem.feature_angle", "must be in (0, 180] degrees, got " + describe(value));
+      }
+    }
+    if (f.count("threads")) {
+      const YAML::Node& value = f.at("threads").value;
+      options.threads = integer(value, "bem.threads");
+      if (options.threads < 0) fail(value.Mark(), "bem.threads", "must be >= 0 (0 = all cores), got " + describe(value));
+    }
+    if (f.count("quadrature")) {
+      const YAML::Node& q = f.at("quadrature").value;
+      const Fields g = fields(q, "bem.quadrature",
+                              {"near_order", "far_order", "far_ratio", "subdivide_ratio", "max_depth", "singular_order"});
+      QuadratureOptions& o = options.quadrature;
+      const auto get_int = [&](const char* name, int& out) {
+        if (g.count(name)) out = integer(g.at(name).value, child_path("bem.quadrature", name));
+      };
+      const auto get_double = [&](const char* name, double& out) {
+        if (g.count(name)) out = number(g.at(name).value, child_path("bem.quadrature", name));
+      };
+      get_int("near_order", o.near_order);
+      get_int("far_order", o.far_order);
+      get_double("far_ratio", o.far_ratio);
+      get_double("subdivide_ratio", o.subdivide_ratio);
+      get_int("max_depth", o.max_depth);
+      get_int("singular_order", o.singular_order);
+      try {
+        validate_quadrature(o);
+      } catch (const Error& e) {
+        fail(q.Mark(), "bem.quadrature", e.what());
+      }
+    }
+  }
+
+  void parse_cache(const YAML::Node& node) {
+    if (!node.IsScalar() || node.Scalar().empty()) {
+      fail(node.Mark(), "cache", "expected true, false or a file path, got " + describe(node));
+    }
+    bool flag = false;
+    if (node.Tag() != "!" && YAML::convert<bool>::decode(node, flag)) {
+      if (flag) {
+        fs::path stem = file_.stem();
+        scene_.cache_file = (dir_ / (stem.string() + ".obemcache")).lexically_normal();
+      }
+      return;
+    }
+    scene_.cache_file = resolve(node.Scalar());
+  }
+
+  fs::path file_;
+  fs::path dir_;
+  Scene scene_;
+};
+
+}  // namespace
+
+Scene parse_scene(const std::string& text, const fs::path& file) { return Parser(file).parse(text); }
+
+Scene load_scene(const fs::path& file) {
+  std::ifstream in(file, std::ios::binary);
+  if (!in) throw Error(file.string() + ": cannot open the scene file");
+  std::ostringstream text;
+  text << in.rdbuf();
+  if (in.bad()) throw Error(file.string() + ": cannot read the scene file");
+  return parse_scene(text.str(), file);
+}
+
+}  // namespace organbem

@@ -1,0 +1,195 @@
+// The `organbem` command line, run as a process: help, mesh, check-mesh, solve, run, and error exit codes.
+#include <gtest/gtest.h>
+
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+namespace {
+namespace fs = std::filesystem;
+
+std::string read_text(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::ostringstream text;
+  text << in.rdbuf();
+  return text.str();
+}
+
+std::string quoted(const fs::path& path) { return "'" + path.string() + "'"; }
+
+// 4 x 4 x 2 box: 66 vertices, 128 triangles; a patch on the top and a pressure on the +x end.
+const char* const kTinyScene = R"(organ:
+  mesh: {generate: box, size: [0.1, 0.1, 0.05], divisions: [4, 4, 2]}
+  material: {shear_modulus: 1.0e4, poisson_ratio: 0.45}
+  fixed: [{box: {min: [-1, -1, -1], max: [1, 1, 0.0005]}}]
+loads:
+  - name: patch
+    traction: [0, 0, -1000]
+    region: {box: {min: [-0.026, -0.026, 0.049], max: [0.026, 0.026, 0.051]}}
+  - name: squeeze
+    pressure: 500
+    region: [{half_space: {point: [0.04, 0, 0], normal: [1, 0, 0]}}]
+)";
+
+class Cli : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+    dir_ = fs::temp_directory_path() /
+           ("organbem_cli_" + std::string(info->name()) + "_" + std::to_string(static_cast<long>(::getpid())));
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+
+  /// Runs `organbem ARGS` (shell syntax) in `cwd` (default: the test folder); returns the exit code.
+  int run(const std::string& args, const std::string& env = "", const fs::path& cwd = {}) {
+    const std::string command = "cd " + quoted(cwd.empty() ? dir_ : cwd) + " && " + env + " " +
+                                quoted(ORGANBEM_CLI) + " " + args + " >" + quoted(dir_ / "stdout.txt") + " 2>" +
+                                quoted(dir_ / "stderr.txt");
+    const int status = std::system(command.c_str());
+    out_ = read_text(dir_ / "stdout.txt");
+    err_ = read_text(dir_ / "stderr.txt");
+    if (status == -1 || !WIFEXITED(status)) return -1;  // killed (a crash is a failure)
+    return WEXITSTATUS(status);
+  }
+
+  fs::path write(const std::string& name, const std::string& text) const {
+    const fs::path path = dir_ / name;
+    fs::create_directories(path.parent_path());
+    std::ofstream(path, std::ios::binary) << text;
+    return path;
+  }
+
+  fs::path dir_;
+  std::string out_;
+  std::string err_;
+};
+
+bool contains(const std::string& text, const std::string& part) { return text.find(part) != std::string::npos; }
+
+int count_lines(const std::string& text) {
+  int n = 0;
+  for (char c : text) n += c == '\n' ? 1 : 0;
+  return n;
+}
+
+TEST_F(Cli, HelpTexts) {
+  EXPECT_EQ(run("--help"), 0);
+  EXPECT_TRUE(contains(out_, "solve SCENE")) << out_;
+  EXPECT_TRUE(contains(out_, "check-mesh FILE")) << out_;
+  for (const char* command : {"solve", "run", "check-mesh", "mesh"}) {
+    EXPECT_EQ(run(std::string(command) + " --help"), 0) << command;
+    EXPECT_TRUE(contains(out_, std::string("usage: organbem ") + command)) << out_;
+  }
+  EXPECT_TRUE(contains(out_, "box:")) << out_;  // `mesh --help` lists the generator kinds
+  EXPECT_EQ(run("mesh box --help"), 0);
+  EXPECT_TRUE(contains(out_, "divisions")) << out_;
+}
+
+TEST_F(Cli, WrongCommandLines) {
+  EXPECT_EQ(run(""), 2);
+  EXPECT_EQ(run("frobnicate"), 2);
+  EXPECT_EQ(err_, "organbem: unknown command 'frobnicate' (see organbem --help)\n");
+  EXPECT_EQ(run("solve"), 2);
+  EXPECT_EQ(err_, "organbem solve: missing SCENE (see organbem solve --help)\n");
+  EXPECT_EQ(run("solve a.yaml --fast"), 2);
+  EXPECT_EQ(err_, "organbem solve: unknown option '--fast' (see organbem solve --help)\n");
+  EXPECT_EQ(run("mesh box --size 0.1,abc --out box.obj"), 2);
+  EXPECT_EQ(err_, "organbem mesh: --size: expected a number, got 'abc' (see organbem mesh --help)\n");
+  EXPECT_EQ(run("mesh box"), 2);
+  EXPECT_EQ(run("check-mesh"), 2);
+}
+
+TEST_F(Cli, MeshThenCheckMesh) {
+  ASSERT_EQ(run("mesh box --size 0.1,0.1,0.05 --divisions=4,4,2 --out box.obj"), 0) << err_;
+  EXPECT_TRUE(contains(out_, "66 vertices, 128 triangles")) << out_;
+  ASSERT_TRUE(fs::exists(dir_ / "box.obj"));
+
+  EXPECT_EQ(run("check-mesh box.obj"), 0) << out_ << err_;
+  EXPECT_TRUE(contains(out_, "verdict: OK\n")) << out_;
+  EXPECT_TRUE(contains(out_, "vertices: 66\n")) << out_;
+  EXPECT_TRUE(contains(out_, "triangles: 128\n")) << out_;
+  EXPECT_TRUE(contains(out_, "shells: 1\n")) << out_;
+  EXPECT_TRUE(contains(out_, "self-intersecting pairs: 0\n")) << out_;
+  EXPECT_TRUE(contains(out_, "volume: 0.0005 m^3\n")) << out_;
+  EXPECT_EQ(run("check-mesh box.obj --scale 1000"), 0);
+  EXPECT_TRUE(contains(out_, "volume: 500000 m^3\n")) << out_;
+
+  EXPECT_EQ(run("mesh no_such_kind --out x.obj"), 1);
+  EXPECT_FALSE(err_.empty());
+  EXPECT_EQ(run("check-mesh missing.obj"), 1);
+  EXPECT_FALSE(err_.empty());
+}
+
+TEST_F(Cli, CheckMeshRejectsAnOpenMesh) {
+  // A tetrahedron with one face missing.
+  write("open.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 2 3 4\n");
+  EXPECT_EQ(run("check-mesh open.obj"), 1);
+  EXPECT_TRUE(contains(out_, "verdict: INVALID\n")) << out_;
+  EXPECT_TRUE(contains(out_, "error: ")) << out_;
+}
+
+TEST_F(Cli, SolveWritesResults) {
+  write("scene.yaml", kTinyScene);
+  ASSERT_EQ(run("solve scene.yaml --out results"), 0) << out_ << err_;
+  EXPECT_TRUE(contains(out_, "66 vertices, 128 triangles")) << out_;
+  EXPECT_TRUE(contains(out_, "load 'patch'")) << out_;
+  EXPECT_TRUE(contains(out_, "residual")) << out_;
+  for (const char* load : {"patch", "squeeze"}) {
+    const fs::path csv = dir_ / "results" / load / "displacement.csv";
+    ASSERT_TRUE(fs::exists(csv)) << csv;
+    const std::string text = read_text(csv);
+    EXPECT_EQ(text.substr(0, text.find('\n')), "vertex,x,y,z,ux,uy,uz,tx,ty,tz");
+    EXPECT_EQ(count_lines(text), 67);
+    const std::string vtp = read_text(dir_ / "results" / load / "result.vtp");
+    EXPECT_TRUE(contains(vtp, "NumberOfPoints=\"66\"")) << load;
+    EXPECT_TRUE(contains(vtp, "NumberOfPolys=\"128\"")) << load;
+  }
+  const std::string summary = read_text(dir_ / "results" / "summary.json");
+  EXPECT_TRUE(contains(summary, "\"residual\"")) << summary;
+  EXPECT_TRUE(contains(summary, "\"applied_force\"")) << summary;
+  EXPECT_TRUE(contains(summary, "\"solver\": \"direct\"")) << summary;
+  EXPECT_TRUE(contains(summary, "\"vertices\": 66")) << summary;
+
+  ASSERT_EQ(run("solve scene.yaml --out basis --basis"), 0) << out_ << err_;
+  EXPECT_TRUE(contains(read_text(dir_ / "basis" / "summary.json"), "\"solver\": \"basis\""));
+  EXPECT_EQ(count_lines(read_text(dir_ / "basis" / "patch" / "displacement.csv")), 67);
+}
+
+TEST_F(Cli, SolveUsesTheCache) {
+  write("scene.yaml", std::string(kTinyScene) + "cache: true\n");
+  ASSERT_EQ(run("solve scene.yaml --out first"), 0) << out_ << err_;
+  EXPECT_TRUE(fs::exists(dir_ / "scene.obemcache"));
+  ASSERT_EQ(run("solve scene.yaml --out second"), 0) << out_ << err_;
+  EXPECT_TRUE(contains(out_, "model: loaded from")) << out_;
+  EXPECT_TRUE(contains(read_text(dir_ / "second" / "summary.json"), "\"from_cache\": true"));
+}
+
+TEST_F(Cli, BadSceneFailsWithALocation) {
+  std::string text = kTinyScene;
+  text.replace(text.find("shear_modulus: 1.0e4"), 20, "shear_modulus: soft");
+  write("bad.yaml", text);
+  EXPECT_EQ(run("solve bad.yaml --out results"), 1);
+  EXPECT_EQ(err_, "bad.yaml:3:29: organ.material.shear_modulus: expected a number, got 'soft'\n");
+  EXPECT_FALSE(fs::exists(dir_ / "results"));
+  EXPECT_EQ(run("solve missing.yaml"), 1);
+  EXPECT_EQ(err_, "missing.yaml: cannot open the scene file\n");
+}
+
+TEST_F(Cli, RunFindsTheDemoSceneThroughTheEnvironment) {
+  const fs::path scenes = dir_ / "myscenes";
+  write("myscenes/kidney_static.yaml", kTinyScene);
+  const fs::path work = dir_ / "work";
+  fs::create_directories(work);
+  ASSERT_EQ(run("run", "ORGANBEM_SCENES=" + quoted(scenes), work), 0) << out_ << err_;
+  EXPECT_TRUE(fs::exists(work / "out" / "kidney_static" / "summary.json"));
+  EXPECT_TRUE(fs::exists(work / "out" / "kidney_static" / "patch" / "result.vtp"));
+}
+
+}  // namespace
