@@ -7,7 +7,13 @@
 #include <fstream>
 #include <string>
 
+#include <charconv>
+#include <cmath>
+#include <limits>
+#include <sstream>
+
 #include "organbem/error.hpp"
+#include "organbem/result_io.hpp"
 #include "organbem/scene.hpp"
 
 namespace organbem {
@@ -381,6 +387,184 @@ TEST(SceneFiles, ShippedScenesParse) {
     EXPECT_GT(fixed, 0);
     EXPECT_TRUE(scene.warnings.empty()) << scene.warnings.front();
   }
+}
+
+
+// --- result writers (result_io.hpp) ------------------------------------------------------------------------------
+
+std::string read_text(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::ostringstream text;
+  text << in.rdbuf();
+  return text.str();
+}
+
+/// Two triangles sharing an edge, with awkward numbers.
+SurfaceMesh two_triangles() {
+  SurfaceMesh m;
+  m.vertices.resize(4, 3);
+  m.vertices << 0, 0, 0, 0.1, 0, 0, 0, 1.0 / 3.0, 0, 0.1, 0.1, 1e-300;
+  m.triangles.resize(2, 3);
+  m.triangles << 0, 1, 2, 1, 3, 2;
+  return m;
+}
+
+StaticSolution some_solution() {
+  StaticSolution s;
+  s.name = "case";
+  s.displacement.resize(4, 3);
+  s.traction.resize(4, 3);
+  for (int i = 0; i < 12; ++i) {
+    s.displacement(i / 3, i % 3) = std::sin(1.0 + i) * 1e-3;
+    s.traction(i / 3, i % 3) = std::cos(2.0 + i) * 1e3;
+  }
+  s.applied_force << 0, 0, -2.5;
+  s.reaction_force << 1e-4, 0, 2.4999;
+  s.solve_seconds = 0.125;
+  return s;
+}
+
+/// Whitespace-separated tokens between the opening tag containing `name_attr` and the next </DataArray>.
+std::vector<std::string> data_array(const std::string& xml, const std::string& name_attr) {
+  const std::size_t at = xml.find(name_attr);
+  EXPECT_NE(at, std::string::npos) << name_attr;
+  if (at == std::string::npos) return {};
+  const std::size_t begin = xml.find('>', at) + 1;
+  const std::size_t end = xml.find("</DataArray>", begin);
+  std::istringstream in(xml.substr(begin, end - begin));
+  std::vector<std::string> tokens;
+  for (std::string t; in >> t;) tokens.push_back(t);
+  return tokens;
+}
+
+double to_double(const std::string& text) {
+  double v = 0;
+  const auto r = std::from_chars(text.data(), text.data() + text.size(), v);
+  EXPECT_TRUE(r.ec == std::errc() && r.ptr == text.data() + text.size()) << text;
+  return v;
+}
+
+TEST_F(SceneTest, CsvRoundTripsEveryDouble) {
+  const SurfaceMesh mesh = two_triangles();
+  const StaticSolution s = some_solution();
+  const fs::path file = dir_ / "sub" / "displacement.csv";
+  write_displacement_csv(file, mesh, s);
+  std::istringstream in(read_text(file));
+  std::string line;
+  std::getline(in, line);
+  EXPECT_EQ(line, "vertex,x,y,z,ux,uy,uz,tx,ty,tz");
+  int rows = 0;
+  while (std::getline(in, line)) {
+    std::vector<std::string> cells;
+    std::stringstream cells_in(line);
+    for (std::string c; std::getline(cells_in, c, ',');) cells.push_back(c);
+    ASSERT_EQ(cells.size(), 10u) << line;
+    EXPECT_EQ(cells[0], std::to_string(rows));
+    for (int k = 0; k < 3; ++k) {
+      EXPECT_EQ(to_double(cells[1 + k]), mesh.vertices(rows, k));
+      EXPECT_EQ(to_double(cells[4 + k]), s.displacement(rows, k));
+      EXPECT_EQ(to_double(cells[7 + k]), s.traction(rows, k));
+    }
+    ++rows;
+  }
+  EXPECT_EQ(rows, 4);
+}
+
+TEST_F(SceneTest, VtpParsesBackStructurally) {
+  const SurfaceMesh mesh = two_triangles();
+  const StaticSolution s = some_solution();
+  const fs::path file = dir_ / "result.vtp";
+  write_vtp(file, mesh, s);
+  const std::string xml = read_text(file);
+  EXPECT_EQ(xml.rfind("<?xml version=\"1.0\"?>\n<VTKFile type=\"PolyData\"", 0), 0u);
+  EXPECT_NE(xml.find("<Piece NumberOfPoints=\"4\" NumberOfVerts=\"0\" NumberOfLines=\"0\" NumberOfStrips=\"0\" "
+                     "NumberOfPolys=\"2\">"),
+            std::string::npos);
+  const auto points = data_array(xml, "Name=\"Points\"");
+  const auto displacement = data_array(xml, "Name=\"displacement\"");
+  const auto traction = data_array(xml, "Name=\"traction\"");
+  const auto connectivity = data_array(xml, "Name=\"connectivity\"");
+  const auto offsets = data_array(xml, "Name=\"offsets\"");
+  ASSERT_EQ(points.size(), 12u);
+  ASSERT_EQ(displacement.size(), 12u);
+  ASSERT_EQ(traction.size(), 12u);
+  EXPECT_EQ(connectivity, (std::vector<std::string>{"0", "1", "2", "1", "3", "2"}));
+  EXPECT_EQ(offsets, (std::vector<std::string>{"3", "6"}));
+  for (int i = 0; i < 12; ++i) {
+    EXPECT_EQ(to_double(points[i]), mesh.vertices(i / 3, i % 3));
+    EXPECT_EQ(to_double(displacement[i]), s.displacement(i / 3, i % 3));
+    EXPECT_EQ(to_double(traction[i]), s.traction(i / 3, i % 3));
+  }
+  // Balanced tags.
+  for (const char* tag : {"VTKFile", "PolyData", "Piece", "PointData", "Points", "Polys"}) {
+    EXPECT_NE(xml.find(std::string("<") + tag), std::string::npos) << tag;
+    EXPECT_NE(xml.find(std::string("</") + tag + ">"), std::string::npos) << tag;
+  }
+}
+
+TEST_F(SceneTest, WritersCheckSizes) {
+  StaticSolution s = some_solution();
+  s.displacement.resize(3, 3);
+  EXPECT_THROW(write_displacement_csv(dir_ / "a.csv", two_triangles(), s), Error);
+  EXPECT_THROW(write_vtp(dir_ / "a.vtp", two_triangles(), s), Error);
+  write("file", "not a folder");
+  EXPECT_THROW(write_displacement_csv(dir_ / "file" / "x.csv", two_triangles(), some_solution()), Error);
+}
+
+TEST_F(SceneTest, JsonHelpers) {
+  EXPECT_EQ(json_quote("plain"), "\"plain\"");
+  EXPECT_EQ(json_quote("a\"b\\c\n\t\x01"), "\"a\\\"b\\\\c\\n\\t\\u0001\"");
+  EXPECT_EQ(json_quote("caf\xc3\xa9"), "\"caf\xc3\xa9\"");       // valid UTF-8 is kept
+  EXPECT_EQ(json_quote("bad\xff"), "\"bad\xef\xbf\xbd\"");         // invalid bytes become U+FFFD
+  EXPECT_EQ(json_number(0.1), "0.1");
+  EXPECT_EQ(json_number(-2.5e-300), "-2.5e-300");
+  EXPECT_EQ(json_number(std::numeric_limits<double>::quiet_NaN()), "null");
+  EXPECT_EQ(json_number(std::numeric_limits<double>::infinity()), "null");
+}
+
+TEST_F(SceneTest, SummaryJson) {
+  RunSummary summary;
+  summary.scene = "scenes/\"odd\".yaml";
+  summary.mesh_source = "generate: box";
+  summary.vertices = 4;
+  summary.triangles = 2;
+  summary.timings.assembly_seconds = 1.5;
+  summary.solver = "direct";
+  summary.cache_note = "built: no cache file yet";
+  StaticSolution none = some_solution();
+  none.name = "prescribed_only";
+  none.applied_force.setZero();
+  const fs::path file = dir_ / "summary.json";
+  write_summary_json(file, summary, {some_solution(), none});
+  const std::string json = read_text(file);
+  EXPECT_NE(json.find("\"scene\": \"scenes/\\\"odd\\\".yaml\""), std::string::npos) << json;
+  EXPECT_NE(json.find("\"vertices\": 4, \"triangles\": 2"), std::string::npos) << json;
+  EXPECT_NE(json.find("\"assembly_seconds\": 1.5"), std::string::npos) << json;
+  EXPECT_NE(json.find("\"note\": \"built: no cache file yet\""), std::string::npos) << json;
+  EXPECT_NE(json.find("\"applied_force\": [0, 0, -2.5]"), std::string::npos) << json;
+  EXPECT_NE(json.find("\"solve_seconds\": 0.125"), std::string::npos) << json;
+  EXPECT_NE(json.find("\"residual\": ["), std::string::npos) << json;
+  EXPECT_NE(json.find("\"relative_residual\": null"), std::string::npos) << json;  // no applied force
+  EXPECT_TRUE(std::isnan(relative_residual(none)));
+  // Brackets and braces balance outside strings.
+  int depth = 0;
+  bool in_string = false;
+  for (std::size_t i = 0; i < json.size(); ++i) {
+    const char c = json[i];
+    if (in_string) {
+      if (c == '\\') ++i;
+      else if (c == '"') in_string = false;
+    } else if (c == '"') {
+      in_string = true;
+    } else if (c == '{' || c == '[') {
+      ++depth;
+    } else if (c == '}' || c == ']') {
+      --depth;
+      EXPECT_GE(depth, 0);
+    }
+  }
+  EXPECT_EQ(depth, 0);
+  EXPECT_FALSE(in_string);
 }
 
 }  // namespace
