@@ -454,7 +454,7 @@ SurfaceMesh make_kidney(const Params& p) {
   // Poles on the long x axis; elliptic cross-sections in y-z whose centres are shifted toward +y in the middle
   // (bean bend, concave side -y) and dented on the -y side near the middle (hilum).
   const double a = 0.055, b = 0.03, cz = 0.025;
-  const double bend = 0.22, dent = 0.32, sigma_u = 0.28, sigma_phi = 0.75;
+  const double bend = 0.22, dent = 0.4, sigma_u = 0.28, sigma_phi = 0.75;
   const int rings = 38, segments = 34;
   auto width = [](double u) { return std::sqrt(std::max(0.0, 1.0 - u * u)); };
   const std::vector<double> tk = arc_length_params(rings, [&](double t) {
