@@ -20,17 +20,20 @@ struct MeshCheck {
   double volume = 0.0;                 ///< Enclosed signed volume (m^3).
   double worst_aspect_ratio = 0.0;     ///< Largest longest-edge / shortest-altitude ratio.
   double smallest_angle_deg = 0.0;     ///< Smallest triangle angle (degrees).
-  int self_intersecting_pairs = 0;     ///< Pairs of non-adjacent triangles that cross each other.
+  int self_intersecting_pairs = 0;     ///< Pairs of triangles sharing no vertex whose interiors cross (coplanar overlaps not counted).
   std::vector<std::string> errors;     ///< Problems that make the mesh unusable (each names a triangle/edge/vertex).
   std::vector<std::string> warnings;   ///< Problems tolerated (e.g. self-intersections).
   /// True if the mesh can be used by the BEM.
   bool ok() const { return errors.empty(); }
 };
 
-/// Computes the verdict and statistics; never throws.
+/// Computes the verdict and statistics; never throws. Shells are edge-connected triangle sets numbered by their first
+/// triangle; a closed shell nested inside an odd number of other closed shells is a cavity and must face inward.
 MeshCheck check_mesh(const SurfaceMesh& mesh);
 
-/// Makes orientation consistent per shell and outward (global flips); appends what it did to `repairs`.
+/// Makes orientation consistent per shell (propagation across manifold edges, flipping the minority) and outward
+/// (global flip of a closed shell: outer shells outward, cavity shells inward); appends what it did to `repairs`,
+/// e.g. "flipped all 960 triangles of shell 0 to face outward". Vertices are never changed.
 SurfaceMesh repair_orientation(const SurfaceMesh& mesh, std::vector<std::string>* repairs);
 
 }  // namespace organbem

@@ -14,7 +14,10 @@ struct MeshRecipe {
   std::map<std::string, std::vector<double>> params;    ///< Parameter name -> values (lengths in m).
 };
 
-/// Builds the mesh; throws Error naming the kind and the unknown / out-of-range parameter.
+/// Builds the mesh (deterministic, bit-identical across runs); throws Error naming the kind and the unknown /
+/// out-of-range parameter, e.g. "box: unknown parameter 'sise' (expected size, divisions, grade_toward, grading)".
+/// Parameters and defaults of each kind: mesh_generator_help(kind). tissue, tumor and kidney have the paper's
+/// Table 1 sizes (230/456, 482/960, 1294/2584 vertices/triangles).
 SurfaceMesh generate_mesh(const MeshRecipe& recipe);
 
 /// Names of the generator kinds, for help texts.
