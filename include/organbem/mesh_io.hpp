@@ -10,8 +10,11 @@ namespace organbem {
 
 /// Loads, welds (across sub-meshes, normals dropped), scales, validates and safely repairs a mesh.
 ///
-/// Vertex order is the file's own for OBJ, PLY and OFF. Throws Error starting with the file path if the file
-/// cannot be read or the mesh is not a valid closed surface; `warnings` (optional) receives what was repaired.
+/// Vertex order is the file's own for OBJ, PLY and OFF (vertices unused by any triangle, or repeating an earlier
+/// vertex's exact position, are left out and reported in `warnings`); first-occurrence order for STL and glTF.
+/// `scale` multiplies the coordinates (0.001 for a mm file). Throws Error starting with "<path>: " if the file cannot
+/// be read or the mesh is not a valid closed surface after repair_orientation; `warnings` (optional) receives what
+/// was repaired and check_mesh's warnings (e.g. self-intersecting triangle pairs).
 SurfaceMesh load_mesh(const std::filesystem::path& file, double scale = 1.0,
                       std::vector<std::string>* warnings = nullptr);
 
