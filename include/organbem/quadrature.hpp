@@ -8,8 +8,8 @@ namespace organbem {
 
 /// Quadrature settings; all part of a model's cache key.
 struct QuadratureOptions {
-  int near_order = 4;             ///< Gauss-Legendre points per direction of the collapsed rule for near elements (1..10).
-  int far_order = 2;              ///< Points per direction for elements farther than far_ratio sizes (1..10).
+  int near_order = 4;             ///< Gauss-Legendre points per direction of the collapsed rule for near elements (1..20).
+  int far_order = 2;              ///< Points per direction for elements farther than far_ratio sizes (1..20).
   double far_ratio = 4.0;         ///< distance / element size above which far_order is used.
   double subdivide_ratio = 1.5;   ///< distance / size below which an element is split in four.
   int max_depth = 7;              ///< Maximum number of subdivision levels.
@@ -22,13 +22,13 @@ struct TriangleRule {
   std::vector<double> weights;          ///< Sum to 1/2 (area of the reference triangle).
 };
 
-/// Collapsed (Duffy) Gauss-Legendre rule with n*n points, exact for polynomials of degree 2n-2; throws Error if n not in 1..10.
+/// Collapsed (Duffy) Gauss-Legendre rule with n*n points, exact for polynomials of degree 2n-2; throws Error if n not in 1..20.
 TriangleRule collapsed_gauss_rule(int n);
 
 /// Duffy rule for a 1/r singularity at reference vertex (0,0): n*n points, weights include the Duffy Jacobian.
 TriangleRule duffy_rule(int n);
 
-/// Gauss-Legendre nodes and weights on [0, 1]; throws Error if n not in 1..10.
+/// Gauss-Legendre nodes and weights on [0, 1]; throws Error if n not in 1..20.
 void gauss_legendre_01(int n, std::vector<double>& nodes, std::vector<double>& weights);
 
 /// Throws Error naming the field if a setting is out of range.

@@ -6,7 +6,7 @@
 
 namespace organbem {
 
-ScaledGeometry make_scaled_geometry(const SurfaceMesh& mesh, double length_scale) {
+ScaledGeometry make_scaled_geometry(const SurfaceMesh& mesh, double length_scale, const IntegrationRules& rules) {
   ScaledGeometry geo;
   geo.mesh.vertices = mesh.vertices / length_scale;
   geo.mesh.triangles = mesh.triangles;
@@ -15,6 +15,7 @@ ScaledGeometry make_scaled_geometry(const SurfaceMesh& mesh, double length_scale
   for (Eigen::Index t = 0; t < mesh.triangles.rows(); ++t)
     geo.elements.push_back(make_element(V.row(mesh.triangles(t, 0)).transpose(), V.row(mesh.triangles(t, 1)).transpose(),
                                         V.row(mesh.triangles(t, 2)).transpose()));
+  for (ElementGeometry& e : geo.elements) prepare_element(e, rules);
   return geo;
 }
 

@@ -23,8 +23,8 @@ struct ScaledGeometry {
   std::vector<ElementGeometry> elements; ///< Per triangle.
 };
 
-/// Builds the scaled geometry.
-ScaledGeometry make_scaled_geometry(const SurfaceMesh& mesh, double length_scale);
+/// Builds the scaled geometry with the rules mapped onto every element.
+ScaledGeometry make_scaled_geometry(const SurfaceMesh& mesh, double length_scale, const IntegrationRules& rules);
 
 /// System matrix, basis right-hand sides and the prescribed-displacement right-hand side.
 struct AssembledSystem {

@@ -1,5 +1,6 @@
 #include "bem_integrals.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <numbers>
@@ -28,6 +29,20 @@ ElementGeometry make_element(const Eigen::Vector3d& a, const Eigen::Vector3d& b,
   return e;
 }
 
+void prepare_element(ElementGeometry& e, const IntegrationRules& rules) {
+  auto map = [&](const TriangleRule& rule, std::vector<QuadPoint>& pts) {
+    pts.clear();
+    for (size_t q = 0; q < rule.points.size(); ++q) {
+      const double l1 = rule.points[q][0], l2 = rule.points[q][1], l0 = 1.0 - l1 - l2;
+      const Eigen::Vector3d y = l0 * e.p[0] + l1 * e.p[1] + l2 * e.p[2];
+      const double w = rule.weights[q] * 2.0 * e.area;
+      pts.push_back({{y[0], y[1], y[2]}, {w * l0, w * l1, w * l2, 0.0}});
+    }
+  };
+  map(rules.far_rule, e.far_points);
+  map(rules.near_rule, e.near_points);
+}
+
 namespace {
 
 struct KernelConstants {
@@ -39,51 +54,102 @@ struct KernelConstants {
         b(3.0 - 4.0 * nu) {}
 };
 
-// Accumulates w * N_k * kernel at one point; beta are the parent barycentrics of y, shift is subtracted from N_k for h.
+// Kernel moments over a set of points, vectorised over the three corners (4 lanes, the last one padding).
+// With r = y - x and rr = r^ r^T the element integrals are
+//   g_c = cu sum wN_c / r ((3-4nu) I + rr),
+//   h_c = cp sum wNh_c / r^2 [drdn ((1-2nu) I + 3 rr) - (1-2nu)(r^ n^T - n r^T)],
+// so 17 scalar moments per corner suffice; `wnh` differs from the points' wn by the singular shift N_c(x).
 template <bool WithH>
-inline void accumulate(const KernelConstants& kc, const Eigen::Vector3d& x, const Eigen::Vector3d& y,
-                       const Eigen::Vector3d& n, double w, const double beta[3], const double shift[3],
-                       ElementIntegrals& out) {
-  const double dx = y[0] - x[0], dy = y[1] - x[1], dz = y[2] - x[2];
-  const double r2 = dx * dx + dy * dy + dz * dz;
-  const double r = std::sqrt(r2);
-  const double ir = 1.0 / r;
-  const double rh[3] = {dx * ir, dy * ir, dz * ir};
-  double U[9];
-  const double su = kc.cu * ir * w;
-  for (int l = 0; l < 3; ++l)
-    for (int k = 0; k < 3; ++k) U[3 * l + k] = su * ((l == k ? kc.b : 0.0) + rh[l] * rh[k]);
-  for (int c = 0; c < 3; ++c) {
-    const double nk = beta[c];
-    for (int i = 0; i < 9; ++i) out.g[c][i] += nk * U[i];
+void accumulate_points(const KernelConstants& kc, const Eigen::Vector3d& x, const Eigen::Vector3d& n,
+                       const QuadPoint* pts, const double (*wnh)[4], int count, ElementIntegrals& out) {
+  // Pass 1: per-point kernel factors in structure-of-arrays form (vectorisable over points).
+  constexpr int kMax = 64;
+  alignas(32) double s[17][kMax];
+  const double x0 = x[0], x1 = x[1], x2 = x[2];
+  const double n0 = n[0], n1 = n[1], n2 = n[2];
+  for (int q = 0; q < count; ++q) {
+    const QuadPoint& p = pts[q];
+    const double dx = p.y[0] - x0, dy = p.y[1] - x1, dz = p.y[2] - x2;
+    const double ir = 1.0 / std::sqrt(dx * dx + dy * dy + dz * dz);
+    const double r0 = dx * ir, r1 = dy * ir, r2 = dz * ir;
+    s[0][q] = ir;
+    s[1][q] = ir * r0 * r0;
+    s[2][q] = ir * r1 * r1;
+    s[3][q] = ir * r2 * r2;
+    s[4][q] = ir * r0 * r1;
+    s[5][q] = ir * r0 * r2;
+    s[6][q] = ir * r1 * r2;
+    if constexpr (WithH) {
+      const double ir2 = ir * ir;
+      const double b = ir2 * (r0 * n0 + r1 * n1 + r2 * n2);
+      s[7][q] = b;
+      s[8][q] = b * r0 * r0;
+      s[9][q] = b * r1 * r1;
+      s[10][q] = b * r2 * r2;
+      s[11][q] = b * r0 * r1;
+      s[12][q] = b * r0 * r2;
+      s[13][q] = b * r1 * r2;
+      s[14][q] = ir2 * r0;
+      s[15][q] = ir2 * r1;
+      s[16][q] = ir2 * r2;
+    }
   }
-  if constexpr (WithH) {
-    const double drdn = rh[0] * n[0] + rh[1] * n[1] + rh[2] * n[2];
-    const double sp = kc.cp * ir * ir * w;
-    double P[9];
+  // Pass 2: moments acc[j][c] = sum_q s[j][q] * w N_c(q).
+  double acc[17][3];
+  const int jmax = WithH ? 17 : 7;
+  for (int c = 0; c < 3; ++c) {
+    for (int j = 0; j < jmax; ++j) {
+      const bool shifted = j >= 7 && wnh;
+      double sum = 0.0;
+      if (shifted) {
+        for (int q = 0; q < count; ++q) sum += s[j][q] * wnh[q][c];
+      } else {
+        for (int q = 0; q < count; ++q) sum += s[j][q] * pts[q].wn[c];
+      }
+      acc[j][c] = sum;
+    }
+  }
+  static constexpr int kSym[9] = {0, 3, 4, 3, 1, 5, 4, 5, 2};
+  const double nn[3] = {n0, n1, n2};
+  for (int c = 0; c < 3; ++c) {
     for (int l = 0; l < 3; ++l)
       for (int k = 0; k < 3; ++k)
-        P[3 * l + k] = sp * (drdn * ((l == k ? kc.a : 0.0) + 3.0 * rh[l] * rh[k]) -
-                             kc.a * (rh[l] * n[k] - rh[k] * n[l]));
-    for (int c = 0; c < 3; ++c) {
-      const double nk = beta[c] - shift[c];
-      for (int i = 0; i < 9; ++i) out.h[c][i] += nk * P[i];
+        out.g[c][3 * l + k] += kc.cu * ((l == k ? kc.b * acc[0][c] : 0.0) + acc[1 + kSym[3 * l + k]][c]);
+    if constexpr (WithH) {
+      for (int l = 0; l < 3; ++l)
+        for (int k = 0; k < 3; ++k)
+          out.h[c][3 * l + k] += kc.cp * ((l == k ? kc.a * acc[7][c] : 0.0) + 3.0 * acc[8 + kSym[3 * l + k]][c] -
+                                          kc.a * (acc[14 + l][c] * nn[k] - acc[14 + k][c] * nn[l]));
     }
   }
 }
 
-// Applies `rule` on the sub-triangle with parent barycentric corners B0, B1, B2 (and physical area `area`).
+// Applies `rule` on the sub-triangle with parent barycentric corners B0, B1, B2 (physical area `area`);
+// `shift` (or null) holds N_c(x) subtracted from the shape functions of the h part.
 template <bool WithH>
 void apply_rule(const KernelConstants& kc, const Eigen::Vector3d& x, const ElementGeometry& e, const TriangleRule& rule,
                 const Eigen::Vector3d& B0, const Eigen::Vector3d& B1, const Eigen::Vector3d& B2, double area,
-                const double shift[3], ElementIntegrals& out) {
+                const double* shift, ElementIntegrals& out) {
+  constexpr int kChunk = 64;
+  QuadPoint pts[kChunk];
+  double wnh[kChunk][4];
   const double scale = 2.0 * area;
-  for (size_t q = 0; q < rule.points.size(); ++q) {
-    const double l1 = rule.points[q][0], l2 = rule.points[q][1], l0 = 1.0 - l1 - l2;
-    const Eigen::Vector3d beta = l0 * B0 + l1 * B1 + l2 * B2;
-    const Eigen::Vector3d y = beta[0] * e.p[0] + beta[1] * e.p[1] + beta[2] * e.p[2];
-    const double b[3] = {beta[0], beta[1], beta[2]};
-    accumulate<WithH>(kc, x, y, e.n, rule.weights[q] * scale, b, shift, out);
+  const int total = static_cast<int>(rule.points.size());
+  for (int start = 0; start < total; start += kChunk) {
+    const int count = std::min(kChunk, total - start);
+    for (int i = 0; i < count; ++i) {
+      const int q = start + i;
+      const double l1 = rule.points[q][0], l2 = rule.points[q][1], l0 = 1.0 - l1 - l2;
+      const Eigen::Vector3d beta = l0 * B0 + l1 * B1 + l2 * B2;
+      const Eigen::Vector3d y = beta[0] * e.p[0] + beta[1] * e.p[1] + beta[2] * e.p[2];
+      const double w = rule.weights[q] * scale;
+      pts[i] = {{y[0], y[1], y[2]}, {w * beta[0], w * beta[1], w * beta[2], 0.0}};
+      if (shift) {
+        for (int c = 0; c < 3; ++c) wnh[i][c] = w * (beta[c] - shift[c]);
+        wnh[i][3] = 0.0;
+      }
+    }
+    accumulate_points<WithH>(kc, x, e.n, pts, shift ? wnh : nullptr, count, out);
   }
 }
 
@@ -91,14 +157,20 @@ template <bool WithH>
 void adaptive(const KernelConstants& kc, const Eigen::Vector3d& x, const ElementGeometry& e,
               const IntegrationRules& rules, const Eigen::Vector3d& B0, const Eigen::Vector3d& B1,
               const Eigen::Vector3d& B2, double area, int depth, ElementIntegrals& out) {
+  const QuadratureOptions& o = rules.options;
+  if (depth == 0 && !e.far_points.empty()) {
+    // Whole element: use the rules mapped once by prepare_element.
+    const double ratio = (x - e.centroid).norm() / e.size;
+    if (ratio >= o.far_ratio)
+      return accumulate_points<WithH>(kc, x, e.n, e.far_points.data(), nullptr, static_cast<int>(e.far_points.size()), out);
+    if (ratio >= o.subdivide_ratio || o.max_depth == 0)
+      return accumulate_points<WithH>(kc, x, e.n, e.near_points.data(), nullptr, static_cast<int>(e.near_points.size()), out);
+  }
   const Eigen::Vector3d q0 = B0[0] * e.p[0] + B0[1] * e.p[1] + B0[2] * e.p[2];
   const Eigen::Vector3d q1 = B1[0] * e.p[0] + B1[1] * e.p[1] + B1[2] * e.p[2];
   const Eigen::Vector3d q2 = B2[0] * e.p[0] + B2[1] * e.p[1] + B2[2] * e.p[2];
   const double size = std::max({(q1 - q0).norm(), (q2 - q1).norm(), (q0 - q2).norm()});
-  const double dist = (x - (q0 + q1 + q2) / 3.0).norm();
-  const double ratio = dist / size;
-  const QuadratureOptions& o = rules.options;
-  static constexpr double kNoShift[3] = {0.0, 0.0, 0.0};
+  const double ratio = (x - (q0 + q1 + q2) / 3.0).norm() / size;
   if (ratio < o.subdivide_ratio && depth < o.max_depth) {
     const Eigen::Vector3d m01 = 0.5 * (B0 + B1), m12 = 0.5 * (B1 + B2), m20 = 0.5 * (B2 + B0);
     const double a4 = 0.25 * area;
@@ -109,7 +181,7 @@ void adaptive(const KernelConstants& kc, const Eigen::Vector3d& x, const Element
     return;
   }
   const TriangleRule& rule = ratio >= o.far_ratio ? rules.far_rule : rules.near_rule;
-  apply_rule<WithH>(kc, x, e, rule, B0, B1, B2, area, kNoShift, out);
+  apply_rule<WithH>(kc, x, e, rule, B0, B1, B2, area, nullptr, out);
 }
 
 const Eigen::Vector3d kE0(1, 0, 0), kE1(0, 1, 0), kE2(0, 0, 1);
@@ -138,14 +210,12 @@ void integrate_singular(const Eigen::Vector3d& x, const Eigen::Vector3d& bx, con
   const KernelConstants kc(rules.poisson_ratio);
   const double shift[3] = {bx[0], bx[1], bx[2]};
   const Eigen::Vector3d B[3] = {kE0, kE1, kE2};
-  // Split into sub-triangles with apex x (skip degenerate ones when x is a corner); the Duffy rule's apex is vertex 0.
+  // Sub-triangles with apex x (degenerate ones skipped when x is a corner); the Duffy rule's apex is its vertex 0.
   for (int s = 0; s < 3; ++s) {
-    const Eigen::Vector3d& b1 = B[s];
-    const Eigen::Vector3d& b2 = B[(s + 1) % 3];
     const Eigen::Vector3d y1 = e.p[s], y2 = e.p[(s + 1) % 3];
     const double area = 0.5 * (y1 - x).cross(y2 - x).norm();
     if (area <= 1e-14 * e.area) continue;
-    apply_rule<true>(kc, x, e, rules.singular_rule, bx, b1, b2, area, shift, out);
+    apply_rule<true>(kc, x, e, rules.singular_rule, bx, B[s], B[(s + 1) % 3], area, shift, out);
   }
 }
 

@@ -1,12 +1,20 @@
 #pragma once
 // Internal: element integrals of the Kelvin kernels against linear shape functions (G = 1, scaled units).
 #include <array>
+#include <vector>
 
 #include <Eigen/Core>
+#include <Eigen/Geometry>
 
 #include "organbem/quadrature.hpp"
 
 namespace organbem {
+
+/// A quadrature point of an element's top-level rule: position, weight (with 2A) and shape-function values.
+struct QuadPoint {
+  double y[3];   ///< Position.
+  double wn[4];  ///< Weight (with the area Jacobian) times each linear shape function at y; last lane 0.
+};
 
 /// A flat triangle: corners, unit outward normal, area, longest edge and centroid.
 struct ElementGeometry {
@@ -15,6 +23,8 @@ struct ElementGeometry {
   double area = 0.0;                 ///< Area.
   double size = 0.0;                 ///< Longest edge.
   Eigen::Vector3d centroid;          ///< Centroid.
+  std::vector<QuadPoint> far_points;   ///< far rule mapped onto the element (filled by prepare_element).
+  std::vector<QuadPoint> near_points;  ///< near rule mapped onto the element.
 };
 
 /// h[k] = integral of p* N_k, g[k] = integral of u* N_k over one element (row-major 3x3 blocks, row = load direction).
@@ -37,6 +47,9 @@ IntegrationRules make_integration_rules(const QuadratureOptions& options, double
 
 /// Element geometry from three corners.
 ElementGeometry make_element(const Eigen::Vector3d& a, const Eigen::Vector3d& b, const Eigen::Vector3d& c);
+
+/// Maps the far and near rules onto the element once, so that the assembly loop only evaluates kernels.
+void prepare_element(ElementGeometry& e, const IntegrationRules& rules);
 
 /// Integrals for a collocation point x outside the element (adaptive subdivision when near).
 void integrate_regular(const Eigen::Vector3d& x, const ElementGeometry& e, const IntegrationRules& rules,

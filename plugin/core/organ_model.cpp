@@ -236,8 +236,8 @@ std::shared_ptr<const OrganModel> build_organ_model(const OrganModelSpec& spec) 
   make_load_nodes(spec, model->layout, model->basis, cols);
 
   auto t0 = std::chrono::steady_clock::now();
-  const ScaledGeometry geo = make_scaled_geometry(spec.mesh, model->length_scale);
   const IntegrationRules rules = make_integration_rules(spec.options.quadrature, spec.material.poisson_ratio);
+  const ScaledGeometry geo = make_scaled_geometry(spec.mesh, model->length_scale, rules);
   AssembledSystem sys = assemble_system(geo, model->layout, scaled_displacement(spec, model->length_scale), rules, &cols,
                                         model->basis.column_count(), spec.options.threads);
   model->timings.assembly_seconds = seconds_since(t0);
@@ -339,9 +339,11 @@ StaticSolution expand_solution(const OrganModel& model, const Eigen::VectorXd& x
       if (node >= 0) {
         tc = G * x.segment<3>(3 * (lay.free_count + node));
         s.reaction_force += area[t] / 3.0 * tc;
+        s.reaction_magnitude += area[t] / 3.0 * tc.norm();
       } else {
         tc = known.row(t).transpose();
         s.applied_force += area[t] / 3.0 * tc;
+        s.applied_magnitude += area[t] / 3.0 * tc.norm();
       }
       s.traction.row(v) += area[t] * tc.transpose();
       weight[v] += area[t];
@@ -358,9 +360,9 @@ StaticSolution solve_static_direct(const OrganModel& model, const SurfaceLoad& l
   const int nf = static_cast<int>(mesh.triangles.rows());
   if ((load.traction.rows() && load.traction.rows() != nf) || (load.pressure.size() && load.pressure.size() != nf))
     throw Error("load '" + load.name + "': size does not match the model's " + std::to_string(nf) + " triangles");
-  const ScaledGeometry geo = make_scaled_geometry(mesh, model.length_scale);
   const IntegrationRules rules =
       make_integration_rules(model.spec.options.quadrature, model.spec.material.poisson_ratio);
+  const ScaledGeometry geo = make_scaled_geometry(mesh, model.length_scale, rules);
   Eigen::Matrix<double, Eigen::Dynamic, 3> t = Eigen::Matrix<double, Eigen::Dynamic, 3>::Zero(nf, 3);
   if (load.traction.rows() || load.pressure.size()) t = load_traction(mesh, load) / model.traction_scale;
   Eigen::MatrixXd rhs = assemble_traction_rhs(geo, model.layout, t, rules, model.spec.options.threads);

@@ -9,7 +9,7 @@
 namespace organbem {
 
 void gauss_legendre_01(int n, std::vector<double>& nodes, std::vector<double>& weights) {
-  if (n < 1 || n > 10) throw Error("quadrature: order must be in 1..10, got " + std::to_string(n));
+  if (n < 1 || n > 20) throw Error("quadrature: order must be in 1..20, got " + std::to_string(n));
   nodes.assign(n, 0.0);
   weights.assign(n, 0.0);
   for (int i = 0; i < n; ++i) {
@@ -63,7 +63,7 @@ TriangleRule duffy_rule(int n) {
 
 void validate_quadrature(const QuadratureOptions& q) {
   auto order = [](int v, const char* name) {
-    if (v < 1 || v > 10) throw Error(std::string("quadrature.") + name + ": must be in 1..10, got " + std::to_string(v));
+    if (v < 1 || v > 20) throw Error(std::string("quadrature.") + name + ": must be in 1..20, got " + std::to_string(v));
   };
   order(q.near_order, "near_order");
   order(q.far_order, "far_order");
