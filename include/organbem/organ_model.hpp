@@ -1,5 +1,6 @@
 #pragma once
 /// @file OrganModel: mesh, material, boundary conditions and deformation basis, built once and shared read-only.
+#include <cstdint>
 #include <filesystem>
 #include <memory>
 #include <string>

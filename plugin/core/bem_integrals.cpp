@@ -160,7 +160,9 @@ void adaptive(const KernelConstants& kc, const Eigen::Vector3d& x, const Element
   const QuadratureOptions& o = rules.options;
   if (depth == 0 && !e.far_points.empty()) {
     // Whole element: use the rules mapped once by prepare_element.
-    const double ratio = (x - e.centroid).norm() / e.size;
+    // Thresholds are lowered by 1e-9 relative so that ratios that hit them exactly on structured meshes take the
+    // same branch whatever the rounding of the scaled coordinates (results must not depend on units).
+    const double ratio = (x - e.centroid).norm() / e.size * (1.0 + 1e-9);
     if (ratio >= o.far_ratio)
       return accumulate_points<WithH>(kc, x, e.n, e.far_points.data(), nullptr, static_cast<int>(e.far_points.size()), out);
     if (ratio >= o.subdivide_ratio || o.max_depth == 0)
@@ -170,7 +172,7 @@ void adaptive(const KernelConstants& kc, const Eigen::Vector3d& x, const Element
   const Eigen::Vector3d q1 = B1[0] * e.p[0] + B1[1] * e.p[1] + B1[2] * e.p[2];
   const Eigen::Vector3d q2 = B2[0] * e.p[0] + B2[1] * e.p[1] + B2[2] * e.p[2];
   const double size = std::max({(q1 - q0).norm(), (q2 - q1).norm(), (q0 - q2).norm()});
-  const double ratio = (x - (q0 + q1 + q2) / 3.0).norm() / size;
+  const double ratio = (x - (q0 + q1 + q2) / 3.0).norm() / size * (1.0 + 1e-9);
   if (ratio < o.subdivide_ratio && depth < o.max_depth) {
     const Eigen::Vector3d m01 = 0.5 * (B0 + B1), m12 = 0.5 * (B1 + B2), m20 = 0.5 * (B2 + B0);
     const double a4 = 0.25 * area;
@@ -211,11 +213,29 @@ void integrate_singular(const Eigen::Vector3d& x, const Eigen::Vector3d& bx, con
   const double shift[3] = {bx[0], bx[1], bx[2]};
   const Eigen::Vector3d B[3] = {kE0, kE1, kE2};
   // Sub-triangles with apex x (degenerate ones skipped when x is a corner); the Duffy rule's apex is its vertex 0.
+  // Each wedge (x, y1, y2) is cut into sub-wedges of at most 22.5 degrees seen from x, uniform in angle: in the
+  // Duffy variables the radial direction is then polynomial and the angular integrand smooth on every piece, so the
+  // rule converges fast even for slivers and shifted collocation points.
+  constexpr double kMaxWedge = std::numbers::pi / 8.0;
   for (int s = 0; s < 3; ++s) {
     const Eigen::Vector3d y1 = e.p[s], y2 = e.p[(s + 1) % 3];
     const double area = 0.5 * (y1 - x).cross(y2 - x).norm();
     if (area <= 1e-14 * e.area) continue;
-    apply_rule<true>(kc, x, e, rules.singular_rule, bx, B[s], B[(s + 1) % 3], area, shift, out);
+    const Eigen::Vector3d edge = y2 - y1;
+    const double len2 = edge.squaredNorm();
+    const double foot = (x - y1).dot(edge) / len2;  // parameter of the perpendicular foot on the edge line
+    const double d = (y1 + foot * edge - x).norm();
+    const double len = std::sqrt(len2);
+    const double t1 = std::atan2(-foot * len, d), t2 = std::atan2((1.0 - foot) * len, d);
+    const int pieces = std::max(1, static_cast<int>(std::ceil((t2 - t1) / kMaxWedge)));
+    double prev = 0.0;
+    for (int j = 1; j <= pieces; ++j) {
+      const double next = j == pieces ? 1.0 : foot + d * std::tan(t1 + (t2 - t1) * j / pieces) / len;
+      const Eigen::Vector3d b1 = (1.0 - prev) * B[s] + prev * B[(s + 1) % 3];
+      const Eigen::Vector3d b2 = (1.0 - next) * B[s] + next * B[(s + 1) % 3];
+      apply_rule<true>(kc, x, e, rules.singular_rule, bx, b1, b2, (next - prev) * area, shift, out);
+      prev = next;
+    }
   }
 }
 

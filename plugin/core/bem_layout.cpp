@@ -101,7 +101,7 @@ BemLayout make_bem_layout(const SurfaceMesh& mesh, const BoundaryConditions& bc,
         const Eigen::Vector3d e1 = Eigen::Vector3d(mesh.vertices.row(mesh.triangles(t, (k + 1) % 3))) - p0;
         const Eigen::Vector3d e2 = Eigen::Vector3d(mesh.vertices.row(mesh.triangles(t, (k + 2) % 3))) - p0;
         const double angle = std::atan2(e1.cross(e2).norm(), e1.dot(e2));
-        if (angle > best_angle) {
+        if (angle > best_angle * (1.0 + 1e-9)) {  // ties (structured meshes) go to the first triangle, whatever the rounding
           best_angle = angle;
           best = t;
           best_corner = k;

@@ -1,0 +1,272 @@
+/// @file `organbem report`: error against run time over mesh levels and quadrature settings, and the source paper's
+/// Table 1 (update time of standard BEM against the deformation basis on the tissue, tumor and kidney meshes).
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "organbem/error.hpp"
+#include "organbem/mesh_generate.hpp"
+#include "organbem/verification.hpp"
+#include "report_command.hpp"
+
+namespace organbem::cli {
+
+namespace {
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+struct Preset {
+  std::string name;
+  QuadratureOptions q;
+};
+
+std::vector<Preset> presets(bool quick) {
+  Preset fast{"fast", {}}, dflt{"default", {}}, accurate{"accurate", {}};
+  fast.q.near_order = 3;
+  fast.q.far_order = 1;
+  fast.q.far_ratio = 3.0;
+  fast.q.subdivide_ratio = 1.0;
+  fast.q.singular_order = 5;
+  accurate.q.near_order = 6;
+  accurate.q.far_order = 3;
+  accurate.q.far_ratio = 6.0;
+  accurate.q.subdivide_ratio = 2.5;
+  accurate.q.singular_order = 12;
+  if (quick) return {fast, dflt};
+  return {fast, dflt, accurate};
+}
+
+struct Row {
+  VerificationResult r;
+  std::string quadrature;
+};
+
+// Median of `reps` timings of f() (s).
+template <class F>
+double median_seconds(int reps, F&& f) {
+  std::vector<double> t;
+  for (int i = 0; i < reps; ++i) {
+    const auto t0 = Clock::now();
+    f();
+    t.push_back(seconds_since(t0));
+  }
+  std::sort(t.begin(), t.end());
+  return t[t.size() / 2];
+}
+
+struct PaperRow {
+  std::string organ;
+  int vertices = 0, triangles = 0, loaded_vertices = 0, columns = 0;
+  double paper_bem_ms = 0, paper_basis_ms = 0;
+  double precompute_s = 0;       // assembly + factor + basis
+  double full_ms = 0;            // standard BEM: assemble + factor + solve per update
+  double lu_solve_ms = 0;        // standard BEM with a cached LU (re-integrates the load, back-substitutes)
+  double basis_us = 0;           // deformation basis update (median)
+  double basis_vs_direct = 0;    // relative difference
+};
+
+PaperRow paper_row(const std::string& organ, double paper_bem, double paper_basis, int reps) {
+  PaperRow row;
+  row.organ = organ;
+  row.paper_bem_ms = paper_bem;
+  row.paper_basis_ms = paper_basis;
+  OrganModelSpec spec;
+  spec.mesh = generate_mesh({organ, {}});
+  spec.material = {1.0e4, 0.45};
+  const int nv = static_cast<int>(spec.mesh.vertices.rows());
+  const int nf = static_cast<int>(spec.mesh.triangles.rows());
+  row.vertices = nv;
+  row.triangles = nf;
+  const double zmin = spec.mesh.vertices.col(2).minCoeff(), zmax = spec.mesh.vertices.col(2).maxCoeff();
+  spec.bc.fixed.assign(nv, 0);
+  for (int v = 0; v < nv; ++v) spec.bc.fixed[v] = spec.mesh.vertices(v, 2) <= zmin + 0.15 * (zmax - zmin);
+  // A tool-sized patch on top: the 10 vertices nearest the top point, and the triangles among them.
+  int top = 0;
+  for (int v = 0; v < nv; ++v)
+    if (spec.mesh.vertices(v, 2) > spec.mesh.vertices(top, 2)) top = v;
+  std::vector<std::pair<double, int>> dist;
+  for (int v = 0; v < nv; ++v) dist.emplace_back((spec.mesh.vertices.row(v) - spec.mesh.vertices.row(top)).norm(), v);
+  std::sort(dist.begin(), dist.end());
+  std::vector<char> near(nv, 0);
+  for (int i = 0; i < 10 && i < nv; ++i) near[dist[i].second] = 1;
+  SurfaceLoad load;
+  load.name = "press";
+  load.traction = Eigen::Matrix<double, Eigen::Dynamic, 3>::Zero(nf, 3);
+  for (int t = 0; t < nf; ++t) {
+    bool any = false;
+    for (int k = 0; k < 3; ++k) any |= near[spec.mesh.triangles(t, k)] != 0;
+    if (any) load.traction.row(t) << 0.0, 0.0, -1000.0;
+  }
+  std::vector<char> loaded(nv, 0);
+  for (int t = 0; t < nf; ++t)
+    if (load.traction(t, 2) != 0.0)
+      for (int k = 0; k < 3; ++k) loaded[spec.mesh.triangles(t, k)] = 1;
+  row.loaded_vertices = static_cast<int>(std::count(loaded.begin(), loaded.end(), 1));
+  spec.loads = {load};  // every free vertex stays loadable (full basis)
+
+  auto t0 = Clock::now();
+  const auto model = build_organ_model(spec);
+  row.precompute_s = seconds_since(t0);
+  row.columns = model->basis.column_count();
+  const BasisLoad bl = basis_load(*model, load);
+  Eigen::VectorXd x;
+  row.basis_us = 1e6 * median_seconds(std::max(reps * 50, 50), [&] { apply_basis(model->basis, model->traction_scale, bl, x); });
+  row.lu_solve_ms = 1e3 * median_seconds(std::max(reps, 3), [&] { (void)solve_static_direct(*model, load); });
+  row.full_ms = 1e3 * median_seconds(std::max(reps / 3, 1), [&] { (void)solve_static_full(spec, load); });
+  const StaticSolution a = solve_static_by_basis(*model, load), b = solve_static_direct(*model, load);
+  row.basis_vs_direct = (a.displacement - b.displacement).norm() / b.displacement.norm();
+  return row;
+}
+
+std::string fmt(const char* f, double v) {
+  char buf[64];
+  std::snprintf(buf, sizeof(buf), f, v);
+  return buf;
+}
+
+int usage(std::ostream& o, int code) {
+  o << "usage: organbem report [--quick] --out DIR\n"
+       "  Runs the verification problems (uniform strain on a cube and a sphere, Lame thick sphere) over mesh\n"
+       "  levels and quadrature settings, and the source paper's Table 1 rows on the tissue, tumor and kidney\n"
+       "  meshes; writes DIR/report.md, DIR/report.csv and DIR/error_vs_time.png (gnuplot).\n"
+       "  --quick   fewer levels and settings (about a minute)\n";
+  return code;
+}
+
+}  // namespace
+
+int report_command(const std::vector<std::string>& args) {
+  bool quick = false;
+  fs::path out;
+  for (size_t i = 0; i < args.size(); ++i) {
+    if (args[i] == "--quick") {
+      quick = true;
+    } else if (args[i] == "--out" && i + 1 < args.size()) {
+      out = args[++i];
+    } else if (args[i] == "--help" || args[i] == "-h") {
+      return usage(std::cout, 0);
+    } else {
+      std::cerr << "organbem report: unknown argument '" << args[i] << "'\n";
+      return usage(std::cerr, 2);
+    }
+  }
+  if (out.empty()) {
+    std::cerr << "organbem report: --out DIR is required\n";
+    return usage(std::cerr, 2);
+  }
+  try {
+    fs::create_directories(out);
+    std::vector<Row> rows;
+    const std::vector<int> box_levels = quick ? std::vector<int>{4, 8} : std::vector<int>{4, 8, 12, 16};
+    const std::vector<int> sphere_levels = quick ? std::vector<int>{4, 8} : std::vector<int>{4, 8, 12};
+    const std::vector<int> lame_levels = quick ? std::vector<int>{4, 6} : std::vector<int>{4, 6, 8, 11};
+    for (const Preset& p : presets(quick)) {
+      ModelOptions o;
+      o.quadrature = p.q;
+      for (int l : box_levels) rows.push_back({verify_uniform_strain("box", l, 1.0e4, 0.3, o), p.name});
+      for (int l : sphere_levels) rows.push_back({verify_uniform_strain("sphere", l, 1.0e4, 0.3, o), p.name});
+      for (int l : lame_levels) rows.push_back({verify_lame_sphere(l, 0.3, o, true), p.name});
+      std::cerr << "report: quadrature '" << p.name << "' done\n";
+    }
+    std::vector<PaperRow> paper;
+    const int reps = quick ? 3 : 9;
+    paper.push_back(paper_row("tissue", 92, 16, reps));
+    paper.push_back(paper_row("tumor", 251, 31, reps));
+    if (!quick) paper.push_back(paper_row("kidney", 703, 125, reps));
+    std::cerr << "report: Table 1 done\n";
+
+    std::ofstream csv(out / "report.csv");
+    csv << "problem,quadrature,level,vertices,unknowns,assembly_s,factor_s,basis_s,update_basis_s,update_lu_s,"
+           "update_full_s,error,residual\n";
+    for (const Row& row : rows) {
+      const VerificationResult& r = row.r;
+      const double full = r.full_seconds > 0 ? r.full_seconds
+                                             : r.timings.assembly_seconds + r.timings.factor_seconds + r.direct_seconds;
+      csv << r.problem << ',' << row.quadrature << ',' << r.level << ',' << r.vertices << ',' << r.unknowns << ','
+          << r.timings.assembly_seconds << ',' << r.timings.factor_seconds << ',' << r.timings.basis_seconds << ','
+          << r.basis_seconds << ',' << r.direct_seconds << ',' << full << ',' << r.error << ',' << r.residual_ratio
+          << '\n';
+    }
+    std::ofstream md(out / "report.md");
+    md << "# OrganBEM report\n\n";
+    md << "Generated by `organbem report" << (quick ? " --quick" : "") << "`. Times are wall seconds on this machine "
+          "(one run each; the Table 1 update times are medians). Errors are relative rms errors against the closed-form "
+          "solution: uniform strain (u = E x on the whole surface, traction error against sigma n), Lame thick sphere "
+          "(inner radial displacement, inner radius 0.02 m, outer 0.05 m fixed, nu = 0.3).\n\n";
+    md << "Update columns: *basis* = deformation-basis product for the load; *LU* = standard BEM with a cached LU "
+          "(integrate the load, back-substitute); *full* = standard BEM assembling and factoring every update "
+          "(measured for the Lame rows, assembly + factor + solve elsewhere).\n\n";
+    md << "| problem | vertices | quadrature | assembly s | factor s | basis s | update basis s | update LU s | update "
+          "full s | error |\n|---|---|---|---|---|---|---|---|---|---|\n";
+    for (const Row& row : rows) {
+      const VerificationResult& r = row.r;
+      const double full = r.full_seconds > 0 ? r.full_seconds
+                                             : r.timings.assembly_seconds + r.timings.factor_seconds + r.direct_seconds;
+      md << "| " << r.problem << " | " << r.vertices << " | " << row.quadrature << " | "
+         << fmt("%.3f", r.timings.assembly_seconds) << " | " << fmt("%.3f", r.timings.factor_seconds) << " | "
+         << fmt("%.3f", r.timings.basis_seconds) << " | " << fmt("%.2e", r.basis_seconds) << " | "
+         << fmt("%.2e", r.direct_seconds) << " | " << fmt("%.3f", full) << " | " << fmt("%.3e", r.error) << " |\n";
+    }
+    md << "\n## Source paper, Table 1 (Zhu, Gu et al.): update time, standard BEM vs deformation basis\n\n";
+    md << "Generated meshes at the paper's sizes; G = 10 kPa, nu = 0.45, bottom 15 % fixed, a 1 kPa load on the "
+          "triangles around the 10 vertices nearest the top; every free vertex loadable (full basis). Paper times: "
+          "Pentium 4.\n\n";
+    md << "| organ | vertices | triangles | loaded vertices | basis columns | precompute s | standard BEM (assemble + "
+          "factor + solve) ms | standard BEM, cached LU ms | deformation basis us | speed-up vs standard | paper "
+          "standard ms | paper basis ms | basis vs direct |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+    for (const PaperRow& p : paper) {
+      md << "| " << p.organ << " | " << p.vertices << " | " << p.triangles << " | " << p.loaded_vertices << " | "
+         << p.columns << " | " << fmt("%.2f", p.precompute_s) << " | " << fmt("%.1f", p.full_ms) << " | "
+         << fmt("%.2f", p.lu_solve_ms) << " | " << fmt("%.1f", p.basis_us) << " | "
+         << fmt("%.0f", p.full_ms * 1e3 / p.basis_us) << "x | " << p.paper_bem_ms << " | " << p.paper_basis_ms << " | "
+         << fmt("%.1e", p.basis_vs_direct) << " |\n";
+    }
+    md << "\n![error against run time](error_vs_time.png)\n";
+    md.close();
+
+    // Plot: error against precompute time (assembly + factor), one curve per problem and quadrature.
+    std::ofstream dat(out / "error_vs_time.dat");
+    std::vector<std::string> series;
+    for (const Row& row : rows) {
+      const std::string key = row.r.problem + " (" + row.quadrature + ")";
+      if (std::find(series.begin(), series.end(), key) == series.end()) series.push_back(key);
+    }
+    for (const std::string& key : series) {
+      dat << "\"" << key << "\"\n";
+      for (const Row& row : rows)
+        if (row.r.problem + " (" + row.quadrature + ")" == key)
+          dat << row.r.timings.assembly_seconds + row.r.timings.factor_seconds << ' ' << row.r.error << '\n';
+      dat << "\n\n";
+    }
+    dat.close();
+    std::ofstream gp(out / "error_vs_time.gp");
+    gp << "set terminal pngcairo size 1000,700 noenhanced\nset output 'error_vs_time.png'\nset logscale xy\n"
+          "set xlabel 'assembly + factorisation time (s)'\nset ylabel 'relative rms error'\nset grid\n"
+          "set key outside right\nset title 'OrganBEM: error against run time'\n";
+    gp << "plot for [i=0:" << series.size() - 1 << "] 'error_vs_time.dat' index i using 1:2 with linespoints "
+       << "title columnheader(1)\n";
+    gp.close();
+    const std::string cmd = "cd '" + out.string() + "' && gnuplot error_vs_time.gp 2>gnuplot.log";
+    if (std::system(cmd.c_str()) != 0) std::cerr << "report: gnuplot failed or is missing; no PNG written\n";
+    std::cout << "report written to " << (out / "report.md").string() << "\n";
+    for (const PaperRow& p : paper)
+      std::printf("  %-7s V %4d: standard BEM %.1f ms, cached LU %.2f ms, basis %.1f us (%.0fx)\n", p.organ.c_str(),
+                  p.vertices, p.full_ms, p.lu_solve_ms, p.basis_us, p.full_ms * 1e3 / p.basis_us);
+    return 0;
+  } catch (const Error& e) {
+    std::cerr << "organbem report: " << e.what() << "\n";
+    return 1;
+  }
+}
+
+}  // namespace organbem::cli
