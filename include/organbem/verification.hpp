@@ -19,9 +19,9 @@ struct VerificationResult {
   double residual_ratio = 0.0;  ///< |applied + reaction| / (integral of |known traction|) (-).
   ModelTimings timings;         ///< Assembly, factor and basis seconds.
   double direct_seconds = 0.0;  ///< One solve with the cached LU (s).
-  double basis_seconds = 0.0;   ///< One update by the deformation basis (s).
+  double basis_seconds = 0.0;   ///< One update by the deformation basis (s); NaN when the basis was not built.
   double full_seconds = 0.0;    ///< Assemble + factor + solve from scratch (s); 0 when not measured.
-  double basis_vs_direct = 0.0; ///< Relative difference between the basis and the direct solution (-).
+  double basis_vs_direct = 0.0; ///< Relative difference between the basis and the direct solution (-); NaN if not built.
 };
 
 /// Dirichlet uniform strain u = E x on a cube (shape "box", level = divisions per edge) or sphere ("sphere", level =
@@ -30,7 +30,7 @@ VerificationResult verify_uniform_strain(const std::string& shape, int level, do
                                          double poisson_ratio, const ModelOptions& options, double unit = 1.0);
 
 /// Thick sphere (Lame): inner radius 0.02 m, outer 0.05 m fixed, inner pressure 1 kPa, G = 10 kPa; error = rms
-/// relative error of the inner radial displacement (level = icosphere frequency of both shells).
+/// relative error of the inner radial displacement (level = icosphere frequency of the cavity, half of it outside).
 VerificationResult verify_lame_sphere(int level, double poisson_ratio, const ModelOptions& options,
                                       bool measure_full = false);
 

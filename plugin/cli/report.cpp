@@ -2,6 +2,7 @@
 /// Table 1 (update time of standard BEM against the deformation basis on the tissue, tumor and kidney meshes).
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -129,6 +130,7 @@ PaperRow paper_row(const std::string& organ, double paper_bem, double paper_basi
 }
 
 std::string fmt(const char* f, double v) {
+  if (!std::isfinite(v)) return "-";
   char buf[64];
   std::snprintf(buf, sizeof(buf), f, v);
   return buf;

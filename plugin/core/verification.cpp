@@ -1,6 +1,7 @@
 #include "organbem/verification.hpp"
 
 #include <chrono>
+#include <algorithm>
 #include <cmath>
 
 #include "mesh_topology.hpp"
@@ -97,7 +98,14 @@ double lame_inner_displacement(double a, double b, double p, double G, double nu
 VerificationResult verify_lame_sphere(int level, double nu, const ModelOptions& options, bool measure_full) {
   constexpr double a = 0.02, b = 0.05, p = 1000.0, G = 1.0e4;
   OrganModelSpec spec;
-  spec.mesh = generate_mesh({"shell", {{"outer_radius", {b}}, {"inner_radius", {a}}, {"frequency", {double(level)}}}});
+  // The error lives at the curved, loaded cavity: refine it (frequency = level) and keep the fixed outer wall at
+  // half that frequency.
+  const double outer = std::max(3, level / 2);
+  spec.mesh = generate_mesh({"shell",
+                             {{"outer_radius", {b}},
+                              {"inner_radius", {a}},
+                              {"outer_frequency", {outer}},
+                              {"inner_frequency", {double(level)}}}});
   spec.material = {G, nu};
   spec.options = options;
   const int nv = static_cast<int>(spec.mesh.vertices.rows());
@@ -113,6 +121,9 @@ VerificationResult verify_lame_sphere(int level, double nu, const ModelOptions& 
     if (c.norm() < 0.5 * (a + b)) load.pressure[t] = p;
   }
   spec.loads = {load};
+  // The basis (4 columns per cavity vertex) costs more than the rest above level 8: compare paths up to there.
+  const bool with_basis = level <= 8;
+  if (!with_basis) spec.loadable.assign(nv, 0);
 
   VerificationResult r;
   r.problem = "lame_sphere_nu" + std::to_string(nu).substr(0, 4);
@@ -124,10 +135,14 @@ VerificationResult verify_lame_sphere(int level, double nu, const ModelOptions& 
   auto t0 = std::chrono::steady_clock::now();
   const StaticSolution direct = solve_static_direct(*model, load);
   r.direct_seconds = seconds_since(t0);
-  t0 = std::chrono::steady_clock::now();
-  const StaticSolution basis = solve_static_by_basis(*model, load);
-  r.basis_seconds = seconds_since(t0);
-  r.basis_vs_direct = relative_difference(basis, direct);
+  if (with_basis) {
+    t0 = std::chrono::steady_clock::now();
+    const StaticSolution basis = solve_static_by_basis(*model, load);
+    r.basis_seconds = seconds_since(t0);
+    r.basis_vs_direct = relative_difference(basis, direct);
+  } else {
+    r.basis_seconds = r.basis_vs_direct = std::nan("");
+  }
   if (measure_full) {
     t0 = std::chrono::steady_clock::now();
     solve_static_full(spec, load);

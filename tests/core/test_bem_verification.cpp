@@ -25,12 +25,19 @@ TEST(Verification, UniformStrainOnCubeIncludingEdgesAndCorners) {
     print(runs.back());
   }
   EXPECT_LE(runs.back().vertices, 2000);
-  EXPECT_LT(runs.back().error, 0.01);
-  // Linear u and face-wise constant traction lie in the discrete space (one traction node per face at edges and
-  // corners), so only quadrature error remains; it must still fall under refinement.
-  EXPECT_GT(observed_order(runs[0], runs[2]), 0.3);
-  EXPECT_LT(runs[2].error, runs[1].error);
-  EXPECT_LT(runs[1].error, runs[0].error);
+  // Linear u and face-wise constant traction lie in the discrete space (one traction node per smooth face group at
+  // edges and corners), so there is no discretisation error to converge: every level sits at the quadrature floor.
+  for (const VerificationResult& r : runs) EXPECT_LT(r.error, 2e-4) << r.level;
+  // What converges is the quadrature: a more accurate rule lowers the error at a fixed mesh.
+  ModelOptions accurate;
+  accurate.quadrature.near_order = 6;
+  accurate.quadrature.far_order = 4;
+  accurate.quadrature.far_ratio = 6.0;
+  accurate.quadrature.subdivide_ratio = 3.0;
+  accurate.quadrature.singular_order = 12;
+  const VerificationResult fine = verify_uniform_strain("box", 8, 1.0e4, 0.3, accurate);
+  print(fine);
+  EXPECT_LT(fine.error, 0.2 * runs[1].error);
 }
 
 TEST(Verification, UniformStrainOnSphere) {
@@ -51,7 +58,7 @@ class LameSphere : public ::testing::TestWithParam<double> {};
 TEST_P(LameSphere, InnerRadialDisplacementConvergesAtSecondOrder) {
   const double nu = GetParam();
   std::vector<VerificationResult> runs;
-  for (int level : {4, 8, 11}) {
+  for (int level : {4, 8, 14}) {
     runs.push_back(verify_lame_sphere(level, nu, ModelOptions{}));
     print(runs.back());
   }
@@ -61,7 +68,7 @@ TEST_P(LameSphere, InnerRadialDisplacementConvergesAtSecondOrder) {
   EXPECT_GE(observed_order(runs[0], runs[1]), 1.5);
   EXPECT_GE(observed_order(runs[1], runs[2]), 1.5);
   EXPECT_LT(fine.residual_ratio, 0.01);
-  EXPECT_LT(fine.basis_vs_direct, 1e-9);
+  EXPECT_LT(runs[1].basis_vs_direct, 1e-9);  // the basis is built up to level 8
 }
 
 INSTANTIATE_TEST_SUITE_P(PoissonRatios, LameSphere, ::testing::Values(0.3, 0.45));
