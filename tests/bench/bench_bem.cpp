@@ -107,8 +107,22 @@ void BM_Assembly(benchmark::State& state, const std::string& kind) {
   state.counters["basis_s"] = Counter(basis, Counter::kAvgIterations);
 }
 
-// Real-time path: one load update through the precomputed basis (target <= 20 us for 10 loaded vertices).
+// Real-time path: one load update through the precomputed basis, the product over the load's nonzero columns giving
+// every unknown (displacement of all free vertices, traction of all fixed ones); target <= 20 us for 10 loaded vertices.
 void BM_BasisUpdate(benchmark::State& state, const std::string& kind) {
+  const Case& c = get_case(kind, true);
+  const organbem::BasisLoad load = organbem::basis_load(*c.model, c.model->spec.loads.front());
+  Eigen::VectorXd x;
+  for (auto _ : state) {
+    organbem::apply_basis(c.model->basis, c.model->traction_scale, load, x);
+    benchmark::DoNotOptimize(x.data());
+  }
+  set_size_counters(state, c);
+  state.counters["load_columns"] = static_cast<double>(load.columns.size());
+}
+
+// The same through the static-solve API: load to basis columns (O(#F) checks), product, nodal output and forces.
+void BM_BasisStaticSolve(benchmark::State& state, const std::string& kind) {
   const Case& c = get_case(kind, true);
   const organbem::SurfaceLoad& load = c.model->spec.loads.front();
   for (auto _ : state) {
@@ -177,6 +191,8 @@ int main(int argc, char** argv) {
     RegisterBenchmark(("BM_Assembly/" + kind).c_str(), BM_Assembly, kind)->Unit(ms)->Iterations(1)
         ->Repetitions(5)->ReportAggregatesOnly(true);
     RegisterBenchmark(("BM_BasisUpdate/" + kind).c_str(), BM_BasisUpdate, kind)->Unit(us)
+        ->Repetitions(5)->ReportAggregatesOnly(true);
+    RegisterBenchmark(("BM_BasisStaticSolve/" + kind).c_str(), BM_BasisStaticSolve, kind)->Unit(us)
         ->Repetitions(5)->ReportAggregatesOnly(true);
     RegisterBenchmark(("BM_DirectSolve/" + kind).c_str(), BM_DirectSolve, kind)->Unit(ms)
         ->Repetitions(5)->ReportAggregatesOnly(true);
