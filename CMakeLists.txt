@@ -36,6 +36,13 @@ target_include_directories(organbem PUBLIC
 target_link_libraries(organbem PUBLIC Eigen3::Eigen
   PRIVATE OpenMP::OpenMP_CXX ${OpenBLAS_LIBRARIES} assimp::assimp yaml-cpp)
 target_compile_options(organbem PRIVATE -Wall -Wextra)
+# --- contact: FCL / libccd (candidate triangles, tool shapes); private to the library -----------------------
+file(GLOB ORGANBEM_CONTACT_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/plugin/contact/*.cpp)
+if(ORGANBEM_CONTACT_SOURCES)
+  find_package(fcl REQUIRED)
+  target_sources(organbem PRIVATE ${ORGANBEM_CONTACT_SOURCES})
+  target_link_libraries(organbem PRIVATE fcl)
+endif()
 set_target_properties(organbem PROPERTIES EXPORT_NAME organbem VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
 
 file(GLOB ORGANBEM_CLI_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/plugin/cli/*.cpp)
@@ -46,8 +53,29 @@ add_executable(organbem_cli ${ORGANBEM_CLI_SOURCES})
 set_target_properties(organbem_cli PROPERTIES OUTPUT_NAME organbem INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
 target_link_libraries(organbem_cli PRIVATE organbem)
 
+# --- Bullet glue: its own library, organbem::bullet (users' btRigidBody / btDiscreteDynamicsWorld in its API) -----
+file(GLOB ORGANBEM_BULLET_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/plugin/bullet/*.cpp)
+if(ORGANBEM_BULLET_SOURCES)
+  find_package(Bullet REQUIRED)  # CMake's FindBullet: absolute library paths, /usr/include/bullet
+  add_library(organbem_bullet SHARED ${ORGANBEM_BULLET_SOURCES})
+  add_library(organbem::bullet ALIAS organbem_bullet)
+  target_include_directories(organbem_bullet PUBLIC ${BULLET_INCLUDE_DIRS})
+  target_link_libraries(organbem_bullet PUBLIC organbem ${BULLET_LIBRARIES})
+  target_compile_options(organbem_bullet PRIVATE -Wall -Wextra)
+  set_target_properties(organbem_bullet PROPERTIES EXPORT_NAME bullet VERSION ${PROJECT_VERSION}
+    SOVERSION ${PROJECT_VERSION_MAJOR})
+  target_link_libraries(organbem_cli PRIVATE organbem_bullet)
+  install(TARGETS organbem_bullet EXPORT OrganBEMTargets
+    LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR} ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+endif()
+
 # --- install + CMake package ---------------------------------------------------------------------
 include(CMakePackageConfigHelpers)
+if(TARGET organbem_bullet)
+  set(ORGANBEM_HAS_BULLET TRUE)
+else()
+  set(ORGANBEM_HAS_BULLET FALSE)
+endif()
 install(TARGETS organbem EXPORT OrganBEMTargets
   ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
   LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
