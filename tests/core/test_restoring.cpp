@@ -81,7 +81,9 @@ TEST(Restoring, NearCriticalCasesHaveTheIntendedDiscriminant) {
   for (const Case& cs : regimes()) {
     const double a = 0.5 * cs.c;
     const double rel = std::fma(a, a, -cs.k) / cs.k;  // (c^2 - 4k) / 4k
-    if (cs.name == "critical exact") EXPECT_EQ(rel, 0.0);
+    if (cs.name == "critical exact") {
+      EXPECT_EQ(rel, 0.0);
+    }
     if (cs.name.starts_with("near-critical over")) {
       EXPECT_GT(rel, 0.9e-12);
       EXPECT_LT(rel, 1.1e-12);

@@ -1,0 +1,104 @@
+#pragma once
+/// @file OrganState: everything about an organ that changes per step (phase, displacement, contacts, forces, events,
+/// warnings), advanced by step(const OrganModel&, OrganState&, dt) against the shared immutable OrganModel.
+///
+/// Phases and transitions (each one appended to OrganState::events):
+/// - rest -> deforming ("contact") when state.contacts holds a valid constraint;
+/// - deforming -> restoring ("release") when it holds none; restoring -> deforming ("contact") on a new one;
+/// - restoring -> rest ("settled") when the largest vertex displacement and speed fall below the rest thresholds.
+///
+/// Superposition (the BEM response is linear): the surface is u = u_res + u_bem. u_res is the restoring part (zero
+/// after rest); it keeps decaying by restore_step while deforming, and the contact constraints are solved for the
+/// difference (target - u_res at the vertex), so contact never snaps the surface to the pure BEM shape. On release
+/// the restoring part starts from the last surface with its last finite-difference velocity: no jump either way.
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "organbem/contact_solve.hpp"
+#include "organbem/organ_model.hpp"
+#include "organbem/restoring.hpp"
+#include "organbem/surface_mesh.hpp"
+
+namespace organbem {
+
+/// Which computation pattern the organ is in.
+enum class OrganPhase {
+  kRest,       ///< No contact and negligible displacement: nothing is computed.
+  kDeforming,  ///< At least one contact: the surface is the residual plus the BEM response to the contacts.
+  kRestoring,  ///< No contact: every vertex is pulled back to rest by the damped spring (no connectivity used).
+};
+
+/// The phase's name: "rest", "deforming" or "restoring".
+const char* organ_phase_name(OrganPhase phase);
+
+/// One phase transition.
+struct PhaseEvent {
+  double time = 0.0;                    ///< Time of the first state in the new phase (s).
+  OrganPhase from = OrganPhase::kRest;  ///< Phase before the step.
+  OrganPhase to = OrganPhase::kRest;    ///< Phase after the step.
+  std::string cause;                    ///< "contact", "release" or "settled".
+};
+
+/// Problems met inside step(), counted instead of thrown.
+struct OrganWarnings {
+  long contact_not_converged = 0;  ///< Steps whose active-set contact solve hit its iteration cap.
+  long constraints_dropped = 0;    ///< Constraints ignored: vertex out of range, fixed or not loadable, duplicate
+                                   ///< vertex, tool < 0, non-finite target, or zero / non-finite normal (frictionless).
+  long nonfinite_solution = 0;     ///< Steps whose contact solution was not finite (the previous BEM part was kept).
+  long bad_time_step = 0;          ///< step() calls with dt not finite or <= 0 (the state was left unchanged).
+};
+
+/// Settings of an organ state; zero thresholds mean "relative to the organ's size L = model.length_scale".
+struct OrganStateOptions {
+  std::optional<RestoringOptions> restoring;  ///< Restoring spring; empty = default_restoring(model, density).
+  double density = 1000.0;                    ///< Tissue density for the default restoring (kg/m^3).
+  double rest_displacement = 0.0;  ///< Rest when every |u_res| is below it (m); 0 = 1e-4 L (10 um for L = 0.1 m).
+  double rest_velocity = 0.0;      ///< ... and every restoring speed is below it (m/s); 0 = 1e-3 L per second.
+  int max_contact_iterations = 50;  ///< Active-set iteration cap of solve_contact (>= 1).
+};
+
+/// Per-step state of one organ; make it with make_organ_state, advance it with step.
+struct OrganState {
+  OrganStateOptions options;  ///< Resolved options: restoring and both thresholds filled in.
+  OrganPhase phase = OrganPhase::kRest;  ///< Current phase.
+  double time = 0.0;  ///< Time of this state (s).
+  long steps = 0;     ///< Steps taken.
+
+  Vertices displacement;  ///< #V by 3 surface displacement u = u_res + u_bem (m).
+  Vertices velocity;      ///< #V by 3 surface velocity (m/s): finite difference while deforming, else u_res'.
+  Vertices restoring_displacement;  ///< #V by 3 restoring part u_res, relative to the rest shape (m).
+  Vertices restoring_velocity;      ///< #V by 3 velocity of the restoring part (m/s).
+  Vertices bem_displacement;        ///< #V by 3 BEM response to the contacts, rest shape included (m).
+  Vertices rest_displacement;       ///< #V by 3 rest shape: response to the prescribed displacements alone (m;
+                                    ///< zero when none is prescribed); constant, computed by make_organ_state.
+
+  std::vector<ContactConstraint> contacts;    ///< Input, set by the caller before each step: this step's constraints,
+                                              ///< targets as total surface displacements (m); empty = no contact.
+  std::vector<Eigen::Vector3d> tool_centers;  ///< Input: per tool, the point torques are taken about (m); missing =
+                                              ///< origin.
+
+  std::vector<ContactConstraint> solved_contacts;  ///< The valid constraints as solved (targets minus u_res); the
+                                                   ///< per-constraint arrays of `contact` index this list.
+  ContactSolution contact;                         ///< Last contact solution (empty unless deforming).
+  int active_contacts = 0;                         ///< Constraints kept by the active set this step.
+  std::vector<Eigen::Vector3d> tool_force;   ///< Per tool index: force the organ exerts on the tool (N); zero unless
+                                             ///< deforming.
+  std::vector<Eigen::Vector3d> tool_torque;  ///< Per tool index: its torque about tool_centers (N m); zero unless
+                                             ///< deforming.
+
+  std::vector<PhaseEvent> events;  ///< Every transition so far, in order.
+  OrganWarnings warnings;          ///< Counted problems.
+};
+
+/// A state at rest for the model; throws Error naming "restoring.*", "organ_state.rest_displacement",
+/// "organ_state.rest_velocity", "organ_state.max_contact_iterations" or "density" on a bad option.
+OrganState make_organ_state(const OrganModel& model, const OrganStateOptions& options = {});
+
+/// Advances the state by dt (s) with the contacts in state.contacts (see the file comment); O(V) without contact, one
+/// solve_contact (O(k^3 + n k)) with k contacts. Never throws: bad constraints and bad dt are counted in warnings.
+void step(const OrganModel& model, OrganState& state, double dt);
+
+}  // namespace organbem

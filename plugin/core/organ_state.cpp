@@ -1,0 +1,206 @@
+// Organ phase machine rest / deforming / restoring with superposed restoring and BEM parts
+// (include/organbem/organ_state.hpp).
+#include "organbem/organ_state.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <string>
+#include <utility>
+
+#include "organbem/error.hpp"
+
+namespace organbem {
+
+namespace {
+
+std::string number(double x) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.17g", x);
+  return buf;
+}
+
+bool valid_constraint(const OrganModel& model, const ContactConstraint& c) {
+  const int nv = model.layout.vertex_count;
+  if (c.vertex < 0 || c.vertex >= nv || c.tool < 0) return false;
+  if (model.layout.free_index[c.vertex] < 0) return false;  // fixed
+  const auto& off = model.basis.vertex_node_offset;
+  if (static_cast<int>(off.size()) != nv + 1 || off[c.vertex + 1] <= off[c.vertex]) return false;  // not loadable
+  if (!c.target.allFinite()) return false;
+  if (c.kind == ContactKind::kFrictionless) {
+    const double len = c.normal.norm();
+    if (!(len > 0.0) || !std::isfinite(len)) return false;
+  }
+  return true;
+}
+
+/// The valid constraints, first one per vertex kept (a kStick one wins over frictionless ones, as in solve_contact).
+std::vector<ContactConstraint> valid_constraints(const OrganModel& model, const std::vector<ContactConstraint>& in,
+                                                 long& dropped) {
+  std::vector<ContactConstraint> out;
+  out.reserve(in.size());
+  std::vector<int> slot;  // per vertex: index into out, or -1 (allocated lazily)
+  for (const ContactConstraint& c : in) {
+    if (!valid_constraint(model, c)) {
+      ++dropped;
+      continue;
+    }
+    if (slot.empty()) slot.assign(model.layout.vertex_count, -1);
+    int& s = slot[c.vertex];
+    if (s < 0) {
+      s = static_cast<int>(out.size());
+      out.push_back(c);
+    } else {
+      ++dropped;
+      if (c.kind == ContactKind::kStick && out[s].kind != ContactKind::kStick) out[s] = c;
+    }
+  }
+  return out;
+}
+
+double max_row_norm(const Vertices& m) { return m.rows() ? m.rowwise().norm().maxCoeff() : 0.0; }
+
+void transition(OrganState& s, OrganPhase to, double time, const char* cause) {
+  s.events.push_back({time, s.phase, to, cause});
+  s.phase = to;
+}
+
+void clear_contact_outputs(OrganState& s) {
+  s.solved_contacts.clear();
+  s.contact = ContactSolution{};
+  s.active_contacts = 0;
+  for (auto& f : s.tool_force) f.setZero();
+  for (auto& t : s.tool_torque) t.setZero();
+}
+
+}  // namespace
+
+const char* organ_phase_name(OrganPhase phase) {
+  switch (phase) {
+    case OrganPhase::kRest:
+      return "rest";
+    case OrganPhase::kDeforming:
+      return "deforming";
+    case OrganPhase::kRestoring:
+      return "restoring";
+  }
+  return "unknown";
+}
+
+OrganState make_organ_state(const OrganModel& model, const OrganStateOptions& options) {
+  OrganState s;
+  s.options = options;
+  if (options.restoring) {
+    validate_restoring(*options.restoring);
+  } else {
+    s.options.restoring = default_restoring(model, options.density);
+  }
+  const double L = model.length_scale;
+  if (!std::isfinite(options.rest_displacement) || options.rest_displacement < 0.0)
+    throw Error("organ_state.rest_displacement: must be finite and >= 0 (m; 0 = 1e-4 of the organ size), got " +
+                number(options.rest_displacement));
+  if (!std::isfinite(options.rest_velocity) || options.rest_velocity < 0.0)
+    throw Error("organ_state.rest_velocity: must be finite and >= 0 (m/s; 0 = 1e-3 organ sizes per second), got " +
+                number(options.rest_velocity));
+  if (options.max_contact_iterations < 1)
+    throw Error("organ_state.max_contact_iterations: must be >= 1, got " +
+                std::to_string(options.max_contact_iterations));
+  if (s.options.rest_displacement == 0.0) s.options.rest_displacement = 1e-4 * L;
+  if (s.options.rest_velocity == 0.0) s.options.rest_velocity = 1e-3 * L;
+
+  const int nv = model.layout.vertex_count;
+  s.rest_displacement = vertex_displacement(model, model.basis.prescribed_response);
+  if (s.rest_displacement.rows() != nv || !s.rest_displacement.allFinite()) s.rest_displacement = Vertices::Zero(nv, 3);
+  s.displacement = s.rest_displacement;
+  s.bem_displacement = s.rest_displacement;
+  s.velocity = Vertices::Zero(nv, 3);
+  s.restoring_displacement = Vertices::Zero(nv, 3);
+  s.restoring_velocity = Vertices::Zero(nv, 3);
+  return s;
+}
+
+void step(const OrganModel& model, OrganState& s, double dt) {
+  if (!(dt > 0.0) || !std::isfinite(dt)) {
+    ++s.warnings.bad_time_step;
+    return;
+  }
+  const RestoringOptions& restoring = *s.options.restoring;
+  const double t_new = s.time + dt;
+  std::vector<ContactConstraint> contacts = valid_constraints(model, s.contacts, s.warnings.constraints_dropped);
+
+  if (!contacts.empty()) {
+    if (s.phase != OrganPhase::kDeforming) transition(s, OrganPhase::kDeforming, t_new, "contact");
+    // The residual keeps decaying; the BEM part is solved for what the residual does not already provide.
+    restore_step(restoring, dt, s.restoring_displacement, s.restoring_velocity);
+    for (ContactConstraint& c : contacts) c.target -= s.restoring_displacement.row(c.vertex).transpose();
+    ContactSolution sol = solve_contact(model, contacts, s.options.max_contact_iterations);
+    if (!sol.converged) ++s.warnings.contact_not_converged;
+    Vertices u_bem;
+    if (sol.x.size() == model.layout.size() && sol.x.allFinite()) u_bem = vertex_displacement(model, sol.x);
+    if (u_bem.rows() == s.displacement.rows() && u_bem.allFinite()) {
+      s.bem_displacement = std::move(u_bem);
+      s.contact = std::move(sol);
+    } else {
+      ++s.warnings.nonfinite_solution;  // keep the previous BEM part and report no traction
+      s.contact = ContactSolution{};
+      s.contact.converged = false;
+      s.contact.active.assign(contacts.size(), 0);
+      s.contact.traction = Eigen::Matrix<double, Eigen::Dynamic, 3>::Zero(static_cast<int>(contacts.size()), 3);
+    }
+    Vertices u_new = s.restoring_displacement + s.bem_displacement;
+    s.velocity = (u_new - s.displacement) / dt;
+    s.displacement = std::move(u_new);
+    s.solved_contacts = std::move(contacts);
+
+    s.active_contacts = 0;
+    int tools = 0;
+    for (size_t i = 0; i < s.solved_contacts.size(); ++i) {
+      tools = std::max(tools, s.solved_contacts[i].tool + 1);
+      if (i < s.contact.active.size() && s.contact.active[i]) ++s.active_contacts;
+    }
+    tools = std::max(tools, static_cast<int>(s.tool_force.size()));
+    s.tool_force.assign(tools, Eigen::Vector3d::Zero());
+    s.tool_torque.assign(tools, Eigen::Vector3d::Zero());
+    if (s.contact.x.size() == model.layout.size()) {
+      for (int t = 0; t < tools; ++t) {
+        const bool used = std::any_of(s.solved_contacts.begin(), s.solved_contacts.end(),
+                                      [t](const ContactConstraint& c) { return c.tool == t; });
+        if (!used) continue;
+        const Eigen::Vector3d center =
+            t < static_cast<int>(s.tool_centers.size()) ? s.tool_centers[t] : Eigen::Vector3d::Zero();
+        Eigen::Vector3d f = Eigen::Vector3d::Zero(), m = Eigen::Vector3d::Zero();
+        tool_reaction(model, s.solved_contacts, s.contact, t, center, f, m);
+        if (f.allFinite() && m.allFinite()) {
+          s.tool_force[t] = f;
+          s.tool_torque[t] = m;
+        }
+      }
+    }
+  } else {
+    if (s.phase == OrganPhase::kDeforming) {
+      // Start from the last surface with the velocity it had: no jump.
+      transition(s, OrganPhase::kRestoring, t_new, "release");
+      s.restoring_displacement = s.displacement - s.rest_displacement;
+      s.restoring_velocity = s.velocity;
+      s.bem_displacement = s.rest_displacement;
+    }
+    clear_contact_outputs(s);
+    if (s.phase == OrganPhase::kRestoring) {
+      restore_step(restoring, dt, s.restoring_displacement, s.restoring_velocity);
+      s.displacement = s.rest_displacement + s.restoring_displacement;
+      s.velocity = s.restoring_velocity;
+      if (max_row_norm(s.restoring_displacement) < s.options.rest_displacement &&
+          max_row_norm(s.restoring_velocity) < s.options.rest_velocity) {
+        transition(s, OrganPhase::kRest, t_new, "settled");
+        s.restoring_displacement.setZero();
+        s.restoring_velocity.setZero();
+        s.displacement = s.rest_displacement;
+        s.velocity.setZero();
+      }
+    }
+  }
+  s.time = t_new;
+  ++s.steps;
+}
+
+}  // namespace organbem
