@@ -50,7 +50,8 @@ struct StepRecord {
   OrganPhase before = OrganPhase::kRest, after = OrganPhase::kRest;
   double jump = 0.0;   ///< Largest per-vertex |u_new - u_old| (m).
   double bound = 0.0;  ///< Tool's own motion (if in contact) + restoring decay of the step (+ rest snap) (m).
-  double force_z = 0.0;
+  double force_z = 0.0;     ///< z force on tool 0 (N).
+  double force_norm = 0.0;  ///< Largest |force| + |torque| over the tools.
   bool contact = false;
 };
 
@@ -107,6 +108,8 @@ struct ProbeRun {
                                          ? state.options.rest_displacement
                                          : 0.0);
     r.force_z = state.tool_force.empty() ? 0.0 : state.tool_force[0].z();
+    for (size_t t = 0; t < state.tool_force.size(); ++t)
+      r.force_norm = std::max(r.force_norm, state.tool_force[t].norm() + state.tool_torque[t].norm());
     records.push_back(r);
     previous_tip = tip;
   }
@@ -146,16 +149,19 @@ void expect_no_pop(const ProbeRun& run, const char* label, double* worst_transit
 
 void expect_forces_only_while_deforming(const ProbeRun& run) {
   for (const StepRecord& r : run.records) {
-    if (r.after != OrganPhase::kDeforming) EXPECT_EQ(r.force_z, 0.0) << "step " << r.n;
+    if (r.after != OrganPhase::kDeforming) {
+      EXPECT_EQ(r.force_norm, 0.0) << "step " << r.n;
+    }
   }
 }
 
-/// Press (0.1 mm per step from 1 mm above to 3 mm deep), hold, lift off at 1 mm per step: the palpation scene.
+/// Press (0.1 mm per step from 0.95 mm above to 3.05 mm deep), hold, lift off at 1 mm per step: the palpation scene.
+/// The first contact step penetrates 0.05 mm (half a tool step) into the rest surface.
 std::vector<double> palpation_script(int* contact_step, int* release_step) {
   std::vector<double> tip;
   for (int i = 0; i < 10; ++i) tip.push_back(kLifted);                   // rest
-  for (int i = 0; i <= 40; ++i) tip.push_back(1e-3 - i * 1e-4);          // descend to -3 mm
-  for (int i = 0; i < 20; ++i) tip.push_back(-3e-3);                     // hold
+  for (int i = 0; i <= 40; ++i) tip.push_back(0.95e-3 - i * 1e-4);       // descend to -3.05 mm
+  for (int i = 0; i < 20; ++i) tip.push_back(tip.back());                // hold
   for (int i = 1; i <= 8; ++i) tip.push_back(-3e-3 + i * 1e-3);          // lift off, faster than the organ follows
   for (int i = 0; i < 400; ++i) tip.push_back(kLifted);
   // Where the transitions must be: first tip below the (rest) surface; first tip above the held surface.
@@ -215,7 +221,7 @@ void run_palpation(ContactKind kind, const char* label, double* worst_transition
   const StepRecord& held = run.records[release_step - 2];
   EXPECT_EQ(held.after, OrganPhase::kDeforming);
   EXPECT_GT(held.force_z, 0.0);
-  std::printf("  %s: held at 3 mm, force on the tool %.4g N\n", label, held.force_z);
+  std::printf("  %s: held at 3.05 mm, force on the tool %.4g N\n", label, held.force_z);
   expect_forces_only_while_deforming(run);
   expect_no_pop(run, label, worst_transition, worst);
   EXPECT_EQ(s.warnings.constraints_dropped, 0);
@@ -239,9 +245,10 @@ TEST(OrganState, RecontactDuringRestoringDoesNotPop) {
     const char* label = kind == ContactKind::kStick ? "stick" : "frictionless";
     ProbeRun run(model, v, kind, dt);
     std::vector<double> tip;
-    for (int i = 0; i <= 30; ++i) tip.push_back(-i * 1e-4);     // press to -3 mm
-    for (int i = 0; i < 5; ++i) tip.push_back(-3e-3);           // hold
-    tip.push_back(-1e-3);                                       // lift off to -1 mm (release)
+    for (int i = 0; i <= 30; ++i) tip.push_back(0.5e-4 - i * 1e-4);  // press to -2.95 mm
+    for (int i = 0; i < 5; ++i) tip.push_back(tip.back());           // hold
+    tip.push_back(-1e-3);                                            // lift off to -1 mm (release)
+    const int lift_off = static_cast<int>(tip.size());
     for (int i = 1; i <= 20; ++i) tip.push_back(-1e-3 - i * 1e-4);  // come back down onto the rising surface
     for (int i = 0; i < 10; ++i) tip.push_back(-3e-3);          // hold
     for (int i = 1; i <= 8; ++i) tip.push_back(-3e-3 + i * 1e-3);  // lift off
@@ -265,7 +272,7 @@ TEST(OrganState, RecontactDuringRestoringDoesNotPop) {
       EXPECT_EQ(s.events[i].from, want[i][0]) << label << " event " << i;
       EXPECT_EQ(s.events[i].to, want[i][1]) << label << " event " << i;
     }
-    EXPECT_EQ(run.first(OrganPhase::kRestoring), 37);  // the lift-off step
+    EXPECT_EQ(run.first(OrganPhase::kRestoring), lift_off);
     // The residual was substantial at re-contact (so the superposition mattered) and the surface did not snap to the
     // pure BEM shape: the jump bound holds.
     std::printf("  %s: re-contact at %.4g s with restoring residual %.4g m at the probe\n", label, s.events[2].time,
