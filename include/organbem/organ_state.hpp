@@ -5,7 +5,10 @@
 /// Phases and transitions (each one appended to OrganState::events):
 /// - rest -> deforming ("contact") when state.contacts holds a valid constraint;
 /// - deforming -> restoring ("release") when it holds none; restoring -> deforming ("contact") on a new one;
-/// - restoring -> rest ("settled") when the largest vertex displacement and speed fall below the rest thresholds.
+/// - restoring -> rest ("settled") when the largest vertex displacement and speed fall below the rest thresholds;
+///   the remaining displacement (below rest_displacement) is then zeroed.
+/// The caller's collision detection decides what a contact is: a frictionless constraint that the active set releases
+/// keeps the phase deforming, with zero traction, and the surface is then the decaying residual alone.
 ///
 /// Superposition (the BEM response is linear): the surface is u = u_res + u_bem. u_res is the restoring part (zero
 /// after rest); it keeps decaying by restore_step while deforming, and the contact constraints are solved for the
@@ -86,8 +89,8 @@ struct OrganState {
   int active_contacts = 0;                         ///< Constraints kept by the active set this step.
   std::vector<Eigen::Vector3d> tool_force;   ///< Per tool index: force the organ exerts on the tool (N); zero unless
                                              ///< deforming.
-  std::vector<Eigen::Vector3d> tool_torque;  ///< Per tool index: its torque about tool_centers (N m); zero unless
-                                             ///< deforming.
+  std::vector<Eigen::Vector3d> tool_torque;  ///< Per tool index: its torque about tool_centers (N m), arms at the
+                                             ///< deformed surface (rest + u); zero unless deforming.
 
   std::vector<PhaseEvent> events;  ///< Every transition so far, in order.
   OrganWarnings warnings;          ///< Counted problems.

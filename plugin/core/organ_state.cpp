@@ -162,6 +162,14 @@ void step(const OrganModel& model, OrganState& s, double dt) {
     s.tool_force.assign(tools, Eigen::Vector3d::Zero());
     s.tool_torque.assign(tools, Eigen::Vector3d::Zero());
     if (s.contact.x.size() == model.layout.size()) {
+      // Torque arms are the deformed positions (tool_reaction reads them from x): add the restoring part to the
+      // displacement blocks of a copy, so the arm is the whole surface u_res + u_bem.
+      ContactSolution arms = s.contact;
+      const double inv_l = 1.0 / model.length_scale;
+      for (int v = 0; v < model.layout.vertex_count; ++v) {
+        const int fi = model.layout.free_index[v];
+        if (fi >= 0) arms.x.segment<3>(3 * fi) += inv_l * s.restoring_displacement.row(v).transpose();
+      }
       for (int t = 0; t < tools; ++t) {
         const bool used = std::any_of(s.solved_contacts.begin(), s.solved_contacts.end(),
                                       [t](const ContactConstraint& c) { return c.tool == t; });
@@ -169,7 +177,7 @@ void step(const OrganModel& model, OrganState& s, double dt) {
         const Eigen::Vector3d center =
             t < static_cast<int>(s.tool_centers.size()) ? s.tool_centers[t] : Eigen::Vector3d::Zero();
         Eigen::Vector3d f = Eigen::Vector3d::Zero(), m = Eigen::Vector3d::Zero();
-        tool_reaction(model, s.solved_contacts, s.contact, t, center, f, m);
+        tool_reaction(model, s.solved_contacts, arms, t, center, f, m);
         if (f.allFinite() && m.allFinite()) {
           s.tool_force[t] = f;
           s.tool_torque[t] = m;

@@ -12,6 +12,8 @@
 #include <string>
 #include <vector>
 
+#include <Eigen/Geometry>
+
 #include "organbem/error.hpp"
 #include "organbem/organ_state.hpp"
 #include "organbem/verification.hpp"
@@ -329,6 +331,11 @@ TEST(OrganState, SuperpositionMeetsTheTargetWhileTheResidualDecays) {
   EXPECT_LT(s.restoring_displacement.row(v).norm(), residual_before.row(v).norm());  // still decaying
   EXPECT_GT(s.restoring_displacement.row(v).norm(), 0.5 * residual_before.row(v).norm());
   EXPECT_TRUE(((s.displacement - s.restoring_displacement - s.bem_displacement).array().abs() < 1e-15).all());
+  // Reaction on the tool: the force acts at the deformed position of the contact vertex (residual included).
+  ASSERT_EQ(s.tool_force.size(), 1u);
+  EXPECT_GT(s.tool_force[0].norm(), 0.0);
+  const Eigen::Vector3d arm = (x.row(w) + s.displacement.row(w)).transpose();
+  EXPECT_LT((s.tool_torque[0] - arm.cross(s.tool_force[0])).norm(), 1e-12 * arm.norm() * s.tool_force[0].norm());
   // Without superposition the surface would snap to the pure BEM response of the new contact.
   const Vertices pure = vertex_displacement(model, solve_contact(model, {d}).x);
   const double jump = max_row_norm(s.displacement - before), snap = max_row_norm(pure - before);
