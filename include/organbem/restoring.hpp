@@ -11,7 +11,8 @@
 
 namespace organbem {
 
-/// Spring constants of the restoring dynamics u'' = -stiffness u - damping u' (per unit mass, per vertex).
+/// Spring constants of the restoring dynamics u'' = -stiffness u - damping u' (per unit mass, per vertex); the member
+/// defaults are 100 rad/s critically damped, but organ states use default_restoring(model) unless told otherwise.
 struct RestoringOptions {
   double stiffness = 1.0e4;  ///< k (1/s^2), > 0: the undamped angular frequency is sqrt(k) (rad/s).
   double damping = 200.0;    ///< c (1/s), >= 0: c = 2 sqrt(k) is critical damping.
