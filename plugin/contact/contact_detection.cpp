@@ -1,0 +1,362 @@
+// Contact detection: organ surface in a refitted FCL BVHModel<AABB<double>>, FCL candidate triangles, exact vertex
+// signed distances from ToolShape, and a BVH box query that catches tools entirely inside the organ.
+#include "organbem/contact_detection.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <string>
+#include <utility>
+
+#include <fcl/geometry/bvh/BVH_model.h>
+#include <fcl/geometry/shape/box.h>
+#include <fcl/geometry/shape/capsule.h>
+#include <fcl/geometry/shape/convex.h>
+#include <fcl/geometry/shape/cylinder.h>
+#include <fcl/geometry/shape/sphere.h>
+#include <fcl/math/bv/AABB.h>
+#include <fcl/narrowphase/collision.h>
+#include <fcl/narrowphase/collision_object.h>
+#include <fcl/narrowphase/detail/gjk_solver_libccd.h>
+#include <fcl/narrowphase/detail/traversal/collision/mesh_shape_collision_traversal_node.h>
+#include <fcl/narrowphase/detail/traversal/collision_node.h>
+
+#include "organbem/error.hpp"
+
+namespace organbem {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+using Mesh = fcl::BVHModel<fcl::AABBd>;
+
+double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+void check_fcl(int code, const char* what) {
+  if (code != fcl::BVH_OK)
+    throw Error(std::string("organ collider: FCL ") + what + " failed (BVHReturnCode " + std::to_string(code) + ")");
+}
+
+// FCL convex from a hull (faces = hull triangles, counter-clockwise from outside).
+std::shared_ptr<fcl::CollisionGeometryd> fcl_convex(const ConvexHull& h) {
+  auto verts = std::make_shared<std::vector<fcl::Vector3d>>(h.vertices.begin(), h.vertices.end());
+  auto faces = std::make_shared<std::vector<int>>();
+  faces->reserve(4 * h.triangles.size());
+  for (const Eigen::Vector3i& t : h.triangles) {
+    faces->push_back(3);
+    faces->insert(faces->end(), {t[0], t[1], t[2]});
+  }
+  return std::make_shared<fcl::Convexd>(verts, static_cast<int>(h.triangles.size()), faces);
+}
+
+// Mesh (identity transform) vs shape with FCL's own traversal node. fcl::collide() on an AABB BVH would deep-copy the
+// whole BVH on every call (BVHShapeCollider in FCL 0.7); with an identity mesh transform initialize() does not modify
+// the model, so the shared, refitted BVH is used directly.
+template <typename Shape>
+void collide_mesh_shape(Mesh& mesh, const fcl::CollisionGeometryd& geometry, const fcl::Transform3d& tf,
+                        const fcl::CollisionRequestd& request, fcl::CollisionResultd& result) {
+  using Solver = fcl::detail::GJKSolver_libccd<double>;
+  fcl::detail::MeshShapeCollisionTraversalNode<fcl::AABBd, Shape, Solver> node;
+  fcl::Transform3d tf_mesh = fcl::Transform3d::Identity();
+  Solver solver;
+  solver.collision_tolerance = request.gjk_tolerance;
+  if (!fcl::detail::initialize(node, mesh, tf_mesh, static_cast<const Shape&>(geometry), tf, &solver, request, result))
+    throw Error("organ collider: FCL could not set up the mesh-shape traversal");
+  fcl::detail::collide(&node);
+}
+
+// A point inside the tool (local frame): the centre of a primitive, the vertex centroid of a hull.
+Eigen::Vector3d reference_point(const ToolShape& s) {
+  switch (s.kind()) {
+    case ToolShapeKind::kConvexHull: {
+      Eigen::Vector3d c = Eigen::Vector3d::Zero();
+      for (const Eigen::Vector3d& v : s.hull().vertices) c += v;
+      return c / static_cast<double>(s.hull().vertices.size());
+    }
+    case ToolShapeKind::kCompound: return s.children().front().pose * reference_point(s.children().front().shape);
+    default: return Eigen::Vector3d::Zero();
+  }
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------------------------------------
+struct ToolGeometry::Impl {
+  struct Leaf {
+    std::shared_ptr<fcl::CollisionGeometryd> geometry;
+    Pose local;  // leaf frame -> tool frame
+  };
+  std::vector<Leaf> leaves;
+
+  void add(const ToolShape& s, const Pose& local) {
+    const double r = s.rounding();
+    std::shared_ptr<fcl::CollisionGeometryd> g;
+    switch (s.kind()) {
+      case ToolShapeKind::kSphere: g = std::make_shared<fcl::Sphered>(s.radius()); break;
+      case ToolShapeKind::kCapsule:
+        if (s.length() > 0.0) g = std::make_shared<fcl::Capsuled>(s.radius(), s.length());
+        else g = std::make_shared<fcl::Sphered>(s.radius());
+        break;
+      // Rounded box / cylinder: the sharp shape grown by r contains the Minkowski sum (conservative candidates).
+      case ToolShapeKind::kCylinder:
+        g = std::make_shared<fcl::Cylinderd>(s.radius() + r, s.length() + 2.0 * r);
+        break;
+      case ToolShapeKind::kBox: g = std::make_shared<fcl::Boxd>(s.size() + Eigen::Vector3d::Constant(2.0 * r)); break;
+      case ToolShapeKind::kConvexHull:
+        if (r > 0.0) {  // hull of (vertices + cube of half size r) contains the rounded hull
+          std::vector<Eigen::Vector3d> pts;
+          for (const Eigen::Vector3d& v : s.hull().vertices)
+            for (int c = 0; c < 8; ++c)
+              pts.push_back(v + r * Eigen::Vector3d(c & 1 ? 1 : -1, c & 2 ? 1 : -1, c & 4 ? 1 : -1));
+          g = fcl_convex(compute_convex_hull(pts));
+        } else {
+          g = fcl_convex(s.hull());
+        }
+        break;
+      case ToolShapeKind::kCompound:
+        for (const ToolShapeChild& c : s.children()) add(c.shape, local * c.pose);
+        return;
+    }
+    g->computeLocalAABB();
+    leaves.push_back({std::move(g), local});
+  }
+};
+
+ToolGeometry::ToolGeometry(ToolShape shape) : shape_(std::move(shape)) {
+  auto impl = std::make_shared<Impl>();
+  impl->add(shape_, Pose::Identity());
+  impl_ = std::move(impl);
+}
+ToolGeometry::~ToolGeometry() = default;
+ToolGeometry::ToolGeometry(const ToolGeometry&) = default;
+ToolGeometry& ToolGeometry::operator=(const ToolGeometry&) = default;
+ToolGeometry::ToolGeometry(ToolGeometry&&) noexcept = default;
+ToolGeometry& ToolGeometry::operator=(ToolGeometry&&) noexcept = default;
+int ToolGeometry::leaf_count() const { return static_cast<int>(impl_->leaves.size()); }
+
+// ---------------------------------------------------------------------------------------------------------------
+struct OrganCollider::Impl {
+  SurfaceMesh rest;
+  Vertices current;
+  std::shared_ptr<Mesh> mesh;
+  std::unique_ptr<fcl::CollisionObjectd> object;  // identity transform; its AABB is refreshed on every update
+  std::vector<fcl::Vector3d> scratch;
+  double refit_seconds = 0.0;
+
+  void refit() {
+    const auto t0 = Clock::now();
+    const int n = static_cast<int>(current.rows());
+    for (int i = 0; i < n; ++i) scratch[i] = current.row(i).transpose();
+    check_fcl(mesh->beginReplaceModel(), "beginReplaceModel");
+    check_fcl(mesh->replaceSubModel(scratch), "replaceSubModel");
+    check_fcl(mesh->endReplaceModel(true, true), "endReplaceModel(refit)");
+    mesh->computeLocalAABB();
+    object->computeAABB();
+    refit_seconds = seconds_since(t0);
+  }
+
+  // Distinct triangles FCL reports intersecting the tool (sorted).
+  std::vector<int> fcl_triangles(const ToolGeometry& tool, const Pose& pose) const {
+    std::vector<int> tris;
+    fcl::CollisionRequestd request(static_cast<std::size_t>(rest.triangles.rows()) + 1, false);
+    request.gjk_solver_type = fcl::GST_LIBCCD;
+    for (const ToolGeometry::Impl::Leaf& leaf : tool.impl_->leaves) {
+      const fcl::Transform3d tf = pose * leaf.local;
+      fcl::CollisionResultd result;
+      const fcl::CollisionGeometryd& g = *leaf.geometry;
+      switch (g.getNodeType()) {
+        case fcl::GEOM_SPHERE: collide_mesh_shape<fcl::Sphered>(*mesh, g, tf, request, result); break;
+        case fcl::GEOM_CAPSULE: collide_mesh_shape<fcl::Capsuled>(*mesh, g, tf, request, result); break;
+        case fcl::GEOM_CYLINDER: collide_mesh_shape<fcl::Cylinderd>(*mesh, g, tf, request, result); break;
+        case fcl::GEOM_BOX: collide_mesh_shape<fcl::Boxd>(*mesh, g, tf, request, result); break;
+        case fcl::GEOM_CONVEX: collide_mesh_shape<fcl::Convexd>(*mesh, g, tf, request, result); break;
+        default: throw Error("organ collider: unexpected FCL node type " + std::to_string(g.getNodeType()));
+      }
+      for (std::size_t k = 0; k < result.numContacts(); ++k) {
+        const fcl::Contactd& c = result.getContact(k);
+        const int tri = c.o1 == mesh.get() ? c.b1 : c.b2;  // mesh first: b1 is the triangle (pair order, fcl#601)
+        if (tri >= 0 && tri < rest.triangles.rows()) tris.push_back(tri);
+      }
+    }
+    std::sort(tris.begin(), tris.end());
+    tris.erase(std::unique(tris.begin(), tris.end()), tris.end());
+    return tris;
+  }
+
+  // Ray parity (odd number of crossings = inside), walking the BVH with a slab test; skewed direction so that ties on
+  // edges and vertices practically never happen.
+  bool inside(const Eigen::Vector3d& p) const {
+    const Eigen::Vector3d dir = Eigen::Vector3d(0.5773, 0.5801, 0.5747).normalized();
+    const Eigen::Vector3d inv = dir.cwiseInverse();
+    int crossings = 0;
+    std::vector<int> stack{0};
+    while (!stack.empty()) {
+      const int id = stack.back();
+      stack.pop_back();
+      const fcl::BVNode<fcl::AABBd>& node = mesh->getBV(id);
+      const Eigen::Vector3d t0 = (node.bv.min_ - p).cwiseProduct(inv), t1 = (node.bv.max_ - p).cwiseProduct(inv);
+      const double tmin = std::max(t0.cwiseMin(t1).maxCoeff(), 0.0), tmax = t0.cwiseMax(t1).minCoeff();
+      if (tmin > tmax) continue;
+      if (!node.isLeaf()) {
+        stack.push_back(node.leftChild());
+        stack.push_back(node.rightChild());
+        continue;
+      }
+      const int tri = node.primitiveId();
+      const Eigen::Vector3d a = current.row(rest.triangles(tri, 0)).transpose();
+      const Eigen::Vector3d e1 = current.row(rest.triangles(tri, 1)).transpose() - a;
+      const Eigen::Vector3d e2 = current.row(rest.triangles(tri, 2)).transpose() - a;
+      const Eigen::Vector3d h = dir.cross(e2);  // Moller-Trumbore
+      const double det = e1.dot(h);
+      if (det == 0.0) continue;
+      const Eigen::Vector3d sv = p - a;
+      const double u = sv.dot(h) / det;
+      if (u < 0.0 || u > 1.0) continue;
+      const Eigen::Vector3d q = sv.cross(e1);
+      const double v = dir.dot(q) / det;
+      if (v < 0.0 || u + v > 1.0) continue;
+      if (e2.dot(q) / det > 0.0) ++crossings;
+    }
+    return crossings % 2 == 1;
+  }
+
+  // Marks (flag bit 2) every vertex inside `box`, walking the refitted BVH; returns how many were marked.
+  int box_vertices(const Eigen::AlignedBox3d& box, std::vector<unsigned char>& flags,
+                   std::vector<int>& marked) const {
+    const fcl::AABBd query(fcl::Vector3d(box.min()), fcl::Vector3d(box.max()));
+    int count = 0;
+    std::vector<int> stack{0};
+    while (!stack.empty()) {
+      const int id = stack.back();
+      stack.pop_back();
+      const fcl::BVNode<fcl::AABBd>& node = mesh->getBV(id);
+      if (!node.bv.overlap(query)) continue;
+      if (!node.isLeaf()) {
+        stack.push_back(node.leftChild());
+        stack.push_back(node.rightChild());
+        continue;
+      }
+      const int tri = node.primitiveId();
+      for (int k = 0; k < 3; ++k) {
+        const int v = rest.triangles(tri, k);
+        if (flags[v] & 2) continue;
+        const Eigen::Vector3d x = current.row(v).transpose();
+        if (!box.contains(x)) continue;
+        if (!flags[v]) marked.push_back(v);
+        flags[v] |= 2;
+        ++count;
+      }
+    }
+    return count;
+  }
+};
+
+OrganCollider::OrganCollider(const SurfaceMesh& rest) : impl_(std::make_unique<Impl>()) {
+  const int nv = static_cast<int>(rest.vertices.rows());
+  const int nf = static_cast<int>(rest.triangles.rows());
+  if (nv < 3 || nf < 1)
+    throw Error("organ collider: the mesh is empty (" + std::to_string(nv) + " vertices, " + std::to_string(nf) +
+                " triangles)");
+  if (!rest.vertices.allFinite()) throw Error("organ collider: mesh vertices must be finite");
+  if (rest.triangles.minCoeff() < 0 || rest.triangles.maxCoeff() >= nv)
+    throw Error("organ collider: triangle vertex index out of range [0, " + std::to_string(nv) + ")");
+  impl_->rest = rest;
+  impl_->current = rest.vertices;
+  impl_->scratch.resize(nv);
+  for (int i = 0; i < nv; ++i) impl_->scratch[i] = rest.vertices.row(i).transpose();
+  std::vector<fcl::Triangle> tris(nf);
+  for (int f = 0; f < nf; ++f) tris[f] = fcl::Triangle(rest.triangles(f, 0), rest.triangles(f, 1), rest.triangles(f, 2));
+  impl_->mesh = std::make_shared<Mesh>();
+  check_fcl(impl_->mesh->beginModel(nf, nv), "beginModel");
+  check_fcl(impl_->mesh->addSubModel(impl_->scratch, tris), "addSubModel");
+  check_fcl(impl_->mesh->endModel(), "endModel");
+  impl_->mesh->computeLocalAABB();
+  impl_->object = std::make_unique<fcl::CollisionObjectd>(impl_->mesh, fcl::Transform3d::Identity());
+  impl_->object->computeAABB();
+}
+
+OrganCollider::~OrganCollider() = default;
+OrganCollider::OrganCollider(OrganCollider&&) noexcept = default;
+OrganCollider& OrganCollider::operator=(OrganCollider&&) noexcept = default;
+
+void OrganCollider::update(const Vertices& displacement) {
+  if (displacement.rows() != impl_->rest.vertices.rows())
+    throw Error("organ collider: displacement has " + std::to_string(displacement.rows()) + " rows, the mesh " +
+                std::to_string(impl_->rest.vertices.rows()) + " vertices");
+  if (!displacement.allFinite()) throw Error("organ collider: displacement must be finite");
+  impl_->current = impl_->rest.vertices + displacement;
+  impl_->refit();
+}
+
+void OrganCollider::set_positions(const Vertices& positions) {
+  if (positions.rows() != impl_->rest.vertices.rows())
+    throw Error("organ collider: positions have " + std::to_string(positions.rows()) + " rows, the mesh " +
+                std::to_string(impl_->rest.vertices.rows()) + " vertices");
+  if (!positions.allFinite()) throw Error("organ collider: positions must be finite");
+  impl_->current = positions;
+  impl_->refit();
+}
+
+const SurfaceMesh& OrganCollider::rest() const { return impl_->rest; }
+const Vertices& OrganCollider::positions() const { return impl_->current; }
+bool OrganCollider::inside(const Eigen::Vector3d& p) const { return impl_->inside(p); }
+
+int OrganCollider::vertex_count() const { return static_cast<int>(impl_->rest.vertices.rows()); }
+int OrganCollider::triangle_count() const { return static_cast<int>(impl_->rest.triangles.rows()); }
+double OrganCollider::last_refit_seconds() const { return impl_->refit_seconds; }
+
+Eigen::AlignedBox3d OrganCollider::bounds() const {
+  const fcl::AABBd& b = impl_->mesh->aabb_local;
+  return Eigen::AlignedBox3d(b.min_, b.max_);
+}
+
+std::vector<int> OrganCollider::candidate_triangles(const ToolGeometry& tool, const Pose& pose) const {
+  return impl_->fcl_triangles(tool, pose);
+}
+
+std::vector<VertexContact> OrganCollider::find_contacts(const ToolShape& tool, const Pose& pose, double margin,
+                                                        ContactQueryStats* stats) const {
+  return find_contacts(ToolGeometry(tool), pose, margin, stats);
+}
+
+std::vector<VertexContact> OrganCollider::find_contacts(const ToolGeometry& tool, const Pose& pose, double margin,
+                                                        ContactQueryStats* stats) const {
+  const auto t0 = Clock::now();
+  ContactQueryStats st;
+  std::vector<VertexContact> out;
+  Eigen::AlignedBox3d box = tool.shape().world_bounds(pose);
+  // Grow by the margin and a rounding guard so vertices exactly on the surface are not lost to round-off.
+  const double grow = std::max(margin, 0.0) + 1e-12 * (1.0 + box.diagonal().norm());
+  box = Eigen::AlignedBox3d(box.min() - Eigen::Vector3d::Constant(grow), box.max() + Eigen::Vector3d::Constant(grow));
+  if (box.intersects(bounds())) {
+    std::vector<unsigned char> flags(impl_->rest.vertices.rows(), 0);  // bit 1: FCL triangle, bit 2: in the box
+    std::vector<int> marked;
+    const std::vector<int> tris = impl_->fcl_triangles(tool, pose);
+    st.fcl_triangles = static_cast<int>(tris.size());
+    for (int t : tris)
+      for (int k = 0; k < 3; ++k) {
+        const int v = impl_->rest.triangles(t, k);
+        if (!flags[v]) marked.push_back(v);
+        flags[v] |= 1;
+      }
+    st.box_vertices = impl_->box_vertices(box, flags, marked);
+    std::sort(marked.begin(), marked.end());
+    st.evaluated = static_cast<int>(marked.size());
+    for (int v : marked) {
+      const ShapeDistance d = tool.shape().distance(pose, impl_->current.row(v).transpose());
+      const bool on_tri = flags[v] & 1;
+      if (!(d.distance <= margin) && !on_tri) continue;
+      out.push_back({v, d.distance, d.point, d.normal, on_tri});
+      if (d.distance < 0.0) {
+        ++st.penetrating;
+        if (!on_tri) ++st.penetrating_off_fcl;
+      }
+    }
+    if (st.penetrating == 0 && st.fcl_triangles == 0 && bounds().contains(box))
+      st.tool_inside_organ = impl_->inside(pose * reference_point(tool.shape()));
+  }
+  st.seconds = seconds_since(t0);
+  if (stats) *stats = st;
+  return out;
+}
+
+}  // namespace organbem
