@@ -10,13 +10,14 @@ namespace organbem {
 struct DenseLu {
   Eigen::MatrixXd lu;          ///< n by n packed L and U factors.
   std::vector<int> pivots;     ///< n LAPACK pivot indices (1-based).
-  double rcond = 0.0;          ///< Reciprocal 1-norm condition estimate.
+  double rcond = 0.0;          ///< Reciprocal 1-norm condition estimate (of the stored matrix).
+  bool transposed = false;     ///< True if `lu` factors A^T (solves then use A = (A^T)^T).
 };
 
-/// Factors `a` (consumed); throws Error if it is exactly singular.
-DenseLu dense_lu_factor(Eigen::MatrixXd&& a);
+/// Factors `a` (consumed), or A given as its transpose when `transposed`; throws Error if it is exactly singular.
+DenseLu dense_lu_factor(Eigen::MatrixXd&& a, bool transposed = false);
 
-/// Solves A X = B in place for all columns of `b` (n by m).
+/// Solves A X = B in place for all columns of `b` (n by m), A being the matrix given to dense_lu_factor.
 void dense_lu_solve(const DenseLu& lu, Eigen::MatrixXd& b);
 
 }  // namespace organbem

@@ -39,9 +39,12 @@ bool on_element(const CollocationPoint& p, const Triangles& tri, int t, Eigen::V
   return false;
 }
 
-inline void add_block(Eigen::MatrixXd& m, int row, int col, const double* blk, double scale) {
-  for (int l = 0; l < 3; ++l)
-    for (int k = 0; k < 3; ++k) m(row + l, col + k) += scale * blk[3 * l + k];
+// Adds scale * blk (3x3, row-major, rows = equation) to A(row.., col..) stored transposed.
+inline void add_block(Eigen::MatrixXd& at, int row, int col, const double* blk, double scale) {
+  for (int l = 0; l < 3; ++l) {
+    double* column = at.col(row + l).data() + col;
+    for (int k = 0; k < 3; ++k) column[k] += scale * blk[3 * l + k];
+  }
 }
 
 int thread_count(int threads) { return threads > 0 ? threads : omp_get_max_threads(); }
@@ -57,8 +60,8 @@ AssembledSystem assemble_system(const ScaledGeometry& geo, const BemLayout& layo
   const int nf = static_cast<int>(tri.rows());
   const bool has_ubar = ubar.rows() > 0 && ubar.cwiseAbs().maxCoeff() > 0.0;
   AssembledSystem sys;
-  sys.a = Eigen::MatrixXd::Zero(n, n);
-  sys.b = Eigen::MatrixXd::Zero(n, column_count);
+  sys.at = Eigen::MatrixXd::Zero(n, n);
+  sys.bt = Eigen::MatrixXd::Zero(column_count, n);
   sys.prescribed_rhs = Eigen::VectorXd::Zero(n);
 
 #pragma omp parallel for schedule(dynamic, 4) num_threads(thread_count(threads))
@@ -80,7 +83,7 @@ AssembledSystem assemble_system(const ScaledGeometry& geo, const BemLayout& layo
     auto add_h = [&](int v, const double* blk, double scale) {
       const int fi = layout.free_index[v];
       if (fi >= 0) {
-        add_block(sys.a, row, 3 * fi, blk, scale);
+        add_block(sys.at, row, 3 * fi, blk, scale);
       } else if (has_ubar) {
         for (int l = 0; l < 3; ++l)
           for (int k = 0; k < 3; ++k) sys.prescribed_rhs[row + l] -= scale * blk[3 * l + k] * ubar(v, k);
@@ -100,18 +103,18 @@ AssembledSystem assemble_system(const ScaledGeometry& geo, const BemLayout& layo
         add_h(tri(t, c), ei.h[c], 1.0);
         const int node = layout.corner_node[3 * t + c];
         if (node >= 0) {
-          add_block(sys.a, row, 3 * (layout.free_count + node), ei.g[c], -1.0);
+          add_block(sys.at, row, 3 * (layout.free_count + node), ei.g[c], -1.0);
         } else if (columns) {
           for (int j = columns->offset[3 * t + c]; j < columns->offset[3 * t + c + 1]; ++j) {
             const int col = columns->column[j];
             const int kind = columns->kind[j];
             for (int l = 0; l < 3; ++l) {
               if (kind < 3) {
-                sys.b(row + l, col) += ei.g[c][3 * l + kind];
+                sys.bt(col, row + l) += ei.g[c][3 * l + kind];
               } else {
                 double s = 0.0;
                 for (int k = 0; k < 3; ++k) s -= ei.g[c][3 * l + k] * e.n[k];
-                sys.b(row + l, col) += s;
+                sys.bt(col, row + l) += s;
               }
             }
           }

@@ -26,10 +26,12 @@ struct ScaledGeometry {
 /// Builds the scaled geometry with the rules mapped onto every element.
 ScaledGeometry make_scaled_geometry(const SurfaceMesh& mesh, double length_scale, const IntegrationRules& rules);
 
-/// System matrix, basis right-hand sides and the prescribed-displacement right-hand side.
+/// System matrix, basis right-hand sides and the prescribed-displacement right-hand side, stored transposed so
+/// that each collocation row block is contiguous while it is assembled (a row of A spans 3n columns: written in
+/// place it would touch one cache line per column and thrash the cache).
 struct AssembledSystem {
-  Eigen::MatrixXd a;  ///< n by n.
-  Eigen::MatrixXd b;  ///< n by columns (unit scaled traction / pressure per column).
+  Eigen::MatrixXd at;  ///< n by n: A transposed.
+  Eigen::MatrixXd bt;  ///< columns by n: B transposed (unit scaled traction / pressure per column).
   Eigen::VectorXd prescribed_rhs;  ///< n: -H u_bar (scaled).
 };
 

@@ -14,9 +14,10 @@ void dgecon_(const char* norm, const int* n, const double* a, const int* lda, co
 
 namespace organbem {
 
-DenseLu dense_lu_factor(Eigen::MatrixXd&& a) {
+DenseLu dense_lu_factor(Eigen::MatrixXd&& a, bool transposed) {
   if (a.rows() != a.cols()) throw Error("dense_lu_factor: matrix is not square");
   DenseLu f;
+  f.transposed = transposed;
   const int n = static_cast<int>(a.rows());
   const double anorm = n > 0 ? a.cwiseAbs().colwise().sum().maxCoeff() : 0.0;
   f.lu = std::move(a);
@@ -41,7 +42,7 @@ void dense_lu_solve(const DenseLu& f, Eigen::MatrixXd& b) {
   const int nrhs = static_cast<int>(b.cols());
   if (n == 0 || nrhs == 0) return;
   int info = 0;
-  dgetrs_("N", &n, &nrhs, f.lu.data(), &n, f.pivots.data(), b.data(), &n, &info, 1);
+  dgetrs_(f.transposed ? "T" : "N", &n, &nrhs, f.lu.data(), &n, f.pivots.data(), b.data(), &n, &info, 1);
   if (info != 0) throw Error("dense_lu_solve: dgetrs failed");
 }
 

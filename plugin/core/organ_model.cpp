@@ -14,7 +14,7 @@ namespace organbem {
 
 namespace {
 
-constexpr std::uint32_t kFormatVersion = 1;
+constexpr std::uint32_t kFormatVersion = 2;
 
 double seconds_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -243,13 +243,14 @@ std::shared_ptr<const OrganModel> build_organ_model(const OrganModelSpec& spec) 
   model->timings.assembly_seconds = seconds_since(t0);
 
   t0 = std::chrono::steady_clock::now();
-  model->lu = dense_lu_factor(std::move(sys.a));
+  model->lu = dense_lu_factor(std::move(sys.at), /*transposed=*/true);
   check_conditioning(model->lu);
   model->timings.factor_seconds = seconds_since(t0);
 
   t0 = std::chrono::steady_clock::now();
-  dense_lu_solve(model->lu, sys.b);
-  model->basis.columns = std::move(sys.b);
+  model->basis.columns = sys.bt.transpose();
+  sys.bt.resize(0, 0);
+  dense_lu_solve(model->lu, model->basis.columns);
   Eigen::MatrixXd pr = sys.prescribed_rhs;
   dense_lu_solve(model->lu, pr);
   model->basis.prescribed_response = pr.col(0);
@@ -451,6 +452,7 @@ std::shared_ptr<const OrganModel> load_organ_model(const OrganModelSpec& spec, c
   if (!read_pod(in, n) || !read_pod(in, m) || n != model->layout.size() || m != model->basis.column_count())
     return fail("corrupt cache (sizes do not match)");
   read_pod(in, model->lu.rcond);
+  model->lu.transposed = true;  // build_organ_model always factors A^T
   read_pod(in, model->timings.assembly_seconds);
   read_pod(in, model->timings.factor_seconds);
   read_pod(in, model->timings.basis_seconds);

@@ -30,8 +30,9 @@ double rigid_residual(const SurfaceMesh& mesh, const Eigen::Vector3d& translatio
     const Eigen::Vector3d x = geo.mesh.vertices.row(v).transpose() - c;
     r.segment<3>(3 * layout.free_index[v]) = translation + rotation.cross(x);
   }
-  const double hnorm = sys.a.cwiseAbs().rowwise().sum().maxCoeff();
-  return (sys.a * r).cwiseAbs().maxCoeff() / (hnorm * r.cwiseAbs().maxCoeff());
+  const Eigen::MatrixXd h = sys.at.transpose();
+  const double hnorm = h.cwiseAbs().rowwise().sum().maxCoeff();
+  return (h * r).cwiseAbs().maxCoeff() / (hnorm * r.cwiseAbs().maxCoeff());
 }
 
 std::vector<std::pair<std::string, SurfaceMesh>> corpus() {
