@@ -41,6 +41,14 @@ double lame_inner_displacement(double inner_radius, double outer_radius, double 
 /// The scene-format example block: box 0.1 x 0.1 x 0.05 m, bottom fixed, 1 kPa patch load on top (divisions n x n x n/2).
 OrganModelSpec box_patch_spec(int divisions, double shear_modulus, double poisson_ratio, const ModelOptions& options);
 
+/// Downward traction on the triangles nearest the top vertex, taken by centroid distance while their corners number
+/// at most `max_vertices` (Pa); `loaded_vertices` (optional) receives the corner count.
+SurfaceLoad top_patch_load(const SurfaceMesh& mesh, int max_vertices, double traction, int* loaded_vertices = nullptr);
+
+/// The source paper's Table 1 setting on a generated organ (tissue, tumor, kidney): G = 10 kPa, nu = 0.45, bottom 15 %
+/// of the height fixed, every free vertex loadable, one load case "top_patch" of 1 kPa on 10 vertices at the top.
+OrganModelSpec table1_spec(const std::string& organ, int* loaded_vertices = nullptr);
+
 /// Observed convergence order between two levels: log(e1/e2) / log(h1/h2) with h ~ 1/sqrt(#V).
 double observed_order(const VerificationResult& coarse, const VerificationResult& fine);
 

@@ -81,40 +81,10 @@ PaperRow paper_row(const std::string& organ, double paper_bem, double paper_basi
   row.organ = organ;
   row.paper_bem_ms = paper_bem;
   row.paper_basis_ms = paper_basis;
-  OrganModelSpec spec;
-  spec.mesh = generate_mesh({organ, {}});
-  spec.material = {1.0e4, 0.45};
-  const int nv = static_cast<int>(spec.mesh.vertices.rows());
-  const int nf = static_cast<int>(spec.mesh.triangles.rows());
-  row.vertices = nv;
-  row.triangles = nf;
-  const double zmin = spec.mesh.vertices.col(2).minCoeff(), zmax = spec.mesh.vertices.col(2).maxCoeff();
-  spec.bc.fixed.assign(nv, 0);
-  for (int v = 0; v < nv; ++v) spec.bc.fixed[v] = spec.mesh.vertices(v, 2) <= zmin + 0.15 * (zmax - zmin);
-  // A tool-sized patch on top: the 10 vertices nearest the top point, and the triangles among them.
-  int top = 0;
-  for (int v = 0; v < nv; ++v)
-    if (spec.mesh.vertices(v, 2) > spec.mesh.vertices(top, 2)) top = v;
-  std::vector<std::pair<double, int>> dist;
-  for (int v = 0; v < nv; ++v) dist.emplace_back((spec.mesh.vertices.row(v) - spec.mesh.vertices.row(top)).norm(), v);
-  std::sort(dist.begin(), dist.end());
-  std::vector<char> near(nv, 0);
-  for (int i = 0; i < 10 && i < nv; ++i) near[dist[i].second] = 1;
-  SurfaceLoad load;
-  load.name = "press";
-  load.traction = Eigen::Matrix<double, Eigen::Dynamic, 3>::Zero(nf, 3);
-  for (int t = 0; t < nf; ++t) {
-    bool any = false;
-    for (int k = 0; k < 3; ++k) any |= near[spec.mesh.triangles(t, k)] != 0;
-    if (any) load.traction.row(t) << 0.0, 0.0, -1000.0;
-  }
-  std::vector<char> loaded(nv, 0);
-  for (int t = 0; t < nf; ++t)
-    if (load.traction(t, 2) != 0.0)
-      for (int k = 0; k < 3; ++k) loaded[spec.mesh.triangles(t, k)] = 1;
-  row.loaded_vertices = static_cast<int>(std::count(loaded.begin(), loaded.end(), 1));
-  spec.loads = {load};  // every free vertex stays loadable (full basis)
-
+  const OrganModelSpec spec = table1_spec(organ, &row.loaded_vertices);  // shared with the benchmarks
+  row.vertices = static_cast<int>(spec.mesh.vertices.rows());
+  row.triangles = static_cast<int>(spec.mesh.triangles.rows());
+  const SurfaceLoad& load = spec.loads.front();
   auto t0 = Clock::now();
   const auto model = build_organ_model(spec);
   row.precompute_s = seconds_since(t0);
@@ -220,9 +190,9 @@ int report_command(const std::vector<std::string>& args) {
          << fmt("%.2e", r.direct_seconds) << " | " << fmt("%.3f", full) << " | " << fmt("%.3e", r.error) << " |\n";
     }
     md << "\n## Source paper, Table 1 (Zhu, Gu et al.): update time, standard BEM vs deformation basis\n\n";
-    md << "Generated meshes at the paper's sizes; G = 10 kPa, nu = 0.45, bottom 15 % fixed, a 1 kPa load on the "
-          "triangles around the 10 vertices nearest the top; every free vertex loadable (full basis). Paper times: "
-          "Pentium 4.\n\n";
+    md << "Generated meshes at the paper's sizes (`organbem::table1_spec`, also used by `organbem_bench`); G = 10 kPa, "
+          "nu = 0.45, bottom 15 % fixed, a 1 kPa load on the triangles of the 10 vertices nearest the top; every free "
+          "vertex loadable (full basis). Paper times: Pentium 4.\n\n";
     md << "| organ | vertices | triangles | loaded vertices | basis columns | precompute s | standard BEM (assemble + "
           "factor + solve) ms | standard BEM, cached LU ms | deformation basis us | speed-up vs standard | paper "
           "standard ms | paper basis ms | basis vs direct |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
@@ -254,7 +224,7 @@ int report_command(const std::vector<std::string>& args) {
     std::ofstream gp(out / "error_vs_time.gp");
     gp << "set terminal pngcairo size 1000,700 noenhanced\nset output 'error_vs_time.png'\nset logscale xy\n"
           "set xlabel 'assembly + factorisation time (s)'\nset ylabel 'relative rms error'\nset grid\n"
-          "set key outside right\nset title 'OrganBEM: error against run time'\n";
+          "set key below\nset title 'OrganBEM: error against run time'\n";
     gp << "plot for [i=0:" << series.size() - 1 << "] 'error_vs_time.dat' index i using 1:2 with linespoints "
        << "title columnheader(1)\n";
     gp.close();

@@ -186,6 +186,46 @@ OrganModelSpec box_patch_spec(int divisions, double G, double nu, const ModelOpt
   return spec;
 }
 
+SurfaceLoad top_patch_load(const SurfaceMesh& mesh, int max_vertices, double traction, int* loaded_vertices) {
+  const auto& v = mesh.vertices;
+  const auto& f = mesh.triangles;
+  int top = 0;
+  v.col(2).maxCoeff(&top);
+  std::vector<double> dist(f.rows());
+  for (Eigen::Index t = 0; t < f.rows(); ++t)
+    dist[t] = ((v.row(f(t, 0)) + v.row(f(t, 1)) + v.row(f(t, 2))) / 3.0 - v.row(top)).norm();
+  std::vector<int> order(f.rows());
+  for (size_t i = 0; i < order.size(); ++i) order[i] = static_cast<int>(i);
+  std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return dist[a] < dist[b]; });
+  SurfaceLoad load;
+  load.name = "top_patch";
+  load.traction.setZero(f.rows(), 3);
+  std::vector<char> used(v.rows(), 0);
+  int count = 0;
+  for (const int t : order) {
+    int extra = 0;
+    for (int k = 0; k < 3; ++k) extra += !used[f(t, k)];
+    if (count + extra > max_vertices) break;
+    for (int k = 0; k < 3; ++k) used[f(t, k)] = 1;
+    count += extra;
+    load.traction(t, 2) = -traction;
+  }
+  if (loaded_vertices) *loaded_vertices = count;
+  return load;
+}
+
+OrganModelSpec table1_spec(const std::string& organ, int* loaded_vertices) {
+  OrganModelSpec spec;
+  spec.mesh = generate_mesh({organ, {}});
+  spec.material = {1.0e4, 0.45};
+  const auto z = spec.mesh.vertices.col(2);
+  const double z_fix = z.minCoeff() + 0.15 * (z.maxCoeff() - z.minCoeff());
+  spec.bc.fixed.assign(z.size(), 0);
+  for (Eigen::Index i = 0; i < z.size(); ++i) spec.bc.fixed[i] = z(i) <= z_fix;
+  spec.loads.push_back(top_patch_load(spec.mesh, 10, 1000.0, loaded_vertices));
+  return spec;
+}
+
 double observed_order(const VerificationResult& coarse, const VerificationResult& fine) {
   const double h_ratio = std::sqrt(static_cast<double>(fine.vertices) / coarse.vertices);
   return std::log(coarse.error / fine.error) / std::log(h_ratio);

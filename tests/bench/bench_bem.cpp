@@ -1,7 +1,7 @@
 // Precompute, basis-update, direct-solve and dense-LU timings on the generated organ meshes.
 //
-// Each mesh has the vertices in the bottom 15% of its z-range fixed and every other vertex loadable.
-// The one load case is a downward traction on the ~10 vertices nearest the top vertex.
+// The meshes and loads are organbem::table1_spec: bottom 15% of the z-range fixed, every other vertex loadable,
+// one load case of 1 kPa on the triangles of the 10 vertices nearest the top.
 #include <algorithm>
 #include <map>
 #include <memory>
@@ -16,10 +16,9 @@
 #include "organbem/dense_lu.hpp"
 #include "organbem/mesh_generate.hpp"
 #include "organbem/organ_model.hpp"
+#include "organbem/verification.hpp"
 
 namespace {
-
-constexpr int kLoadedVertices = 10;
 
 struct Case {
   organbem::OrganModelSpec spec;
@@ -27,47 +26,9 @@ struct Case {
   std::shared_ptr<const organbem::OrganModel> model;  // built on first use
 };
 
-// Triangles nearest (by centroid) the top vertex, taken while their corners number at most kLoadedVertices.
-organbem::SurfaceLoad top_patch_load(const organbem::SurfaceMesh& mesh, int* loaded) {
-  const auto& v = mesh.vertices;
-  const auto& f = mesh.triangles;
-  int top = 0;
-  v.col(2).maxCoeff(&top);
-  std::vector<double> dist(f.rows());
-  for (int t = 0; t < f.rows(); ++t) {
-    const Eigen::RowVector3d c = (v.row(f(t, 0)) + v.row(f(t, 1)) + v.row(f(t, 2))) / 3.0;
-    dist[t] = (c - v.row(top)).norm();
-  }
-  std::vector<int> order(f.rows());
-  std::iota(order.begin(), order.end(), 0);
-  std::sort(order.begin(), order.end(), [&](int a, int b) { return dist[a] < dist[b]; });
-
-  organbem::SurfaceLoad load;
-  load.name = "top_patch";
-  load.traction.setZero(f.rows(), 3);
-  std::vector<char> used(v.rows(), 0);
-  int count = 0;
-  for (int t : order) {
-    int extra = 0;
-    for (int k = 0; k < 3; ++k) extra += !used[f(t, k)];
-    if (count + extra > kLoadedVertices) break;
-    for (int k = 0; k < 3; ++k) used[f(t, k)] = 1;
-    count += extra;
-    load.traction.row(t) << 0.0, 0.0, -1000.0;
-  }
-  *loaded = count;
-  return load;
-}
-
 Case make_case(const std::string& kind) {
   Case c;
-  c.spec.mesh = organbem::generate_mesh({kind, {}});
-  const auto z = c.spec.mesh.vertices.col(2);
-  const double z_fix = z.minCoeff() + 0.15 * (z.maxCoeff() - z.minCoeff());
-  c.spec.bc.fixed.resize(z.size());
-  for (int i = 0; i < z.size(); ++i) c.spec.bc.fixed[i] = z(i) <= z_fix;
-  // spec.loadable stays empty: every free vertex is loadable.
-  c.spec.loads.push_back(top_patch_load(c.spec.mesh, &c.loaded_vertices));
+  c.spec = organbem::table1_spec(kind, &c.loaded_vertices);  // shared with `organbem report`
   return c;
 }
 
