@@ -1,5 +1,16 @@
 #pragma once
 /// @file Contact constraints to tractions by the capacitance-matrix method on the deformation basis (James & Pai 1999).
+///
+/// Sign conventions (all physical units, m and Pa):
+/// - `normal` is the unit tool-surface normal at the contact, pointing from the tool into the organ (for a sphere
+///   pressing on a block: the sphere's outward normal, pointing down into the block).
+/// - The nodal contact traction t_v is the traction the tool exerts on the organ's surface (sigma n_out of the organ),
+///   applied through the vertex's linear hat function. A pushing tool gives t_v = p_v normal with p_v > 0
+///   (compressive); p_v < 0 would pull on the tool, which frictionless contact cannot do.
+/// - `target` is the displacement that puts the vertex onto the tool surface (rest position + target = tool surface
+///   point). The frictionless gap is w_v = normal . (u_v - target): w_v < 0 is penetration. The frictionless contact
+///   conditions are p_v >= 0, w_v >= 0, p_v w_v = 0 (Signorini), so a vertex outside the tool at rest may be passed
+///   as a candidate too: its normal . target < 0 is its gap.
 #include <vector>
 
 #include <Eigen/Core>
@@ -19,8 +30,10 @@ struct ContactConstraint {
   int vertex = -1;                                    ///< Mesh vertex index.
   int tool = 0;                                       ///< Caller's tool index (for reaction forces).
   ContactKind kind = ContactKind::kFrictionless;      ///< Constraint kind.
-  Eigen::Vector3d target = Eigen::Vector3d::Zero();   ///< Displacement the BEM response must have there (m).
-  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();  ///< Unit tool-surface normal at the contact, pointing into the organ.
+  Eigen::Vector3d target = Eigen::Vector3d::Zero();   ///< Displacement the BEM response must have there (m);
+                                                      ///< frictionless: only normal . target is used.
+  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();  ///< Unit tool-surface normal at the contact, pointing into the
+                                                      ///< organ (normalised by the solver; unused for kStick).
 };
 
 /// Result of a contact solve.
@@ -28,17 +41,37 @@ struct ContactSolution {
   Eigen::VectorXd x;                                  ///< Scaled unknowns (model layout), prescribed response included.
   std::vector<char> active;                           ///< Per constraint: kept (1) or released (0) by the active set.
   Eigen::Matrix<double, Eigen::Dynamic, 3> traction;  ///< Per constraint: nodal contact traction on the organ (Pa).
-  int iterations = 0;                                 ///< Active-set iterations.
+  int iterations = 0;                                 ///< Active-set iterations (linear solves of the small system).
   bool converged = true;                              ///< False if the iteration cap was hit (counted as a warning).
+  int dropped = 0;            ///< Constraints dropped before the solve (invalid, fixed, not loadable, duplicate vertex).
+  bool regularized = false;   ///< True if the small system was singular to working precision and was regularised.
 };
 
 /// Solves for the nodal tractions that meet the constraints: O(k^3 + n k) for k constraints, never a full re-solve.
 ///
 /// Never throws: constraints on non-loadable or fixed vertices are dropped (active = 0) and counted by the caller.
+/// The same holds for an out-of-range vertex, a non-finite target or normal, a zero normal (frictionless) and every
+/// constraint after the first on the same vertex (a kStick one wins over kFrictionless ones): one vertex carries one
+/// nodal traction, and two rows for it would make the system singular. A system that is still singular to working
+/// precision (e.g. coincident vertices) is solved with a tiny Tikhonov shift and `regularized` is set.
+/// Frictionless constraints are unilateral: block principal pivoting (Judice & Pires 1994) with Murty's single-pivot
+/// rule as the finite fallback picks the active set; at most `max_iterations` small solves, then `converged` = false
+/// and the last (finite) iterate is returned. kStick constraints are always active.
 ContactSolution solve_contact(const OrganModel& model, const std::vector<ContactConstraint>& constraints,
                               int max_iterations = 50);
 
+/// As above, on top of a given state: `base` (scaled unknowns, n entries) replaces the model's prescribed response as
+/// the response without contact tractions (e.g. the response to other loads). A size mismatch drops every constraint
+/// and returns x = base resized with the prescribed response (converged = false).
+ContactSolution solve_contact(const OrganModel& model, const std::vector<ContactConstraint>& constraints,
+                              const Eigen::VectorXd& base, int max_iterations = 50);
+
 /// Force (N) and torque (N m, about `center`) the organ exerts on tool `tool`: minus the integrated contact tractions.
+///
+/// Consistent with the linear shape functions: the hat traction t_v integrates to t_v A_v / 3 (A_v = area of the
+/// triangles incident to v), so force = -sum t_v A_v / 3 over the tool's active constraints. The torque arm is the
+/// deformed vertex position (rest + displacement from solution.x), i.e. the point on the tool surface where the
+/// force acts: torque = sum (x_v + u_v - center) x f_v.
 void tool_reaction(const OrganModel& model, const std::vector<ContactConstraint>& constraints,
                    const ContactSolution& solution, int tool, const Eigen::Vector3d& center, Eigen::Vector3d& force,
                    Eigen::Vector3d& torque);

@@ -1,0 +1,333 @@
+// Contact constraints to nodal tractions by the capacitance-matrix method (James & Pai, "ArtDefo", SIGGRAPH 1999,
+// section 4: the response to a few prescribed displacements is a small dense solve on the precomputed basis rows).
+//
+// Cost for k candidate vertices, n unknowns and c load nodes per vertex (c = 1 away from load borders):
+//   gather H (3k x 3k rows of the basis):   9 c k^2 reads,
+//   small LU per active-set iteration:      (2/3) m^3 flops, m = 3 (stick) or 1 (frictionless) per active vertex,
+//   response x = base + columns * t:        3 c k n multiply-adds (memory bound: the k vertices' basis columns),
+// i.e. O(k^3 + n k); the n x n LU of the model is never touched.
+#include "organbem/contact_solve.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include <Eigen/Geometry>
+
+#include "organbem/dense_lu.hpp"
+#include "organbem/error.hpp"
+
+namespace organbem {
+
+namespace {
+
+struct Candidate {
+  int constraint = -1;  // index into the caller's constraints
+  int vertex = -1;
+  int free_index = -1;  // displacement block of the vertex
+  bool stick = false;
+  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();  // unit, frictionless only
+  Eigen::Vector3d target = Eigen::Vector3d::Zero();
+  int offset = 0;  // first reduced unknown
+};
+
+bool loadable_free_vertex(const OrganModel& model, int v) {
+  if (v < 0 || v >= model.layout.vertex_count) return false;
+  if (model.layout.free_index[v] < 0) return false;
+  const auto& off = model.basis.vertex_node_offset;
+  if (static_cast<int>(off.size()) != model.layout.vertex_count + 1) return false;
+  return off[v + 1] > off[v];
+}
+
+// Valid constraints, one per vertex (kStick first, then the lowest index), sorted by vertex (= memory order of rows).
+std::vector<Candidate> select_candidates(const OrganModel& model, const std::vector<ContactConstraint>& constraints) {
+  std::vector<Candidate> all;
+  all.reserve(constraints.size());
+  for (size_t i = 0; i < constraints.size(); ++i) {
+    const ContactConstraint& c = constraints[i];
+    if (!loadable_free_vertex(model, c.vertex) || !c.target.allFinite()) continue;
+    Candidate cand;
+    cand.constraint = static_cast<int>(i);
+    cand.vertex = c.vertex;
+    cand.free_index = model.layout.free_index[c.vertex];
+    cand.stick = c.kind == ContactKind::kStick;
+    cand.target = c.target;
+    if (!cand.stick) {
+      const double len = c.normal.norm();
+      if (!(len > 0.0) || !std::isfinite(len)) continue;
+      cand.normal = c.normal / len;
+    }
+    all.push_back(cand);
+  }
+  std::sort(all.begin(), all.end(), [](const Candidate& a, const Candidate& b) {
+    if (a.vertex != b.vertex) return a.vertex < b.vertex;
+    if (a.stick != b.stick) return a.stick;
+    return a.constraint < b.constraint;
+  });
+  std::vector<Candidate> out;
+  out.reserve(all.size());
+  for (const Candidate& c : all)
+    if (out.empty() || out.back().vertex != c.vertex) out.push_back(c);
+  return out;
+}
+
+// Solves S z = r with LAPACK's LU (OpenBLAS, the model's own dense LU; faster than Eigen's for m > ~100), regularising
+// a matrix that is singular to working precision.
+bool solve_small(Eigen::MatrixXd& s, const Eigen::VectorXd& r, Eigen::VectorXd& z, bool& regularized) {
+  z = r;
+  if (s.rows() == 0) return true;
+  DenseLu lu;
+  bool ok = false;
+  try {
+    lu = dense_lu_factor(Eigen::MatrixXd(s));
+    ok = lu.rcond > 1e-13;
+  } catch (const Error&) {  // exactly singular: regularise below
+  }
+  if (!ok) {
+    // Coincident or otherwise dependent constraints: a tiny Tikhonov shift (relative 1e-10 of the largest diagonal
+    // compliance) picks one of the many tractions that meet them; the displacement error it causes is ~1e-10 relative.
+    double d = s.diagonal().cwiseAbs().maxCoeff();
+    if (!(d > 0.0) || !std::isfinite(d)) d = 1.0;
+    s.diagonal().array() += 1e-10 * d;
+    regularized = true;
+    try {
+      lu = dense_lu_factor(Eigen::MatrixXd(s));
+    } catch (const Error&) {
+      z.setZero();
+      return false;
+    }
+  }
+  Eigen::MatrixXd b = r;
+  try {
+    dense_lu_solve(lu, b);
+  } catch (const Error&) {
+    z.setZero();
+    return false;
+  }
+  z = b.col(0);
+  return z.allFinite();
+}
+
+}  // namespace
+
+ContactSolution solve_contact(const OrganModel& model, const std::vector<ContactConstraint>& constraints,
+                              int max_iterations) {
+  return solve_contact(model, constraints, model.basis.prescribed_response, max_iterations);
+}
+
+ContactSolution solve_contact(const OrganModel& model, const std::vector<ContactConstraint>& constraints,
+                              const Eigen::VectorXd& base, int max_iterations) {
+  const int nc = static_cast<int>(constraints.size());
+  const int n = model.layout.size();
+  ContactSolution sol;
+  sol.active.assign(nc, 0);
+  sol.traction.setZero(nc, 3);
+  if (base.size() != n) {
+    sol.x = model.basis.prescribed_response;
+    sol.dropped = nc;
+    sol.converged = false;
+    return sol;
+  }
+  sol.x = base;
+  const std::vector<Candidate> cand0 = select_candidates(model, constraints);
+  std::vector<Candidate> cand = cand0;
+  const int k = static_cast<int>(cand.size());
+  sol.dropped = nc - k;
+  if (k == 0) return sol;
+
+  const DeformationBasis& basis = model.basis;
+  const double L = model.length_scale, G = model.traction_scale;
+
+  // H: physical compliance (m/Pa), 3x3 block (i, j) = displacement of vertex i per unit hat traction at vertex j; the
+  // hat traction of a vertex is the sum of its load nodes' columns (one node unless static loads jump across it).
+  Eigen::MatrixXd H = Eigen::MatrixXd::Zero(3 * k, 3 * k);
+  for (int j = 0; j < k; ++j) {
+    const int v = cand[j].vertex;
+    for (int q = basis.vertex_node_offset[v]; q < basis.vertex_node_offset[v + 1]; ++q) {
+      const int node = basis.vertex_nodes[q];
+      for (int d = 0; d < 3; ++d) {
+        const double* col = basis.columns.col(basis.node_column[node] + d).data();
+        double* h = H.col(3 * j + d).data();
+        for (int i = 0; i < k; ++i) {
+          const double* src = col + 3 * cand[i].free_index;
+          h[3 * i] += src[0];
+          h[3 * i + 1] += src[1];
+          h[3 * i + 2] += src[2];
+        }
+      }
+    }
+  }
+  H *= L / G;
+
+  // Reduced unknowns: 3 traction components per kStick vertex, the pressure p (t = p n) per frictionless vertex.
+  int m = 0;
+  for (Candidate& c : cand) {
+    c.offset = m;
+    m += c.stick ? 3 : 1;
+  }
+  Eigen::MatrixXd M(3 * k, m);  // displacement per reduced unknown
+  for (int j = 0; j < k; ++j) {
+    if (cand[j].stick)
+      M.middleCols(cand[j].offset, 3) = H.middleCols(3 * j, 3);
+    else
+      M.col(cand[j].offset).noalias() = H.middleCols(3 * j, 3) * cand[j].normal;
+  }
+  Eigen::MatrixXd S(m, m);   // prescribed quantity per reduced unknown
+  Eigen::VectorXd r(m);      // its target minus its value without contact
+  double scale = 0.0;
+  for (int i = 0; i < k; ++i) {
+    const Eigen::Vector3d u0 = L * base.segment<3>(3 * cand[i].free_index);
+    const Eigen::Vector3d du = cand[i].target - u0;
+    scale = std::max(scale, du.cwiseAbs().maxCoeff());
+    if (cand[i].stick) {
+      S.middleRows(cand[i].offset, 3) = M.middleRows(3 * i, 3);
+      r.segment<3>(cand[i].offset) = du;
+    } else {
+      S.row(cand[i].offset).noalias() = cand[i].normal.transpose() * M.middleRows(3 * i, 3);
+      r[cand[i].offset] = cand[i].normal.dot(du);
+    }
+  }
+  if (!(scale > 0.0) || !r.allFinite()) scale = 0.0;
+
+  // Active set. Frictionless i: p_i >= 0, gap w_i = (S z - r)_i >= 0, p_i w_i = 0. Initial guess: the vertices that
+  // penetrate without contact tractions (r_i > 0). Block principal pivoting (Judice & Pires 1994) switches every
+  // infeasible vertex while the number of infeasibilities drops (3 tries otherwise), then falls back to Murty's
+  // single-pivot rule (largest infeasible index), which terminates finitely for a P-matrix (compliance is positive
+  // definite up to the BEM's small asymmetry).
+  std::vector<char> on(k, 1), used;  // used: the set z was solved with
+  for (int i = 0; i < k; ++i)
+    if (!cand[i].stick) on[i] = r[cand[i].offset] > 0.0;
+  const double tol_w = 1e-10 * scale;
+  max_iterations = std::max(1, max_iterations);
+  int best = std::numeric_limits<int>::max(), tries = 3;
+  std::vector<int> idx;
+  idx.reserve(m);
+  Eigen::VectorXd z = Eigen::VectorXd::Zero(m);  // full reduced solution (0 for released)
+  Eigen::VectorXd za;
+  Eigen::MatrixXd sa;
+  Eigen::VectorXd ra;
+  sol.converged = false;
+  for (int it = 0; it < max_iterations; ++it) {
+    idx.clear();
+    for (int i = 0; i < k; ++i)
+      if (on[i])
+        for (int a = 0; a < (cand[i].stick ? 3 : 1); ++a) idx.push_back(cand[i].offset + a);
+    used = on;
+    sa = S(idx, idx);
+    ra = r(idx);
+    sol.iterations = it + 1;
+    if (!solve_small(sa, ra, za, sol.regularized)) {
+      za.setZero(static_cast<Eigen::Index>(idx.size()));  // cannot happen for finite input; stay finite regardless
+      z.setZero();
+      break;
+    }
+    z.setZero();
+    z(idx) = za;
+    const double tol_p = 1e-10 * (za.size() ? za.cwiseAbs().maxCoeff() : 0.0);
+    std::vector<int> bad;
+    for (int i = 0; i < k; ++i) {
+      if (cand[i].stick) continue;
+      const int o = cand[i].offset;
+      if (on[i]) {
+        if (z[o] < -tol_p) bad.push_back(i);
+      } else {
+        const double w = idx.empty() ? -r[o] : S.row(o)(idx).dot(za) - r[o];
+        if (w < -tol_w) bad.push_back(i);
+      }
+    }
+    if (bad.empty()) {
+      sol.converged = true;
+      break;
+    }
+    const int count = static_cast<int>(bad.size());
+    if (count < best) {
+      best = count;
+      tries = 3;
+      for (int i : bad) on[i] = !on[i];
+    } else if (tries > 0) {
+      --tries;
+      for (int i : bad) on[i] = !on[i];
+    } else {
+      on[bad.back()] = !on[bad.back()];
+    }
+  }
+
+  // Response: x = base + columns * t / G over the active vertices' load nodes (the set of the last solve; at the
+  // iteration cap it may still hold a pulling or a penetrating vertex, and converged = false says so).
+  on = used;
+  const double s = 1.0 / G;
+  for (int i = 0; i < k; ++i) {
+    const int o = cand[i].offset;
+    const Eigen::Vector3d t = cand[i].stick ? Eigen::Vector3d(z.segment<3>(o)) : Eigen::Vector3d(z[o] * cand[i].normal);
+    if (!on[i]) continue;
+    sol.active[cand[i].constraint] = 1;
+    sol.traction.row(cand[i].constraint) = t.transpose();
+    const int v = cand[i].vertex;
+    for (int q = basis.vertex_node_offset[v]; q < basis.vertex_node_offset[v + 1]; ++q) {
+      const int c0 = basis.node_column[basis.vertex_nodes[q]];
+      for (int d = 0; d < 3; ++d)
+        if (t[d] != 0.0) sol.x.noalias() += (t[d] * s) * basis.columns.col(c0 + d);
+    }
+  }
+  return sol;
+}
+
+void tool_reaction(const OrganModel& model, const std::vector<ContactConstraint>& constraints,
+                   const ContactSolution& solution, int tool, const Eigen::Vector3d& center, Eigen::Vector3d& force,
+                   Eigen::Vector3d& torque) {
+  force.setZero();
+  torque.setZero();
+  const SurfaceMesh& mesh = model.spec.mesh;
+  const int nv = static_cast<int>(mesh.vertices.rows());
+  const size_t nc = constraints.size();
+  if (solution.active.size() != nc || static_cast<size_t>(solution.traction.rows()) != nc ||
+      solution.x.size() != model.layout.size())
+    return;
+  // A_v / 3 for the tool's active vertices: the integral of the vertex's hat function.
+  std::vector<double> weight(nv, -1.0);
+  bool any = false;
+  for (size_t i = 0; i < nc; ++i) {
+    const int v = constraints[i].vertex;
+    if (solution.active[i] && constraints[i].tool == tool && v >= 0 && v < nv) {
+      weight[v] = 0.0;
+      any = true;
+    }
+  }
+  if (!any) return;
+  for (Eigen::Index t = 0; t < mesh.triangles.rows(); ++t) {
+    const int a = mesh.triangles(t, 0), b = mesh.triangles(t, 1), c = mesh.triangles(t, 2);
+    if (weight[a] < 0.0 && weight[b] < 0.0 && weight[c] < 0.0) continue;
+    const Eigen::Vector3d pa = mesh.vertices.row(a), pb = mesh.vertices.row(b), pc = mesh.vertices.row(c);
+    const double third = (pb - pa).cross(pc - pa).norm() / 6.0;
+    for (int v : {a, b, c})
+      if (weight[v] >= 0.0) weight[v] += third;
+  }
+  for (size_t i = 0; i < nc; ++i) {
+    const int v = constraints[i].vertex;
+    if (!solution.active[i] || constraints[i].tool != tool || v < 0 || v >= nv) continue;
+    const Eigen::Vector3d f = -weight[v] * solution.traction.row(static_cast<Eigen::Index>(i)).transpose();
+    Eigen::Vector3d p = mesh.vertices.row(v).transpose();
+    const int fi = model.layout.free_index[v];
+    if (fi >= 0) p += model.length_scale * solution.x.segment<3>(3 * fi);
+    force += f;
+    torque += (p - center).cross(f);
+  }
+}
+
+Vertices vertex_displacement(const OrganModel& model, const Eigen::VectorXd& x) {
+  const int nv = model.layout.vertex_count;
+  Vertices u = Vertices::Zero(nv, 3);
+  const double L = model.length_scale;
+  const bool prescribed = model.spec.bc.displacement.rows() == nv;
+  for (int v = 0; v < nv; ++v) {
+    const int fi = model.layout.free_index[v];
+    if (fi >= 0) {
+      if (3 * fi + 2 < x.size()) u.row(v) = L * x.segment<3>(3 * fi).transpose();
+    } else if (prescribed) {
+      u.row(v) = model.spec.bc.displacement.row(v);
+    }
+  }
+  return u;
+}
+
+}  // namespace organbem

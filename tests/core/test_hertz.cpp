@@ -1,0 +1,203 @@
+// Hertz contact of a rigid frictionless sphere on an elastic block, solved by the capacitance-matrix contact solve
+// (plugin/core/contact_solve.cpp) on a graded BEM mesh.
+// References: H. Hertz, "Ueber die Beruehrung fester elastischer Koerper", J. reine angew. Math. 92 (1882) 156;
+// K. L. Johnson, "Contact Mechanics", CUP 1985, section 4.2: F = (4/3) E* sqrt(R) d^(3/2), a = sqrt(R d),
+// E* = E / (1 - nu^2) for a rigid indenter. Finite-thickness correction for a layer bonded to a rigid base:
+// Dimitriadis et al., Biophys. J. 82 (2002) 2798, eq. (12)-(13) (printed for information).
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+
+#include <Eigen/Geometry>
+
+#include "organbem/contact_solve.hpp"
+#include "organbem/mesh_generate.hpp"
+
+namespace organbem {
+namespace {
+
+constexpr double kR = 0.01;       // sphere radius (m)
+constexpr double kG = 1.0e4;      // shear modulus (Pa)
+constexpr double kNu = 0.45;      // Poisson's ratio
+constexpr double kWidth = 0.2;    // 20 R
+constexpr double kDepth = 0.1;    // 10 R
+
+double env_or(const char* name, double fallback) {
+  const char* v = std::getenv(name);
+  return v ? std::atof(v) : fallback;
+}
+
+// Monotone map of [-half, half] (or [0, depth] for z) that keeps `core` cells of size h0 around the point and grows
+// the cells geometrically beyond; applied to a uniform box grid it gives a conforming graded mesh.
+std::vector<double> core_graded_nodes(double length, int cells, int core, double h0) {
+  // Cells: `core` of h0, then cells - core growing by a ratio q with h0 (q + q^2 + ...) = length - core h0.
+  const int rest = cells - core;
+  const double need = length - core * h0;
+  double lo = 1.0, hi = 10.0;
+  for (int it = 0; it < 200; ++it) {
+    const double q = 0.5 * (lo + hi);
+    double s = 0.0, c = h0;
+    for (int i = 0; i < rest; ++i) s += (c *= q);
+    (s > need ? hi : lo) = q;
+  }
+  std::vector<double> x(cells + 1, 0.0);
+  double c = h0;
+  for (int i = 1; i <= cells; ++i) {
+    if (i > core) c *= lo;
+    x[i] = x[i - 1] + c;
+  }
+  x[cells] = length;
+  return x;
+}
+
+struct HertzMesh {
+  SurfaceMesh mesh;
+  std::string description;
+};
+
+// Replaces each coordinate equal to from[i] by to[i] (vertices of a tensor grid sit exactly on its node values).
+void remap_axis(SurfaceMesh& m, int axis, const std::vector<double>& to) {
+  std::vector<double> from(m.vertices.col(axis).data(), m.vertices.col(axis).data() + m.vertices.rows());
+  std::sort(from.begin(), from.end());
+  from.erase(std::unique(from.begin(), from.end()), from.end());
+  ASSERT_EQ(from.size(), to.size());
+  for (Eigen::Index v = 0; v < m.vertices.rows(); ++v) {
+    const size_t i = std::lower_bound(from.begin(), from.end(), m.vertices(v, axis)) - from.begin();
+    m.vertices(v, axis) = to[i];
+  }
+}
+
+// Box 0.2 x 0.2 x 0.1 m from the box generator (z graded toward the top); its x and y grid lines are then moved so
+// that the top centre has square cells of h0 over `core` cells each side and the cells grow geometrically to the
+// sides (the generator's linear grading cannot keep cells small across the whole contact with few vertices).
+HertzMesh hertz_mesh() {
+  // Chosen for <= ~2000 vertices: growth 1.8 per cell keeps the far field good enough for a 1% equilibrium residual
+  // (growth 2.3-2.6 gave 1.5-2%), 0.4 mm cells resolve a = sqrt(R d) = 1.6 mm at d = 0.25 mm (0.5 mm cells: +8.5%).
+  // Environment overrides (HERTZ_HALF, HERTZ_CORE, HERTZ_H0, HERTZ_NZ) are for mesh studies only.
+  const int half = static_cast<int>(env_or("HERTZ_HALF", 14));  // cells per half width
+  const int core = static_cast<int>(env_or("HERTZ_CORE", 6));   // uniform cells per half width at the centre
+  const double h0 = env_or("HERTZ_H0", 0.4e-3);                  // their size (m)
+  const int nz = static_cast<int>(env_or("HERTZ_NZ", 4));
+  constexpr double gz = 8.0;  // z grading toward the top (the generator's; its x, y grading is overwritten)
+  HertzMesh out;
+  out.mesh = generate_mesh({"box",
+                            {{"size", {kWidth, kWidth, kDepth}},
+                             {"divisions", {2.0 * half, 2.0 * half, double(nz)}},
+                             {"grade_toward", {0, 0, kDepth}},
+                             {"grading", {gz}}}});
+  const std::vector<double> right = core_graded_nodes(kWidth / 2, half, core, h0);
+  std::vector<double> to;
+  for (int i = half; i > 0; --i) to.push_back(-right[i]);
+  for (int i = 0; i <= half; ++i) to.push_back(right[i]);
+  remap_axis(out.mesh, 0, to);
+  remap_axis(out.mesh, 1, to);
+  char buf[300];
+  std::snprintf(buf, sizeof(buf),
+                "box generator %dx%dx%d (grading %g toward the top centre), x and y grid lines moved to %d square "
+                "cells of %.2f mm across the centre growing by %.2f per cell to the sides",
+                2 * half, 2 * half, nz, gz, 2 * core, h0 * 1e3,
+                (right[core + 2] - right[core + 1]) / (right[core + 1] - right[core]));
+  out.description = buf;
+  return out;
+}
+
+double hertz_force(double d) {
+  const double e_star = 2.0 * kG * (1.0 + kNu) / (1.0 - kNu * kNu);
+  return 4.0 / 3.0 * e_star * std::sqrt(kR) * std::pow(d, 1.5);
+}
+
+// Dimitriadis et al. 2002, eq. (12)-(13): sphere on a layer of thickness h bonded to a rigid base, chi = sqrt(R d) / h.
+double bonded_layer_factor(double d) {
+  const double nu = kNu, pi = M_PI;
+  const double a0 = -(1.2876 - 1.4678 * nu + 1.3442 * nu * nu) / (1.0 - nu);
+  const double b0 = (0.6387 - 1.0277 * nu + 1.5164 * nu * nu) / (1.0 - nu);
+  const double chi = std::sqrt(kR * d) / kDepth;
+  return 1.0 - 2.0 * a0 / pi * chi + 4.0 * a0 * a0 / (pi * pi) * chi * chi -
+         8.0 / (pi * pi * pi) * (a0 * a0 * a0 + 4.0 * pi * pi / 15.0 * b0) * chi * chi * chi +
+         16.0 * a0 / (pi * pi * pi * pi) * (a0 * a0 * a0 + 3.0 * pi * pi / 5.0 * b0) * chi * chi * chi * chi;
+}
+
+TEST(Hertz, RigidSphereOnElasticBlockMatchesHertzForceAndContactRadius) {
+  const HertzMesh hm = hertz_mesh();
+  OrganModelSpec spec;
+  spec.mesh = hm.mesh;
+  spec.material = {kG, kNu};
+  const int nv = static_cast<int>(spec.mesh.vertices.rows());
+  const double r_load = env_or("HERTZ_RLOAD", 6.0e-3);  // sqrt(2 R d) = 4.5 mm at d = 1 mm: the rest intersection
+  spec.bc.fixed.assign(nv, 0);
+  spec.loadable.assign(nv, 0);
+  std::vector<int> top;
+  for (int v = 0; v < nv; ++v) {
+    const Eigen::Vector3d p = spec.mesh.vertices.row(v);
+    spec.bc.fixed[v] = p.z() <= 1e-12;
+    if (p.z() >= kDepth - 1e-12 && p.head<2>().norm() <= r_load) {
+      spec.loadable[v] = 1;
+      top.push_back(v);
+    }
+  }
+  const auto t0 = std::chrono::steady_clock::now();
+  const auto model = build_organ_model(spec);
+  const double build = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const OrganModel& m = *model;
+  std::printf("  mesh: %s\n  %d vertices, %d triangles, %d unknowns, %zu loadable (r <= %.1f mm), build %.1f s (assembly %.1f s, LU %.1f s, basis %.1f s)\n",
+              hm.description.c_str(), nv, static_cast<int>(spec.mesh.triangles.rows()), m.layout.size(), top.size(),
+              r_load * 1e3, build, m.timings.assembly_seconds, m.timings.factor_seconds, m.timings.basis_seconds);
+  // A_v / 3 of the candidate vertices.
+  std::vector<double> weight(nv, 0.0);
+  for (int t = 0; t < spec.mesh.triangles.rows(); ++t) {
+    const Eigen::Vector3d a = spec.mesh.vertices.row(spec.mesh.triangles(t, 0));
+    const Eigen::Vector3d b = spec.mesh.vertices.row(spec.mesh.triangles(t, 1));
+    const Eigen::Vector3d c = spec.mesh.vertices.row(spec.mesh.triangles(t, 2));
+    for (int k = 0; k < 3; ++k) weight[spec.mesh.triangles(t, k)] += (b - a).cross(c - a).norm() / 6.0;
+  }
+  std::printf("  %-8s %-11s %-11s %-8s %-9s %-8s %-9s %-9s %-8s %-9s %-8s %-5s\n", "d (mm)", "F (N)", "F_Hertz (N)",
+              "error", "F_layer", "error", "contact", "a (mm)", "error", "r_max", "equil.", "iter");
+  for (double d : {0.25e-3, 0.5e-3, 0.75e-3, 1.0e-3}) {
+    // Candidates: every loadable top vertex; the target puts it onto the sphere along the sphere's normal (closest
+    // point, from the rest geometry: small strain), the normal points from the sphere into the block. Vertices
+    // outside the sphere at rest enter with their gap; the frictionless active set decides who touches.
+    const Eigen::Vector3d center(0.0, 0.0, kDepth + kR - d);
+    std::vector<ContactConstraint> c;
+    for (int v : top) {
+      const Eigen::Vector3d p = spec.mesh.vertices.row(v);
+      const Eigen::Vector3d n = (p - center).normalized();
+      c.push_back({v, 0, ContactKind::kFrictionless, Eigen::Vector3d(center + kR * n - p), n});
+    }
+    const ContactSolution s = solve_contact(m, c);
+    EXPECT_TRUE(s.converged);
+    Eigen::Vector3d force, torque;
+    tool_reaction(m, c, s, 0, center, force, torque);
+    int active = 0;
+    double area = 0.0, r_max = 0.0;
+    for (size_t i = 0; i < c.size(); ++i) {
+      if (!s.active[i]) continue;
+      ++active;
+      area += weight[c[i].vertex];
+      r_max = std::max(r_max, spec.mesh.vertices.row(c[i].vertex).head<2>().norm());
+      EXPECT_GE(s.traction.row(i).dot(c[i].normal), 0.0);
+    }
+    for (size_t i = 0; i < c.size(); ++i) {  // released vertices stay outside the sphere
+      const Eigen::Vector3d p = spec.mesh.vertices.row(c[i].vertex);
+      const Eigen::Vector3d u = m.length_scale * s.x.segment<3>(3 * m.layout.free_index[c[i].vertex]);
+      EXPECT_GE((p + u - center).norm() - kR, -1e-3 * d) << "vertex " << c[i].vertex << " penetrates";
+    }
+    const double a_eq = std::sqrt(area / M_PI);  // tributary-area-equivalent contact radius
+    const double fh = hertz_force(d), fl = fh * bonded_layer_factor(d), ah = std::sqrt(kR * d);
+    const StaticSolution e = expand_solution(m, s.x, SurfaceLoad{});
+    const double equil = (force - e.reaction_force).norm() / force.norm();
+    std::printf("  %-8.2f %-11.5f %-11.5f %-+8.3f %-9.5f %-+8.3f %-9d %-9.3f %-+8.3f %-9.3f %-8.1e %-5d\n", d * 1e3,
+                force.z(), fh, force.z() / fh - 1.0, fl, force.z() / fl - 1.0, active, a_eq * 1e3, a_eq / ah - 1.0,
+                r_max * 1e3, equil, s.iterations);
+    EXPECT_NEAR(force.z() / fh, 1.0, 0.05) << "d = " << d;
+    EXPECT_NEAR(a_eq / ah, 1.0, 0.10) << "d = " << d;
+    EXPECT_LT(equil, 0.01);
+    EXPECT_LT(std::abs(force.x()) + std::abs(force.y()), 1e-3 * force.z());  // symmetric up to the diagonals
+  }
+}
+
+}  // namespace
+}  // namespace organbem
