@@ -2,7 +2,7 @@
 // section 4: the response to a few prescribed displacements is a small dense solve on the precomputed basis rows).
 //
 // Cost for k candidate vertices, n unknowns and c load nodes per vertex (c = 1 away from load borders):
-//   gather H (3k x 3k rows of the basis):   9 c k^2 reads,
+//   gather S (basis rows of the k vertices): 9 c k a reads for the a vertices that are ever active,
 //   small LU per active-set iteration:      (2/3) m^3 flops, m = 3 (stick) or 1 (frictionless) per active vertex,
 //   response x = base + columns * t:        3 c k n multiply-adds (memory bound: the k vertices' basis columns),
 // i.e. O(k^3 + n k); the n x n LU of the model is never touched.
@@ -129,8 +129,7 @@ ContactSolution solve_contact(const OrganModel& model, const std::vector<Contact
     return sol;
   }
   sol.x = base;
-  const std::vector<Candidate> cand0 = select_candidates(model, constraints);
-  std::vector<Candidate> cand = cand0;
+  std::vector<Candidate> cand = select_candidates(model, constraints);
   const int k = static_cast<int>(cand.size());
   sol.dropped = nc - k;
   if (k == 0) return sol;
@@ -138,54 +137,67 @@ ContactSolution solve_contact(const OrganModel& model, const std::vector<Contact
   const DeformationBasis& basis = model.basis;
   const double L = model.length_scale, G = model.traction_scale;
 
-  // H: physical compliance (m/Pa), 3x3 block (i, j) = displacement of vertex i per unit hat traction at vertex j; the
-  // hat traction of a vertex is the sum of its load nodes' columns (one node unless static loads jump across it).
-  Eigen::MatrixXd H = Eigen::MatrixXd::Zero(3 * k, 3 * k);
-  for (int j = 0; j < k; ++j) {
-    const int v = cand[j].vertex;
-    for (int q = basis.vertex_node_offset[v]; q < basis.vertex_node_offset[v + 1]; ++q) {
-      const int node = basis.vertex_nodes[q];
-      for (int d = 0; d < 3; ++d) {
-        const double* col = basis.columns.col(basis.node_column[node] + d).data();
-        double* h = H.col(3 * j + d).data();
-        for (int i = 0; i < k; ++i) {
-          const double* src = col + 3 * cand[i].free_index;
-          h[3 * i] += src[0];
-          h[3 * i + 1] += src[1];
-          h[3 * i + 2] += src[2];
-        }
-      }
-    }
-  }
-  H *= L / G;
-
   // Reduced unknowns: 3 traction components per kStick vertex, the pressure p (t = p n) per frictionless vertex.
   int m = 0;
   for (Candidate& c : cand) {
     c.offset = m;
     m += c.stick ? 3 : 1;
   }
-  Eigen::MatrixXd M(3 * k, m);  // displacement per reduced unknown
-  for (int j = 0; j < k; ++j) {
-    if (cand[j].stick)
-      M.middleCols(cand[j].offset, 3) = H.middleCols(3 * j, 3);
-    else
-      M.col(cand[j].offset).noalias() = H.middleCols(3 * j, 3) * cand[j].normal;
-  }
-  Eigen::MatrixXd S(m, m);   // prescribed quantity per reduced unknown
-  Eigen::VectorXd r(m);      // its target minus its value without contact
+  // S (m x m): prescribed quantity (u for kStick, n . u for frictionless) per unit reduced unknown, from the physical
+  // compliance H (m/Pa): 3x3 block (i, j) = displacement of vertex i per unit hat traction at vertex j, the hat traction
+  // of a vertex being the sum of its load nodes' columns (one node unless static loads jump across it). Columns of S
+  // are gathered lazily, when their vertex first enters the active set: candidates that never touch (gaps) cost only
+  // their rows. r: target minus the value without contact tractions.
+  Eigen::MatrixXd S(m, m);
+  Eigen::VectorXd r(m);
+  std::vector<char> have(k, 0);
+  Eigen::Matrix<double, Eigen::Dynamic, 3> h(3 * k, 3);
+  const double lg = L / G;
+  auto gather = [&](int j) {
+    h.setZero();
+    const int v = cand[j].vertex;
+    for (int q = basis.vertex_node_offset[v]; q < basis.vertex_node_offset[v + 1]; ++q) {
+      const int node = basis.vertex_nodes[q];
+      for (int d = 0; d < 3; ++d) {
+        const double* col = basis.columns.col(basis.node_column[node] + d).data();
+        double* hd = h.col(d).data();
+        for (int i = 0; i < k; ++i) {
+          const double* src = col + 3 * cand[i].free_index;
+          hd[3 * i] += src[0];
+          hd[3 * i + 1] += src[1];
+          hd[3 * i + 2] += src[2];
+        }
+      }
+    }
+    h *= lg;
+    const int o = cand[j].offset;
+    for (int i = 0; i < k; ++i) {
+      const int oi = cand[i].offset;
+      const auto block = h.middleRows<3>(3 * i);
+      if (cand[j].stick) {
+        if (cand[i].stick)
+          S.block<3, 3>(oi, o) = block;
+        else
+          S.block<1, 3>(oi, o).noalias() = cand[i].normal.transpose() * block;
+      } else {
+        const Eigen::Vector3d col = block * cand[j].normal;
+        if (cand[i].stick)
+          S.block<3, 1>(oi, o) = col;
+        else
+          S(oi, o) = cand[i].normal.dot(col);
+      }
+    }
+    have[j] = 1;
+  };
   double scale = 0.0;
   for (int i = 0; i < k; ++i) {
     const Eigen::Vector3d u0 = L * base.segment<3>(3 * cand[i].free_index);
     const Eigen::Vector3d du = cand[i].target - u0;
     scale = std::max(scale, du.cwiseAbs().maxCoeff());
-    if (cand[i].stick) {
-      S.middleRows(cand[i].offset, 3) = M.middleRows(3 * i, 3);
+    if (cand[i].stick)
       r.segment<3>(cand[i].offset) = du;
-    } else {
-      S.row(cand[i].offset).noalias() = cand[i].normal.transpose() * M.middleRows(3 * i, 3);
+    else
       r[cand[i].offset] = cand[i].normal.dot(du);
-    }
   }
   if (!(scale > 0.0) || !r.allFinite()) scale = 0.0;
 
@@ -213,6 +225,8 @@ ContactSolution solve_contact(const OrganModel& model, const std::vector<Contact
       if (on[i])
         for (int a = 0; a < (cand[i].stick ? 3 : 1); ++a) idx.push_back(cand[i].offset + a);
     used = on;
+    for (int i = 0; i < k; ++i)
+      if (on[i] && !have[i]) gather(i);
     sa = S(idx, idx);
     ra = r(idx);
     sol.iterations = it + 1;

@@ -154,8 +154,8 @@ TEST(Hertz, RigidSphereOnElasticBlockMatchesHertzForceAndContactRadius) {
     const Eigen::Vector3d c = spec.mesh.vertices.row(spec.mesh.triangles(t, 2));
     for (int k = 0; k < 3; ++k) weight[spec.mesh.triangles(t, k)] += (b - a).cross(c - a).norm() / 6.0;
   }
-  std::printf("  %-8s %-11s %-11s %-8s %-9s %-8s %-9s %-9s %-8s %-9s %-8s %-5s\n", "d (mm)", "F (N)", "F_Hertz (N)",
-              "error", "F_layer", "error", "contact", "a (mm)", "error", "r_max", "equil.", "iter");
+  std::printf("  %-8s %-11s %-11s %-8s %-9s %-8s %-9s %-9s %-8s %-9s %-8s %-5s %s\n", "d (mm)", "F (N)", "F_Hertz (N)",
+              "error", "F_layer", "error", "contact", "a (mm)", "error", "r_max", "equil.", "iter", "solve ms");
   for (double d : {0.25e-3, 0.5e-3, 0.75e-3, 1.0e-3}) {
     // Candidates: every loadable top vertex; the target puts it onto the sphere along the sphere's normal (closest
     // point, from the rest geometry: small strain), the normal points from the sphere into the block. Vertices
@@ -167,7 +167,9 @@ TEST(Hertz, RigidSphereOnElasticBlockMatchesHertzForceAndContactRadius) {
       const Eigen::Vector3d n = (p - center).normalized();
       c.push_back({v, 0, ContactKind::kFrictionless, Eigen::Vector3d(center + kR * n - p), n});
     }
+    const auto ts = std::chrono::steady_clock::now();
     const ContactSolution s = solve_contact(m, c);
+    const double solve_ms = 1e3 * std::chrono::duration<double>(std::chrono::steady_clock::now() - ts).count();
     EXPECT_TRUE(s.converged);
     Eigen::Vector3d force, torque;
     tool_reaction(m, c, s, 0, center, force, torque);
@@ -189,9 +191,9 @@ TEST(Hertz, RigidSphereOnElasticBlockMatchesHertzForceAndContactRadius) {
     const double fh = hertz_force(d), fl = fh * bonded_layer_factor(d), ah = std::sqrt(kR * d);
     const StaticSolution e = expand_solution(m, s.x, SurfaceLoad{});
     const double equil = (force - e.reaction_force).norm() / force.norm();
-    std::printf("  %-8.2f %-11.5f %-11.5f %-+8.3f %-9.5f %-+8.3f %-9d %-9.3f %-+8.3f %-9.3f %-8.1e %-5d\n", d * 1e3,
+    std::printf("  %-8.2f %-11.5f %-11.5f %-+8.3f %-9.5f %-+8.3f %-9d %-9.3f %-+8.3f %-9.3f %-8.1e %-5d %.2f\n", d * 1e3,
                 force.z(), fh, force.z() / fh - 1.0, fl, force.z() / fl - 1.0, active, a_eq * 1e3, a_eq / ah - 1.0,
-                r_max * 1e3, equil, s.iterations);
+                r_max * 1e3, equil, s.iterations, solve_ms);
     EXPECT_NEAR(force.z() / fh, 1.0, 0.05) << "d = " << d;
     EXPECT_NEAR(a_eq / ah, 1.0, 0.10) << "d = " << d;
     EXPECT_LT(equil, 0.01);
