@@ -8,8 +8,8 @@ namespace organbem {
 
 /// Quadrature settings; all part of a model's cache key.
 struct QuadratureOptions {
-  int near_order = 4;             ///< Gauss-Legendre points per direction of the collapsed rule for near elements (1..20).
-  int far_order = 2;              ///< Points per direction for elements farther than far_ratio sizes (1..20).
+  int near_order = 4;             ///< Rule order n for near elements: exact to degree 2n-2 (triangle_rule, 1..20).
+  int far_order = 2;              ///< Rule order n for elements farther than far_ratio sizes (1..20).
   double far_ratio = 4.0;         ///< distance / element size above which far_order is used.
   double subdivide_ratio = 1.5;   ///< distance / size below which an element is split in four.
   int max_depth = 7;              ///< Maximum number of subdivision levels.
@@ -24,6 +24,10 @@ struct TriangleRule {
 
 /// Collapsed (Duffy) Gauss-Legendre rule with n*n points, exact for polynomials of degree 2n-2; throws Error if n not in 1..20.
 TriangleRule collapsed_gauss_rule(int n);
+
+/// The cheapest rule exact to degree 2n-2, like collapsed_gauss_rule(n): symmetric 1, 3 and 6-point rules for n = 1..3
+/// (Strang & Fix 1973; Dunavant 1985), the collapsed rule above; throws Error if n not in 1..20.
+TriangleRule triangle_rule(int n);
 
 /// Duffy rule for a 1/r singularity at reference vertex (0,0): n*n points, weights include the Duffy Jacobian.
 TriangleRule duffy_rule(int n);

@@ -11,8 +11,8 @@ IntegrationRules make_integration_rules(const QuadratureOptions& options, double
   validate_quadrature(options);
   IntegrationRules r;
   r.options = options;
-  r.near_rule = collapsed_gauss_rule(options.near_order);
-  r.far_rule = collapsed_gauss_rule(options.far_order);
+  r.near_rule = triangle_rule(options.near_order);
+  r.far_rule = triangle_rule(options.far_order);
   r.singular_rule = duffy_rule(options.singular_order);
   r.poisson_ratio = poisson_ratio;
   return r;
@@ -59,69 +59,76 @@ struct KernelConstants {
 //   g_c = cu sum wN_c / r ((3-4nu) I + rr),
 //   h_c = cp sum wNh_c / r^2 [drdn ((1-2nu) I + 3 rr) - (1-2nu)(r^ n^T - n r^T)],
 // so 17 scalar moments per corner suffice; `wnh` differs from the points' wn by the singular shift N_c(x).
-template <bool WithH>
-void accumulate_points(const KernelConstants& kc, const Eigen::Vector3d& x, const Eigen::Vector3d& n,
-                       const QuadPoint* pts, const double (*wnh)[4], int count, ElementIntegrals& out) {
-  // Pass 1: per-point kernel factors in structure-of-arrays form (vectorisable over points).
-  constexpr int kMax = 64;
-  alignas(32) double s[17][kMax];
-  const double x0 = x[0], x1 = x[1], x2 = x[2];
-  const double n0 = n[0], n1 = n[1], n2 = n[2];
+// Compiled twice (AVX2 + FMA and baseline x86-64) and picked at load time by the CPU (GCC function multiversioning):
+// the same binary runs everywhere; the choice changes only rounding, never the quadrature.
+__attribute__((target_clones("arch=haswell", "default")))
+void accumulate_points_impl(bool with_h, const KernelConstants& kc, const double* xp, const double* np,
+                            const QuadPoint* pts, const double (*wnh)[4], int count, ElementIntegrals& out) {
+  const bool WithH = with_h;
+  // Moment layout: [0, 8) displacement-kernel moments (7 used), [8, 20) traction-kernel moments (10 used); the
+  // per-corner accumulation runs over contiguous j so that it vectorises.
+  alignas(32) double acc[3][20] = {};
+  const double x0 = xp[0], x1 = xp[1], x2 = xp[2];
+  const double n0 = np[0], n1 = np[1], n2 = np[2];
   for (int q = 0; q < count; ++q) {
     const QuadPoint& p = pts[q];
     const double dx = p.y[0] - x0, dy = p.y[1] - x1, dz = p.y[2] - x2;
     const double ir = 1.0 / std::sqrt(dx * dx + dy * dy + dz * dz);
     const double r0 = dx * ir, r1 = dy * ir, r2 = dz * ir;
-    s[0][q] = ir;
-    s[1][q] = ir * r0 * r0;
-    s[2][q] = ir * r1 * r1;
-    s[3][q] = ir * r2 * r2;
-    s[4][q] = ir * r0 * r1;
-    s[5][q] = ir * r0 * r2;
-    s[6][q] = ir * r1 * r2;
-    if constexpr (WithH) {
+    alignas(32) double s[20];
+    s[0] = ir;
+    s[1] = ir * r0 * r0;
+    s[2] = ir * r1 * r1;
+    s[3] = ir * r2 * r2;
+    s[4] = ir * r0 * r1;
+    s[5] = ir * r0 * r2;
+    s[6] = ir * r1 * r2;
+    s[7] = 0.0;
+    for (int c = 0; c < 3; ++c) {
+      const double w = p.wn[c];
+      for (int j = 0; j < 8; ++j) acc[c][j] += s[j] * w;
+    }
+    if (WithH) {
       const double ir2 = ir * ir;
       const double b = ir2 * (r0 * n0 + r1 * n1 + r2 * n2);
-      s[7][q] = b;
-      s[8][q] = b * r0 * r0;
-      s[9][q] = b * r1 * r1;
-      s[10][q] = b * r2 * r2;
-      s[11][q] = b * r0 * r1;
-      s[12][q] = b * r0 * r2;
-      s[13][q] = b * r1 * r2;
-      s[14][q] = ir2 * r0;
-      s[15][q] = ir2 * r1;
-      s[16][q] = ir2 * r2;
-    }
-  }
-  // Pass 2: moments acc[j][c] = sum_q s[j][q] * w N_c(q).
-  double acc[17][3];
-  const int jmax = WithH ? 17 : 7;
-  for (int c = 0; c < 3; ++c) {
-    for (int j = 0; j < jmax; ++j) {
-      const bool shifted = j >= 7 && wnh;
-      double sum = 0.0;
-      if (shifted) {
-        for (int q = 0; q < count; ++q) sum += s[j][q] * wnh[q][c];
-      } else {
-        for (int q = 0; q < count; ++q) sum += s[j][q] * pts[q].wn[c];
+      s[8] = b;
+      s[9] = b * r0 * r0;
+      s[10] = b * r1 * r1;
+      s[11] = b * r2 * r2;
+      s[12] = b * r0 * r1;
+      s[13] = b * r0 * r2;
+      s[14] = b * r1 * r2;
+      s[15] = ir2 * r0;
+      s[16] = ir2 * r1;
+      s[17] = ir2 * r2;
+      s[18] = s[19] = 0.0;
+      const double* wh = wnh ? wnh[q] : p.wn;
+      for (int c = 0; c < 3; ++c) {
+        const double w = wh[c];
+        for (int j = 8; j < 20; ++j) acc[c][j] += s[j] * w;
       }
-      acc[j][c] = sum;
     }
   }
   static constexpr int kSym[9] = {0, 3, 4, 3, 1, 5, 4, 5, 2};
   const double nn[3] = {n0, n1, n2};
   for (int c = 0; c < 3; ++c) {
+    const double* m = acc[c];
     for (int l = 0; l < 3; ++l)
       for (int k = 0; k < 3; ++k)
-        out.g[c][3 * l + k] += kc.cu * ((l == k ? kc.b * acc[0][c] : 0.0) + acc[1 + kSym[3 * l + k]][c]);
-    if constexpr (WithH) {
+        out.g[c][3 * l + k] += kc.cu * ((l == k ? kc.b * m[0] : 0.0) + m[1 + kSym[3 * l + k]]);
+    if (WithH) {
       for (int l = 0; l < 3; ++l)
         for (int k = 0; k < 3; ++k)
-          out.h[c][3 * l + k] += kc.cp * ((l == k ? kc.a * acc[7][c] : 0.0) + 3.0 * acc[8 + kSym[3 * l + k]][c] -
-                                          kc.a * (acc[14 + l][c] * nn[k] - acc[14 + k][c] * nn[l]));
+          out.h[c][3 * l + k] += kc.cp * ((l == k ? kc.a * m[8] : 0.0) + 3.0 * m[9 + kSym[3 * l + k]] -
+                                          kc.a * (m[15 + l] * nn[k] - m[15 + k] * nn[l]));
     }
   }
+}
+
+template <bool WithH>
+inline void accumulate_points(const KernelConstants& kc, const Eigen::Vector3d& x, const Eigen::Vector3d& n,
+                              const QuadPoint* pts, const double (*wnh)[4], int count, ElementIntegrals& out) {
+  accumulate_points_impl(WithH, kc, x.data(), n.data(), pts, wnh, count, out);
 }
 
 // Applies `rule` on the sub-triangle with parent barycentric corners B0, B1, B2 (physical area `area`);

@@ -56,6 +56,32 @@ TriangleRule collapsed_gauss_rule(int n) {
   return rule;
 }
 
+TriangleRule triangle_rule(int n) {
+  if (n < 1 || n > 20) throw Error("quadrature: order must be in 1..20, got " + std::to_string(n));
+  TriangleRule r;
+  auto orbit = [&r](double a, double w) {  // the three points (a, a, 1 - 2a) with weight w (of area 1/2 in total)
+    r.points.emplace_back(a, a);
+    r.points.emplace_back(a, 1.0 - 2.0 * a);
+    r.points.emplace_back(1.0 - 2.0 * a, a);
+    for (int i = 0; i < 3; ++i) r.weights.push_back(0.5 * w);
+  };
+  switch (n) {
+    case 1:  // centroid, degree 1
+      r.points.emplace_back(1.0 / 3.0, 1.0 / 3.0);
+      r.weights.push_back(0.5);
+      return r;
+    case 2:  // degree 2, interior 3-point rule
+      orbit(1.0 / 6.0, 1.0 / 3.0);
+      return r;
+    case 3:  // degree 4, Dunavant's 6-point rule
+      orbit(0.445948490915965, 0.223381589678011);
+      orbit(0.091576213509771, 0.109951743655322);
+      return r;
+    default:
+      return collapsed_gauss_rule(n);
+  }
+}
+
 TriangleRule duffy_rule(int n) {
   // The collapsed map (L1, L2) = (u(1-v), uv) sends the edge u = 0 to vertex 0; its Jacobian u cancels a 1/r there.
   return collapsed_gauss_rule(n);

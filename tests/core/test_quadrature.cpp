@@ -41,6 +41,20 @@ TEST(Quadrature, CollapsedRuleIsExactToDegree2nMinus2) {
   }
 }
 
+TEST(Quadrature, SymmetricRulesMatchTheCollapsedDegreeWithFewerPoints) {
+  for (int n = 1; n <= 6; ++n) {
+    const TriangleRule r = triangle_rule(n);
+    if (n <= 3) EXPECT_LT(r.points.size(), static_cast<size_t>(n * n + (n == 1 ? 1 : 0))) << n;
+    for (int a = 0; a <= 2 * n - 2; ++a)
+      for (int b = 0; a + b <= 2 * n - 2; ++b) {
+        double s = 0.0;
+        for (size_t q = 0; q < r.points.size(); ++q)
+          s += r.weights[q] * std::pow(r.points[q][0], a) * std::pow(r.points[q][1], b);
+        EXPECT_NEAR(s, monomial(a, b), 1e-14) << "n=" << n << " a=" << a << " b=" << b;
+      }
+  }
+}
+
 TEST(Quadrature, DuffyRuleIntegratesInverseDistanceAtVertex) {
   // Integral of 1/r over the right triangle (0,0),(1,0),(0,1) from the origin, in polar coordinates:
   // int_0^{pi/2} d(theta) / (cos + sin) = sqrt(2) ln(1 + sqrt(2)).
