@@ -49,6 +49,9 @@ void write_vtp(const std::filesystem::path& path, const SurfaceMesh& mesh, const
 void write_summary_json(const std::filesystem::path& path, const RunSummary& summary,
                         const std::vector<StaticSolution>& solutions);
 
+/// Determinism hash: 16 hex digits of FNV-1a 64 over the displacement and traction bits (equal for any thread count).
+std::string solution_hash(const StaticSolution& solution);
+
 /// A JSON string literal (quotes included) with ", \, control characters escaped; invalid UTF-8 bytes become U+FFFD.
 std::string json_quote(const std::string& text);
 

@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <charconv>
+#include <cstdint>
 #include <cstdio>
 #include <cmath>
 #include <fstream>
@@ -50,6 +51,22 @@ void write_vec3(std::ostream& out, const Eigen::Vector3d& v) {
 }
 
 }  // namespace
+
+std::string solution_hash(const StaticSolution& solution) {
+  std::uint64_t h = 1469598103934665603ull;
+  auto add = [&h](const double* p, Eigen::Index n) {
+    const auto* c = reinterpret_cast<const unsigned char*>(p);
+    for (std::size_t i = 0; i < sizeof(double) * static_cast<std::size_t>(n); ++i) {
+      h ^= c[i];
+      h *= 1099511628211ull;
+    }
+  };
+  add(solution.displacement.data(), solution.displacement.size());
+  add(solution.traction.data(), solution.traction.size());
+  char buf[17];
+  std::snprintf(buf, sizeof(buf), "%016llx", static_cast<unsigned long long>(h));
+  return buf;
+}
 
 std::string json_number(double value) {
   if (!std::isfinite(value)) return "null";
@@ -247,7 +264,8 @@ void write_summary_json(const fs::path& path, const RunSummary& summary, const s
     write_vec3(out, s.residual());
     out << ", \"relative_residual\": " << json_number(relative_residual(s))
         << ", \"residual_ratio\": " << json_number(equilibrium_ratio(s))
-        << ", \"max_displacement\": " << json_number(max_displacement) << "}";
+        << ", \"max_displacement\": " << json_number(max_displacement)
+        << ", \"hash\": " << json_quote(solution_hash(s)) << "}";
   }
   out << (solutions.empty() ? "]\n" : "\n  ]\n");
   out << "}\n";
