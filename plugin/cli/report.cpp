@@ -141,7 +141,7 @@ int report_command(const std::vector<std::string>& args) {
     std::vector<Row> rows;
     const std::vector<int> box_levels = quick ? std::vector<int>{4, 8} : std::vector<int>{4, 8, 12, 16};
     const std::vector<int> sphere_levels = quick ? std::vector<int>{4, 8} : std::vector<int>{4, 8, 12};
-    const std::vector<int> lame_levels = quick ? std::vector<int>{4, 6} : std::vector<int>{4, 6, 8, 11};
+    const std::vector<int> lame_levels = quick ? std::vector<int>{4, 6} : std::vector<int>{4, 6, 8, 11, 14};
     for (const Preset& p : presets(quick)) {
       ModelOptions o;
       o.quadrature = p.q;
