@@ -47,6 +47,15 @@ inline void add_block(Eigen::MatrixXd& at, int row, int col, const double* blk, 
   }
 }
 
+// Collocation point in scaled coordinates (a vertex, or its barycentric point in its triangle).
+Eigen::Vector3d scaled_position(const ScaledGeometry& geo, const CollocationPoint& cp) {
+  if (cp.vertex >= 0) return geo.mesh.vertices.row(cp.vertex).transpose();
+  Eigen::Vector3d xs = Eigen::Vector3d::Zero();
+  for (int k = 0; k < 3; ++k)
+    xs += cp.barycentric[k] * geo.mesh.vertices.row(geo.mesh.triangles(cp.triangle, k)).transpose();
+  return xs;
+}
+
 int thread_count(int threads) { return threads > 0 ? threads : omp_get_max_threads(); }
 
 }  // namespace
@@ -67,14 +76,7 @@ AssembledSystem assemble_system(const ScaledGeometry& geo, const BemLayout& layo
 #pragma omp parallel for schedule(dynamic, 4) num_threads(thread_count(threads))
   for (int i = 0; i < npts; ++i) {
     const CollocationPoint& cp = layout.points[i];
-    // Collocation position in scaled units.
-    Eigen::Vector3d xs;
-    if (cp.vertex >= 0) {
-      xs = geo.mesh.vertices.row(cp.vertex).transpose();
-    } else {
-      xs.setZero();
-      for (int k = 0; k < 3; ++k) xs += cp.barycentric[k] * geo.mesh.vertices.row(tri(cp.triangle, k)).transpose();
-    }
+    const Eigen::Vector3d xs = scaled_position(geo, cp);
     const int row = 3 * i;
     double hsum[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0};
     ElementIntegrals ei;
@@ -150,13 +152,7 @@ Eigen::VectorXd assemble_traction_rhs(const ScaledGeometry& geo, const BemLayout
 #pragma omp parallel for schedule(dynamic, 16) num_threads(thread_count(threads))
   for (int i = 0; i < npts; ++i) {
     const CollocationPoint& cp = layout.points[i];
-    Eigen::Vector3d xs;
-    if (cp.vertex >= 0) {
-      xs = geo.mesh.vertices.row(cp.vertex).transpose();
-    } else {
-      xs.setZero();
-      for (int k = 0; k < 3; ++k) xs += cp.barycentric[k] * geo.mesh.vertices.row(tri(cp.triangle, k)).transpose();
-    }
+    const Eigen::Vector3d xs = scaled_position(geo, cp);
     ElementIntegrals ei;
     Eigen::Vector3d bx;
     for (const int t : loaded) {

@@ -8,35 +8,37 @@
 
 namespace organbem {
 
+namespace {
+
+// Legendre polynomial P_n(x) and its derivative by the three-term recurrence.
+void legendre(int n, double x, double& p, double& dp) {
+  double p0 = 1.0, p1 = x;
+  for (int k = 2; k <= n; ++k) {
+    const double p2 = ((2.0 * k - 1.0) * x * p1 - (k - 1.0) * p0) / k;
+    p0 = p1;
+    p1 = p2;
+  }
+  if (n == 0) p1 = 1.0;
+  p = p1;
+  dp = n * (x * p1 - p0) / (x * x - 1.0);
+}
+
+}  // namespace
+
 void gauss_legendre_01(int n, std::vector<double>& nodes, std::vector<double>& weights) {
   if (n < 1 || n > 20) throw Error("quadrature: order must be in 1..20, got " + std::to_string(n));
   nodes.assign(n, 0.0);
   weights.assign(n, 0.0);
   for (int i = 0; i < n; ++i) {
-    double x = std::cos(std::numbers::pi * (i + 0.75) / (n + 0.5));
-    double dp = 0.0;
+    double x = std::cos(std::numbers::pi * (i + 0.75) / (n + 0.5));  // Newton from the asymptotic root
+    double p = 0.0, dp = 1.0;
     for (int iter = 0; iter < 100; ++iter) {
-      double p0 = 1.0, p1 = x;
-      for (int k = 2; k <= n; ++k) {
-        const double p2 = ((2.0 * k - 1.0) * x * p1 - (k - 1.0) * p0) / k;
-        p0 = p1;
-        p1 = p2;
-      }
-      if (n == 1) { p1 = x; p0 = 1.0; }
-      dp = n * (x * p1 - p0) / (x * x - 1.0);
-      const double dx = p1 / dp;
+      legendre(n, x, p, dp);
+      const double dx = p / dp;
       x -= dx;
       if (std::abs(dx) < 1e-16) break;
     }
-    // Recompute derivative at the converged node.
-    double p0 = 1.0, p1 = x;
-    for (int k = 2; k <= n; ++k) {
-      const double p2 = ((2.0 * k - 1.0) * x * p1 - (k - 1.0) * p0) / k;
-      p0 = p1;
-      p1 = p2;
-    }
-    if (n == 1) { p1 = x; p0 = 1.0; }
-    dp = n * (x * p1 - p0) / (x * x - 1.0);
+    legendre(n, x, p, dp);
     nodes[i] = 0.5 * (1.0 - x);
     weights[i] = 1.0 / ((1.0 - x * x) * dp * dp);  // 2/((1-x^2)P'^2) halved for [0, 1]
   }

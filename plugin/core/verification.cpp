@@ -21,6 +21,19 @@ Eigen::Matrix3d strain_tensor() {
   return 1e-3 * e;
 }
 
+// Builds the model and fills the common fields: sizes, precompute timings and one cached-LU solve (returned).
+StaticSolution build_and_solve(const OrganModelSpec& spec, const SurfaceLoad& load, VerificationResult& r,
+                               std::shared_ptr<const OrganModel>& model) {
+  r.vertices = static_cast<int>(spec.mesh.vertices.rows());
+  model = build_organ_model(spec);
+  r.unknowns = model->layout.size();
+  r.timings = model->timings;
+  const auto t0 = std::chrono::steady_clock::now();
+  StaticSolution direct = solve_static_direct(*model, load);
+  r.direct_seconds = seconds_since(t0);
+  return direct;
+}
+
 double relative_difference(const StaticSolution& a, const StaticSolution& b) {
   const double du = (a.displacement - b.displacement).norm() / std::max(b.displacement.norm(), 1e-300);
   const double dt = (a.traction - b.traction).norm() / std::max(b.traction.norm(), 1e-300);
@@ -52,14 +65,9 @@ VerificationResult verify_uniform_strain(const std::string& shape, int level, do
   VerificationResult r;
   r.problem = "uniform_strain_" + shape;
   r.level = level;
-  r.vertices = nv;
-  const auto model = build_organ_model(spec);
-  r.unknowns = model->layout.size();
-  r.timings = model->timings;
+  std::shared_ptr<const OrganModel> model;
+  const StaticSolution direct = build_and_solve(spec, SurfaceLoad{}, r, model);
   auto t0 = std::chrono::steady_clock::now();
-  const StaticSolution direct = solve_static_direct(*model, SurfaceLoad{});
-  r.direct_seconds = seconds_since(t0);
-  t0 = std::chrono::steady_clock::now();
   const StaticSolution basis = solve_static_by_basis(*model, SurfaceLoad{});
   r.basis_seconds = seconds_since(t0);
   r.basis_vs_direct = relative_difference(basis, direct);
@@ -128,13 +136,9 @@ VerificationResult verify_lame_sphere(int level, double nu, const ModelOptions& 
   VerificationResult r;
   r.problem = "lame_sphere_nu" + std::to_string(nu).substr(0, 4);
   r.level = level;
-  r.vertices = nv;
-  const auto model = build_organ_model(spec);
-  r.unknowns = model->layout.size();
-  r.timings = model->timings;
+  std::shared_ptr<const OrganModel> model;
+  const StaticSolution direct = build_and_solve(spec, load, r, model);
   auto t0 = std::chrono::steady_clock::now();
-  const StaticSolution direct = solve_static_direct(*model, load);
-  r.direct_seconds = seconds_since(t0);
   if (with_basis) {
     t0 = std::chrono::steady_clock::now();
     const StaticSolution basis = solve_static_by_basis(*model, load);
