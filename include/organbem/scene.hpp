@@ -1,20 +1,65 @@
 #pragma once
 /// @file Scene files (YAML): organ, static load cases and numerics, parsed into an OrganModelSpec.
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <vector>
 
+#include <Eigen/Core>
+
+#include "organbem/contact_solve.hpp"
+#include "organbem/instrument_script.hpp"
 #include "organbem/organ_model.hpp"
+#include "organbem/restoring.hpp"
+#include "organbem/tool_shape.hpp"
 
 namespace organbem {
 
-/// A parsed static scene.
+/// How an instrument moves.
+enum class InstrumentMotion {
+  kKinematic,  ///< Follows its script exactly; reports the force it feels.
+  kDynamic,    ///< A rigid body of `mass` that receives the force (parsed; `organbem run` rejects it for now).
+};
+
+/// One instrument of a scene (`instruments:` list).
+struct InstrumentSpec {
+  std::string name;                                      ///< Unique name (forces.csv, summary.json).
+  ToolShape shape = ToolShape::sphere(0.005);            ///< Shape in the tool frame.
+  InstrumentMotion motion = InstrumentMotion::kKinematic;  ///< kinematic or {dynamic: {mass}}.
+  double mass = 0.0;                                     ///< kg (dynamic only).
+  ContactKind contact = ContactKind::kFrictionless;      ///< frictionless or stick.
+  InstrumentScript script;                               ///< Keyframes (poses and events).
+  std::string location;                                  ///< "FILE:LINE:COLUMN" of the instrument (for errors).
+  std::string motion_location;                           ///< "FILE:LINE:COLUMN" of its `motion` value.
+};
+
+/// `simulation:` settings.
+struct SimulationSpec {
+  double dt = 0.001;        ///< Output step (s); each is split into `substeps` organ steps.
+  int substeps = 1;         ///< Organ steps per dt (>= 1).
+  double duration = 0.0;    ///< Simulated time (s); 0 in the file = last script key + 1 s.
+  Eigen::Vector3d gravity = Eigen::Vector3d(0.0, 0.0, -9.81);  ///< m/s^2 (used by dynamic instruments only).
+};
+
+/// `output:` settings.
+struct OutputSpec {
+  int every = 10;                  ///< Write a frame (VTK, forces.csv rows) every this many dt steps (>= 1).
+  bool vtk = true;                 ///< Write frames/frame_NNNNN.vtp and the .pvd index.
+  std::vector<double> snapshots;   ///< Times (s) of PNG snapshots, increasing, within [0, duration].
+};
+
+/// A parsed scene: static (organ, loads) and, optionally, instruments with their scripts.
 struct Scene {
   std::filesystem::path file;            ///< Scene file (relative paths resolve against its folder).
   OrganModelSpec spec;                   ///< Mesh, material, boundary conditions, load cases, loadable set, numerics.
   std::string mesh_source;               ///< "generate: KIND" or the mesh file path.
   std::filesystem::path cache_file;      ///< Basis cache file, empty when caching is off.
   std::vector<std::string> warnings;     ///< Repairs done while loading (e.g. flipped normals).
+
+  std::vector<InstrumentSpec> instruments;  ///< Scripted instruments; empty for a static scene.
+  std::optional<RestoringOptions> restoring;  ///< `restoring:`; empty = default_restoring(model).
+  SimulationSpec simulation;                ///< `simulation:` (defaults when absent).
+  OutputSpec output;                        ///< `output:` (defaults when absent).
 };
 
 /// Reads and validates a scene file; throws Error "FILE:LINE:COLUMN: FIELD: what is wrong".

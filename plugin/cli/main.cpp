@@ -18,6 +18,7 @@
 #include "organbem/organ_model.hpp"
 #include "organbem/result_io.hpp"
 #include "organbem/scene.hpp"
+#include "organbem/scene_run.hpp"
 #include "report_command.hpp"
 
 namespace fs = std::filesystem;
@@ -42,7 +43,7 @@ const char* const kMainHelp =
     "\n"
     "commands:\n"
     "  solve SCENE [--out DIR] [--basis]   solve the static load cases of a scene, write results\n"
-    "  run [SCENE]                         run a scene (default: the demo scenes/kidney_static.yaml) into ./out\n"
+    "  run [SCENE] [--out DIR]             run a scene with instruments (default: the demo kidney_palpation.yaml)\n"
     "  check-mesh FILE [--scale S]         validate a surface mesh and print its statistics\n"
     "  mesh KIND [--PARAM V,...] --out FILE  generate a mesh (organbem mesh --help lists the kinds)\n"
     "  report ...                          report on results (organbem report --help)\n"
@@ -67,9 +68,16 @@ const char* const kSolveHelp =
 const char* const kRunHelp =
     "usage: organbem run [SCENE] [--out DIR] [--basis]\n"
     "\n"
-    "Runs a scene like `organbem solve` into ./out/<scene name>. Without SCENE it runs the demo\n"
-    "kidney_static.yaml, looked up in $ORGANBEM_SCENES, ./scenes, then next to the executable\n"
-    "(../scenes, ../../scenes, ../share/organbem/scenes).\n";
+    "Runs a scene into DIR (default ./out/<scene name>). A scene with `instruments:` is simulated\n"
+    "(scripted kinematic instruments; `simulation:` dt, substeps, duration; `output:` every, vtk, snapshots)\n"
+    "and writes\n"
+    "  DIR/forces.csv          t,instrument,fx,fy,fz,tx,ty,tz,contact_vertices,state,max_displacement\n"
+    "  DIR/frames/*.vtp        VTK frames (displacement, traction, contact), indexed by DIR/frames.pvd\n"
+    "  DIR/summary.json        phase timings, states visited, transitions, peak forces, hash\n"
+    "  DIR/snapshot_T.png      snapshots coloured by displacement (gnuplot)\n"
+    "A static scene (no instruments) is solved like `organbem solve`. Without SCENE it runs the demo\n"
+    "kidney_palpation.yaml (else kidney_static.yaml), looked up in $ORGANBEM_SCENES, ./scenes, then next\n"
+    "to the executable (../scenes, ../../scenes, ../share/organbem/scenes).\n";
 
 const char* const kCheckMeshHelp =
     "usage: organbem check-mesh FILE [--scale S]\n"
@@ -183,6 +191,41 @@ int solve_scene(const SolveArgs& a) {
   return kOk;
 }
 
+int simulate_scene(const organbem::Scene& scene, const SolveArgs& a) {
+  for (const std::string& w : scene.warnings) std::cerr << "warning: " << w << "\n";
+  if (!scene.spec.loads.empty()) {
+    std::cerr << "warning: " << a.scene << ": the static `loads` are not applied by `organbem run` on a scene with "
+              << "instruments (use `organbem solve`)\n";
+  }
+  std::cout << "scene: " << a.scene << "\n";
+  std::cout << "mesh: " << scene.mesh_source << ": " << scene.spec.mesh.vertices.rows() << " vertices, "
+            << scene.spec.mesh.triangles.rows() << " triangles\n";
+  const fs::path out = a.out;
+  const organbem::SceneRunResult r = organbem::run_scene(scene, out);
+  for (std::size_t i = scene.warnings.size(); i < r.warnings.size(); ++i) std::cerr << "warning: " << r.warnings[i] << "\n";
+  if (!r.cache_note.empty()) std::cout << "cache: " << r.cache_note << "\n";
+  std::cout << "model: " << fmt("%.3f", r.model_seconds) << " s; simulation: " << r.steps << " steps in "
+            << fmt("%.3f", r.run_seconds) << " s, " << r.frames << " frames\n";
+  std::string states;
+  for (std::size_t i = 0; i < r.states_visited.size(); ++i) states += (i ? " -> " : "") + r.states_visited[i];
+  std::cout << "states: " << states << "\n";
+  for (const organbem::PhaseEvent& e : r.events) {
+    std::cout << "  t = " << fmt("%.4f", e.time) << " s: " << organbem::organ_phase_name(e.from) << " -> "
+              << organbem::organ_phase_name(e.to) << " (" << e.cause << ")\n";
+  }
+  for (std::size_t i = 0; i < r.instruments.size(); ++i) {
+    std::cout << "peak force '" << r.instruments[i] << "': " << fmt("%.4g", r.peak_force[i]) << " N\n";
+  }
+  std::cout << "timings (median / p99 per step): collision " << fmt("%.1f", 1e6 * r.collision.median) << " / "
+            << fmt("%.1f", 1e6 * r.collision.p99) << " us, contact solve " << fmt("%.1f", 1e6 * r.contact_solve.median)
+            << " / " << fmt("%.1f", 1e6 * r.contact_solve.p99) << " us, restoring "
+            << fmt("%.1f", 1e6 * r.restoring.median) << " / " << fmt("%.1f", 1e6 * r.restoring.p99) << " us\n";
+  std::cout << "final max |u|: " << fmt("%.4g", r.final_max_displacement) << " m\n";
+  std::cout << "hash: " << r.hash << "\n";
+  std::cout << "wrote " << out.string() << "\n";
+  return kOk;
+}
+
 SolveArgs parse_solve_args(const std::string& command, const std::vector<std::string>& args) {
   SolveArgs a;
   for (std::size_t i = 0; i < args.size(); ++i) {
@@ -221,18 +264,22 @@ fs::path executable_dir(const char* argv0) {
   return exe.parent_path();
 }
 
+/// The demo scene: in each folder ($ORGANBEM_SCENES, ./scenes, next to the executable) kidney_palpation.yaml, else
+/// kidney_static.yaml (the static demo of earlier versions).
 std::optional<fs::path> find_demo_scene(const fs::path& exe_dir, std::vector<fs::path>* tried) {
-  const std::string name = "kidney_static.yaml";
-  std::vector<fs::path> candidates;
-  if (const char* env = std::getenv("ORGANBEM_SCENES"); env != nullptr && *env) candidates.push_back(fs::path(env) / name);
-  candidates.push_back(fs::path("scenes") / name);
-  candidates.push_back(exe_dir / ".." / "scenes" / name);
-  candidates.push_back(exe_dir / ".." / ".." / "scenes" / name);
-  candidates.push_back(exe_dir / ".." / "share" / "organbem" / "scenes" / name);
-  for (const fs::path& c : candidates) {
-    std::error_code ec;
-    if (fs::is_regular_file(c, ec)) return c.lexically_normal();
-    tried->push_back(c.lexically_normal());
+  std::vector<fs::path> folders;
+  if (const char* env = std::getenv("ORGANBEM_SCENES"); env != nullptr && *env) folders.push_back(fs::path(env));
+  folders.push_back(fs::path("scenes"));
+  folders.push_back(exe_dir / ".." / "scenes");
+  folders.push_back(exe_dir / ".." / ".." / "scenes");
+  folders.push_back(exe_dir / ".." / "share" / "organbem" / "scenes");
+  for (const fs::path& folder : folders) {
+    for (const char* name : {"kidney_palpation.yaml", "kidney_static.yaml"}) {
+      const fs::path c = folder / name;
+      std::error_code ec;
+      if (fs::is_regular_file(c, ec)) return c.lexically_normal();
+      tried->push_back(c.lexically_normal());
+    }
   }
   return std::nullopt;
 }
@@ -251,13 +298,15 @@ int cmd_run(const std::vector<std::string>& args, const char* argv0) {
     if (!found) {
       std::string list;
       for (const auto& p : tried) list += "\n  " + p.string();
-      throw Error("organbem run: cannot find the demo scene kidney_static.yaml; looked at:" + list +
+      throw Error("organbem run: cannot find the demo scene kidney_palpation.yaml; looked at:" + list +
                   "\nset ORGANBEM_SCENES to the scenes folder or give a scene: organbem run SCENE");
     }
     a.scene = found->string();
   }
   if (a.out.empty()) a.out = (fs::path("out") / fs::path(a.scene).stem()).string();
-  return solve_scene(a);
+  organbem::Scene scene = organbem::load_scene(a.scene);
+  if (scene.instruments.empty()) return solve_scene(a);
+  return simulate_scene(scene, a);
 }
 
 // --- check-mesh ------------------------------------------------------------------------------------------------

@@ -110,14 +110,19 @@ class Parser {
     if (!root.IsMap()) {
       fail(root.Mark(), "", "expected a mapping with the keys organ, loads, bem, cache, got " + describe(root));
     }
-    const Fields top = fields(root, "", {"description", "organ", "loads", "bem", "cache"},
-                              {"instruments", "script", "simulation", "output"});
+    const Fields top = fields(root, "", {"description", "organ", "loads", "bem", "cache", "instruments", "restoring",
+                                         "simulation", "output"});
     if (top.count("description")) string_value(top.at("description").value, "description");
     const Entry& organ = require(top, "organ", root, "");
     parse_organ(organ);
     if (top.count("loads")) parse_loads(top.at("loads").value);
     if (top.count("bem")) parse_bem(top.at("bem").value);
     if (top.count("cache")) parse_cache(top.at("cache").value);
+    if (top.count("instruments")) parse_instruments(top.at("instruments").value);
+    if (top.count("restoring")) parse_restoring(top.at("restoring").value);
+    if (top.count("simulation")) parse_simulation(top.at("simulation").value);
+    if (top.count("output")) parse_output(top.at("output").value);
+    finish_simulation(top);
     return std::move(scene_);
   }
 
@@ -618,6 +623,300 @@ class Parser {
       return;
     }
     scene_.cache_file = resolve(node.Scalar());
+  }
+
+
+  // --- instruments, restoring, simulation, output -----------------------------------------------------------------
+  double positive(const YAML::Node& node, const std::string& path, const char* unit) const {
+    const double value = number(node, path);
+    if (!(value > 0.0)) fail(node.Mark(), path, std::string("must be > 0") + unit + ", got " + describe(node));
+    return value;
+  }
+
+  bool boolean(const YAML::Node& node, const std::string& path) const {
+    bool flag = false;
+    if (!node.IsScalar() || node.Tag() == "!" || !YAML::convert<bool>::decode(node, flag)) {
+      fail(node.Mark(), path, "expected true or false, got " + describe(node));
+    }
+    return flag;
+  }
+
+  ToolShape parse_shape(const YAML::Node& node, const std::string& path) const {
+    constexpr const char* kShapes = "sphere, capsule, cylinder, box, hull";
+    if (!node.IsMap()) {
+      fail(node.Mark(), path, std::string("expected a shape (a mapping with one of ") + kShapes + "), got " +
+                                  describe(node));
+    }
+    if (node.size() != 1) {
+      fail(node.Mark(), path, std::string("a shape needs exactly one of ") + kShapes + " (got " +
+                                  std::to_string(node.size()) + ")");
+    }
+    const YAML::Node key = node.begin()->first;
+    const YAML::Node value = node.begin()->second;
+    if (!key.IsScalar()) fail(key.Mark(), path, "a key must be a plain name, got " + describe(key));
+    const std::string kind = key.Scalar();
+    const std::string sub = child_path(path, kind);
+    try {
+      if (kind == "sphere") {
+        const Fields f = fields(value, sub, {"radius"});
+        return ToolShape::sphere(positive(require(f, "radius", value, sub).value, child_path(sub, "radius"), " m"),
+                                 path);
+      }
+      if (kind == "capsule" || kind == "cylinder") {
+        const Fields f = fields(value, sub, {"radius", "length"});
+        const double r = positive(require(f, "radius", value, sub).value, child_path(sub, "radius"), " m");
+        const YAML::Node& len = require(f, "length", value, sub).value;
+        const double l = number(len, child_path(sub, "length"));
+        if (kind == "capsule") {
+          if (!(l >= 0.0)) fail(len.Mark(), child_path(sub, "length"), "must be >= 0 m, got " + describe(len));
+          return ToolShape::capsule(r, l, path);
+        }
+        if (!(l > 0.0)) fail(len.Mark(), child_path(sub, "length"), "must be > 0 m, got " + describe(len));
+        return ToolShape::cylinder(r, l, path);
+      }
+      if (kind == "box") {
+        const Fields f = fields(value, sub, {"size"});
+        const YAML::Node& size = require(f, "size", value, sub).value;
+        const Eigen::Vector3d v = vec3(size, child_path(sub, "size"));
+        if (!(v.minCoeff() > 0.0)) fail(size.Mark(), child_path(sub, "size"), "every extent must be > 0 m");
+        return ToolShape::box(v, path);
+      }
+      if (kind == "hull") {
+        const Fields f = fields(value, sub, {"points"});
+        const YAML::Node& pts = require(f, "points", value, sub).value;
+        const std::string pp = child_path(sub, "points");
+        if (!pts.IsSequence() || pts.size() < 4) {
+          fail(pts.Mark(), pp, "expected a list of at least 4 points [x, y, z], got " +
+                                   (pts.IsSequence() ? "a list of " + std::to_string(pts.size()) : describe(pts)));
+        }
+        std::vector<Eigen::Vector3d> points;
+        for (std::size_t i = 0; i < pts.size(); ++i) points.push_back(vec3(pts[i], index_path(pp, i)));
+        try {
+          return ToolShape::convex_hull(points, path);
+        } catch (const Error& e) {
+          fail(pts.Mark(), pp, e.what());
+        }
+      }
+    } catch (const Error& e) {
+      const std::string what = e.what();
+      if (what.find(file_.string() + ":") == 0) throw;
+      fail(value.Mark(), "", what);
+    }
+    fail(key.Mark(), sub, std::string("unknown shape (expected one of: ") + kShapes + ")");
+  }
+
+  InstrumentScript parse_script(const YAML::Node& node, const std::string& path) const {
+    if (!node.IsSequence() || node.size() == 0) {
+      fail(node.Mark(), path, "expected a non-empty list of keys {t, position, orientation, event}, got " +
+                                  (node.IsSequence() ? std::string("an empty list") : describe(node)));
+    }
+    std::vector<ScriptKey> keys;
+    bool any_position = false;
+    for (std::size_t i = 0; i < node.size(); ++i) {
+      const YAML::Node item = node[i];
+      const std::string ip = index_path(path, i);
+      const Fields f = fields(item, ip, {"t", "position", "orientation", "event"});
+      ScriptKey key;
+      const YAML::Node& t = require(f, "t", item, ip).value;
+      key.t = number(t, child_path(ip, "t"));
+      if (key.t < 0.0) fail(t.Mark(), child_path(ip, "t"), "must be >= 0 s, got " + describe(t));
+      if (!keys.empty() && !(key.t > keys.back().t)) {
+        fail(t.Mark(), child_path(ip, "t"),
+             "times must be increasing (" + index_path(path, i - 1) + ".t is " + format_g(keys.back().t) + ")");
+      }
+      if (f.count("position")) {
+        key.position = vec3(f.at("position").value, child_path(ip, "position"));
+        any_position = true;
+      }
+      if (f.count("orientation")) {
+        const YAML::Node& q = f.at("orientation").value;
+        const std::string qp = child_path(ip, "orientation");
+        if (!q.IsSequence() || q.size() != 4) {
+          fail(q.Mark(), qp, "expected a quaternion [w, x, y, z], got " +
+                                 (q.IsSequence() ? "a list of " + std::to_string(q.size()) : describe(q)));
+        }
+        double c[4];
+        for (std::size_t j = 0; j < 4; ++j) c[j] = number(q[j], index_path(qp, j));
+        const Eigen::Quaterniond quat(c[0], c[1], c[2], c[3]);
+        if (!(quat.coeffs().norm() > 0.0)) fail(q.Mark(), qp, "must not be the zero quaternion");
+        key.orientation = quat;
+      }
+      if (f.count("event")) {
+        const YAML::Node& e = f.at("event").value;
+        const std::string name = string_value(e, child_path(ip, "event"));
+        if (name == "grasp") {
+          key.event = ScriptEventKind::kGrasp;
+        } else if (name == "release") {
+          key.event = ScriptEventKind::kRelease;
+        } else {
+          fail(e.Mark(), child_path(ip, "event"), "unknown event '" + name + "' (expected grasp or release)");
+        }
+      }
+      if (!key.position && !key.orientation && !key.event) {
+        fail(item.Mark(), ip, "a key needs a position, an orientation or an event");
+      }
+      keys.push_back(key);
+    }
+    if (!any_position) fail(node.Mark(), path, "no key gives a position (the first key needs one)");
+    try {
+      return InstrumentScript(std::move(keys), path);
+    } catch (const Error& e) {
+      fail(node.Mark(), "", e.what());
+    }
+  }
+
+  void parse_instruments(const YAML::Node& node) {
+    if (!node.IsSequence() || node.size() == 0) {
+      fail(node.Mark(), "instruments",
+           "expected a non-empty list of instruments ({name, shape, motion, contact, script}), got " +
+               (node.IsSequence() ? std::string("an empty list") : describe(node)));
+    }
+    std::map<std::string, std::size_t> names;
+    for (std::size_t i = 0; i < node.size(); ++i) {
+      const YAML::Node item = node[i];
+      const std::string path = index_path("instruments", i);
+      const Fields f = fields(item, path, {"name", "shape", "motion", "contact", "script"});
+      InstrumentSpec inst;
+      inst.location = where(item.Mark());
+      const YAML::Node& name_node = require(f, "name", item, path).value;
+      inst.name = string_value(name_node, child_path(path, "name"));
+      if (!good_folder_name(inst.name)) {
+        fail(name_node.Mark(), child_path(path, "name"),
+             "'" + inst.name + "' is not a usable name (use letters, digits, '_', '-', '.'; not starting with '.' or '-')");
+      }
+      if (names.count(inst.name)) {
+        fail(name_node.Mark(), child_path(path, "name"),
+             "duplicate instrument name '" + inst.name + "' (also " + index_path("instruments", names[inst.name]) +
+                 ")");
+      }
+      names[inst.name] = i;
+      inst.shape = parse_shape(require(f, "shape", item, path).value, child_path(path, "shape"));
+      if (f.count("motion")) {
+        const YAML::Node& m = f.at("motion").value;
+        const std::string mp = child_path(path, "motion");
+        inst.motion_location = where(m.Mark());
+        if (m.IsScalar() && m.Scalar() == "kinematic") {
+          inst.motion = InstrumentMotion::kKinematic;
+        } else if (m.IsMap()) {
+          const Fields g = fields(m, mp, {"dynamic"});
+          const YAML::Node& d = require(g, "dynamic", m, mp).value;
+          const Fields h = fields(d, child_path(mp, "dynamic"), {"mass"});
+          inst.motion = InstrumentMotion::kDynamic;
+          inst.mass = positive(require(h, "mass", d, child_path(mp, "dynamic")).value,
+                               child_path(mp, "dynamic.mass"), " kg");
+        } else {
+          fail(m.Mark(), mp, "expected `kinematic` or `{dynamic: {mass: KG}}`, got " + describe(m));
+        }
+      } else {
+        inst.motion_location = where(item.Mark());
+      }
+      if (f.count("contact")) {
+        const YAML::Node& c = f.at("contact").value;
+        const std::string cp = child_path(path, "contact");
+        const std::string kind = c.IsScalar() ? c.Scalar() : std::string();
+        if (kind == "frictionless") {
+          inst.contact = ContactKind::kFrictionless;
+        } else if (kind == "stick") {
+          inst.contact = ContactKind::kStick;
+        } else if (kind == "grasp" || c.IsMap()) {
+          fail(c.Mark(), cp, "grasp contact is not supported yet by this version (use frictionless or stick)");
+        } else {
+          fail(c.Mark(), cp, "expected frictionless or stick, got " + describe(c));
+        }
+      }
+      inst.script = parse_script(require(f, "script", item, path).value, child_path(path, "script"));
+      scene_.instruments.push_back(std::move(inst));
+    }
+  }
+
+  void parse_restoring(const YAML::Node& node) {
+    const Fields f = fields(node, "restoring", {"frequency_hz", "damping_ratio", "stiffness", "damping"});
+    const bool by_frequency = f.count("frequency_hz") || f.count("damping_ratio");
+    const bool by_constants = f.count("stiffness") || f.count("damping");
+    if (by_frequency && by_constants) {
+      fail(node.Mark(), "restoring", "give either {frequency_hz, damping_ratio} or {stiffness, damping}, not both");
+    }
+    if (!by_frequency && !by_constants) {
+      fail(node.Mark(), "restoring", "expected {frequency_hz, damping_ratio} or {stiffness, damping}");
+    }
+    if (by_frequency) {
+      const double freq = positive(require(f, "frequency_hz", node, "restoring").value, "restoring.frequency_hz", " Hz");
+      double zeta = 1.0;
+      if (f.count("damping_ratio")) {
+        const YAML::Node& z = f.at("damping_ratio").value;
+        zeta = number(z, "restoring.damping_ratio");
+        if (zeta < 0.0) fail(z.Mark(), "restoring.damping_ratio", "must be >= 0, got " + describe(z));
+      }
+      scene_.restoring = restoring_from_frequency(freq, zeta);
+    } else {
+      RestoringOptions o;
+      o.stiffness = positive(require(f, "stiffness", node, "restoring").value, "restoring.stiffness", " 1/s^2");
+      const YAML::Node& c = require(f, "damping", node, "restoring").value;
+      o.damping = number(c, "restoring.damping");
+      if (o.damping < 0.0) fail(c.Mark(), "restoring.damping", "must be >= 0 1/s, got " + describe(c));
+      scene_.restoring = o;
+    }
+  }
+
+  void parse_simulation(const YAML::Node& node) {
+    const Fields f = fields(node, "simulation", {"dt", "substeps", "duration", "gravity"});
+    SimulationSpec& sim = scene_.simulation;
+    if (f.count("dt")) sim.dt = positive(f.at("dt").value, "simulation.dt", " s");
+    if (f.count("substeps")) {
+      const YAML::Node& n = f.at("substeps").value;
+      sim.substeps = integer(n, "simulation.substeps");
+      if (sim.substeps < 1) fail(n.Mark(), "simulation.substeps", "must be >= 1, got " + describe(n));
+    }
+    if (f.count("duration")) {
+      sim.duration = positive(f.at("duration").value, "simulation.duration", " s");
+      if (sim.duration / sim.dt > 1.0e8) {
+        fail(f.at("duration").value.Mark(), "simulation.duration", "more than 1e8 steps of simulation.dt");
+      }
+    }
+    if (f.count("gravity")) sim.gravity = vec3(f.at("gravity").value, "simulation.gravity");
+  }
+
+  void parse_output(const YAML::Node& node) {
+    const Fields f = fields(node, "output", {"every", "vtk", "snapshots"});
+    OutputSpec& out = scene_.output;
+    if (f.count("every")) {
+      const YAML::Node& n = f.at("every").value;
+      out.every = integer(n, "output.every");
+      if (out.every < 1) fail(n.Mark(), "output.every", "must be >= 1 step, got " + describe(n));
+    }
+    if (f.count("vtk")) out.vtk = boolean(f.at("vtk").value, "output.vtk");
+    if (f.count("snapshots")) {
+      const YAML::Node& s = f.at("snapshots").value;
+      if (!s.IsSequence()) fail(s.Mark(), "output.snapshots", "expected a list of times (s), got " + describe(s));
+      for (std::size_t i = 0; i < s.size(); ++i) {
+        const std::string sp = index_path("output.snapshots", i);
+        const double t = number(s[i], sp);
+        if (t < 0.0) fail(s[i].Mark(), sp, "must be >= 0 s, got " + describe(s[i]));
+        if (!out.snapshots.empty() && !(t > out.snapshots.back())) {
+          fail(s[i].Mark(), sp, "times must be increasing");
+        }
+        out.snapshots.push_back(t);
+      }
+    }
+  }
+
+  /// Default duration and snapshot range checks (needs instruments, simulation and output together).
+  void finish_simulation(const Fields& top) {
+    SimulationSpec& sim = scene_.simulation;
+    if (sim.duration <= 0.0) {
+      double end = 0.0;
+      for (const InstrumentSpec& i : scene_.instruments) end = std::max(end, i.script.end_time());
+      sim.duration = end + 1.0;
+    }
+    if (top.count("output") && !scene_.output.snapshots.empty()) {
+      const YAML::Node& s = top.at("output").value["snapshots"];
+      for (std::size_t i = 0; i < scene_.output.snapshots.size(); ++i) {
+        if (scene_.output.snapshots[i] > sim.duration + 1e-12) {
+          fail(s[i].Mark(), index_path("output.snapshots", i),
+               "is after the end of the simulation (duration " + format_g(sim.duration) + " s)");
+        }
+      }
+    }
   }
 
   fs::path file_;

@@ -1,0 +1,99 @@
+/// @file Keyframe interpolation of scripted instruments.
+#include "organbem/instrument_script.hpp"
+
+#include <cmath>
+
+#include "organbem/error.hpp"
+
+namespace organbem {
+namespace {
+
+std::string at(const std::string& field, std::size_t i) { return field + "[" + std::to_string(i) + "]"; }
+
+/// Index of the last key with a value (selected by `has`) at or before t, and the first after it; -1 if none.
+template <typename Has>
+void bracket(const std::vector<ScriptKey>& keys, double t, Has has, int& before, int& after) {
+  before = -1;
+  after = -1;
+  for (std::size_t i = 0; i < keys.size(); ++i) {
+    if (!has(keys[i])) continue;
+    if (keys[i].t <= t) {
+      before = static_cast<int>(i);
+    } else {
+      after = static_cast<int>(i);
+      break;
+    }
+  }
+}
+
+}  // namespace
+
+const char* script_event_name(ScriptEventKind kind) {
+  return kind == ScriptEventKind::kGrasp ? "grasp" : "release";
+}
+
+InstrumentScript::InstrumentScript(std::vector<ScriptKey> keys, const std::string& field) : keys_(std::move(keys)) {
+  if (keys_.empty()) throw Error(field + ": a script needs at least one key");
+  bool any_position = false;
+  for (std::size_t i = 0; i < keys_.size(); ++i) {
+    ScriptKey& k = keys_[i];
+    if (!std::isfinite(k.t)) throw Error(at(field, i) + ".t: must be a finite time");
+    if (i > 0 && !(k.t > keys_[i - 1].t)) {
+      throw Error(at(field, i) + ".t: times must be strictly increasing (previous key is at t = " +
+                  std::to_string(keys_[i - 1].t) + ")");
+    }
+    if (k.position) {
+      if (!k.position->allFinite()) throw Error(at(field, i) + ".position: must be finite");
+      any_position = true;
+    }
+    if (k.orientation) {
+      const double n = k.orientation->coeffs().norm();
+      if (!std::isfinite(n) || !(n > 0.0)) throw Error(at(field, i) + ".orientation: must be a non-zero quaternion");
+      k.orientation->normalize();
+    }
+  }
+  if (!any_position) throw Error(field + ": no key gives a position");
+}
+
+Eigen::Vector3d InstrumentScript::position(double t) const {
+  int a = -1, b = -1;
+  bracket(keys_, t, [](const ScriptKey& k) { return k.position.has_value(); }, a, b);
+  if (a < 0 && b < 0) return Eigen::Vector3d::Zero();
+  if (a < 0) return *keys_[b].position;
+  if (b < 0) return *keys_[a].position;
+  const double s = (t - keys_[a].t) / (keys_[b].t - keys_[a].t);
+  return (1.0 - s) * *keys_[a].position + s * *keys_[b].position;
+}
+
+Eigen::Quaterniond InstrumentScript::orientation(double t) const {
+  int a = -1, b = -1;
+  bracket(keys_, t, [](const ScriptKey& k) { return k.orientation.has_value(); }, a, b);
+  if (a < 0 && b < 0) return Eigen::Quaterniond::Identity();
+  if (a < 0) return *keys_[b].orientation;
+  if (b < 0) return *keys_[a].orientation;
+  const double s = (t - keys_[a].t) / (keys_[b].t - keys_[a].t);
+  return keys_[a].orientation->slerp(s, *keys_[b].orientation).normalized();
+}
+
+Pose InstrumentScript::pose(double t) const { return make_pose(position(t), orientation(t)); }
+
+std::vector<ScriptEvent> InstrumentScript::events_between(double t0, double t1) const {
+  std::vector<ScriptEvent> out;
+  for (const ScriptKey& k : keys_) {
+    if (k.event && k.t > t0 && k.t <= t1) out.push_back({k.t, *k.event});
+  }
+  return out;
+}
+
+bool InstrumentScript::grasping(double t) const {
+  bool grasp = false;
+  for (const ScriptKey& k : keys_) {
+    if (k.t > t) break;
+    if (k.event) grasp = *k.event == ScriptEventKind::kGrasp;
+  }
+  return grasp;
+}
+
+double InstrumentScript::end_time() const { return keys_.empty() ? 0.0 : keys_.back().t; }
+
+}  // namespace organbem

@@ -1,0 +1,458 @@
+/// @file Scripted kinematic instrument scenes: the step loop, forces.csv, VTK frames, summary.json, PNG snapshots.
+#include "organbem/scene_run.hpp"
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <iostream>
+#include <map>
+#include <sstream>
+
+#include "organbem/contact_detection.hpp"
+#include "organbem/error.hpp"
+#include "organbem/organ_model.hpp"
+#include "organbem/result_io.hpp"
+
+namespace organbem {
+namespace fs = std::filesystem;
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double seconds_since(Clock::time_point start) {
+  return std::chrono::duration<double>(Clock::now() - start).count();
+}
+
+std::string num(double value) { return json_number(value); }
+
+std::string fixed3(double value) {
+  char buffer[64];
+  std::snprintf(buffer, sizeof(buffer), "%.3f", value);
+  return buffer;
+}
+
+PhaseTiming timing_of(std::vector<double> samples) {
+  PhaseTiming t;
+  t.samples = static_cast<long>(samples.size());
+  if (samples.empty()) return t;
+  std::sort(samples.begin(), samples.end());
+  const std::size_t n = samples.size();
+  t.median = n % 2 ? samples[n / 2] : 0.5 * (samples[n / 2 - 1] + samples[n / 2]);
+  const std::size_t k = static_cast<std::size_t>(std::ceil(0.99 * static_cast<double>(n)));
+  t.p99 = samples[std::min(n - 1, k == 0 ? 0 : k - 1)];
+  return t;
+}
+
+std::ofstream open_file(const fs::path& path) {
+  if (path.has_parent_path()) fs::create_directories(path.parent_path());
+  std::ofstream out(path, std::ios::binary);
+  if (!out) throw Error(path.string() + ": cannot write the file");
+  return out;
+}
+
+void close_file(std::ofstream& out, const fs::path& path) {
+  out.close();
+  if (!out) throw Error(path.string() + ": writing failed");
+}
+
+double max_norm(const Vertices& u) {
+  double m = 0.0;
+  for (Eigen::Index v = 0; v < u.rows(); ++v) m = std::max(m, u.row(v).norm());
+  return m;
+}
+
+/// Per-vertex traction (Pa) and contact flag of the active constraints.
+void contact_fields(const OrganState& state, Eigen::Index vertices, Vertices& traction, std::vector<char>& flag) {
+  traction = Vertices::Zero(vertices, 3);
+  flag.assign(static_cast<std::size_t>(vertices), 0);
+  if (state.phase != OrganPhase::kDeforming) return;
+  const auto& c = state.solved_contacts;
+  for (std::size_t i = 0; i < c.size(); ++i) {
+    if (i >= state.contact.active.size() || !state.contact.active[i]) continue;
+    const int v = c[i].vertex;
+    if (v < 0 || v >= vertices) continue;
+    flag[static_cast<std::size_t>(v)] = 1;
+    if (static_cast<Eigen::Index>(i) < state.contact.traction.rows()) {
+      traction.row(v) = state.contact.traction.row(static_cast<Eigen::Index>(i));
+    }
+  }
+}
+
+void write_frame_vtp(const fs::path& path, const SurfaceMesh& mesh, const OrganState& state) {
+  Vertices traction;
+  std::vector<char> flag;
+  const Eigen::Index nv = mesh.vertices.rows();
+  contact_fields(state, nv, traction, flag);
+  std::ostringstream o;
+  o.precision(9);
+  o << "<?xml version=\"1.0\"?>\n<VTKFile type=\"PolyData\" version=\"0.1\" byte_order=\"LittleEndian\">\n"
+    << "<PolyData>\n<Piece NumberOfPoints=\"" << nv << "\" NumberOfPolys=\"" << mesh.triangles.rows() << "\">\n"
+    << "<Points>\n<DataArray type=\"Float64\" NumberOfComponents=\"3\" format=\"ascii\">\n";
+  for (Eigen::Index v = 0; v < nv; ++v) {
+    const Eigen::RowVector3d p = mesh.vertices.row(v) + state.displacement.row(v);
+    o << p.x() << ' ' << p.y() << ' ' << p.z() << '\n';
+  }
+  o << "</DataArray>\n</Points>\n<Polys>\n<DataArray type=\"Int32\" Name=\"connectivity\" format=\"ascii\">\n";
+  for (Eigen::Index f = 0; f < mesh.triangles.rows(); ++f) {
+    o << mesh.triangles(f, 0) << ' ' << mesh.triangles(f, 1) << ' ' << mesh.triangles(f, 2) << '\n';
+  }
+  o << "</DataArray>\n<DataArray type=\"Int32\" Name=\"offsets\" format=\"ascii\">\n";
+  for (Eigen::Index f = 0; f < mesh.triangles.rows(); ++f) o << 3 * (f + 1) << '\n';
+  o << "</DataArray>\n</Polys>\n<PointData Vectors=\"displacement\">\n"
+    << "<DataArray type=\"Float64\" Name=\"displacement\" NumberOfComponents=\"3\" format=\"ascii\">\n";
+  for (Eigen::Index v = 0; v < nv; ++v) {
+    o << state.displacement(v, 0) << ' ' << state.displacement(v, 1) << ' ' << state.displacement(v, 2) << '\n';
+  }
+  o << "</DataArray>\n<DataArray type=\"Float64\" Name=\"traction\" NumberOfComponents=\"3\" format=\"ascii\">\n";
+  for (Eigen::Index v = 0; v < nv; ++v) o << traction(v, 0) << ' ' << traction(v, 1) << ' ' << traction(v, 2) << '\n';
+  o << "</DataArray>\n<DataArray type=\"UInt8\" Name=\"contact\" format=\"ascii\">\n";
+  for (Eigen::Index v = 0; v < nv; ++v) o << (flag[static_cast<std::size_t>(v)] ? 1 : 0) << '\n';
+  o << "</DataArray>\n</PointData>\n</Piece>\n</PolyData>\n</VTKFile>\n";
+  std::ofstream out = open_file(path);
+  out << o.str();
+  close_file(out, path);
+}
+
+/// PNG of the vertices coloured by |u| through gnuplot; returns an error text, empty on success.
+std::string write_snapshot_png(const fs::path& png, const SurfaceMesh& mesh, const Vertices& u, double t) {
+  const fs::path data = png.parent_path() / (png.stem().string() + ".dat");
+  const fs::path script = png.parent_path() / (png.stem().string() + ".gp");
+  const fs::path log = png.parent_path() / (png.stem().string() + ".log");
+  {
+    std::ofstream d = open_file(data);
+    d.precision(9);
+    for (Eigen::Index v = 0; v < mesh.vertices.rows(); ++v) {
+      const Eigen::RowVector3d p = mesh.vertices.row(v) + u.row(v);
+      d << p.x() << ' ' << p.y() << ' ' << p.z() << ' ' << 1000.0 * u.row(v).norm() << '\n';
+    }
+    close_file(d, data);
+    std::ofstream g = open_file(script);
+    g << "set terminal pngcairo size 900,700\n"
+      << "set output '" << png.string() << "'\n"
+      << "set title 't = " << fixed3(t) << " s, max |u| = " << fixed3(1000.0 * max_norm(u)) << " mm'\n"
+      << "set view equal xyz\nset view 60, 30\nset xlabel 'x (m)'\nset ylabel 'y (m)'\nset zlabel 'z (m)'\n"
+      << "set cblabel '|u| (mm)'\nset palette rgb 33,13,10\n"
+      << "splot '" << data.string() << "' using 1:2:3:4 with points pointtype 7 pointsize 0.7 palette notitle\n";
+    close_file(g, script);
+  }
+  const std::string command = "gnuplot '" + script.string() + "' >'" + log.string() + "' 2>&1";
+  const int rc = std::system(command.c_str());
+  std::error_code ec;
+  std::string why;
+  if (rc != 0 || !fs::exists(png, ec) || fs::file_size(png, ec) == 0) {
+    std::ifstream in(log);
+    std::string first;
+    std::getline(in, first);
+    why = "gnuplot failed (exit status " + std::to_string(rc) + ")" + (first.empty() ? "" : ": " + first);
+    fs::remove(png, ec);
+  }
+  fs::remove(data, ec);
+  fs::remove(script, ec);
+  fs::remove(log, ec);
+  return why;
+}
+
+/// A vertex held by a stick tool: where on the tool (tool frame) and the tool normal there (tool frame).
+struct Attachment {
+  Eigen::Vector3d local_point;
+  Eigen::Vector3d local_normal;
+};
+
+void json_timing(std::ostream& o, const char* name, const PhaseTiming& t, bool last) {
+  o << "    " << json_quote(name) << ": {\"samples\": " << t.samples << ", \"median_s\": " << num(t.median)
+    << ", \"p99_s\": " << num(t.p99) << "}" << (last ? "\n" : ",\n");
+}
+
+}  // namespace
+
+std::string displacement_hash(const Vertices& displacement) {
+  std::uint64_t h = 1469598103934665603ull;
+  const auto* c = reinterpret_cast<const unsigned char*>(displacement.data());
+  const std::size_t n = sizeof(double) * static_cast<std::size_t>(displacement.size());
+  for (std::size_t i = 0; i < n; ++i) {
+    h ^= c[i];
+    h *= 1099511628211ull;
+  }
+  char buf[17];
+  std::snprintf(buf, sizeof(buf), "%016llx", static_cast<unsigned long long>(h));
+  return buf;
+}
+
+SceneRunResult run_scene(const Scene& scene, const fs::path& out_dir, const RunOptions& options) {
+  if (scene.instruments.empty()) {
+    throw Error(scene.file.string() + ": instruments: the scene has no instruments to run (a static scene is solved "
+                                      "with `organbem solve`)");
+  }
+  for (std::size_t i = 0; i < scene.instruments.size(); ++i) {
+    const InstrumentSpec& inst = scene.instruments[i];
+    if (inst.motion == InstrumentMotion::kDynamic) {
+      throw Error(inst.motion_location + ": instruments[" + std::to_string(i) +
+                  "].motion: dynamic instruments are not supported yet by `organbem run`");
+    }
+  }
+  SceneRunResult result;
+  result.warnings = scene.warnings;
+  const auto model_start = Clock::now();
+  std::shared_ptr<const OrganModel> model;
+  if (!scene.cache_file.empty()) {
+    model = load_or_build_organ_model(scene.spec, scene.cache_file, &result.cache_note);
+  } else {
+    model = build_organ_model(scene.spec);
+  }
+  result.model_seconds = seconds_since(model_start);
+  const OrganModelSpec& spec = model->spec;
+  const SurfaceMesh& mesh = spec.mesh;
+  const Eigen::Index nv = mesh.vertices.rows();
+  std::vector<char> loadable(static_cast<std::size_t>(nv), 0);
+  for (Eigen::Index v = 0; v < nv; ++v) {
+    const std::size_t i = static_cast<std::size_t>(v);
+    const bool fixed = i < spec.bc.fixed.size() && spec.bc.fixed[i];
+    loadable[i] = !fixed && (spec.loadable.empty() || (i < spec.loadable.size() && spec.loadable[i])) ? 1 : 0;
+  }
+
+  OrganStateOptions state_options;
+  state_options.restoring = scene.restoring;
+  OrganState state = make_organ_state(*model, state_options);
+  OrganCollider collider(mesh);
+  const int tools = static_cast<int>(scene.instruments.size());
+  std::vector<ToolGeometry> geometry;
+  for (const InstrumentSpec& inst : scene.instruments) {
+    geometry.emplace_back(inst.shape);
+    result.instruments.push_back(inst.name);
+  }
+  result.peak_force.assign(static_cast<std::size_t>(tools), 0.0);
+  std::vector<std::map<int, Attachment>> attached(static_cast<std::size_t>(tools));
+  const double margin = 1.0e-6 * model->length_scale;
+
+  const SimulationSpec& sim = scene.simulation;
+  const OutputSpec& out_spec = scene.output;
+  const long n_steps = std::max(1L, std::lround(sim.duration / sim.dt));
+  const int substeps = std::max(1, sim.substeps);
+  const double sub_dt = sim.dt / substeps;
+
+  fs::create_directories(out_dir);
+  const fs::path csv_path = out_dir / "forces.csv";
+  std::ofstream csv = open_file(csv_path);
+  csv << "t,instrument,fx,fy,fz,tx,ty,tz,contact_vertices,state,max_displacement\n";
+  csv.precision(10);
+  std::ostringstream pvd;
+  pvd << "<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"0.1\" byte_order=\"LittleEndian\">\n"
+      << "<Collection>\n";
+  if (out_spec.vtk) fs::create_directories(out_dir / "frames");
+
+  std::vector<double> t_collision, t_solve, t_restore;
+  result.states_visited.push_back(organ_phase_name(state.phase));
+  std::size_t events_seen = 0;
+  std::size_t next_snapshot = 0;
+  const bool bar = options.progress && ::isatty(2);
+  int last_percent = -1;
+
+  const auto active_counts = [&]() {
+    std::vector<int> count(static_cast<std::size_t>(tools), 0);
+    if (state.phase != OrganPhase::kDeforming) return count;
+    for (std::size_t i = 0; i < state.solved_contacts.size(); ++i) {
+      const int t = state.solved_contacts[i].tool;
+      if (t >= 0 && t < tools && i < state.contact.active.size() && state.contact.active[i]) ++count[t];
+    }
+    return count;
+  };
+
+  const auto output_frame = [&](long k) {
+    const double t = state.time;
+    const std::vector<int> count = active_counts();
+    const double max_u = max_norm(state.displacement);
+    for (int i = 0; i < tools; ++i) {
+      const Eigen::Vector3d f = i < static_cast<int>(state.tool_force.size()) ? state.tool_force[i]
+                                                                                : Eigen::Vector3d::Zero();
+      const Eigen::Vector3d m = i < static_cast<int>(state.tool_torque.size()) ? state.tool_torque[i]
+                                                                                 : Eigen::Vector3d::Zero();
+      csv << t << ',' << scene.instruments[static_cast<std::size_t>(i)].name << ',' << f.x() << ',' << f.y() << ','
+          << f.z() << ',' << m.x() << ',' << m.y() << ',' << m.z() << ',' << count[static_cast<std::size_t>(i)] << ','
+          << organ_phase_name(state.phase) << ',' << max_u << '\n';
+    }
+    if (out_spec.vtk) {
+      char name[64];
+      std::snprintf(name, sizeof(name), "frames/frame_%05ld.vtp", k);
+      write_frame_vtp(out_dir / name, mesh, state);
+      pvd << "  <DataSet timestep=\"" << num(t) << "\" group=\"\" part=\"0\" file=\"" << name << "\"/>\n";
+    }
+    ++result.frames;
+  };
+
+  const auto maybe_snapshot = [&]() {
+    while (next_snapshot < out_spec.snapshots.size() &&
+           state.time >= out_spec.snapshots[next_snapshot] - 0.5 * sim.dt) {
+      const double want = out_spec.snapshots[next_snapshot++];
+      if (!options.snapshots) continue;
+      const fs::path png = out_dir / ("snapshot_" + fixed3(want) + ".png");
+      const std::string why = write_snapshot_png(png, mesh, state.displacement, state.time);
+      if (why.empty()) {
+        ++result.snapshots_written;
+      } else {
+        result.warnings.push_back("snapshot at t = " + fixed3(want) + " s skipped: " + why);
+      }
+    }
+  };
+
+  const auto run_start = Clock::now();
+  output_frame(0);
+  maybe_snapshot();
+  for (long k = 1; k <= n_steps; ++k) {
+    for (int j = 0; j < substeps; ++j) {
+      const double t_new = (static_cast<double>(k - 1) * substeps + j + 1) * sub_dt;
+      // --- collision ---
+      const auto c0 = Clock::now();
+      collider.update(state.displacement);
+      std::vector<ContactConstraint> constraints;
+      state.tool_centers.assign(static_cast<std::size_t>(tools), Eigen::Vector3d::Zero());
+      for (int i = 0; i < tools; ++i) {
+        const InstrumentSpec& inst = scene.instruments[static_cast<std::size_t>(i)];
+        const Pose pose = inst.script.pose(t_new);
+        state.tool_centers[static_cast<std::size_t>(i)] = pose.translation();
+        const std::vector<VertexContact> found =
+            collider.find_contacts(geometry[static_cast<std::size_t>(i)], pose, margin);
+        if (inst.contact == ContactKind::kStick) {
+          auto& held = attached[static_cast<std::size_t>(i)];
+          // Release the vertices whose last traction pulled on the tool.
+          if (state.phase == OrganPhase::kDeforming) {
+            for (std::size_t c = 0; c < state.solved_contacts.size(); ++c) {
+              const ContactConstraint& sc = state.solved_contacts[c];
+              if (sc.tool != i || static_cast<Eigen::Index>(c) >= state.contact.traction.rows()) continue;
+              const auto it = held.find(sc.vertex);
+              if (it == held.end()) continue;
+              const Eigen::Vector3d n = pose.linear() * it->second.local_normal;
+              if (state.contact.traction.row(static_cast<Eigen::Index>(c)).dot(n.transpose()) < 0.0) held.erase(it);
+            }
+          }
+          for (const VertexContact& vc : found) {
+            if (vc.distance >= 0.0 || !loadable[static_cast<std::size_t>(vc.vertex)] || held.count(vc.vertex)) continue;
+            held[vc.vertex] = Attachment{pose.inverse() * vc.point, pose.linear().transpose() * vc.normal};
+          }
+          for (const auto& [v, a] : held) {
+            ContactConstraint cc;
+            cc.vertex = v;
+            cc.tool = i;
+            cc.kind = ContactKind::kStick;
+            cc.target = pose * a.local_point - mesh.vertices.row(v).transpose();
+            cc.normal = pose.linear() * a.local_normal;
+            constraints.push_back(cc);
+          }
+        } else {
+          for (const VertexContact& vc : found) {
+            if (!(vc.distance < margin) || !loadable[static_cast<std::size_t>(vc.vertex)]) continue;
+            ContactConstraint cc;
+            cc.vertex = vc.vertex;
+            cc.tool = i;
+            cc.kind = ContactKind::kFrictionless;
+            const Eigen::Vector3d current =
+                mesh.vertices.row(vc.vertex).transpose() + state.displacement.row(vc.vertex).transpose();
+            cc.target = state.displacement.row(vc.vertex).transpose() + (vc.point - current);
+            cc.normal = vc.normal;
+            constraints.push_back(cc);
+          }
+        }
+      }
+      state.contacts = std::move(constraints);
+      t_collision.push_back(seconds_since(c0));
+      // --- organ step ---
+      const OrganPhase before = state.phase;
+      const auto s0 = Clock::now();
+      step(*model, state, sub_dt);
+      const double ts = seconds_since(s0);
+      if (state.phase == OrganPhase::kDeforming) {
+        t_solve.push_back(ts);
+      } else if (before == OrganPhase::kRestoring || state.phase == OrganPhase::kRestoring) {
+        t_restore.push_back(ts);
+      }
+      state.time = t_new;  // exact multiple of sub_dt (no accumulated rounding)
+      for (; events_seen < state.events.size(); ++events_seen) {
+        result.states_visited.push_back(organ_phase_name(state.events[events_seen].to));
+      }
+      for (int i = 0; i < tools; ++i) {
+        if (i < static_cast<int>(state.tool_force.size())) {
+          result.peak_force[static_cast<std::size_t>(i)] =
+              std::max(result.peak_force[static_cast<std::size_t>(i)], state.tool_force[i].norm());
+        }
+      }
+      ++result.steps;
+    }
+    if (k % out_spec.every == 0) output_frame(k);
+    maybe_snapshot();
+    if (bar) {
+      const int percent = static_cast<int>(100 * k / n_steps);
+      if (percent != last_percent) {
+        last_percent = percent;
+        const int filled = percent * 30 / 100;
+        std::fprintf(stderr, "\r[%.*s%*s] %3d%%  t = %.3f s  %s   ", filled, "##############################",
+                     30 - filled, "", percent, state.time, organ_phase_name(state.phase));
+        std::fflush(stderr);
+      }
+    }
+  }
+  if (bar) std::fprintf(stderr, "\n");
+  result.run_seconds = seconds_since(run_start);
+  close_file(csv, csv_path);
+  if (out_spec.vtk) {
+    pvd << "</Collection>\n</VTKFile>\n";
+    const fs::path pvd_path = out_dir / "frames.pvd";
+    std::ofstream p = open_file(pvd_path);
+    p << pvd.str();
+    close_file(p, pvd_path);
+  }
+
+  result.events = state.events;
+  result.final_max_displacement = max_norm(state.displacement);
+  result.hash = displacement_hash(state.displacement);
+  result.collision = timing_of(t_collision);
+  result.contact_solve = timing_of(t_solve);
+  result.restoring = timing_of(t_restore);
+  result.organ_warnings = state.warnings;
+
+  // --- summary.json ---
+  std::ostringstream o;
+  o << "{\n  \"scene\": " << json_quote(scene.file.string()) << ",\n  \"mesh_source\": " << json_quote(scene.mesh_source)
+    << ",\n  \"vertices\": " << nv << ",\n  \"triangles\": " << mesh.triangles.rows()
+    << ",\n  \"dt\": " << num(sim.dt) << ",\n  \"substeps\": " << substeps << ",\n  \"duration\": " << num(sim.duration)
+    << ",\n  \"steps\": " << result.steps << ",\n  \"frames\": " << result.frames
+    << ",\n  \"model_seconds\": " << num(result.model_seconds) << ",\n  \"model_from_cache\": "
+    << (model->timings.from_cache ? "true" : "false") << ",\n  \"cache_note\": " << json_quote(result.cache_note)
+    << ",\n  \"run_seconds\": " << num(result.run_seconds) << ",\n  \"timings\": {\n";
+  json_timing(o, "collision", result.collision, false);
+  json_timing(o, "contact_solve", result.contact_solve, false);
+  json_timing(o, "restoring", result.restoring, true);
+  o << "  },\n  \"timings_note\": \"per organ step; contact_solve = step() while deforming (constraint solve and "
+       "surface update); restoring = step() while restoring\",\n  \"states_visited\": [";
+  for (std::size_t i = 0; i < result.states_visited.size(); ++i) {
+    o << (i ? ", " : "") << json_quote(result.states_visited[i]);
+  }
+  o << "],\n  \"transitions\": [";
+  for (std::size_t i = 0; i < result.events.size(); ++i) {
+    const PhaseEvent& e = result.events[i];
+    o << (i ? ",\n" : "\n") << "    {\"time\": " << num(e.time) << ", \"from\": " << json_quote(organ_phase_name(e.from))
+      << ", \"to\": " << json_quote(organ_phase_name(e.to)) << ", \"cause\": " << json_quote(e.cause) << "}";
+  }
+  o << (result.events.empty() ? "]" : "\n  ]") << ",\n  \"warnings\": {\"contact_not_converged\": "
+    << state.warnings.contact_not_converged << ", \"constraints_dropped\": " << state.warnings.constraints_dropped
+    << ", \"nonfinite_solution\": " << state.warnings.nonfinite_solution
+    << ", \"bad_time_step\": " << state.warnings.bad_time_step << "},\n  \"messages\": [";
+  for (std::size_t i = 0; i < result.warnings.size(); ++i) o << (i ? ", " : "") << json_quote(result.warnings[i]);
+  o << "],\n  \"instruments\": [";
+  for (int i = 0; i < tools; ++i) {
+    o << (i ? ",\n" : "\n") << "    {\"name\": " << json_quote(result.instruments[static_cast<std::size_t>(i)])
+      << ", \"peak_force\": " << num(result.peak_force[static_cast<std::size_t>(i)]) << "}";
+  }
+  o << "\n  ],\n  \"final_max_displacement\": " << num(result.final_max_displacement)
+    << ",\n  \"hash\": " << json_quote(result.hash) << "\n}\n";
+  const fs::path summary_path = out_dir / "summary.json";
+  std::ofstream s = open_file(summary_path);
+  s << o.str();
+  close_file(s, summary_path);
+  return result;
+}
+
+}  // namespace organbem
