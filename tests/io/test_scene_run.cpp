@@ -1,0 +1,224 @@
+// run_scene: a scripted probe on a tiny box organ; forces.csv, frames + pvd, summary.json, states, determinism.
+#include <gtest/gtest.h>
+
+#include <unistd.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "organbem/error.hpp"
+#include "organbem/scene.hpp"
+#include "organbem/scene_run.hpp"
+
+namespace organbem {
+namespace {
+namespace fs = std::filesystem;
+
+// 4 x 4 x 2 box (66 vertices), top at z = 0.05 with a vertex at (0, 0, 0.05); a 10 mm probe presses 3 mm and leaves.
+const std::string kRunScene = R"(organ:
+  mesh: {generate: box, size: [0.1, 0.1, 0.05], divisions: [4, 4, 2]}
+  material: {shear_modulus: 1.0e4, poisson_ratio: 0.45}
+  fixed: [{box: {min: [-1, -1, -1], max: [1, 1, 0.0005]}}]
+instruments:
+  - name: probe
+    shape: {sphere: {radius: 0.01}}
+    motion: kinematic
+    contact: frictionless
+    script:
+      - {t: 0.0, position: [0, 0, 0.062]}
+      - {t: 0.05, position: [0, 0, 0.057], orientation: [1, 0, 0, 0]}
+      - {t: 0.1, position: [0, 0, 0.065]}
+restoring: {frequency_hz: 20, damping_ratio: 1}
+simulation: {dt: 0.002, substeps: 1, duration: 0.3, gravity: [0, 0, -9.81]}
+output: {every: 10, vtk: true, snapshots: [0.05]}
+)";
+
+std::string read_text(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::ostringstream text;
+  text << in.rdbuf();
+  return text.str();
+}
+
+std::vector<std::vector<std::string>> csv_rows(const std::string& text) {
+  std::vector<std::vector<std::string>> rows;
+  std::istringstream in(text);
+  std::string line;
+  while (std::getline(in, line)) {
+    std::vector<std::string> cells;
+    std::istringstream l(line);
+    std::string cell;
+    while (std::getline(l, cell, ',')) cells.push_back(cell);
+    rows.push_back(cells);
+  }
+  return rows;
+}
+
+int count_of(const std::string& text, const std::string& part) {
+  int n = 0;
+  for (std::size_t at = text.find(part); at != std::string::npos; at = text.find(part, at + 1)) ++n;
+  return n;
+}
+
+class SceneRun : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+    dir_ = fs::temp_directory_path() /
+           ("organbem_run_" + std::string(info->name()) + "_" + std::to_string(static_cast<long>(::getpid())));
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+
+  Scene scene(const std::string& text) const {
+    const fs::path file = dir_ / "scene.yaml";
+    std::ofstream(file, std::ios::binary) << text;
+    return load_scene(file);
+  }
+
+  fs::path dir_;
+};
+
+TEST_F(SceneRun, WritesForcesFramesAndSummary) {
+  RunOptions options;
+  options.progress = false;
+  const SceneRunResult r = run_scene(scene(kRunScene), dir_ / "out", options);
+
+  EXPECT_EQ(r.states_visited, (std::vector<std::string>{"rest", "deforming", "restoring", "rest"}));
+  ASSERT_EQ(r.events.size(), 3u);
+  EXPECT_EQ(r.events[0].cause, "contact");
+  EXPECT_EQ(r.events[1].cause, "release");
+  EXPECT_EQ(r.events[2].cause, "settled");
+  EXPECT_EQ(r.steps, 150);
+  EXPECT_EQ(r.frames, 16);  // steps 0, 10, ..., 150
+  ASSERT_EQ(r.peak_force.size(), 1u);
+  EXPECT_GT(r.peak_force[0], 0.0);
+  EXPECT_EQ(r.final_max_displacement, 0.0);
+  EXPECT_EQ(r.hash.size(), 16u);
+  EXPECT_GT(r.collision.samples, 0);
+  EXPECT_GT(r.contact_solve.samples, 0);
+  EXPECT_GT(r.restoring.samples, 0);
+  EXPECT_LE(r.contact_solve.median, r.contact_solve.p99);
+
+  const auto rows = csv_rows(read_text(dir_ / "out" / "forces.csv"));
+  ASSERT_EQ(rows.size(), 17u);
+  EXPECT_EQ(read_text(dir_ / "out" / "forces.csv").substr(0, 79),
+            "t,instrument,fx,fy,fz,tx,ty,tz,contact_vertices,state,max_displacement\n0,probe,");
+  bool saw_force = false;
+  std::vector<std::string> states;
+  for (std::size_t i = 1; i < rows.size(); ++i) {
+    ASSERT_EQ(rows[i].size(), 11u) << i;
+    EXPECT_EQ(rows[i][1], "probe");
+    const double f = std::hypot(std::stod(rows[i][2]), std::stod(rows[i][3]), std::stod(rows[i][4]));
+    const int contacts = std::stoi(rows[i][8]);
+    const std::string& state = rows[i][9];
+    if (states.empty() || states.back() != state) states.push_back(state);
+    if (state == "deforming") {
+      if (contacts > 0) {
+        EXPECT_GT(f, 0.0) << "row " << i;
+        EXPECT_GT(std::stod(rows[i][4]), 0.0) << "the organ pushes the probe up, row " << i;
+        saw_force = true;
+      }
+    } else {
+      EXPECT_EQ(f, 0.0) << state << " row " << i;
+      EXPECT_EQ(contacts, 0) << state << " row " << i;
+    }
+  }
+  EXPECT_TRUE(saw_force);
+  EXPECT_EQ(states, (std::vector<std::string>{"rest", "deforming", "restoring", "rest"}));
+
+  const std::string pvd = read_text(dir_ / "out" / "frames.pvd");
+  EXPECT_NE(pvd.find("<VTKFile type=\"Collection\""), std::string::npos);
+  EXPECT_EQ(count_of(pvd, "<DataSet "), 16);
+  EXPECT_NE(pvd.find("file=\"frames/frame_00010.vtp\""), std::string::npos) << pvd;
+  for (int k = 0; k <= 150; k += 10) {
+    char name[64];
+    std::snprintf(name, sizeof(name), "frames/frame_%05d.vtp", k);
+    ASSERT_TRUE(fs::exists(dir_ / "out" / name)) << name;
+  }
+  const std::string vtp = read_text(dir_ / "out" / "frames" / "frame_00020.vtp");
+  EXPECT_NE(vtp.find("NumberOfPoints=\"66\""), std::string::npos);
+  EXPECT_NE(vtp.find("Name=\"displacement\""), std::string::npos);
+  EXPECT_NE(vtp.find("Name=\"traction\""), std::string::npos);
+  EXPECT_NE(vtp.find("Name=\"contact\""), std::string::npos);
+
+  const std::string summary = read_text(dir_ / "out" / "summary.json");
+  for (const char* key : {"\"hash\": \"", "\"collision\"", "\"contact_solve\"", "\"restoring\"", "\"median_s\"",
+                          "\"p99_s\"", "\"states_visited\": [\"rest\", \"deforming\", \"restoring\", \"rest\"]",
+                          "\"transitions\"", "\"cause\": \"release\"", "\"peak_force\"", "\"final_max_displacement\"",
+                          "\"constraints_dropped\""}) {
+    EXPECT_NE(summary.find(key), std::string::npos) << key << "\n" << summary;
+  }
+  EXPECT_NE(summary.find(r.hash), std::string::npos);
+  // The snapshot is written, or skipped with a warning when gnuplot cannot.
+  EXPECT_TRUE(fs::exists(dir_ / "out" / "snapshot_0.050.png") || !r.warnings.empty());
+}
+
+TEST_F(SceneRun, Deterministic) {
+  RunOptions options;
+  options.progress = false;
+  options.snapshots = false;
+  const Scene s = scene(kRunScene);
+  const SceneRunResult a = run_scene(s, dir_ / "a", options);
+  const SceneRunResult b = run_scene(s, dir_ / "b", options);
+  EXPECT_EQ(a.hash, b.hash);
+  EXPECT_EQ(read_text(dir_ / "a" / "forces.csv"), read_text(dir_ / "b" / "forces.csv"));
+}
+
+TEST_F(SceneRun, HashOfTheDeformedState) {
+  // Stop while the probe is pressing: the hash covers a nonzero displacement and changes with the press depth.
+  RunOptions options;
+  options.progress = false;
+  options.snapshots = false;
+  std::string text = kRunScene;
+  text.replace(text.find("duration: 0.3"), 13, "duration: 0.05");
+  text.replace(text.find("snapshots: [0.05]"), 17, "snapshots: []");
+  const SceneRunResult a = run_scene(scene(text), dir_ / "a", options);
+  EXPECT_EQ(a.states_visited, (std::vector<std::string>{"rest", "deforming"}));
+  EXPECT_GT(a.final_max_displacement, 0.001);
+  text.replace(text.find("0.057]"), 6, "0.058]");
+  const SceneRunResult b = run_scene(scene(text), dir_ / "b", options);
+  EXPECT_NE(a.hash, b.hash);
+  EXPECT_EQ(displacement_hash(Vertices::Zero(2, 3)), displacement_hash(Vertices::Zero(2, 3)));
+}
+
+TEST_F(SceneRun, StickContactAndSubsteps) {
+  RunOptions options;
+  options.progress = false;
+  options.snapshots = false;
+  std::string text = kRunScene;
+  text.replace(text.find("contact: frictionless"), 21, "contact: stick");
+  text.replace(text.find("substeps: 1"), 11, "substeps: 2");
+  const SceneRunResult r = run_scene(scene(text), dir_ / "out", options);
+  EXPECT_EQ(r.steps, 300);
+  ASSERT_GE(r.states_visited.size(), 2u);
+  EXPECT_EQ(r.states_visited[1], "deforming");
+  EXPECT_EQ(r.states_visited.back(), "rest");
+  EXPECT_GT(r.peak_force[0], 0.0);
+}
+
+TEST_F(SceneRun, RejectsDynamicInstruments) {
+  std::string text = kRunScene;
+  text.replace(text.find("motion: kinematic"), 17, "motion: {dynamic: {mass: 0.05}}");
+  const Scene s = scene(text);
+  ASSERT_EQ(s.instruments.size(), 1u);
+  EXPECT_EQ(s.instruments[0].motion, InstrumentMotion::kDynamic);
+  EXPECT_DOUBLE_EQ(s.instruments[0].mass, 0.05);
+  try {
+    run_scene(s, dir_ / "out");
+    FAIL() << "no error";
+  } catch (const Error& e) {
+    EXPECT_EQ(std::string(e.what()), (dir_ / "scene.yaml").string() +
+                                         ":8:13: instruments[0].motion: dynamic instruments are not supported yet by "
+                                         "`organbem run`");
+  }
+  EXPECT_FALSE(fs::exists(dir_ / "out" / "forces.csv"));
+}
+
+}  // namespace
+}  // namespace organbem
