@@ -1,0 +1,174 @@
+#pragma once
+/// @file BulletOrgan: one BEM organ coupled to the instruments (btRigidBody) of a user's btDiscreteDynamicsWorld,
+/// without any change to the user's step loop (part of organbem::bullet).
+///
+/// Registration (constructor): a btActionInterface (world->addAction) and a pre-tick callback
+/// (setInternalTickCallback(cb, world->getWorldUserInfo(), true)). A pre-tick callback the user had installed is kept
+/// and called first, and the world user info is left untouched (the user's post-tick callback still sees its own);
+/// several organs may share one world. The destructor removes the action and, when the last organ of the world goes
+/// and our callback is still the installed one, puts the user's callback back.
+///
+/// Order inside every Bullet substep (btDiscreteDynamicsWorld::internalSingleStepSimulation):
+/// 1. pre-tick (ours): read every instrument's pose, find the organ vertices near or inside each tool
+///    (OrganCollider over rest + current displacement), turn them into ContactConstraints, advance the organ once by
+///    the substep, step(model, state, dt), and apply the reaction to every DYNAMIC instrument with
+///    applyCentralForce / applyTorque (force and torque about the centre of mass);
+/// 2. Bullet integrates (its solver turns total force into velocity, then position);
+/// 3. updateAction (ours): remove exactly what step 1 added, so nothing accumulates over substeps and the body's
+///    total force is the user's (+ gravity) again when Bullet clears it after the last substep. Forces the user
+///    applied before stepSimulation, on these bodies or any other, are never cleared (world->clearForces() would).
+/// Kinematic (and static) instruments only report their force; their pose is what Bullet holds for the substep.
+///
+/// Contacts. A vertex at signed distance d from the tool (d < 0 inside) with closest tool point q and tool normal n
+/// (pointing into the organ) is at rest + u now; moving it onto q needs the displacement target = u - d n
+/// (rest + target = q). Every vertex with d <= contact_margin becomes a constraint: frictionless ones with
+/// d > 0 are Signorini gap candidates that the active set keeps released unless the organ would move into the tool.
+/// Kinds per instrument: kFrictionless (normal only); kStick: a vertex that penetrates is anchored at q (stored in the
+/// tool frame) and follows the tool with a full 3-D constraint until its traction would pull on the tool; kGrasp:
+/// frictionless, and grasp(i) anchors every vertex inside the tool grown by grasp_margin at its current position, so
+/// the tissue follows the tool (is pulled) until release(i).
+///
+/// Dynamic instruments: implicit coupling. The organ is quasi-static, so a light probe on a stiff organ is a stiff
+/// spring (contact stiffness K ~ G a, a = contact size): explicit force coupling needs omega dt = sqrt(K/m) dt < 2 and
+/// is unstable for e.g. 1 g on 1 MPa at 240 Hz (omega dt ~ 20). Instead, per substep of length h, with Bullet's own
+/// update v1 = v0 + h (B + F) / m, x1 = x0 + h v1 (B = the body's other forces: gravity and the user's), the organ is
+/// solved AT the end-of-substep position, i.e. F = F_bem(y) with the evaluation point
+///   y = x1 + tau (x1 - x0) / h   (tau = damping_time: Kelvin-Voigt retardation of the tissue; F_bem(x + tau v)
+///                                ~ F_bem(x) - tau K v, stiffness-proportional damping),
+/// and x1 solves g(x1) = m (x1 - x0 - h v0) / h^2 - B - F_bem(y(x1)) = 0 by Newton's method with
+/// J = m / h^2 + (1 + tau / h) K, K = -dF_bem/dy (3 by 3, per instrument) obtained from three extra contact solves
+/// with the targets moved by the tool translation (the response is linear in the targets). This is backward Euler in
+/// the translation (unconditionally stable, dissipative) with a physical contact damping; the organ is then advanced
+/// once with the contacts at y and its force is applied unchanged, so the force on the body is exactly minus the
+/// force the tool exerts on the organ. Rotation is explicit (torque at the predicted pose); cross-coupling between
+/// instruments is ignored in J. Single precision: the position used for the organ is a double shadow of Bullet's
+/// (advanced with the velocity Bullet integrated), resynchronised when Bullet's float position differs from it by
+/// more than shadow_tolerance (the user moved the body): the organ force is then not quantised by float positions.
+#include <memory>
+#include <utility>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "organbem/contact_detection.hpp"
+#include "organbem/organ_model.hpp"
+#include "organbem/organ_state.hpp"
+#include "organbem/tool_shape.hpp"
+
+class btDiscreteDynamicsWorld;
+class btRigidBody;
+
+namespace organbem {
+
+/// How an instrument's contact constrains the organ (see the file comment).
+enum class InstrumentContact {
+  kFrictionless,  ///< Normal constraint only, released when it would pull.
+  kStick,         ///< Penetrating vertices stick to the tool point they hit until their traction would pull.
+  kGrasp,         ///< Frictionless, plus grasp(i) / release(i): grasped vertices follow the tool whatever the traction.
+};
+
+/// Settings of a BulletOrgan; zero lengths mean "relative to the organ size L = model.length_scale".
+struct BulletOrganOptions {
+  OrganStateOptions state;          ///< Options of the organ state (restoring, rest thresholds, iteration cap).
+  double contact_margin = 0.0;      ///< Vertices within this distance outside a tool are gap candidates (m);
+                                    ///< 0 = 0.02 L.
+  double grasp_margin = 0.0;        ///< grasp(i) takes the vertices within this distance of the tool (m); 0 = 0.02 L.
+  double damping_time = 0.01;       ///< Kelvin-Voigt retardation time tau of the contact of dynamic instruments (s,
+                                    ///< >= 0; 0 = no contact damping, backward Euler's own dissipation only).
+  int max_newton_iterations = 30;   ///< Newton iterations of the implicit coupling per substep (>= 1).
+  double newton_tolerance = 1e-10;  ///< Stop when |g| <= tol (|B| + |F| + m |x1 - x0| / h^2) (-, > 0).
+  double shadow_tolerance = 64.0;   ///< Resync the double position when Bullet's differs by more than this many
+                                    ///< float ulps of its magnitude (-, >= 0).
+};
+
+/// Counters of the coupling (for tests and reports).
+struct BulletOrganStats {
+  long substeps = 0;             ///< Pre-tick calls (organ steps).
+  long newton_iterations = 0;    ///< Contact evaluations of the implicit coupling, all substeps together.
+  long newton_not_converged = 0; ///< Substeps whose Newton loop hit max_newton_iterations.
+  long shadow_resyncs = 0;       ///< Times a dynamic instrument's double position was reset to Bullet's.
+};
+
+/// One organ registered with a btDiscreteDynamicsWorld; instruments are the user's btRigidBody objects.
+///
+/// Not copyable or movable (the world holds pointers to it). The world and the bodies must outlive it. Not
+/// thread-safe: use it from the thread that steps the world.
+class BulletOrgan {
+ public:
+  /// Registers with `world` (action + chained pre-tick callback); throws Error naming "bullet_organ.world" (null),
+  /// "bullet_organ.model" (null) or the bad option ("bullet_organ.damping_time", "bullet_organ.contact_margin",
+  /// "bullet_organ.grasp_margin", "bullet_organ.max_newton_iterations", "bullet_organ.newton_tolerance",
+  /// "bullet_organ.shadow_tolerance", "organ_state.*").
+  BulletOrgan(btDiscreteDynamicsWorld* world, std::shared_ptr<const OrganModel> model,
+              const BulletOrganOptions& options = {});
+  /// Removes the action, restores the user's pre-tick callback when this was the world's last organ.
+  ~BulletOrgan();
+  BulletOrgan(const BulletOrgan&) = delete;
+  BulletOrgan& operator=(const BulletOrgan&) = delete;
+
+  /// Adds an instrument with its shape converted from the body's collision shape (tool_shape_from_bullet, margins
+  /// exact); returns its index (0, 1, ...). Dynamic bodies get DISABLE_DEACTIVATION (a sleeping body ignores the
+  /// force). Throws Error for a null body, one already added or an unsupported collision shape.
+  int add_instrument(btRigidBody* body, InstrumentContact contact = InstrumentContact::kFrictionless);
+  /// Same with an explicit shape in the body's local (centre of mass) frame.
+  int add_instrument(btRigidBody* body, const ToolShape& shape,
+                     InstrumentContact contact = InstrumentContact::kFrictionless);
+
+  /// Grasp event of instrument i (kind kGrasp): the vertices within grasp_margin of the tool now follow it; returns
+  /// how many. Throws Error for a bad index or another kind.
+  int grasp(int i);
+  /// Release event: the grasped vertices of instrument i are let go (next substep). Throws Error for a bad index.
+  void release(int i);
+
+  int instrument_count() const { return static_cast<int>(instruments_.size()); }
+  /// Force the organ exerts on instrument i in the last substep (N, world); throws Error for a bad index.
+  Eigen::Vector3d force(int i) const;
+  /// Torque of that force about the instrument's centre of mass (N m, world); throws Error for a bad index.
+  Eigen::Vector3d torque(int i) const;
+  /// The force handed to Bullet (applyCentralForce, before narrowing to btScalar) in the last substep (N); zero for
+  /// kinematic instruments. Throws Error for a bad index.
+  Eigen::Vector3d applied_force(int i) const;
+  /// Constraints of instrument i kept active by the last contact solve; throws Error for a bad index.
+  int contact_vertices(int i) const;
+  /// Vertices of instrument i currently anchored (stick or grasp); throws Error for a bad index.
+  int anchored_vertices(int i) const;
+  /// Position of instrument i used for the organ in the last substep (m, world; double shadow for dynamic ones);
+  /// throws Error for a bad index.
+  Eigen::Vector3d organ_side_position(int i) const;
+  btRigidBody* body(int i) const;  ///< The instrument's body; throws Error for a bad index.
+
+  const OrganState& state() const { return state_; }               ///< Current organ state.
+  const OrganModel& model() const { return *model_; }              ///< The shared immutable model.
+  std::shared_ptr<const OrganModel> model_ptr() const { return model_; }
+  const OrganCollider& collider() const { return collider_; }      ///< The organ surface after the last substep.
+  const BulletOrganStats& stats() const { return stats_; }
+  const BulletOrganOptions& options() const { return options_; }   ///< Resolved options (margins filled in).
+  btDiscreteDynamicsWorld* world() const { return world_; }
+
+  /// One substep as the pre-tick callback does it (dt in s); public for worlds driven by hand. Never throws.
+  void pre_tick(double dt);
+  /// Removes the forces pre_tick applied (the action's updateAction calls it). Never throws.
+  void post_integrate();
+
+ private:
+  struct Instrument;
+  class Action;
+
+  void check_index(int i) const;
+  int add(btRigidBody* body, const ToolShape& shape, InstrumentContact contact);
+  /// Constraints of every instrument at the given poses; vertices that become stick anchors (with their tool
+  /// normal) per instrument in `new_anchors` when not null.
+  std::vector<ContactConstraint> build_constraints(
+      const std::vector<Pose>& poses, std::vector<std::vector<std::pair<int, Eigen::Vector3d>>>* new_anchors) const;
+
+  btDiscreteDynamicsWorld* world_;
+  std::shared_ptr<const OrganModel> model_;
+  BulletOrganOptions options_;
+  OrganState state_;
+  OrganCollider collider_;
+  std::vector<std::unique_ptr<Instrument>> instruments_;
+  std::unique_ptr<Action> action_;
+  BulletOrganStats stats_;
+};
+
+}  // namespace organbem
