@@ -38,6 +38,7 @@ std::vector<Preset> presets(bool quick) {
   fast.q.far_ratio = 3.0;
   fast.q.subdivide_ratio = 1.0;
   fast.q.singular_order = 5;
+  fast.q.lump_ratio = 6.0;  // far elements lumped onto their vertices (degree-1 rule shared per vertex)
   accurate.q.near_order = 6;
   accurate.q.far_order = 3;
   accurate.q.far_ratio = 6.0;

@@ -73,61 +73,104 @@ AssembledSystem assemble_system(const ScaledGeometry& geo, const BemLayout& layo
   sys.bt = Eigen::MatrixXd::Zero(column_count, n);
   sys.prescribed_rhs = Eigen::VectorXd::Zero(n);
 
-#pragma omp parallel for schedule(dynamic, 4) num_threads(thread_count(threads))
-  for (int i = 0; i < npts; ++i) {
-    const CollocationPoint& cp = layout.points[i];
-    const Eigen::Vector3d xs = scaled_position(geo, cp);
-    const int row = 3 * i;
-    double hsum[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0};
-    ElementIntegrals ei;
-    Eigen::Vector3d bx;
-    // Adds an H block acting on vertex v's displacement.
-    auto add_h = [&](int v, const double* blk, double scale) {
-      const int fi = layout.free_index[v];
-      if (fi >= 0) {
-        add_block(sys.at, row, 3 * fi, blk, scale);
-      } else if (has_ubar) {
-        for (int l = 0; l < 3; ++l)
-          for (int k = 0; k < 3; ++k) sys.prescribed_rhs[row + l] -= scale * blk[3 * l + k] * ubar(v, k);
-      }
-    };
-    for (int t = 0; t < nf; ++t) {
-      const ElementGeometry& e = geo.elements[t];
-      const bool singular = on_element(cp, tri, t, bx);
-      if (singular) {
-        integrate_singular(xs, bx, e, rules, ei);
-      } else {
-        integrate_regular(xs, e, rules, ei);
-        for (int c = 0; c < 3; ++c)
-          for (int q = 0; q < 9; ++q) hsum[q] += ei.h[c][q];
-      }
-      for (int c = 0; c < 3; ++c) {
-        add_h(tri(t, c), ei.h[c], 1.0);
+  const int nv = static_cast<int>(geo.mesh.vertices.rows());
+  const double lump_ratio = rules.options.lump_ratio;
+  const KernelPair kernels(rules.poisson_ratio);
+
+#pragma omp parallel num_threads(thread_count(threads))
+  {
+    // Per-thread scratch for lumped far elements: U at each vertex (computed once per row) and the area-weighted
+    // normal sum of the lumped elements around it (the traction kernel is linear in the normal).
+    std::vector<int> stamp(nv, -1);
+    std::vector<double> ubuf(9 * static_cast<size_t>(nv));
+    std::vector<double> nsum(3 * static_cast<size_t>(nv), 0.0);
+    std::vector<int> touched;
+#pragma omp for schedule(dynamic, 4)
+    for (int i = 0; i < npts; ++i) {
+      const CollocationPoint& cp = layout.points[i];
+      const Eigen::Vector3d xs = scaled_position(geo, cp);
+      const int row = 3 * i;
+      double hsum[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0};
+      ElementIntegrals ei;
+      Eigen::Vector3d bx;
+      touched.clear();
+      // Adds an H block acting on vertex v's displacement.
+      auto add_h = [&](int v, const double* blk, double scale) {
+        const int fi = layout.free_index[v];
+        if (fi >= 0) {
+          add_block(sys.at, row, 3 * fi, blk, scale);
+        } else if (has_ubar) {
+          for (int l = 0; l < 3; ++l)
+            for (int k = 0; k < 3; ++k) sys.prescribed_rhs[row + l] -= scale * blk[3 * l + k] * ubar(v, k);
+        }
+      };
+      // Adds the G block of corner (t, c) to its traction node (A) or load columns (B).
+      auto add_g = [&](int t, int c, const double* g, const Eigen::Vector3d& n) {
         const int node = layout.corner_node[3 * t + c];
         if (node >= 0) {
-          add_block(sys.at, row, 3 * (layout.free_count + node), ei.g[c], -1.0);
+          add_block(sys.at, row, 3 * (layout.free_count + node), g, -1.0);
         } else if (columns) {
           for (int j = columns->offset[3 * t + c]; j < columns->offset[3 * t + c + 1]; ++j) {
             const int col = columns->column[j];
             const int kind = columns->kind[j];
             for (int l = 0; l < 3; ++l) {
               if (kind < 3) {
-                sys.bt(col, row + l) += ei.g[c][3 * l + kind];
+                sys.bt(col, row + l) += g[3 * l + kind];
               } else {
                 double s = 0.0;
-                for (int k = 0; k < 3; ++k) s -= ei.g[c][3 * l + k] * e.n[k];
+                for (int k = 0; k < 3; ++k) s -= g[3 * l + k] * n[k];
                 sys.bt(col, row + l) += s;
               }
             }
           }
         }
+      };
+      for (int t = 0; t < nf; ++t) {
+        const ElementGeometry& e = geo.elements[t];
+        const bool singular = on_element(cp, tri, t, bx);
+        if (!singular && lump_ratio > 0.0 && (xs - e.centroid).norm() >= lump_ratio * e.size) {
+          // Lumped: the vertex rule (A/3 at each corner), shared by all lumped elements around a vertex.
+          const double w = e.area / 3.0;
+          for (int c = 0; c < 3; ++c) {
+            const int v = tri(t, c);
+            if (stamp[v] != i) {
+              stamp[v] = i;
+              kernels.displacement(xs, geo.mesh.vertices.row(v).transpose(), &ubuf[9 * v]);
+              nsum[3 * v] = nsum[3 * v + 1] = nsum[3 * v + 2] = 0.0;
+              touched.push_back(v);
+            }
+            for (int k = 0; k < 3; ++k) nsum[3 * v + k] += w * e.n[k];
+            double g[9];
+            for (int q = 0; q < 9; ++q) g[q] = w * ubuf[9 * v + q];
+            add_g(t, c, g, e.n);
+          }
+          continue;
+        }
+        if (singular) {
+          integrate_singular(xs, bx, e, rules, ei);
+        } else {
+          integrate_regular(xs, e, rules, ei);
+          for (int c = 0; c < 3; ++c)
+            for (int q = 0; q < 9; ++q) hsum[q] += ei.h[c][q];
+        }
+        for (int c = 0; c < 3; ++c) {
+          add_h(tri(t, c), ei.h[c], 1.0);
+          add_g(t, c, ei.g[c], e.n);
+        }
       }
-    }
-    // Rigid-translation regularisation: minus the summed H of the non-singular elements times u(x).
-    if (cp.vertex >= 0) {
-      add_h(cp.vertex, hsum, -1.0);
-    } else {
-      for (int k = 0; k < 3; ++k) add_h(tri(cp.triangle, k), hsum, -cp.barycentric[k]);
+      for (const int v : touched) {
+        double h[9];
+        kernels.traction(xs, geo.mesh.vertices.row(v).transpose(),
+                         Eigen::Vector3d(nsum[3 * v], nsum[3 * v + 1], nsum[3 * v + 2]), h);
+        add_h(v, h, 1.0);
+        for (int q = 0; q < 9; ++q) hsum[q] += h[q];
+      }
+      // Rigid-translation regularisation: minus the summed H of the non-singular elements times u(x).
+      if (cp.vertex >= 0) {
+        add_h(cp.vertex, hsum, -1.0);
+      } else {
+        for (int k = 0; k < 3; ++k) add_h(tri(cp.triangle, k), hsum, -cp.barycentric[k]);
+      }
     }
   }
   return sys;
@@ -149,6 +192,7 @@ Eigen::VectorXd assemble_traction_rhs(const ScaledGeometry& geo, const BemLayout
     if (any_free) loaded.push_back(t);
   }
   Eigen::VectorXd rhs = Eigen::VectorXd::Zero(n);
+  const KernelPair kernels(rules.poisson_ratio);
 #pragma omp parallel for schedule(dynamic, 16) num_threads(thread_count(threads))
   for (int i = 0; i < npts; ++i) {
     const CollocationPoint& cp = layout.points[i];
@@ -159,6 +203,11 @@ Eigen::VectorXd assemble_traction_rhs(const ScaledGeometry& geo, const BemLayout
       const ElementGeometry& e = geo.elements[t];
       if (on_element(cp, tri, t, bx)) {
         integrate_singular(xs, bx, e, rules, ei);
+      } else if (rules.options.lump_ratio > 0.0 && (xs - e.centroid).norm() >= rules.options.lump_ratio * e.size) {
+        for (int c = 0; c < 3; ++c) {  // the vertex rule, as in assemble_system
+          kernels.displacement(xs, geo.mesh.vertices.row(tri(t, c)).transpose(), ei.g[c]);
+          for (int q = 0; q < 9; ++q) ei.g[c][q] *= e.area / 3.0;
+        }
       } else {
         integrate_regular_g(xs, e, rules, ei.g);
       }

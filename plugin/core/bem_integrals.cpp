@@ -29,6 +29,31 @@ ElementGeometry make_element(const Eigen::Vector3d& a, const Eigen::Vector3d& b,
   return e;
 }
 
+KernelPair::KernelPair(double nu)
+    : cu(1.0 / (16.0 * std::numbers::pi * (1.0 - nu))),
+      cp(-1.0 / (8.0 * std::numbers::pi * (1.0 - nu))),
+      a(1.0 - 2.0 * nu),
+      b(3.0 - 4.0 * nu) {}
+
+void KernelPair::displacement(const Eigen::Vector3d& x, const Eigen::Vector3d& y, double* out) const {
+  const Eigen::Vector3d d = y - x;
+  const double ir = 1.0 / d.norm();
+  const Eigen::Vector3d r = d * ir;
+  for (int l = 0; l < 3; ++l)
+    for (int k = 0; k < 3; ++k) out[3 * l + k] = cu * ir * ((l == k ? b : 0.0) + r[l] * r[k]);
+}
+
+void KernelPair::traction(const Eigen::Vector3d& x, const Eigen::Vector3d& y, const Eigen::Vector3d& n,
+                          double* out) const {
+  const Eigen::Vector3d d = y - x;
+  const double ir = 1.0 / d.norm();
+  const Eigen::Vector3d r = d * ir;
+  const double drdn = r.dot(n);
+  for (int l = 0; l < 3; ++l)
+    for (int k = 0; k < 3; ++k)
+      out[3 * l + k] = cp * ir * ir * (drdn * ((l == k ? a : 0.0) + 3.0 * r[l] * r[k]) - a * (r[l] * n[k] - r[k] * n[l]));
+}
+
 void prepare_element(ElementGeometry& e, const IntegrationRules& rules) {
   auto map = [&](const TriangleRule& rule, std::vector<QuadPoint>& pts) {
     pts.clear();

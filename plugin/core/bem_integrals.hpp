@@ -42,6 +42,17 @@ struct IntegrationRules {
   double poisson_ratio = 0.3; ///< nu.
 };
 
+/// Point kernels in scaled units (G = 1), row-major 3x3: used by the vertex-lumped far field.
+struct KernelPair {
+  double cu, cp, a, b;  ///< u* scale, p* scale, 1 - 2nu, 3 - 4nu.
+  /// Constants for Poisson ratio nu.
+  explicit KernelPair(double nu);
+  /// u*(x, y).
+  void displacement(const Eigen::Vector3d& x, const Eigen::Vector3d& y, double* out) const;
+  /// p*(x, y) for the (not necessarily unit) normal n; linear in n.
+  void traction(const Eigen::Vector3d& x, const Eigen::Vector3d& y, const Eigen::Vector3d& n, double* out) const;
+};
+
 /// Prepares the rules.
 IntegrationRules make_integration_rules(const QuadratureOptions& options, double poisson_ratio);
 

@@ -220,6 +220,7 @@ std::uint64_t organ_model_key(const OrganModelSpec& spec) {
   h.pod(q.subdivide_ratio);
   h.pod(q.max_depth);
   h.pod(q.singular_order);
+  h.pod(q.lump_ratio);
   h.pod(spec.options.feature_angle_deg);
   return h.h;
 }

@@ -100,6 +100,8 @@ void validate_quadrature(const QuadratureOptions& q) {
     throw Error("quadrature.far_ratio: must be a positive number");
   if (!(q.subdivide_ratio >= 0.0) || !std::isfinite(q.subdivide_ratio))
     throw Error("quadrature.subdivide_ratio: must be a number >= 0");
+  if (!(q.lump_ratio >= 0.0) || !std::isfinite(q.lump_ratio))
+    throw Error("quadrature.lump_ratio: must be a number >= 0 (0 = never lump)");
   if (q.max_depth < 0 || q.max_depth > 12)
     throw Error("quadrature.max_depth: must be in 0..12, got " + std::to_string(q.max_depth));
 }

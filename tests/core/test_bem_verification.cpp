@@ -163,3 +163,27 @@ TEST(Verification, NearIncompressibleBlockConvergesWithoutLocking) {
 
 }  // namespace
 }  // namespace organbem
+
+namespace organbem {
+namespace {
+
+TEST(Verification, LumpedFarFieldStaysConsistentAndBounded) {
+  // Option quadrature.lump_ratio: elements beyond that many sizes use the vertex rule, shared per vertex. The direct
+  // path must integrate loads the same way (basis = direct), and the error must stay bounded.
+  ModelOptions lumped;
+  lumped.quadrature.lump_ratio = 6.0;
+  OrganModelSpec spec = box_patch_spec(8, 1.0e4, 0.45, lumped);
+  const auto model = build_organ_model(spec);
+  const StaticSolution direct = solve_static_direct(*model, spec.loads[0]);
+  const StaticSolution basis = solve_static_by_basis(*model, spec.loads[0]);
+  EXPECT_LT((basis.displacement - direct.displacement).norm(), 1e-9 * direct.displacement.norm());
+  const VerificationResult exact = verify_uniform_strain("sphere", 8, 1.0e4, 0.3, ModelOptions{});
+  const VerificationResult fast = verify_uniform_strain("sphere", 8, 1.0e4, 0.3, lumped);
+  print(exact);
+  print(fast);
+  EXPECT_LT(fast.error, 0.01);
+  EXPECT_GT(fast.error, exact.error);  // the vertex rule is only degree 1: a real trade, not free
+}
+
+}  // namespace
+}  // namespace organbem
