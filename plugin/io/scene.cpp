@@ -694,7 +694,9 @@ class Parser {
         try {
           return ToolShape::convex_hull(points, path);
         } catch (const Error& e) {
-          fail(pts.Mark(), pp, e.what());
+          const std::string what = e.what();
+          if (what.rfind(pp + ": ", 0) == 0) fail(pts.Mark(), "", what);
+          fail(pts.Mark(), pp, what);
         }
       }
     } catch (const Error& e) {

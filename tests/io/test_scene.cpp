@@ -240,7 +240,8 @@ TEST_F(SceneTest, UnknownKey) {
             "DIR/scene.yaml:4:12: organ.fixed[0].cube: unknown key (expected one of: box, sphere, half_space, "
             "vertices, not)");
   EXPECT_EQ(error_of(kScene + "solver: lu\n"),
-            "DIR/scene.yaml:12:1: solver: unknown key (expected one of: description, organ, loads, bem, cache)");
+            "DIR/scene.yaml:12:1: solver: unknown key (expected one of: description, organ, loads, bem, cache, "
+            "instruments, restoring, simulation, output)");
 }
 
 TEST_F(SceneTest, WrongType) {
@@ -334,10 +335,14 @@ TEST_F(SceneTest, NothingFixed) {
 }
 
 TEST_F(SceneTest, UnsupportedSections) {
+  // `instruments` and `simulation` are supported now: an instrument needs its shape (and script).
   EXPECT_EQ(error_of(kScene + "instruments:\n  - {name: probe}\n"),
-            "DIR/scene.yaml:12:1: instruments: 'instruments' is not supported yet by this version");
-  EXPECT_EQ(error_of("simulation: {dt: 0.01}\n" + kScene),
-            "DIR/scene.yaml:1:1: simulation: 'simulation' is not supported yet by this version");
+            "DIR/scene.yaml:13:5: instruments[0].shape: required field is missing");
+  EXPECT_EQ(error_of("simulation: {dt: fast}\n" + kScene),
+            "DIR/scene.yaml:1:18: simulation.dt: expected a number, got 'fast'");
+  EXPECT_EQ(error_of("script: []\n" + kScene),
+            "DIR/scene.yaml:1:1: script: unknown key (expected one of: description, organ, loads, bem, cache, "
+            "instruments, restoring, simulation, output)");
 }
 
 TEST_F(SceneTest, DuplicatesAndNames) {
@@ -565,6 +570,170 @@ TEST_F(SceneTest, SummaryJson) {
   }
   EXPECT_EQ(depth, 0);
   EXPECT_FALSE(in_string);
+}
+
+// --- instruments, restoring, simulation, output ------------------------------------------------------------------
+
+const std::string kInstrumentScene = R"(organ:
+  mesh: {generate: box, size: [0.1, 0.1, 0.05], divisions: [4, 4, 2]}
+  material: {shear_modulus: 1.0e4, poisson_ratio: 0.45}
+  fixed: [{box: {min: [-1, -1, -1], max: [1, 1, 0.0005]}}]
+instruments:
+  - name: probe
+    shape: {sphere: {radius: 0.005}}
+    motion: kinematic
+    contact: frictionless
+    script:
+      - {t: 0.0, position: [0, 0, 0.062]}
+      - {t: 0.5, position: [0, 0, 0.057], orientation: [1, 0, 0, 0]}
+      - {t: 1.0, position: [0, 0, 0.065]}
+restoring: {frequency_hz: 8, damping_ratio: 1}
+simulation: {dt: 0.001, substeps: 1, duration: 2.0, gravity: [0, 0, -9.81]}
+output: {every: 10, vtk: true, snapshots: [0.5, 1.5]}
+)";
+
+TEST_F(SceneTest, InstrumentsSimulationAndOutput) {
+  const Scene s = parse(kInstrumentScene);
+  ASSERT_EQ(s.instruments.size(), 1u);
+  const InstrumentSpec& probe = s.instruments[0];
+  EXPECT_EQ(probe.name, "probe");
+  EXPECT_EQ(probe.shape.kind(), ToolShapeKind::kSphere);
+  EXPECT_DOUBLE_EQ(probe.shape.radius(), 0.005);
+  EXPECT_EQ(probe.motion, InstrumentMotion::kKinematic);
+  EXPECT_EQ(probe.contact, ContactKind::kFrictionless);
+  ASSERT_EQ(probe.script.keys().size(), 3u);
+  EXPECT_NEAR(probe.script.position(0.25).z(), 0.0595, 1e-15);
+  EXPECT_DOUBLE_EQ(probe.script.end_time(), 1.0);
+  ASSERT_TRUE(s.restoring.has_value());
+  EXPECT_NEAR(restoring_frequency_hz(*s.restoring), 8.0, 1e-12);
+  EXPECT_NEAR(restoring_damping_ratio(*s.restoring), 1.0, 1e-12);
+  EXPECT_DOUBLE_EQ(s.simulation.dt, 0.001);
+  EXPECT_EQ(s.simulation.substeps, 1);
+  EXPECT_DOUBLE_EQ(s.simulation.duration, 2.0);
+  EXPECT_DOUBLE_EQ(s.simulation.gravity.z(), -9.81);
+  EXPECT_EQ(s.output.every, 10);
+  EXPECT_TRUE(s.output.vtk);
+  EXPECT_EQ(s.output.snapshots, (std::vector<double>{0.5, 1.5}));
+  EXPECT_TRUE(s.spec.loads.empty());
+}
+
+TEST_F(SceneTest, InstrumentVariants) {
+  const Scene s = parse(R"(organ:
+  mesh: {generate: box, size: [0.1, 0.1, 0.05], divisions: [4, 4, 2]}
+  material: {shear_modulus: 1.0e4, poisson_ratio: 0.45}
+  fixed: [{box: {min: [-1, -1, -1], max: [1, 1, 0.0005]}}]
+instruments:
+  - name: pincer
+    shape: {capsule: {radius: 0.003, length: 0.02}}
+    motion: {dynamic: {mass: 0.05}}
+    contact: stick
+    script:
+      - {t: 0.0, position: [0, 0, 0.062]}
+      - {t: 1.0, position: [0, 0, 0.065]}
+      - {t: 1.5, event: release}
+  - name: jaw
+    shape: {box: {size: [0.01, 0.02, 0.005]}}
+    script: [{t: 0, position: [0, 0, 0.1]}]
+  - name: blade
+    shape: {cylinder: {radius: 0.002, length: 0.01}}
+    script: [{t: 0, position: [0, 0, 0.1]}]
+  - name: hull
+    shape: {hull: {points: [[0, 0, 0], [0.01, 0, 0], [0, 0.01, 0], [0, 0, 0.01]]}}
+    script: [{t: 0, position: [0, 0, 0.1]}]
+restoring: {stiffness: 400, damping: 10}
+output: {snapshots: [2.5]}
+)");
+  ASSERT_EQ(s.instruments.size(), 4u);
+  EXPECT_EQ(s.instruments[0].shape.kind(), ToolShapeKind::kCapsule);
+  EXPECT_EQ(s.instruments[0].motion, InstrumentMotion::kDynamic);
+  EXPECT_DOUBLE_EQ(s.instruments[0].mass, 0.05);
+  EXPECT_EQ(s.instruments[0].contact, ContactKind::kStick);
+  EXPECT_EQ(s.instruments[0].motion_location, (dir_ / "scene.yaml").string() + ":8:13");
+  ASSERT_EQ(s.instruments[0].script.events_between(1.0, 2.0).size(), 1u);
+  EXPECT_EQ(s.instruments[0].script.events_between(1.0, 2.0)[0].kind, ScriptEventKind::kRelease);
+  EXPECT_EQ(s.instruments[1].shape.kind(), ToolShapeKind::kBox);
+  EXPECT_EQ(s.instruments[1].motion, InstrumentMotion::kKinematic);  // default
+  EXPECT_EQ(s.instruments[1].contact, ContactKind::kFrictionless);   // default
+  EXPECT_EQ(s.instruments[2].shape.kind(), ToolShapeKind::kCylinder);
+  EXPECT_EQ(s.instruments[3].shape.kind(), ToolShapeKind::kConvexHull);
+  ASSERT_TRUE(s.restoring.has_value());
+  EXPECT_DOUBLE_EQ(s.restoring->stiffness, 400.0);
+  EXPECT_DOUBLE_EQ(s.restoring->damping, 10.0);
+  EXPECT_DOUBLE_EQ(s.simulation.duration, 2.5);  // default: last key + 1 s
+  EXPECT_DOUBLE_EQ(s.simulation.dt, 0.001);
+  EXPECT_EQ(s.output.every, 10);
+  // A static scene has no instruments and the default restoring.
+  const Scene st = parse(kScene);
+  EXPECT_TRUE(st.instruments.empty());
+  EXPECT_FALSE(st.restoring.has_value());
+}
+
+TEST_F(SceneTest, InstrumentErrors) {
+  const std::string& k = kInstrumentScene;
+  EXPECT_EQ(error_of(replaced(k, "radius: 0.005", "radius: -1")),
+            "DIR/scene.yaml:7:30: instruments[0].shape.sphere.radius: must be > 0 m, got '-1'");
+  EXPECT_EQ(error_of(replaced(k, "sphere: {radius", "cone: {radius")),
+            "DIR/scene.yaml:7:13: instruments[0].shape.cone: unknown shape (expected one of: sphere, capsule, "
+            "cylinder, box, hull)");
+  EXPECT_EQ(error_of(replaced(k, "{t: 0.5,", "{t: 0.0,")),
+            "DIR/scene.yaml:12:13: instruments[0].script[1].t: times must be increasing (instruments[0].script[0].t "
+            "is 0)");
+  EXPECT_EQ(error_of(replaced(k, "motion: kinematic", "motion: flying")),
+            "DIR/scene.yaml:8:13: instruments[0].motion: expected `kinematic` or `{dynamic: {mass: KG}}`, got "
+            "'flying'");
+  EXPECT_EQ(error_of(replaced(k, "motion: kinematic", "motion: {dynamic: {mass: -1}}")),
+            "DIR/scene.yaml:8:30: instruments[0].motion.dynamic.mass: must be > 0 kg, got '-1'");
+  EXPECT_EQ(error_of(replaced(k, "contact: frictionless", "contact: grasp")),
+            "DIR/scene.yaml:9:14: instruments[0].contact: grasp contact is not supported yet by this version (use "
+            "frictionless or stick)");
+  EXPECT_EQ(error_of(replaced(k, "contact: frictionless", "contact: sticky")),
+            "DIR/scene.yaml:9:14: instruments[0].contact: expected frictionless or stick, got 'sticky'");
+  EXPECT_EQ(error_of(replaced(k,
+                              "    script:\n      - {t: 0.0, position: [0, 0, 0.062]}\n"
+                              "      - {t: 0.5, position: [0, 0, 0.057], orientation: [1, 0, 0, 0]}\n"
+                              "      - {t: 1.0, position: [0, 0, 0.065]}\n",
+                              "")),
+            "DIR/scene.yaml:6:5: instruments[0].script: required field is missing");
+  EXPECT_EQ(error_of(replaced(k, "orientation: [1, 0, 0, 0]", "orientation: [1, 0, 0]")),
+            "DIR/scene.yaml:12:56: instruments[0].script[1].orientation: expected a quaternion [w, x, y, z], got a "
+            "list of 3");
+  EXPECT_EQ(error_of(replaced(k, "position: [0, 0, 0.062]", "pos: [0, 0, 0.062]")),
+            "DIR/scene.yaml:11:18: instruments[0].script[0].pos: unknown key (expected one of: t, position, "
+            "orientation, event)");
+  EXPECT_EQ(error_of(replaced(k, "{t: 0.0, position: [0, 0, 0.062]}", "{t: 0.0, event: squeeze}")),
+            "DIR/scene.yaml:11:25: instruments[0].script[0].event: unknown event 'squeeze' (expected grasp or "
+            "release)");
+  EXPECT_EQ(error_of(replaced(k, "dt: 0.001", "dt: fast")),
+            "DIR/scene.yaml:15:18: simulation.dt: expected a number, got 'fast'");
+  EXPECT_EQ(error_of(replaced(k, "substeps: 1", "substeps: 0")),
+            "DIR/scene.yaml:15:35: simulation.substeps: must be >= 1, got '0'");
+  EXPECT_EQ(error_of(replaced(k, "every: 10", "every: 2.5")),
+            "DIR/scene.yaml:16:17: output.every: expected an integer, got '2.5'");
+  EXPECT_EQ(error_of(replaced(k, "vtk: true", "vtk: maybe")),
+            "DIR/scene.yaml:16:26: output.vtk: expected true or false, got 'maybe'");
+  EXPECT_EQ(error_of(replaced(k, "1.5]", "3.5]")),
+            "DIR/scene.yaml:16:49: output.snapshots[1]: is after the end of the simulation (duration 2 s)");
+  EXPECT_EQ(error_of(replaced(k, "frequency_hz: 8, damping_ratio: 1", "frequency_hz: 8, stiffness: 1")),
+            "DIR/scene.yaml:14:12: restoring: give either {frequency_hz, damping_ratio} or {stiffness, damping}, not "
+            "both");
+  EXPECT_EQ(error_of(replaced(k, "  - name: probe", "  - name: probe\n    colour: red")),
+            "DIR/scene.yaml:7:5: instruments[0].colour: unknown key (expected one of: name, shape, motion, contact, "
+            "script)");
+  EXPECT_EQ(error_of(replaced(k, "gravity: [0, 0, -9.81]", "gravity: [0, 0]")),
+            "DIR/scene.yaml:15:62: simulation.gravity: expected a list of 3 numbers, got a list of 2");
+  EXPECT_EQ(error_of(replaced(k, "shape: {sphere: {radius: 0.005}}",
+                              "shape: {hull: {points: [[0,0,0],[1,0,0],[0,1,0],[1,1,0]]}}")),
+            "DIR/scene.yaml:7:28: instruments[0].shape.hull.points: points are coplanar (a hull needs volume)");
+  EXPECT_EQ(error_of(replaced(k, "restoring:", "  - name: probe\n    shape: {sphere: {radius: 0.001}}\n"
+                                                 "    script: [{t: 0, position: [0, 0, 0]}]\nrestoring:")),
+            "DIR/scene.yaml:14:11: instruments[1].name: duplicate instrument name 'probe' (also instruments[0])");
+  EXPECT_EQ(error_of(replaced(replaced(replaced(k, "position: [0, 0, 0.062]", "orientation: [1, 0, 0, 0]"),
+                                       "position: [0, 0, 0.057], ", ""),
+                              "position: [0, 0, 0.065]", "event: release")),
+            "DIR/scene.yaml:11:7: instruments[0].script: no key gives a position (the first key needs one)");
+  EXPECT_EQ(error_of(kScene + "instruments: []\n"),
+            "DIR/scene.yaml:12:14: instruments: expected a non-empty list of instruments ({name, shape, motion, "
+            "contact, script}), got an empty list");
 }
 
 }  // namespace
