@@ -10,3 +10,9 @@ message(STATUS "OrganBEM ${OrganBEM_VERSION} from ${OrganBEM_DIR}")
 
 add_executable(consumer main.cpp)
 target_link_libraries(consumer PRIVATE organbem::organbem)
+
+# The Bullet embedding example, when the installed package has organbem::bullet.
+if(TARGET organbem::bullet)
+  add_executable(embed_bullet embed_bullet.cpp)
+  target_link_libraries(embed_bullet PRIVATE organbem::bullet)
+endif()

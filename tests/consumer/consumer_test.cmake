@@ -22,3 +22,10 @@ set_tests_properties(consumer.run PROPERTIES
   ENVIRONMENT "OMP_NUM_THREADS=2")
 set_tests_properties(consumer.install consumer.configure consumer.build consumer.run PROPERTIES
   LABELS consumer TIMEOUT 300)
+
+if(TARGET organbem_bullet)
+  add_test(NAME consumer.embed_bullet COMMAND ${_build}/embed_bullet)
+  set_tests_properties(consumer.embed_bullet PROPERTIES
+    FIXTURES_REQUIRED "organbem_installed;organbem_consumer_configured;organbem_consumer_built"
+    ENVIRONMENT "OMP_NUM_THREADS=2" LABELS consumer TIMEOUT 300)
+endif()
