@@ -192,4 +192,88 @@ TEST_F(Cli, RunFindsTheDemoSceneThroughTheEnvironment) {
   EXPECT_TRUE(fs::exists(work / "out" / "kidney_static" / "patch" / "result.vtp"));
 }
 
+// --- scripted instrument scenes ----------------------------------------------------------------------------------
+
+// The tiny box with a 10 mm probe pressing 3 mm into its top and leaving; the organ restores to rest.
+const char* const kProbeScene = R"(organ:
+  mesh: {generate: box, size: [0.1, 0.1, 0.05], divisions: [4, 4, 2]}
+  material: {shear_modulus: 1.0e4, poisson_ratio: 0.45}
+  fixed: [{box: {min: [-1, -1, -1], max: [1, 1, 0.0005]}}]
+instruments:
+  - name: probe
+    shape: {sphere: {radius: 0.01}}
+    motion: kinematic
+    contact: frictionless
+    script:
+      - {t: 0.0, position: [0, 0, 0.062]}
+      - {t: 0.05, position: [0, 0, 0.057]}
+      - {t: 0.1, position: [0, 0, 0.065]}
+restoring: {frequency_hz: 20, damping_ratio: 1}
+simulation: {dt: 0.002, duration: 0.3}
+output: {every: 10}
+)";
+
+TEST_F(Cli, RunSimulatesAnInstrumentScene) {
+  write("scene.yaml", kProbeScene);
+  ASSERT_EQ(run("run scene.yaml --out results"), 0) << out_ << err_;
+  EXPECT_TRUE(contains(out_, "states: rest -> deforming -> restoring -> rest\n")) << out_;
+  EXPECT_TRUE(contains(out_, "peak force 'probe': ")) << out_;
+  EXPECT_TRUE(contains(out_, "timings (median / p99 per step): collision ")) << out_;
+  EXPECT_TRUE(contains(out_, "hash: ")) << out_;
+  EXPECT_EQ(err_, "");  // no progress bar when stderr is not a terminal
+  const std::string csv = read_text(dir_ / "results" / "forces.csv");
+  EXPECT_EQ(csv.substr(0, csv.find('\n')), "t,instrument,fx,fy,fz,tx,ty,tz,contact_vertices,state,max_displacement");
+  EXPECT_EQ(count_lines(csv), 17);
+  EXPECT_TRUE(fs::exists(dir_ / "results" / "frames.pvd"));
+  EXPECT_TRUE(fs::exists(dir_ / "results" / "frames" / "frame_00150.vtp"));
+  EXPECT_TRUE(contains(read_text(dir_ / "results" / "summary.json"), "\"hash\": \""));
+  // Same hash on a second run.
+  const std::string hash = out_.substr(out_.find("hash: "), 23);
+  ASSERT_EQ(run("run scene.yaml --out again"), 0) << err_;
+  EXPECT_TRUE(contains(out_, hash)) << out_;
+  // `solve` on the same scene solves its (absent) static loads only.
+  ASSERT_EQ(run("solve scene.yaml --out static"), 0) << err_;
+  EXPECT_TRUE(contains(out_, "no load cases")) << out_;
+}
+
+TEST_F(Cli, RunRejectsDynamicInstruments) {
+  std::string text = kProbeScene;
+  text.replace(text.find("motion: kinematic"), 17, "motion: {dynamic: {mass: 0.05}}");
+  write("scene.yaml", text);
+  EXPECT_EQ(run("run scene.yaml --out results"), 1);
+  EXPECT_EQ(err_, "scene.yaml:8:13: instruments[0].motion: dynamic instruments are not supported yet by `organbem run`\n");
+  text = kProbeScene;
+  text.replace(text.find("dt: 0.002"), 9, "dt: -1");
+  write("bad.yaml", text);
+  EXPECT_EQ(run("run bad.yaml --out results"), 1);
+  EXPECT_EQ(err_, "bad.yaml:15:18: simulation.dt: must be > 0 s, got '-1'\n");
+}
+
+TEST_F(Cli, RunDefaultsToThePalpationDemo) {
+  write("myscenes/kidney_palpation.yaml", kProbeScene);
+  write("myscenes/kidney_static.yaml", kTinyScene);
+  const fs::path work = dir_ / "work";
+  fs::create_directories(work);
+  ASSERT_EQ(run("run", "ORGANBEM_SCENES=" + quoted(dir_ / "myscenes"), work), 0) << out_ << err_;
+  EXPECT_TRUE(fs::exists(work / "out" / "kidney_palpation" / "forces.csv"));
+  EXPECT_TRUE(contains(out_, "states: rest -> deforming -> restoring -> rest\n")) << out_;
+}
+
+TEST_F(Cli, ShippedPalpationDemoVisitsTheThreeStates) {
+  const fs::path work = dir_ / "work";
+  fs::create_directories(work);
+  ASSERT_EQ(run("run", "ORGANBEM_SCENES=" + quoted(fs::path(ORGANBEM_SOURCE_DIR) / "scenes"), work), 0)
+      << out_ << err_;
+  EXPECT_TRUE(contains(out_, "scene: " + (fs::path(ORGANBEM_SOURCE_DIR) / "scenes" / "kidney_palpation.yaml")
+                                             .lexically_normal()
+                                             .string()))
+      << out_;
+  EXPECT_TRUE(contains(out_, "states: rest -> deforming -> restoring -> rest\n")) << out_;
+  const fs::path out = work / "out" / "kidney_palpation";
+  EXPECT_TRUE(fs::exists(out / "forces.csv"));
+  EXPECT_TRUE(fs::exists(out / "frames.pvd"));
+  EXPECT_TRUE(contains(read_text(out / "summary.json"),
+                       "\"states_visited\": [\"rest\", \"deforming\", \"restoring\", \"rest\"]"));
+}
+
 }  // namespace
