@@ -220,5 +220,18 @@ TEST_F(SceneRun, RejectsDynamicInstruments) {
   EXPECT_FALSE(fs::exists(dir_ / "out" / "forces.csv"));
 }
 
+TEST_F(SceneRun, UsesTheBasisCache) {
+  RunOptions options;
+  options.progress = false;
+  options.snapshots = false;
+  const Scene s = scene(kRunScene + "cache: true\n");
+  const SceneRunResult a = run_scene(s, dir_ / "a", options);
+  EXPECT_TRUE(fs::exists(dir_ / "scene.obemcache"));
+  const SceneRunResult b = run_scene(s, dir_ / "b", options);
+  EXPECT_NE(b.cache_note, "");
+  EXPECT_NE(read_text(dir_ / "b" / "summary.json").find("\"model_from_cache\": true"), std::string::npos);
+  EXPECT_EQ(a.hash, b.hash);
+}
+
 }  // namespace
 }  // namespace organbem
