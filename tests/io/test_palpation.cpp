@@ -1,0 +1,96 @@
+// The shipped palpation demo (scenes/kidney_palpation.yaml, plugin/io/scene_run.cpp + plugin/core/organ_state.cpp):
+// rest -> deforming -> restoring -> rest, each transition within one step of where the geometry puts it.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+
+#include <unistd.h>
+
+#include <fstream>
+#include <sstream>
+
+#include "organbem/restoring.hpp"
+#include "organbem/scene.hpp"
+#include "organbem/scene_run.hpp"
+
+namespace organbem {
+namespace {
+
+namespace fs = std::filesystem;
+
+TEST(Palpation, StatesFollowTheProbeWithinOneStep) {
+  const Scene scene = load_scene(fs::path(ORGANBEM_SOURCE_DIR) / "scenes" / "kidney_palpation.yaml");
+  ASSERT_EQ(scene.instruments.size(), 1u);
+  const InstrumentSpec& probe = scene.instruments[0];
+  const double dt = scene.simulation.dt;
+  const SurfaceMesh& mesh = scene.spec.mesh;
+  const double L = (mesh.vertices.colwise().maxCoeff() - mesh.vertices.colwise().minCoeff()).maxCoeff();
+  // Contact: the first step at which some loadable rest vertex lies inside the probe. Release: the restoring
+  // surface (a damped spring, time constant ~20 ms here) cannot follow a retracting probe, so contact ends at the
+  // first step the probe moves away. Rest: the held surface, released with zero velocity, decays as the exact
+  // critically damped oscillator; it is at rest once |u| < 1e-4 L and |v| < 1e-3 L/s (organ_state.hpp defaults).
+  const long steps = std::lround(scene.simulation.duration / dt);
+  long first = -1, away = -1;
+  for (long k = 1; k <= steps && first < 0; ++k) {
+    const Pose pose = probe.script.pose(k * dt);
+    for (Eigen::Index v = 0; v < mesh.vertices.rows(); ++v) {
+      if (!scene.spec.loadable.empty() && !scene.spec.loadable[v]) continue;
+      if (probe.shape.signed_distance(pose, mesh.vertices.row(v).transpose()) <= 1e-6 * L) {
+        first = k;
+        break;
+      }
+    }
+  }
+  for (long k = first + 1; k <= steps && away < 0; ++k)
+    if (probe.script.position(k * dt).z() > probe.script.position((k - 1) * dt).z() + 1e-12) away = k;
+  ASSERT_GT(first, 0);
+  ASSERT_GT(away, first);
+  const fs::path out = fs::temp_directory_path() / ("organbem_palpation_" + std::to_string(::getpid()));
+  RunOptions quiet;
+  quiet.progress = false;
+  quiet.snapshots = false;
+  const SceneRunResult r = run_scene(scene, out, quiet);
+  ASSERT_EQ(r.states_visited, (std::vector<std::string>{"rest", "deforming", "restoring", "rest"}));
+  ASSERT_EQ(r.events.size(), 3u);
+  // Held surface at the end of the hold: max |u| of the forces.csv frame just before the release.
+  std::ifstream csv(out / "forces.csv");
+  std::string line;
+  double held = 0.0;
+  std::getline(csv, line);
+  while (std::getline(csv, line)) {
+    std::stringstream ss(line);
+    std::string cell;
+    std::vector<std::string> cells;
+    while (std::getline(ss, cell, ',')) cells.push_back(cell);
+    if (std::stod(cells[0]) <= (away - 1) * dt + 1e-9) held = std::stod(cells.back());
+  }
+  ASSERT_TRUE(scene.restoring.has_value());
+  const Eigen::Matrix2d step_map = restoring_propagator(scene.restoring->stiffness, scene.restoring->damping, dt);
+  Eigen::Vector2d uv(held, 0.0);
+  long rest = -1;
+  for (long k = away; k <= steps; ++k) {
+    uv = step_map * uv;
+    if (std::abs(uv[0]) < 1e-4 * L && std::abs(uv[1]) < 1e-3 * L) {
+      rest = k;
+      break;
+    }
+  }
+  std::printf("  contact at %.3f s (geometry %.3f s), release at %.3f s (probe retracts at %.3f s), rest at %.3f s "
+              "(oscillator from %.3g m: %.3f s)\n",
+              r.events[0].time, first * dt, r.events[1].time, away * dt, r.events[2].time, held, rest * dt);
+  EXPECT_EQ(r.events[0].cause, "contact");
+  EXPECT_NEAR(r.events[0].time, first * dt, 1.01 * dt);
+  EXPECT_EQ(r.events[1].cause, "release");
+  EXPECT_NEAR(r.events[1].time, away * dt, 1.01 * dt);
+  EXPECT_EQ(r.events[2].cause, "settled");
+  ASSERT_GT(rest, 0);
+  EXPECT_NEAR(r.events[2].time, rest * dt, 1.01 * dt);
+  EXPECT_LT(r.final_max_displacement, 1e-4 * L + 1e-15);
+  EXPECT_GT(r.peak_force[0], 0.1);
+  fs::remove_all(out);
+}
+
+}  // namespace
+}  // namespace organbem
