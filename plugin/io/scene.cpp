@@ -588,7 +588,8 @@ class Parser {
     if (f.count("quadrature")) {
       const YAML::Node& q = f.at("quadrature").value;
       const Fields g = fields(q, "bem.quadrature",
-                              {"near_order", "far_order", "far_ratio", "subdivide_ratio", "max_depth", "singular_order"});
+                              {"near_order", "far_order", "far_ratio", "subdivide_ratio", "max_depth", "singular_order",
+                               "lump_ratio"});
       QuadratureOptions& o = options.quadrature;
       const auto get_int = [&](const char* name, int& out) {
         if (g.count(name)) out = integer(g.at(name).value, child_path("bem.quadrature", name));
@@ -602,6 +603,7 @@ class Parser {
       get_double("subdivide_ratio", o.subdivide_ratio);
       get_int("max_depth", o.max_depth);
       get_int("singular_order", o.singular_order);
+      get_double("lump_ratio", o.lump_ratio);
       try {
         validate_quadrature(o);
       } catch (const Error& e) {
