@@ -70,14 +70,7 @@ void prepare_element(ElementGeometry& e, const IntegrationRules& rules) {
 
 namespace {
 
-struct KernelConstants {
-  double cu, cp, a, b;  // u* scale, p* scale, (1-2nu), (3-4nu)
-  explicit KernelConstants(double nu)
-      : cu(1.0 / (16.0 * std::numbers::pi * (1.0 - nu))),
-        cp(-1.0 / (8.0 * std::numbers::pi * (1.0 - nu))),
-        a(1.0 - 2.0 * nu),
-        b(3.0 - 4.0 * nu) {}
-};
+using KernelConstants = KernelPair;  // the point kernels' constants serve the element moments too
 
 // Kernel moments over a set of points, vectorised over the three corners (4 lanes, the last one padding).
 // With r = y - x and rr = r^ r^T the element integrals are
