@@ -46,6 +46,8 @@ struct SceneRunResult {
   std::vector<PhaseEvent> events;               ///< Transitions (state.events).
   std::vector<double> peak_force;               ///< Per instrument: largest |force| (N).
   double final_max_displacement = 0.0;          ///< m.
+  double equilibrium_residual = 0.0;            ///< Largest |support reaction - sum of tool forces| / |sum of tool
+                                                ///< forces| over the output frames while deforming (-).
   std::string hash;                             ///< FNV-1a 64 of the final displacement bits (16 hex digits).
   PhaseTiming collision;                        ///< Collider refit + find_contacts (all tools).
   PhaseTiming contact_solve;                    ///< step() while deforming: constraint solve + surface update.

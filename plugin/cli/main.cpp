@@ -73,7 +73,7 @@ const char* const kRunHelp =
     "and writes\n"
     "  DIR/forces.csv          t,instrument,fx,fy,fz,tx,ty,tz,contact_vertices,state,max_displacement\n"
     "  DIR/frames/*.vtp        VTK frames (displacement, traction, contact), indexed by DIR/frames.pvd\n"
-    "  DIR/summary.json        phase timings, states visited, transitions, peak forces, hash\n"
+    "  DIR/summary.json        phase timings, states visited, transitions, peak forces, equilibrium residual, hash\n"
     "  DIR/snapshot_T.png      snapshots coloured by displacement (gnuplot)\n"
     "A static scene (no instruments) is solved like `organbem solve`. Without SCENE it runs the demo\n"
     "kidney_palpation.yaml (else kidney_static.yaml), looked up in $ORGANBEM_SCENES, ./scenes, then next\n"
@@ -220,6 +220,8 @@ int simulate_scene(const organbem::Scene& scene, const SolveArgs& a) {
             << fmt("%.1f", 1e6 * r.collision.p99) << " us, contact solve " << fmt("%.1f", 1e6 * r.contact_solve.median)
             << " / " << fmt("%.1f", 1e6 * r.contact_solve.p99) << " us, restoring "
             << fmt("%.1f", 1e6 * r.restoring.median) << " / " << fmt("%.1f", 1e6 * r.restoring.p99) << " us\n";
+  std::cout << "equilibrium residual (support vs tools, worst frame): " << fmt("%.2g", 100 * r.equilibrium_residual)
+            << " %\n";
   std::cout << "final max |u|: " << fmt("%.4g", r.final_max_displacement) << " m\n";
   std::cout << "hash: " << r.hash << "\n";
   std::cout << "wrote " << out.string() << "\n";

@@ -266,6 +266,17 @@ SceneRunResult run_scene(const Scene& scene, const fs::path& out_dir, const RunO
     const double t = state.time;
     const std::vector<int> count = active_counts();
     const double max_u = max_norm(state.displacement);
+    // Equilibrium of the organ: the support reaction (traction integrated over the fixed vertices) must balance the
+    // force the tools feel, within the BEM error.
+    if (state.phase == OrganPhase::kDeforming && state.contact.x.size() == model->layout.size()) {
+      Eigen::Vector3d tools_sum = Eigen::Vector3d::Zero();
+      for (const Eigen::Vector3d& f : state.tool_force) tools_sum += f;
+      if (tools_sum.norm() > 0.0) {
+        const StaticSolution s = expand_solution(*model, state.contact.x, SurfaceLoad{});
+        result.equilibrium_residual =
+            std::max(result.equilibrium_residual, (s.reaction_force - tools_sum).norm() / tools_sum.norm());
+      }
+    }
     for (int i = 0; i < tools; ++i) {
       const Eigen::Vector3d f = i < static_cast<int>(state.tool_force.size()) ? state.tool_force[i]
                                                                                 : Eigen::Vector3d::Zero();
@@ -446,7 +457,8 @@ SceneRunResult run_scene(const Scene& scene, const fs::path& out_dir, const RunO
     o << (i ? ",\n" : "\n") << "    {\"name\": " << json_quote(result.instruments[static_cast<std::size_t>(i)])
       << ", \"peak_force\": " << num(result.peak_force[static_cast<std::size_t>(i)]) << "}";
   }
-  o << "\n  ],\n  \"final_max_displacement\": " << num(result.final_max_displacement)
+  o << "\n  ],\n  \"equilibrium_residual\": " << num(result.equilibrium_residual)
+    << ",\n  \"final_max_displacement\": " << num(result.final_max_displacement)
     << ",\n  \"hash\": " << json_quote(result.hash) << "\n}\n";
   const fs::path summary_path = out_dir / "summary.json";
   std::ofstream s = open_file(summary_path);

@@ -89,6 +89,8 @@ TEST(Palpation, StatesFollowTheProbeWithinOneStep) {
   EXPECT_NEAR(r.events[2].time, rest * dt, 1.01 * dt);
   EXPECT_LT(r.final_max_displacement, 1e-4 * L + 1e-15);
   EXPECT_GT(r.peak_force[0], 0.1);
+  std::printf("  equilibrium residual (support reaction vs probe force, worst frame): %.2e\n", r.equilibrium_residual);
+  EXPECT_LT(r.equilibrium_residual, 0.01);
   fs::remove_all(out);
 }
 
