@@ -1,5 +1,6 @@
 #pragma once
 /// @file Error type thrown at load and precompute time (never inside a step loop).
+#include <cstdio>
 #include <stdexcept>
 #include <string>
 
@@ -11,5 +12,12 @@ class Error : public std::runtime_error {
   /// Wraps a complete, user-facing message.
   explicit Error(const std::string& message) : std::runtime_error(message) {}
 };
+
+/// A number as error messages print it: 17 significant digits, so that it reads back exactly.
+inline std::string error_number(double value) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.17g", value);
+  return buf;
+}
 
 }  // namespace organbem

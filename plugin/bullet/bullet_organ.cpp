@@ -25,12 +25,6 @@ namespace organbem {
 
 namespace {
 
-std::string number(double x) {
-  char buf[64];
-  std::snprintf(buf, sizeof buf, "%.17g", x);
-  return buf;
-}
-
 btVector3 to_bt(const Eigen::Vector3d& v) {
   return btVector3(static_cast<btScalar>(v.x()), static_cast<btScalar>(v.y()), static_cast<btScalar>(v.z()));
 }
@@ -140,7 +134,7 @@ BulletOrgan::BulletOrgan(btDiscreteDynamicsWorld* world, std::shared_ptr<const O
       collider_(model_->spec.mesh) {
   const double L = model_->length_scale;
   auto nonneg = [](double v, const char* field, const char* unit) {
-    if (!std::isfinite(v) || v < 0.0) throw Error(std::string(field) + ": must be finite and >= 0 (" + unit + "), got " + number(v));
+    if (!std::isfinite(v) || v < 0.0) throw Error(std::string(field) + ": must be finite and >= 0 (" + unit + "), got " + error_number(v));
   };
   nonneg(options.damping_time, "bullet_organ.damping_time", "s");
   nonneg(options.contact_margin, "bullet_organ.contact_margin", "m");
@@ -149,7 +143,7 @@ BulletOrgan::BulletOrgan(btDiscreteDynamicsWorld* world, std::shared_ptr<const O
   if (options.max_newton_iterations < 1)
     throw Error("bullet_organ.max_newton_iterations: must be >= 1, got " + std::to_string(options.max_newton_iterations));
   if (!(options.newton_tolerance > 0.0) || !std::isfinite(options.newton_tolerance))
-    throw Error("bullet_organ.newton_tolerance: must be finite and > 0, got " + number(options.newton_tolerance));
+    throw Error("bullet_organ.newton_tolerance: must be finite and > 0, got " + error_number(options.newton_tolerance));
   if (options_.contact_margin == 0.0) options_.contact_margin = 0.02 * L;
   if (options_.grasp_margin == 0.0) options_.grasp_margin = 0.02 * L;
   options_.state = state_.options;

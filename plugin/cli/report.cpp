@@ -100,6 +100,11 @@ PaperRow paper_row(const std::string& organ, double paper_bem, double paper_basi
   return row;
 }
 
+// Standard BEM per update: measured where the row has it, else assembly + factor + one solve.
+double full_update_seconds(const VerificationResult& r) {
+  return r.full_seconds > 0 ? r.full_seconds : r.timings.assembly_seconds + r.timings.factor_seconds + r.direct_seconds;
+}
+
 std::string fmt(const char* f, double v) {
   if (!std::isfinite(v)) return "-";
   char buf[64];
@@ -163,8 +168,7 @@ int report_command(const std::vector<std::string>& args) {
            "update_full_s,error,residual\n";
     for (const Row& row : rows) {
       const VerificationResult& r = row.r;
-      const double full = r.full_seconds > 0 ? r.full_seconds
-                                             : r.timings.assembly_seconds + r.timings.factor_seconds + r.direct_seconds;
+      const double full = full_update_seconds(r);
       csv << r.problem << ',' << row.quadrature << ',' << r.level << ',' << r.vertices << ',' << r.unknowns << ','
           << r.timings.assembly_seconds << ',' << r.timings.factor_seconds << ',' << r.timings.basis_seconds << ','
           << r.basis_seconds << ',' << r.direct_seconds << ',' << full << ',' << r.error << ',' << r.residual_ratio
@@ -183,8 +187,7 @@ int report_command(const std::vector<std::string>& args) {
           "full s | error |\n|---|---|---|---|---|---|---|---|---|---|\n";
     for (const Row& row : rows) {
       const VerificationResult& r = row.r;
-      const double full = r.full_seconds > 0 ? r.full_seconds
-                                             : r.timings.assembly_seconds + r.timings.factor_seconds + r.direct_seconds;
+      const double full = full_update_seconds(r);
       md << "| " << r.problem << " | " << r.vertices << " | " << row.quadrature << " | "
          << fmt("%.3f", r.timings.assembly_seconds) << " | " << fmt("%.3f", r.timings.factor_seconds) << " | "
          << fmt("%.3f", r.timings.basis_seconds) << " | " << fmt("%.2e", r.basis_seconds) << " | "

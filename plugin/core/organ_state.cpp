@@ -14,12 +14,6 @@ namespace organbem {
 
 namespace {
 
-std::string number(double x) {
-  char buf[64];
-  std::snprintf(buf, sizeof buf, "%.17g", x);
-  return buf;
-}
-
 bool valid_constraint(const OrganModel& model, const ContactConstraint& c) {
   const int nv = model.layout.vertex_count;
   if (c.vertex < 0 || c.vertex >= nv || c.tool < 0) return false;
@@ -98,10 +92,10 @@ OrganState make_organ_state(const OrganModel& model, const OrganStateOptions& op
   const double L = model.length_scale;
   if (!std::isfinite(options.rest_displacement) || options.rest_displacement < 0.0)
     throw Error("organ_state.rest_displacement: must be finite and >= 0 (m; 0 = 1e-4 of the organ size), got " +
-                number(options.rest_displacement));
+                error_number(options.rest_displacement));
   if (!std::isfinite(options.rest_velocity) || options.rest_velocity < 0.0)
     throw Error("organ_state.rest_velocity: must be finite and >= 0 (m/s; 0 = 1e-3 organ sizes per second), got " +
-                number(options.rest_velocity));
+                error_number(options.rest_velocity));
   if (options.max_contact_iterations < 1)
     throw Error("organ_state.max_contact_iterations: must be >= 1, got " +
                 std::to_string(options.max_contact_iterations));

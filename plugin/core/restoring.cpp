@@ -11,28 +11,18 @@
 
 namespace organbem {
 
-namespace {
-
-std::string number(double x) {
-  char buf[64];
-  std::snprintf(buf, sizeof buf, "%.17g", x);
-  return buf;
-}
-
-}  // namespace
-
 void validate_restoring(const RestoringOptions& options) {
   if (!std::isfinite(options.stiffness) || options.stiffness <= 0.0)
-    throw Error("restoring.stiffness: must be finite and > 0 (1/s^2), got " + number(options.stiffness));
+    throw Error("restoring.stiffness: must be finite and > 0 (1/s^2), got " + error_number(options.stiffness));
   if (!std::isfinite(options.damping) || options.damping < 0.0)
-    throw Error("restoring.damping: must be finite and >= 0 (1/s), got " + number(options.damping));
+    throw Error("restoring.damping: must be finite and >= 0 (1/s), got " + error_number(options.damping));
 }
 
 RestoringOptions restoring_from_frequency(double frequency_hz, double damping_ratio) {
   if (!std::isfinite(frequency_hz) || frequency_hz <= 0.0)
-    throw Error("restoring.frequency_hz: must be finite and > 0 (Hz), got " + number(frequency_hz));
+    throw Error("restoring.frequency_hz: must be finite and > 0 (Hz), got " + error_number(frequency_hz));
   if (!std::isfinite(damping_ratio) || damping_ratio < 0.0)
-    throw Error("restoring.damping_ratio: must be finite and >= 0, got " + number(damping_ratio));
+    throw Error("restoring.damping_ratio: must be finite and >= 0, got " + error_number(damping_ratio));
   const double omega = 2.0 * std::numbers::pi * frequency_hz;
   RestoringOptions o;
   o.stiffness = omega * omega;
@@ -51,7 +41,7 @@ double restoring_damping_ratio(const RestoringOptions& options) {
 
 RestoringOptions default_restoring(const OrganModel& model, double density) {
   if (!std::isfinite(density) || density <= 0.0)
-    throw Error("density: must be finite and > 0 (kg/m^3), got " + number(density));
+    throw Error("density: must be finite and > 0 (kg/m^3), got " + error_number(density));
   const double G = model.spec.material.shear_modulus;
   const double L = model.length_scale;
   if (!std::isfinite(G) || G <= 0.0) throw Error("material.shear_modulus: must be finite and > 0 (Pa)");

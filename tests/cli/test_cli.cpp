@@ -1,6 +1,8 @@
 // The `organbem` command line, run as a process: help, mesh, check-mesh, solve, run, and error exit codes.
 #include <gtest/gtest.h>
 
+#include "../test_support.hpp"
+
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -13,12 +15,7 @@
 namespace {
 namespace fs = std::filesystem;
 
-std::string read_text(const fs::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream text;
-  text << in.rdbuf();
-  return text.str();
-}
+using organbem::testing_support::read_text;
 
 std::string quoted(const fs::path& path) { return "'" + path.string() + "'"; }
 
@@ -36,16 +33,8 @@ loads:
     region: [{half_space: {point: [0.04, 0, 0], normal: [1, 0, 0]}}]
 )";
 
-class Cli : public ::testing::Test {
+class Cli : public organbem::testing_support::FolderTest {
  protected:
-  void SetUp() override {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = fs::temp_directory_path() /
-           ("organbem_cli_" + std::string(info->name()) + "_" + std::to_string(static_cast<long>(::getpid())));
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
 
   /// Runs `organbem ARGS` (shell syntax) in `cwd` (default: the test folder); returns the exit code.
   int run(const std::string& args, const std::string& env = "", const fs::path& cwd = {}) {
@@ -59,14 +48,7 @@ class Cli : public ::testing::Test {
     return WEXITSTATUS(status);
   }
 
-  fs::path write(const std::string& name, const std::string& text) const {
-    const fs::path path = dir_ / name;
-    fs::create_directories(path.parent_path());
-    std::ofstream(path, std::ios::binary) << text;
-    return path;
-  }
 
-  fs::path dir_;
   std::string out_;
   std::string err_;
 };

@@ -2,6 +2,8 @@
 // Regenerate on purpose with:  ORGANBEM_UPDATE_GOLDENS=1 ./build/tests/organbem_io_tests --gtest_filter='Golden*'
 #include <gtest/gtest.h>
 
+#include "../test_support.hpp"
+
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -23,17 +25,7 @@ namespace {
 namespace fs = std::filesystem;
 
 std::vector<std::vector<std::string>> read_csv(const fs::path& file) {
-  std::ifstream in(file);
-  std::vector<std::vector<std::string>> rows;
-  std::string line;
-  while (std::getline(in, line)) {
-    std::vector<std::string> cells;
-    std::stringstream ss(line);
-    std::string cell;
-    while (std::getline(ss, cell, ',')) cells.push_back(cell);
-    rows.push_back(cells);
-  }
-  return rows;
+  return testing_support::csv_rows(testing_support::read_text(file));
 }
 
 // Compares two CSV tables cell by cell: numbers within rel * |golden| + abs, text exactly. Returns a readable diff

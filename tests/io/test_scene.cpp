@@ -1,6 +1,8 @@
 // Scene files: a valid scene fills the spec; every kind of mistake gives an exact FILE:LINE:COLUMN: FIELD: message.
 #include <gtest/gtest.h>
 
+#include "../test_support.hpp"
+
 #include <unistd.h>
 
 #include <filesystem>
@@ -35,23 +37,9 @@ loads:
 )";
 
 /// A fresh folder per test.
-class SceneTest : public ::testing::Test {
+class SceneTest : public testing_support::FolderTest {
  protected:
-  void SetUp() override {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = fs::temp_directory_path() /
-           ("organbem_scene_" + std::string(info->name()) + "_" + std::to_string(static_cast<long>(::getpid())));
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
 
-  fs::path write(const std::string& name, const std::string& text) const {
-    const fs::path path = dir_ / name;
-    fs::create_directories(path.parent_path());
-    std::ofstream(path, std::ios::binary) << text;
-    return path;
-  }
 
   /// Parses `text` as "scene.yaml" (relative: messages start with it) with relative paths resolved in dir_.
   Scene parse(const std::string& text) const {
@@ -79,7 +67,6 @@ class SceneTest : public ::testing::Test {
     return text;
   }
 
-  fs::path dir_;
 };
 
 int count(const std::vector<char>& flags) {
@@ -397,12 +384,7 @@ TEST(SceneFiles, ShippedScenesParse) {
 
 // --- result writers (result_io.hpp) ------------------------------------------------------------------------------
 
-std::string read_text(const fs::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream text;
-  text << in.rdbuf();
-  return text.str();
-}
+using testing_support::read_text;
 
 /// Two triangles sharing an edge, with awkward numbers.
 SurfaceMesh two_triangles() {

@@ -1,6 +1,8 @@
 // run_scene: a scripted probe on a tiny box organ; forces.csv, frames + pvd, summary.json, states, determinism.
 #include <gtest/gtest.h>
 
+#include "../test_support.hpp"
+
 #include <unistd.h>
 
 #include <cmath>
@@ -37,26 +39,9 @@ simulation: {dt: 0.002, substeps: 1, duration: 0.3, gravity: [0, 0, -9.81]}
 output: {every: 10, vtk: true, snapshots: [0.05]}
 )";
 
-std::string read_text(const fs::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream text;
-  text << in.rdbuf();
-  return text.str();
-}
+using testing_support::read_text;
 
-std::vector<std::vector<std::string>> csv_rows(const std::string& text) {
-  std::vector<std::vector<std::string>> rows;
-  std::istringstream in(text);
-  std::string line;
-  while (std::getline(in, line)) {
-    std::vector<std::string> cells;
-    std::istringstream l(line);
-    std::string cell;
-    while (std::getline(l, cell, ',')) cells.push_back(cell);
-    rows.push_back(cells);
-  }
-  return rows;
-}
+using testing_support::csv_rows;
 
 int count_of(const std::string& text, const std::string& part) {
   int n = 0;
@@ -64,16 +49,8 @@ int count_of(const std::string& text, const std::string& part) {
   return n;
 }
 
-class SceneRun : public ::testing::Test {
+class SceneRun : public testing_support::FolderTest {
  protected:
-  void SetUp() override {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = fs::temp_directory_path() /
-           ("organbem_run_" + std::string(info->name()) + "_" + std::to_string(static_cast<long>(::getpid())));
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
 
   Scene scene(const std::string& text) const {
     const fs::path file = dir_ / "scene.yaml";
@@ -81,7 +58,6 @@ class SceneRun : public ::testing::Test {
     return load_scene(file);
   }
 
-  fs::path dir_;
 };
 
 TEST_F(SceneRun, WritesForcesFramesAndSummary) {
