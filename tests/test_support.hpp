@@ -12,6 +12,20 @@
 
 namespace organbem::testing_support {
 
+/// Static scene on a 4 x 4 x 2 box (66 vertices, 128 triangles): bottom fixed, a top patch and a +x pressure.
+inline const char* const kTinyBoxScene = R"(organ:
+  mesh: {generate: box, size: [0.1, 0.1, 0.05], divisions: [4, 4, 2]}
+  material: {shear_modulus: 1.0e4, poisson_ratio: 0.45}
+  fixed: [{box: {min: [-1, -1, -1], max: [1, 1, 0.0005]}}]
+loads:
+  - name: patch
+    traction: [0, 0, -1000]
+    region: {box: {min: [-0.026, -0.026, 0.049], max: [0.026, 0.026, 0.051]}}
+  - name: squeeze
+    pressure: 500
+    region: [{half_space: {point: [0.04, 0, 0], normal: [1, 0, 0]}}]
+)";
+
 /// Whole file as text ("" if it cannot be read).
 inline std::string read_text(const std::filesystem::path& path) {
   std::ifstream in(path, std::ios::binary);

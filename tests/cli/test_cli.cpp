@@ -19,19 +19,8 @@ using organbem::testing_support::read_text;
 
 std::string quoted(const fs::path& path) { return "'" + path.string() + "'"; }
 
-// 4 x 4 x 2 box: 66 vertices, 128 triangles; a patch on the top and a pressure on the +x end.
-const char* const kTinyScene = R"(organ:
-  mesh: {generate: box, size: [0.1, 0.1, 0.05], divisions: [4, 4, 2]}
-  material: {shear_modulus: 1.0e4, poisson_ratio: 0.45}
-  fixed: [{box: {min: [-1, -1, -1], max: [1, 1, 0.0005]}}]
-loads:
-  - name: patch
-    traction: [0, 0, -1000]
-    region: {box: {min: [-0.026, -0.026, 0.049], max: [0.026, 0.026, 0.051]}}
-  - name: squeeze
-    pressure: 500
-    region: [{half_space: {point: [0.04, 0, 0], normal: [1, 0, 0]}}]
-)";
+using organbem::testing_support::kTinyBoxScene;
+const std::string kTinyScene = kTinyBoxScene;
 
 class Cli : public organbem::testing_support::FolderTest {
  protected:

@@ -23,18 +23,7 @@ namespace {
 namespace fs = std::filesystem;
 
 // 4 x 4 x 2 box: 66 vertices, 128 triangles, 25 of them on the bottom (z = 0).
-const std::string kScene = R"(organ:
-  mesh: {generate: box, size: [0.1, 0.1, 0.05], divisions: [4, 4, 2]}
-  material: {shear_modulus: 1.0e4, poisson_ratio: 0.45}
-  fixed: [{box: {min: [-1, -1, -1], max: [1, 1, 0.0005]}}]
-loads:
-  - name: patch
-    traction: [0, 0, -1000]
-    region: {box: {min: [-0.026, -0.026, 0.049], max: [0.026, 0.026, 0.051]}}
-  - name: squeeze
-    pressure: 500
-    region: [{half_space: {point: [0.04, 0, 0], normal: [1, 0, 0]}}]
-)";
+const std::string kScene = testing_support::kTinyBoxScene;
 
 /// A fresh folder per test.
 class SceneTest : public testing_support::FolderTest {
