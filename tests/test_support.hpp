@@ -4,6 +4,8 @@
 
 #include <unistd.h>
 
+#include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -71,5 +73,52 @@ class FolderTest : public ::testing::Test {
 
   std::filesystem::path dir_;  ///< This test's folder.
 };
+
+inline std::vector<std::vector<std::string>> read_csv(const std::filesystem::path& file) {
+  return csv_rows(read_text(file));
+}
+
+// Compares two CSV tables cell by cell: numbers within rel * |golden| + abs, text exactly. Returns a readable diff
+// of the first mismatches (empty when equal).
+inline std::string diff_csv(const std::filesystem::path& golden, const std::filesystem::path& got, double rel,
+                            double abs) {
+  const auto a = read_csv(golden), b = read_csv(got);
+  std::ostringstream out;
+  int shown = 0;
+  if (a.size() != b.size()) out << "row count: golden " << a.size() << ", got " << b.size() << "\n";
+  for (size_t r = 0; r < std::min(a.size(), b.size()) && shown < 10; ++r) {
+    if (a[r].size() != b[r].size()) {
+      out << "row " << r << ": " << a[r].size() << " vs " << b[r].size() << " columns\n";
+      ++shown;
+      continue;
+    }
+    for (size_t c = 0; c < a[r].size() && shown < 10; ++c) {
+      char* end_a = nullptr;
+      char* end_b = nullptr;
+      const double x = std::strtod(a[r][c].c_str(), &end_a), y = std::strtod(b[r][c].c_str(), &end_b);
+      const bool numbers = *end_a == '\0' && *end_b == '\0' && !a[r][c].empty();
+      const bool same = numbers ? std::abs(x - y) <= rel * std::abs(x) + abs : a[r][c] == b[r][c];
+      if (!same) {
+        out << "row " << r << " (" << a[r][0] << "), column '" << (a.empty() ? "" : a[0][c]) << "': golden "
+            << a[r][c] << ", got " << b[r][c] << "\n";
+        ++shown;
+      }
+    }
+  }
+  return out.str();
+}
+
+/// tests/golden/NAME in the source tree.
+inline std::filesystem::path golden_dir(const std::string& name) {
+  return std::filesystem::path(ORGANBEM_SOURCE_DIR) / "tests" / "golden" / name;
+}
+
+/// True when ORGANBEM_UPDATE_GOLDENS is set: tests rewrite their goldens instead of comparing.
+inline bool updating_goldens() { return std::getenv("ORGANBEM_UPDATE_GOLDENS") != nullptr; }
+
+/// A scratch folder for one golden run.
+inline std::filesystem::path golden_scratch(const std::string& name) {
+  return std::filesystem::temp_directory_path() / ("organbem_golden_" + name + "_" + std::to_string(::getpid()));
+}
 
 }  // namespace organbem::testing_support

@@ -53,6 +53,7 @@
 #include "organbem/contact_detection.hpp"
 #include "organbem/organ_model.hpp"
 #include "organbem/organ_state.hpp"
+#include "organbem/region.hpp"
 #include "organbem/tool_shape.hpp"
 
 class btDiscreteDynamicsWorld;
@@ -60,12 +61,6 @@ class btRigidBody;
 
 namespace organbem {
 
-/// How an instrument's contact constrains the organ (see the file comment).
-enum class InstrumentContact {
-  kFrictionless,  ///< Normal constraint only, released when it would pull.
-  kStick,         ///< Penetrating vertices stick to the tool point they hit until their traction would pull.
-  kGrasp,         ///< Frictionless, plus grasp(i) / release(i): grasped vertices follow the tool whatever the traction.
-};
 
 /// Settings of a BulletOrgan; zero lengths mean "relative to the organ size L = model.length_scale".
 struct BulletOrganOptions {
@@ -81,12 +76,21 @@ struct BulletOrganOptions {
                                     ///< float ulps of its magnitude (-, >= 0).
 };
 
+/// Wall-clock times of the last substep (s), for run summaries.
+struct BulletOrganTimes {
+  double collision = 0.0;         ///< Contact queries of the committed poses and the collider refit.
+  double coupling = 0.0;          ///< Newton evaluations of the implicit coupling (dynamic instruments only).
+  double constraint_solve = 0.0;  ///< The organ step's contact solve.
+  double surface_update = 0.0;    ///< The rest of the organ step (surface, restoring part, tool forces).
+};
+
 /// Counters of the coupling (for tests and reports).
 struct BulletOrganStats {
   long substeps = 0;             ///< Pre-tick calls (organ steps).
   long newton_iterations = 0;    ///< Contact evaluations of the implicit coupling, all substeps together.
   long newton_not_converged = 0; ///< Substeps whose Newton loop hit max_newton_iterations.
   long shadow_resyncs = 0;       ///< Times a dynamic instrument's double position was reset to Bullet's.
+  BulletOrganTimes last;         ///< Times of the last substep.
 };
 
 /// One organ registered with a btDiscreteDynamicsWorld; instruments are the user's btRigidBody objects.
@@ -117,6 +121,13 @@ class BulletOrgan {
   /// Grasp event of instrument i (kind kGrasp): the vertices within grasp_margin of the tool now follow it; returns
   /// how many. Throws Error for a bad index or another kind.
   int grasp(int i);
+  /// Grasp event with explicit jaws: the vertices whose current position, in the tool frame, lies inside `jaws`
+  /// (a geometric region, m) follow the tool; returns how many. Throws Error for a bad index or another kind.
+  int grasp(int i, const Region& jaws);
+  /// Double-precision pose of kinematic instrument i (scripts, haptic devices): also written to the body (float);
+  /// the organ uses it while the body's transform is still the one written here. Throws Error for a bad index or a
+  /// dynamic instrument.
+  void set_pose(int i, const Pose& pose);
   /// Release event: the grasped vertices of instrument i are let go (next substep). Throws Error for a bad index.
   void release(int i);
 
@@ -155,6 +166,8 @@ class BulletOrgan {
   class Action;
 
   void check_index(int i) const;
+  /// Pose of instrument i as the organ sees it: set_pose while valid, the double shadow of a dynamic one, else Bullet.
+  Pose current_pose(int i) const;
   int add(btRigidBody* body, const ToolShape& shape, InstrumentContact contact);
   /// Constraints of every instrument at the given poses; vertices that become stick anchors (with their tool
   /// normal) per instrument in `new_anchors` when not null.

@@ -25,6 +25,16 @@ enum class ContactKind {
   kStick,         ///< The full 3-D displacement is prescribed (stick contact and grasped tissue).
 };
 
+/// How an instrument's contact constrains the organ (BulletOrgan, scene files).
+enum class InstrumentContact {
+  kFrictionless,  ///< Normal constraint only, released when it would pull.
+  kStick,         ///< Penetrating vertices stick to the tool point they hit until their traction would pull.
+  kGrasp,         ///< Frictionless, plus grasp / release events: grasped vertices follow the tool whatever the traction.
+};
+
+/// "frictionless", "stick" or "grasp".
+const char* instrument_contact_name(InstrumentContact contact);
+
 /// One displacement constraint at a free, loadable vertex.
 struct ContactConstraint {
   int vertex = -1;                                    ///< Mesh vertex index.

@@ -30,6 +30,7 @@ struct ScriptKey {
   std::optional<Eigen::Vector3d> position;       ///< Tool origin in the world (m).
   std::optional<Eigen::Quaterniond> orientation; ///< Tool frame -> world rotation (w, x, y, z).
   std::optional<ScriptEventKind> event;          ///< Event at t.
+  std::optional<Eigen::Vector3d> force;          ///< External force on a dynamic instrument (N, world; the hand).
 };
 
 /// An event at a time.
@@ -43,13 +44,15 @@ class InstrumentScript {
  public:
   /// An empty script: the identity pose at the origin for all times.
   InstrumentScript() = default;
-  /// Validates the keys: times finite and strictly increasing, at least one position, finite values, non-zero
-  /// quaternions. Throws Error "FIELD[i].t: ..." etc. with `field` as prefix (e.g. "instruments[0].script").
+  /// Validates the keys: times finite and strictly increasing, at least one position, finite values (forces too),
+  /// non-zero quaternions. Throws Error "FIELD[i].t: ..." etc. with `field` as prefix (e.g. "instruments[0].script").
   explicit InstrumentScript(std::vector<ScriptKey> keys, const std::string& field = "script");
 
   Eigen::Vector3d position(double t) const;       ///< Interpolated position (m).
   Eigen::Quaterniond orientation(double t) const; ///< Interpolated orientation (unit).
   Pose pose(double t) const;                      ///< make_pose(position(t), orientation(t)).
+  /// External force (N), linear between force keys, held outside them; zero when no key gives one.
+  Eigen::Vector3d force(double t) const;
   /// Events with t0 < t <= t1, in order.
   std::vector<ScriptEvent> events_between(double t0, double t1) const;
   /// True if the last grasp / release event at or before t is a grasp.

@@ -3,12 +3,12 @@
 /// warnings), advanced by step(const OrganModel&, OrganState&, dt) against the shared immutable OrganModel.
 ///
 /// Phases and transitions (each one appended to OrganState::events):
-/// - rest -> deforming ("contact") when state.contacts holds a valid constraint;
-/// - deforming -> restoring ("release") when it holds none; restoring -> deforming ("contact") on a new one;
+/// - rest -> deforming ("contact") when the contact solve keeps at least one of state.contacts active;
+/// - deforming -> restoring ("release") when it keeps none; restoring -> deforming ("contact") on a kept one;
 /// - restoring -> rest ("settled") when the largest vertex displacement and speed fall below the rest thresholds;
 ///   the remaining displacement (below rest_displacement) is then zeroed.
-/// The caller's collision detection decides what a contact is: a frictionless constraint that the active set releases
-/// keeps the phase deforming, with zero traction, and the surface is then the decaying residual alone.
+/// So callers may pass frictionless gap candidates (vertices near, not in, the tool): the Signorini active set
+/// releases them and they change nothing, neither the surface nor the phase.
 ///
 /// Superposition (the BEM response is linear): the surface is u = u_res + u_bem. u_res is the restoring part (zero
 /// after rest); it keeps decaying by restore_step while deforming, and the contact constraints are solved for the
@@ -54,6 +54,12 @@ struct OrganWarnings {
   long bad_time_step = 0;          ///< step() calls with dt not finite or <= 0 (the state was left unchanged).
 };
 
+/// Wall-clock times of the last step() (s), for run summaries; the physics never reads them.
+struct OrganStepTimes {
+  double constraint_solve = 0.0;  ///< solve_contact (0 unless deforming).
+  double surface_update = 0.0;    ///< Everything else of the step: restoring part, surface, velocity, tool forces.
+};
+
 /// Settings of an organ state; zero thresholds mean "relative to the organ's size L = model.length_scale".
 struct OrganStateOptions {
   std::optional<RestoringOptions> restoring;  ///< Restoring spring; empty = default_restoring(model, density).
@@ -87,13 +93,14 @@ struct OrganState {
                                                    ///< per-constraint arrays of `contact` index this list.
   ContactSolution contact;                         ///< Last contact solution (empty unless deforming).
   int active_contacts = 0;                         ///< Constraints kept by the active set this step.
-  std::vector<Eigen::Vector3d> tool_force;   ///< Per tool index: force the organ exerts on the tool (N); zero unless
+  std::vector<Eigen::Vector3d> tool_force;   ///< Per tool index (every tool named in contacts so far): force the organ exerts on the tool (N); zero unless
                                              ///< deforming.
   std::vector<Eigen::Vector3d> tool_torque;  ///< Per tool index: its torque about tool_centers (N m), arms at the
                                              ///< deformed surface (rest + u); zero unless deforming.
 
   std::vector<PhaseEvent> events;  ///< Every transition so far, in order.
   OrganWarnings warnings;          ///< Counted problems.
+  OrganStepTimes last_step_times;  ///< Times of the last step (s).
 };
 
 /// A state at rest for the model; throws Error naming "restoring.*", "organ_state.rest_displacement",

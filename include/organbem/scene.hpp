@@ -10,6 +10,7 @@
 #include "organbem/contact_solve.hpp"
 #include "organbem/instrument_script.hpp"
 #include "organbem/organ_model.hpp"
+#include "organbem/region.hpp"
 #include "organbem/restoring.hpp"
 #include "organbem/tool_shape.hpp"
 
@@ -18,7 +19,7 @@ namespace organbem {
 /// How an instrument moves.
 enum class InstrumentMotion {
   kKinematic,  ///< Follows its script exactly; reports the force it feels.
-  kDynamic,    ///< A rigid body of `mass` that receives the force (parsed; `organbem run` rejects it for now).
+  kDynamic,    ///< A rigid body of `mass` that receives the force; its script gives the start pose and hand forces.
 };
 
 /// One instrument of a scene (`instruments:` list).
@@ -27,7 +28,9 @@ struct InstrumentSpec {
   ToolShape shape = ToolShape::sphere(0.005);            ///< Shape in the tool frame.
   InstrumentMotion motion = InstrumentMotion::kKinematic;  ///< kinematic or {dynamic: {mass}}.
   double mass = 0.0;                                     ///< kg (dynamic only).
-  ContactKind contact = ContactKind::kFrictionless;      ///< frictionless or stick.
+  InstrumentContact contact = InstrumentContact::kFrictionless;  ///< frictionless, stick or grasp.
+  std::optional<Region> jaws;                            ///< grasp: what the jaws hold, in the tool frame (m); empty =
+                                                         ///< the vertices within the grasp margin of the tool.
   InstrumentScript script;                               ///< Keyframes (poses and events).
   std::string location;                                  ///< "FILE:LINE:COLUMN" of the instrument (for errors).
   std::string motion_location;                           ///< "FILE:LINE:COLUMN" of its `motion` value.
@@ -48,6 +51,12 @@ struct OutputSpec {
   std::vector<double> snapshots;   ///< Times (s) of PNG snapshots, increasing, within [0, duration].
 };
 
+/// One `variants:` entry: the same scene with another material (e.g. two shear moduli).
+struct SceneVariant {
+  std::string name;    ///< Output subfolder name.
+  Material material;   ///< The organ material of this variant.
+};
+
 /// A parsed scene: static (organ, loads) and, optionally, instruments with their scripts.
 struct Scene {
   std::filesystem::path file;            ///< Scene file (relative paths resolve against its folder).
@@ -60,7 +69,12 @@ struct Scene {
   std::optional<RestoringOptions> restoring;  ///< `restoring:`; empty = default_restoring(model).
   SimulationSpec simulation;                ///< `simulation:` (defaults when absent).
   OutputSpec output;                        ///< `output:` (defaults when absent).
+  std::vector<SceneVariant> variants;       ///< `variants:`; empty = the scene runs as written.
+  std::string variant;                      ///< Name of the variant this scene is (scene_variant), else empty.
 };
+
+/// The scene with variant i's material (cache file suffixed by its name, no variants left); throws Error for a bad i.
+Scene scene_variant(const Scene& scene, std::size_t i);
 
 /// Reads and validates a scene file; throws Error "FILE:LINE:COLUMN: FIELD: what is wrong".
 Scene load_scene(const std::filesystem::path& file);

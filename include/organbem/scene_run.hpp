@@ -1,10 +1,13 @@
 #pragma once
-/// @file Running a scene with scripted (kinematic) instruments: the step loop and its outputs.
+/// @file Running a scene's instruments (part of organbem::bullet): the step loop and its outputs.
 ///
-/// Per organ step (dt / substeps): tool poses from the scripts, collider refit with the state's displacement,
-/// find_contacts per tool, one ContactConstraint per loadable vertex inside (or within 1e-6 L of) the tool surface
-/// (target = total displacement that puts it on the tool; normal = tool's outward normal), step(). Stick tools keep a
-/// vertex attached at the tool-frame point where it first touched until its last traction pulls on the tool.
+/// The instruments are btRigidBody objects of a private btDiscreteDynamicsWorld (gravity = simulation.gravity) and
+/// the organ is a BulletOrgan in it, so a scene run goes through exactly the coupling a Bullet trainer uses. One Bullet
+/// step (stepSimulation(dt / substeps, 0)) is one organ step. Before each: script events in (t_old, t_new] (grasp:
+/// the vertices inside `jaws`, or within the grasp margin of the tool; release), then kinematic instruments are put
+/// at their scripted pose at t_new (double precision, BulletOrgan::set_pose) and dynamic ones get their scripted
+/// hand force (applyCentralForce; Bullet adds gravity). Bodies do not collide with one another (the organ is their
+/// only contact partner); a dynamic body's inertia is that of its sphere, or of its local bounding box.
 ///
 /// Outputs in out_dir:
 /// - forces.csv: `t,instrument,fx,fy,fz,tx,ty,tz,contact_vertices,state,max_displacement`, one row per instrument
@@ -12,7 +15,10 @@
 /// - frames/frame_NNNNN.vtp (NNNNN = dt step) every output.every steps when output.vtk, points at the CURRENT
 ///   (deformed) positions, point data displacement (m), traction (Pa, nonzero at active contacts only) and contact
 ///   (0/1); <scene>.pvd indexes them (ParaView collection);
-/// - summary.json: phase timings (median, p99), states visited, transitions, warnings, peak forces, final max
+/// - poses.csv: `t,instrument,x,y,z,qw,qx,qy,qz`, the tool poses of the same frames (position as the organ saw it);
+/// - samples.csv: `t,vertex,ux,uy,uz`, the displacement of six loadable vertices (spread over the loadable list) at
+///   the same frames, for regression traces;
+/// - summary.json: phase timings (median, p99), script events, states visited, transitions, warnings, peak forces, final max
 ///   displacement and the determinism hash of the final displacement;
 /// - snapshot_T.png at the requested output.snapshots times (gnuplot, vertices coloured by |u|), skipped with a
 ///   warning when gnuplot fails.
@@ -50,7 +56,9 @@ struct SceneRunResult {
                                                 ///< forces| over the output frames while deforming (-).
   std::string hash;                             ///< FNV-1a 64 of the final displacement bits (16 hex digits).
   PhaseTiming collision;                        ///< Collider refit + find_contacts (all tools).
-  PhaseTiming contact_solve;                    ///< step() while deforming: constraint solve + surface update.
+  PhaseTiming coupling;                         ///< Implicit coupling of dynamic instruments (Newton contact solves).
+  PhaseTiming contact_solve;                    ///< Capacitance constraint solve of the organ step while deforming.
+  PhaseTiming surface_update;                   ///< The rest of the organ step while deforming (surface, forces).
   PhaseTiming restoring;                        ///< step() while restoring (or at rest).
   double model_seconds = 0.0;                   ///< Model build or cache load.
   double run_seconds = 0.0;                     ///< Step loop with outputs.
@@ -58,7 +66,9 @@ struct SceneRunResult {
   int frames = 0;                               ///< Output frames.
   int snapshots_written = 0;                    ///< PNG files written.
   OrganWarnings organ_warnings;                 ///< Counted problems of the organ state.
-  std::vector<std::string> warnings;            ///< Scene and run warnings (e.g. gnuplot missing).
+  std::vector<std::string> warnings;            ///< Scene and run warnings (e.g. gnuplot missing, empty grasp).
+  std::vector<std::string> event_log;           ///< Script events as they happened ("jaw grasp at t = 0.2 s: 12
+                                                ///< vertices").
   std::string cache_note;                       ///< What happened with the basis cache, empty when off.
 };
 
@@ -66,8 +76,8 @@ struct SceneRunResult {
 std::string displacement_hash(const Vertices& displacement);
 
 /// Runs the scene's instruments for simulation.duration and writes the outputs into out_dir (created). Throws Error
-/// for a scene without instruments, a dynamic instrument ("FILE:L:C: instruments[i].motion: dynamic instruments are
-/// not supported yet by `organbem run`") or an output that cannot be written.
+/// for a scene without instruments, one with variants (run scene_variant(scene, i) each) or an output that cannot be
+/// written.
 SceneRunResult run_scene(const Scene& scene, const std::filesystem::path& out_dir, const RunOptions& options = {});
 
 }  // namespace organbem

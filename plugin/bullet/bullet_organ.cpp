@@ -2,6 +2,7 @@
 #include "organbem/bullet_organ.hpp"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <limits>
@@ -93,6 +94,9 @@ struct BulletOrgan::Instrument {
   };
   std::map<int, Anchor> anchors;  // by vertex, ordered (deterministic)
   bool release_grasp = false;
+  bool has_pose = false;   // set_pose: double pose, valid while the body still holds `written`
+  Pose pose = Pose::Identity();
+  btTransform written;
 
   Eigen::Vector3d force = Eigen::Vector3d::Zero();
   Eigen::Vector3d torque = Eigen::Vector3d::Zero();
@@ -210,13 +214,57 @@ int BulletOrgan::add(btRigidBody* body, const ToolShape& shape, InstrumentContac
   return instrument_count() - 1;
 }
 
+Pose BulletOrgan::current_pose(int i) const {
+  const Instrument& in = *instruments_[i];
+  const btTransform& wt = in.body->getWorldTransform();
+  if (!in.dynamic && in.has_pose && wt == in.written) return in.pose;
+  Pose pose = pose_from_bullet(wt);
+  if (in.dynamic && in.have_shadow) pose.translation() = in.organ_position;
+  return pose;
+}
+
+void BulletOrgan::set_pose(int i, const Pose& pose) {
+  check_index(i);
+  Instrument& in = *instruments_[i];
+  if (in.dynamic)
+    throw Error("bullet_organ.set_pose: instrument " + std::to_string(i) + " is dynamic (its pose is Bullet's)");
+  in.pose = pose;
+  in.has_pose = true;
+  in.written = pose_to_bullet(pose);
+  in.body->setWorldTransform(in.written);
+  if (in.body->getMotionState()) in.body->getMotionState()->setWorldTransform(in.written);
+}
+
+int BulletOrgan::grasp(int i, const Region& jaws) {
+  check_index(i);
+  Instrument& in = *instruments_[i];
+  if (in.contact != InstrumentContact::kGrasp)
+    throw Error("bullet_organ.grasp: instrument " + std::to_string(i) + " is not a grasp instrument");
+  const Pose pose = current_pose(i);
+  const Pose inv = pose.inverse(Eigen::Isometry);
+  const auto& x = collider_.positions();
+  in.release_grasp = false;
+  int n = 0;
+  for (int v = 0; v < static_cast<int>(x.rows()); ++v) {
+    if (!loadable(*model_, v)) continue;
+    const Eigen::Vector3d local = inv * Eigen::Vector3d(x.row(v).transpose());
+    if (!region_contains(jaws, local)) continue;
+    Instrument::Anchor a;
+    a.point = local;  // where the vertex is now: no jump
+    a.normal = Eigen::Vector3d::UnitZ();
+    a.grasped = true;
+    in.anchors[v] = a;
+    ++n;
+  }
+  return n;
+}
+
 int BulletOrgan::grasp(int i) {
   check_index(i);
   Instrument& in = *instruments_[i];
   if (in.contact != InstrumentContact::kGrasp)
     throw Error("bullet_organ.grasp: instrument " + std::to_string(i) + " is not a grasp instrument");
-  Pose pose = pose_from_bullet(in.body->getWorldTransform());
-  if (in.dynamic && in.have_shadow) pose.translation() = in.organ_position;
+  const Pose pose = current_pose(i);
   const Pose inv = pose.inverse(Eigen::Isometry);
   const auto& x = collider_.positions();
   int n = 0;
@@ -339,7 +387,7 @@ void BulletOrgan::pre_tick(double h) {
     Instrument& in = *instruments_[t];
     const btTransform& wt = in.body->getWorldTransform();
     if (!in.dynamic) {
-      poses[t] = pose_from_bullet(wt);
+      poses[t] = current_pose(static_cast<int>(t));
       continue;
     }
     btTransform predicted;
@@ -386,6 +434,8 @@ void BulletOrgan::pre_tick(double h) {
   // Contact force of every instrument at the poses, and -dF/dy of the dynamic ones when `with_k`.
   std::vector<Eigen::Vector3d> f(nt);
   std::vector<Eigen::Matrix3d> k(nt, Eigen::Matrix3d::Zero());
+  using Clock = std::chrono::steady_clock;
+  const auto t_coupling = Clock::now();
   auto evaluate_at = [&](bool with_k) {
     ++stats_.newton_iterations;
     std::vector<ContactConstraint> cons = build_constraints(poses, nullptr);
@@ -515,13 +565,21 @@ void BulletOrgan::pre_tick(double h) {
     for (const Dyn& d : dyn) poses[d.t].translation() = y_of(d);
   }
 
+  stats_.last.coupling = dyn.empty() ? 0.0 : std::chrono::duration<double>(Clock::now() - t_coupling).count();
+
   // Commit: one organ step with the contacts at the final poses; its force is what the bodies get.
+  const auto t_collision = Clock::now();
   std::vector<std::vector<std::pair<int, Eigen::Vector3d>>> new_anchors;
   state_.contacts = build_constraints(poses, &new_anchors);
   state_.tool_centers.assign(nt, Eigen::Vector3d::Zero());
   for (size_t t = 0; t < nt; ++t) state_.tool_centers[t] = poses[t].translation();
+  stats_.last.collision = std::chrono::duration<double>(Clock::now() - t_collision).count();
   step(model, state_, h);
+  stats_.last.constraint_solve = state_.last_step_times.constraint_solve;
+  stats_.last.surface_update = state_.last_step_times.surface_update;
+  const auto t_refit = Clock::now();
   collider_.update(state_.displacement);
+  stats_.last.collision += std::chrono::duration<double>(Clock::now() - t_refit).count();
 
   for (size_t t = 0; t < nt; ++t) {
     Instrument& in = *instruments_[t];

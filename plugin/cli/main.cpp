@@ -191,21 +191,13 @@ int solve_scene(const SolveArgs& a) {
   return kOk;
 }
 
-int simulate_scene(const organbem::Scene& scene, const SolveArgs& a) {
-  for (const std::string& w : scene.warnings) std::cerr << "warning: " << w << "\n";
-  if (!scene.spec.loads.empty()) {
-    std::cerr << "warning: " << a.scene << ": the static `loads` are not applied by `organbem run` on a scene with "
-              << "instruments (use `organbem solve`)\n";
-  }
-  std::cout << "scene: " << a.scene << "\n";
-  std::cout << "mesh: " << scene.mesh_source << ": " << scene.spec.mesh.vertices.rows() << " vertices, "
-            << scene.spec.mesh.triangles.rows() << " triangles\n";
-  const fs::path out = a.out;
+int simulate_one(const organbem::Scene& scene, const fs::path& out) {
   const organbem::SceneRunResult r = organbem::run_scene(scene, out);
   for (std::size_t i = scene.warnings.size(); i < r.warnings.size(); ++i) std::cerr << "warning: " << r.warnings[i] << "\n";
   if (!r.cache_note.empty()) std::cout << "cache: " << r.cache_note << "\n";
   std::cout << "model: " << fmt("%.3f", r.model_seconds) << " s; simulation: " << r.steps << " steps in "
             << fmt("%.3f", r.run_seconds) << " s, " << r.frames << " frames\n";
+  for (const std::string& e : r.event_log) std::cout << "event: " << e << "\n";
   std::string states;
   for (std::size_t i = 0; i < r.states_visited.size(); ++i) states += (i ? " -> " : "") + r.states_visited[i];
   std::cout << "states: " << states << "\n";
@@ -216,15 +208,39 @@ int simulate_scene(const organbem::Scene& scene, const SolveArgs& a) {
   for (std::size_t i = 0; i < r.instruments.size(); ++i) {
     std::cout << "peak force '" << r.instruments[i] << "': " << fmt("%.4g", r.peak_force[i]) << " N\n";
   }
-  std::cout << "timings (median / p99 per step): collision " << fmt("%.1f", 1e6 * r.collision.median) << " / "
-            << fmt("%.1f", 1e6 * r.collision.p99) << " us, contact solve " << fmt("%.1f", 1e6 * r.contact_solve.median)
-            << " / " << fmt("%.1f", 1e6 * r.contact_solve.p99) << " us, restoring "
-            << fmt("%.1f", 1e6 * r.restoring.median) << " / " << fmt("%.1f", 1e6 * r.restoring.p99) << " us\n";
+  const auto us = [](const organbem::PhaseTiming& t) {
+    return fmt("%.1f", 1e6 * t.median) + " / " + fmt("%.1f", 1e6 * t.p99) + " us";
+  };
+  std::cout << "timings (median / p99 per step): collision " << us(r.collision) << ", constraint solve "
+            << us(r.contact_solve) << ", surface update " << us(r.surface_update) << ", restoring " << us(r.restoring);
+  if (r.coupling.samples > 0) std::cout << ", coupling " << us(r.coupling);
+  std::cout << "\n";
   std::cout << "equilibrium residual (support vs tools, worst frame): " << fmt("%.2g", 100 * r.equilibrium_residual)
             << " %\n";
   std::cout << "final max |u|: " << fmt("%.4g", r.final_max_displacement) << " m\n";
   std::cout << "hash: " << r.hash << "\n";
   std::cout << "wrote " << out.string() << "\n";
+  return kOk;
+}
+
+int simulate_scene(const organbem::Scene& scene, const SolveArgs& a) {
+  for (const std::string& w : scene.warnings) std::cerr << "warning: " << w << "\n";
+  if (!scene.spec.loads.empty()) {
+    std::cerr << "warning: " << a.scene << ": the static `loads` are not applied by `organbem run` on a scene with "
+              << "instruments (use `organbem solve`)\n";
+  }
+  std::cout << "scene: " << a.scene << "\n";
+  std::cout << "mesh: " << scene.mesh_source << ": " << scene.spec.mesh.vertices.rows() << " vertices, "
+            << scene.spec.mesh.triangles.rows() << " triangles\n";
+  const fs::path out = a.out;
+  if (scene.variants.empty()) return simulate_one(scene, out);
+  for (std::size_t i = 0; i < scene.variants.size(); ++i) {
+    const organbem::SceneVariant& v = scene.variants[i];
+    std::cout << "variant '" << v.name << "': shear modulus " << fmt("%.6g", v.material.shear_modulus)
+              << " Pa, Poisson ratio " << fmt("%.6g", v.material.poisson_ratio) << "\n";
+    const int rc = simulate_one(organbem::scene_variant(scene, i), out / v.name);
+    if (rc != kOk) return rc;
+  }
   return kOk;
 }
 

@@ -344,4 +344,13 @@ Vertices vertex_displacement(const OrganModel& model, const Eigen::VectorXd& x) 
   return u;
 }
 
+const char* instrument_contact_name(InstrumentContact contact) {
+  switch (contact) {
+    case InstrumentContact::kFrictionless: return "frictionless";
+    case InstrumentContact::kStick: return "stick";
+    case InstrumentContact::kGrasp: return "grasp";
+  }
+  return "frictionless";
+}
+
 }  // namespace organbem

@@ -46,6 +46,7 @@ InstrumentScript::InstrumentScript(std::vector<ScriptKey> keys, const std::strin
       if (!k.position->allFinite()) throw Error(at(field, i) + ".position: must be finite");
       any_position = true;
     }
+    if (k.force && !k.force->allFinite()) throw Error(at(field, i) + ".force: must be finite");
     if (k.orientation) {
       const double n = k.orientation->coeffs().norm();
       if (!std::isfinite(n) || !(n > 0.0)) throw Error(at(field, i) + ".orientation: must be a non-zero quaternion");
@@ -76,6 +77,16 @@ Eigen::Quaterniond InstrumentScript::orientation(double t) const {
 }
 
 Pose InstrumentScript::pose(double t) const { return make_pose(position(t), orientation(t)); }
+
+Eigen::Vector3d InstrumentScript::force(double t) const {
+  int a = -1, b = -1;
+  bracket(keys_, t, [](const ScriptKey& k) { return k.force.has_value(); }, a, b);
+  if (a < 0 && b < 0) return Eigen::Vector3d::Zero();
+  if (a < 0) return *keys_[b].force;
+  if (b < 0) return *keys_[a].force;
+  const double s = (t - keys_[a].t) / (keys_[b].t - keys_[a].t);
+  return (1.0 - s) * *keys_[a].force + s * *keys_[b].force;
+}
 
 std::vector<ScriptEvent> InstrumentScript::events_between(double t0, double t1) const {
   std::vector<ScriptEvent> out;

@@ -3,6 +3,7 @@
 #include "organbem/organ_state.hpp"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <string>
@@ -118,67 +119,87 @@ void step(const OrganModel& model, OrganState& s, double dt) {
     ++s.warnings.bad_time_step;
     return;
   }
+  using Clock = std::chrono::steady_clock;
+  const auto t_start = Clock::now();
+  double solve_seconds = 0.0;
   const RestoringOptions& restoring = *s.options.restoring;
   const double t_new = s.time + dt;
   std::vector<ContactConstraint> contacts = valid_constraints(model, s.contacts, s.warnings.constraints_dropped);
 
+  bool touching = false;
   if (!contacts.empty()) {
-    if (s.phase != OrganPhase::kDeforming) transition(s, OrganPhase::kDeforming, t_new, "contact");
     // The residual keeps decaying; the BEM part is solved for what the residual does not already provide.
-    restore_step(restoring, dt, s.restoring_displacement, s.restoring_velocity);
-    for (ContactConstraint& c : contacts) c.target -= s.restoring_displacement.row(c.vertex).transpose();
+    Vertices ur = s.restoring_displacement, vr = s.restoring_velocity;
+    restore_step(restoring, dt, ur, vr);
+    for (ContactConstraint& c : contacts) c.target -= ur.row(c.vertex).transpose();
+    const auto t_solve = Clock::now();
     ContactSolution sol = solve_contact(model, contacts, s.options.max_contact_iterations);
-    if (!sol.converged) ++s.warnings.contact_not_converged;
+    solve_seconds = std::chrono::duration<double>(Clock::now() - t_solve).count();
     Vertices u_bem;
     if (sol.x.size() == model.layout.size() && sol.x.allFinite()) u_bem = vertex_displacement(model, sol.x);
-    if (u_bem.rows() == s.displacement.rows() && u_bem.allFinite()) {
-      s.bem_displacement = std::move(u_bem);
-      s.contact = std::move(sol);
-    } else {
-      ++s.warnings.nonfinite_solution;  // keep the previous BEM part and report no traction
-      s.contact = ContactSolution{};
-      s.contact.converged = false;
-      s.contact.active.assign(contacts.size(), 0);
-      s.contact.traction = Eigen::Matrix<double, Eigen::Dynamic, 3>::Zero(static_cast<int>(contacts.size()), 3);
-    }
-    Vertices u_new = s.restoring_displacement + s.bem_displacement;
-    s.velocity = (u_new - s.displacement) / dt;
-    s.displacement = std::move(u_new);
-    s.solved_contacts = std::move(contacts);
-
-    s.active_contacts = 0;
-    int tools = 0;
-    for (size_t i = 0; i < s.solved_contacts.size(); ++i) {
-      tools = std::max(tools, s.solved_contacts[i].tool + 1);
-      if (i < s.contact.active.size() && s.contact.active[i]) ++s.active_contacts;
-    }
-    tools = std::max(tools, static_cast<int>(s.tool_force.size()));
-    s.tool_force.assign(tools, Eigen::Vector3d::Zero());
-    s.tool_torque.assign(tools, Eigen::Vector3d::Zero());
-    if (s.contact.x.size() == model.layout.size()) {
-      // Torque arms are the deformed positions (tool_reaction reads them from x): add the restoring part to the
-      // displacement blocks of a copy, so the arm is the whole surface u_res + u_bem.
-      ContactSolution arms = s.contact;
-      const double inv_l = 1.0 / model.length_scale;
-      for (int v = 0; v < model.layout.vertex_count; ++v) {
-        const int fi = model.layout.free_index[v];
-        if (fi >= 0) arms.x.segment<3>(3 * fi) += inv_l * s.restoring_displacement.row(v).transpose();
+    const bool finite = u_bem.rows() == s.displacement.rows() && u_bem.allFinite();
+    // Only a constraint the active set keeps is a contact: candidates it releases (gaps) leave the phase alone.
+    touching = !finite || std::any_of(sol.active.begin(), sol.active.end(), [](char a) { return a != 0; });
+    if (touching) {
+      if (s.phase != OrganPhase::kDeforming) transition(s, OrganPhase::kDeforming, t_new, "contact");
+      s.restoring_displacement = std::move(ur);
+      s.restoring_velocity = std::move(vr);
+      if (!sol.converged) ++s.warnings.contact_not_converged;
+      if (finite) {
+        s.bem_displacement = std::move(u_bem);
+        s.contact = std::move(sol);
+      } else {
+        ++s.warnings.nonfinite_solution;  // keep the previous BEM part and report no traction
+        s.contact = ContactSolution{};
+        s.contact.converged = false;
+        s.contact.active.assign(contacts.size(), 0);
+        s.contact.traction = Eigen::Matrix<double, Eigen::Dynamic, 3>::Zero(static_cast<int>(contacts.size()), 3);
       }
-      for (int t = 0; t < tools; ++t) {
-        const bool used = std::any_of(s.solved_contacts.begin(), s.solved_contacts.end(),
-                                      [t](const ContactConstraint& c) { return c.tool == t; });
-        if (!used) continue;
-        const Eigen::Vector3d center =
-            t < static_cast<int>(s.tool_centers.size()) ? s.tool_centers[t] : Eigen::Vector3d::Zero();
-        Eigen::Vector3d f = Eigen::Vector3d::Zero(), m = Eigen::Vector3d::Zero();
-        tool_reaction(model, s.solved_contacts, arms, t, center, f, m);
-        if (f.allFinite() && m.allFinite()) {
-          s.tool_force[t] = f;
-          s.tool_torque[t] = m;
+      Vertices u_new = s.restoring_displacement + s.bem_displacement;
+      s.velocity = (u_new - s.displacement) / dt;
+      s.displacement = std::move(u_new);
+      s.solved_contacts = std::move(contacts);
+
+      s.active_contacts = 0;
+      int tools = 0;
+      for (size_t i = 0; i < s.solved_contacts.size(); ++i) {
+        tools = std::max(tools, s.solved_contacts[i].tool + 1);
+        if (i < s.contact.active.size() && s.contact.active[i]) ++s.active_contacts;
+      }
+      tools = std::max(tools, static_cast<int>(s.tool_force.size()));
+      s.tool_force.assign(tools, Eigen::Vector3d::Zero());
+      s.tool_torque.assign(tools, Eigen::Vector3d::Zero());
+      if (s.contact.x.size() == model.layout.size()) {
+        // Torque arms are the deformed positions (tool_reaction reads them from x): add the restoring part to the
+        // displacement blocks of a copy, so the arm is the whole surface u_res + u_bem.
+        ContactSolution arms = s.contact;
+        const double inv_l = 1.0 / model.length_scale;
+        for (int v = 0; v < model.layout.vertex_count; ++v) {
+          const int fi = model.layout.free_index[v];
+          if (fi >= 0) arms.x.segment<3>(3 * fi) += inv_l * s.restoring_displacement.row(v).transpose();
+        }
+        for (int t = 0; t < tools; ++t) {
+          const bool used = std::any_of(s.solved_contacts.begin(), s.solved_contacts.end(),
+                                        [t](const ContactConstraint& c) { return c.tool == t; });
+          if (!used) continue;
+          const Eigen::Vector3d center =
+              t < static_cast<int>(s.tool_centers.size()) ? s.tool_centers[t] : Eigen::Vector3d::Zero();
+          Eigen::Vector3d f = Eigen::Vector3d::Zero(), m = Eigen::Vector3d::Zero();
+          tool_reaction(model, s.solved_contacts, arms, t, center, f, m);
+          if (f.allFinite() && m.allFinite()) {
+            s.tool_force[t] = f;
+            s.tool_torque[t] = m;
+          }
         }
       }
     }
-  } else {
+  }
+  if (!touching) {
+    // Every tool the caller named keeps a (zero) force entry, touching or not.
+    int tools = static_cast<int>(s.tool_force.size());
+    for (const ContactConstraint& c : s.contacts) tools = std::max(tools, c.tool + 1);
+    s.tool_force.resize(tools, Eigen::Vector3d::Zero());
+    s.tool_torque.resize(tools, Eigen::Vector3d::Zero());
     if (s.phase == OrganPhase::kDeforming) {
       // Start from the last surface with the velocity it had: no jump.
       transition(s, OrganPhase::kRestoring, t_new, "release");
@@ -203,6 +224,9 @@ void step(const OrganModel& model, OrganState& s, double dt) {
   }
   s.time = t_new;
   ++s.steps;
+  s.last_step_times.constraint_solve = solve_seconds;
+  s.last_step_times.surface_update =
+      std::max(0.0, std::chrono::duration<double>(Clock::now() - t_start).count() - solve_seconds);
 }
 
 }  // namespace organbem

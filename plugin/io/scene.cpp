@@ -111,7 +111,7 @@ class Parser {
       fail(root.Mark(), "", "expected a mapping with the keys organ, loads, bem, cache, got " + describe(root));
     }
     const Fields top = fields(root, "", {"description", "organ", "loads", "bem", "cache", "instruments", "restoring",
-                                         "simulation", "output"});
+                                         "simulation", "output", "variants"});
     if (top.count("description")) string_value(top.at("description").value, "description");
     const Entry& organ = require(top, "organ", root, "");
     parse_organ(organ);
@@ -122,6 +122,7 @@ class Parser {
     if (top.count("restoring")) parse_restoring(top.at("restoring").value);
     if (top.count("simulation")) parse_simulation(top.at("simulation").value);
     if (top.count("output")) parse_output(top.at("output").value);
+    if (top.count("variants")) parse_variants(top.at("variants").value);
     finish_simulation(top);
     return std::move(scene_);
   }
@@ -719,7 +720,7 @@ class Parser {
     for (std::size_t i = 0; i < node.size(); ++i) {
       const YAML::Node item = node[i];
       const std::string ip = index_path(path, i);
-      const Fields f = fields(item, ip, {"t", "position", "orientation", "event"});
+      const Fields f = fields(item, ip, {"t", "position", "orientation", "event", "force"});
       ScriptKey key;
       const YAML::Node& t = require(f, "t", item, ip).value;
       key.t = number(t, child_path(ip, "t"));
@@ -732,6 +733,7 @@ class Parser {
         key.position = vec3(f.at("position").value, child_path(ip, "position"));
         any_position = true;
       }
+      if (f.count("force")) key.force = vec3(f.at("force").value, child_path(ip, "force"));
       if (f.count("orientation")) {
         const YAML::Node& q = f.at("orientation").value;
         const std::string qp = child_path(ip, "orientation");
@@ -756,8 +758,8 @@ class Parser {
           fail(e.Mark(), child_path(ip, "event"), "unknown event '" + name + "' (expected grasp or release)");
         }
       }
-      if (!key.position && !key.orientation && !key.event) {
-        fail(item.Mark(), ip, "a key needs a position, an orientation or an event");
+      if (!key.position && !key.orientation && !key.event && !key.force) {
+        fail(item.Mark(), ip, "a key needs a position, an orientation, an event or a force");
       }
       keys.push_back(key);
     }
@@ -779,7 +781,7 @@ class Parser {
     for (std::size_t i = 0; i < node.size(); ++i) {
       const YAML::Node item = node[i];
       const std::string path = index_path("instruments", i);
-      const Fields f = fields(item, path, {"name", "shape", "motion", "contact", "script"});
+      const Fields f = fields(item, path, {"name", "shape", "motion", "contact", "jaws", "script"});
       InstrumentSpec inst;
       inst.location = where(item.Mark());
       const YAML::Node& name_node = require(f, "name", item, path).value;
@@ -819,17 +821,113 @@ class Parser {
         const std::string cp = child_path(path, "contact");
         const std::string kind = c.IsScalar() ? c.Scalar() : std::string();
         if (kind == "frictionless") {
-          inst.contact = ContactKind::kFrictionless;
+          inst.contact = InstrumentContact::kFrictionless;
         } else if (kind == "stick") {
-          inst.contact = ContactKind::kStick;
-        } else if (kind == "grasp" || c.IsMap()) {
-          fail(c.Mark(), cp, "grasp contact is not supported yet by this version (use frictionless or stick)");
+          inst.contact = InstrumentContact::kStick;
+        } else if (kind == "grasp") {
+          inst.contact = InstrumentContact::kGrasp;
         } else {
-          fail(c.Mark(), cp, "expected frictionless or stick, got " + describe(c));
+          fail(c.Mark(), cp, "expected frictionless, stick or grasp, got " + describe(c));
         }
       }
-      inst.script = parse_script(require(f, "script", item, path).value, child_path(path, "script"));
+      if (f.count("jaws")) {
+        const YAML::Node& j = f.at("jaws").value;
+        const std::string jp = child_path(path, "jaws");
+        if (inst.contact != InstrumentContact::kGrasp) {
+          fail(j.Mark(), jp, "jaws are for grasp instruments (this one's contact is " +
+                                 std::string(instrument_contact_name(inst.contact)) + ")");
+        }
+        if (has_vertex_list(j)) {
+          fail(j.Mark(), jp, "the jaws are a region in the tool frame: box, sphere, half_space or not (no vertex list)");
+        }
+        inst.jaws = region(j, jp);
+      }
+      const YAML::Node& script = require(f, "script", item, path).value;
+      inst.script = parse_script(script, child_path(path, "script"));
+      check_script_use(inst, script, child_path(path, "script"));
       scene_.instruments.push_back(std::move(inst));
+    }
+  }
+
+  static bool has_vertex_list(const YAML::Node& n) {
+    if (n.IsSequence()) {
+      for (std::size_t i = 0; i < n.size(); ++i)
+        if (has_vertex_list(n[i])) return true;
+    } else if (n.IsMap()) {
+      for (const auto& kv : n) {
+        if (kv.first.IsScalar() && kv.first.Scalar() == "vertices") return true;
+        if (has_vertex_list(kv.second)) return true;
+      }
+    }
+    return false;
+  }
+
+  /// What a script may hold depends on the instrument: forces drive dynamic ones, poses move kinematic ones, and
+  /// grasp / release events need a grasp instrument.
+  void check_script_use(const InstrumentSpec& inst, const YAML::Node& node, const std::string& path) const {
+    const auto& keys = inst.script.keys();
+    for (std::size_t i = 0; i < keys.size(); ++i) {
+      const YAML::Node item = node[i];
+      const std::string ip = index_path(path, i);
+      if (keys[i].event && inst.contact != InstrumentContact::kGrasp) {
+        fail(item["event"].Mark(), child_path(ip, "event"),
+             std::string(script_event_name(*keys[i].event)) + " events need `contact: grasp` (this instrument's is " +
+                 instrument_contact_name(inst.contact) + ")");
+      }
+      if (inst.motion == InstrumentMotion::kKinematic && keys[i].force) {
+        fail(item["force"].Mark(), child_path(ip, "force"),
+             "forces drive dynamic instruments; a kinematic one follows its poses (use motion: {dynamic: {mass: KG}})");
+      }
+      if (inst.motion == InstrumentMotion::kDynamic && i > 0 && (keys[i].position || keys[i].orientation)) {
+        const char* what = keys[i].position ? "position" : "orientation";
+        fail(item[what].Mark(), child_path(ip, what),
+             "a dynamic instrument moves under gravity, the organ and its `force` keys: only the first key may give "
+             "a pose (its start)");
+      }
+    }
+  }
+
+  void parse_variants(const YAML::Node& node) {
+    if (!node.IsSequence() || node.size() == 0) {
+      fail(node.Mark(), "variants", "expected a non-empty list of {name, material}, got " +
+                                        (node.IsSequence() ? std::string("an empty list") : describe(node)));
+    }
+    const Material base = scene_.spec.material;
+    std::map<std::string, std::size_t> names;
+    for (std::size_t i = 0; i < node.size(); ++i) {
+      const YAML::Node item = node[i];
+      const std::string path = index_path("variants", i);
+      const Fields f = fields(item, path, {"name", "material"});
+      SceneVariant v;
+      const YAML::Node& name_node = require(f, "name", item, path).value;
+      v.name = string_value(name_node, child_path(path, "name"));
+      if (!good_folder_name(v.name)) {
+        fail(name_node.Mark(), child_path(path, "name"),
+             "'" + v.name + "' is not a usable name (use letters, digits, '_', '-', '.'; not starting with '.' or '-')");
+      }
+      if (names.count(v.name)) {
+        fail(name_node.Mark(), child_path(path, "name"),
+             "duplicate variant name '" + v.name + "' (also " + index_path("variants", names[v.name]) + ")");
+      }
+      names[v.name] = i;
+      const YAML::Node& m = require(f, "material", item, path).value;
+      const std::string mp = child_path(path, "material");
+      const Fields g = fields(m, mp, {"shear_modulus", "poisson_ratio"});
+      v.material = base;
+      if (g.count("shear_modulus")) {
+        const YAML::Node& n = g.at("shear_modulus").value;
+        v.material.shear_modulus = number(n, child_path(mp, "shear_modulus"));
+        if (!(v.material.shear_modulus > 0.0))
+          fail(n.Mark(), child_path(mp, "shear_modulus"), "must be > 0 Pa, got " + describe(n));
+      }
+      if (g.count("poisson_ratio")) {
+        const YAML::Node& n = g.at("poisson_ratio").value;
+        v.material.poisson_ratio = number(n, child_path(mp, "poisson_ratio"));
+        if (!(v.material.poisson_ratio > -1.0 && v.material.poisson_ratio <= 0.5))
+          fail(n.Mark(), child_path(mp, "poisson_ratio"), "must be in (-1, 0.5], got " + describe(n));
+      }
+      if (g.empty()) fail(m.Mark(), mp, "give shear_modulus and / or poisson_ratio");
+      scene_.variants.push_back(v);
     }
   }
 
@@ -929,6 +1027,23 @@ class Parser {
 };
 
 }  // namespace
+
+Scene scene_variant(const Scene& scene, std::size_t i) {
+  if (i >= scene.variants.size()) {
+    throw Error(scene.file.string() + ": variants: no variant " + std::to_string(i) + " (the scene has " +
+                std::to_string(scene.variants.size()) + ")");
+  }
+  Scene out = scene;
+  const SceneVariant& v = scene.variants[i];
+  out.spec.material = v.material;
+  out.variant = v.name;
+  out.variants.clear();
+  if (!out.cache_file.empty()) {
+    fs::path c = out.cache_file;
+    out.cache_file = c.parent_path() / (c.stem().string() + "." + v.name + c.extension().string());
+  }
+  return out;
+}
 
 Scene parse_scene(const std::string& text, const fs::path& file) { return Parser(file).parse(text); }
 

@@ -217,7 +217,7 @@ TEST_F(SceneTest, UnknownKey) {
             "vertices, not)");
   EXPECT_EQ(error_of(kScene + "solver: lu\n"),
             "DIR/scene.yaml:12:1: solver: unknown key (expected one of: description, organ, loads, bem, cache, "
-            "instruments, restoring, simulation, output)");
+            "instruments, restoring, simulation, output, variants)");
 }
 
 TEST_F(SceneTest, WrongType) {
@@ -318,7 +318,7 @@ TEST_F(SceneTest, UnsupportedSections) {
             "DIR/scene.yaml:1:18: simulation.dt: expected a number, got 'fast'");
   EXPECT_EQ(error_of("script: []\n" + kScene),
             "DIR/scene.yaml:1:1: script: unknown key (expected one of: description, organ, loads, bem, cache, "
-            "instruments, restoring, simulation, output)");
+            "instruments, restoring, simulation, output, variants)");
 }
 
 TEST_F(SceneTest, DuplicatesAndNames) {
@@ -571,7 +571,7 @@ TEST_F(SceneTest, InstrumentsSimulationAndOutput) {
   EXPECT_EQ(probe.shape.kind(), ToolShapeKind::kSphere);
   EXPECT_DOUBLE_EQ(probe.shape.radius(), 0.005);
   EXPECT_EQ(probe.motion, InstrumentMotion::kKinematic);
-  EXPECT_EQ(probe.contact, ContactKind::kFrictionless);
+  EXPECT_EQ(probe.contact, InstrumentContact::kFrictionless);
   ASSERT_EQ(probe.script.keys().size(), 3u);
   EXPECT_NEAR(probe.script.position(0.25).z(), 0.0595, 1e-15);
   EXPECT_DOUBLE_EQ(probe.script.end_time(), 1.0);
@@ -588,6 +588,22 @@ TEST_F(SceneTest, InstrumentsSimulationAndOutput) {
   EXPECT_TRUE(s.spec.loads.empty());
 }
 
+TEST_F(SceneTest, MaterialVariantsReplaceOnlyTheMaterial) {
+  const Scene s = parse(kScene + "cache: true\nvariants:\n  - {name: soft, material: {shear_modulus: 2.0e3}}\n"
+                                 "  - {name: stiff, material: {shear_modulus: 8.0e3, poisson_ratio: 0.3}}\n");
+  ASSERT_EQ(s.variants.size(), 2u);
+  const Scene soft = scene_variant(s, 0), stiff = scene_variant(s, 1);
+  EXPECT_EQ(soft.variant, "soft");
+  EXPECT_DOUBLE_EQ(soft.spec.material.shear_modulus, 2.0e3);
+  EXPECT_DOUBLE_EQ(soft.spec.material.poisson_ratio, s.spec.material.poisson_ratio);  // kept from organ.material
+  EXPECT_DOUBLE_EQ(stiff.spec.material.poisson_ratio, 0.3);
+  EXPECT_TRUE(soft.variants.empty());
+  EXPECT_EQ(soft.cache_file.filename().string(), "scene.soft.obemcache");  // one cache per variant
+  EXPECT_EQ(stiff.cache_file.filename().string(), "scene.stiff.obemcache");
+  EXPECT_EQ(soft.spec.mesh.vertices, s.spec.mesh.vertices);
+  EXPECT_THROW(scene_variant(s, 2), Error);
+}
+
 TEST_F(SceneTest, InstrumentVariants) {
   const Scene s = parse(R"(organ:
   mesh: {generate: box, size: [0.1, 0.1, 0.05], divisions: [4, 4, 2]}
@@ -597,10 +613,12 @@ instruments:
   - name: pincer
     shape: {capsule: {radius: 0.003, length: 0.02}}
     motion: {dynamic: {mass: 0.05}}
-    contact: stick
+    contact: grasp
+    jaws: {box: {min: [-0.004, -0.004, -0.02], max: [0.004, 0.004, 0.0]}}
     script:
       - {t: 0.0, position: [0, 0, 0.062]}
-      - {t: 1.0, position: [0, 0, 0.065]}
+      - {t: 0.5, event: grasp}
+      - {t: 1.0, force: [0, 0, 0.2]}
       - {t: 1.5, event: release}
   - name: jaw
     shape: {box: {size: [0.01, 0.02, 0.005]}}
@@ -618,13 +636,19 @@ output: {snapshots: [2.5]}
   EXPECT_EQ(s.instruments[0].shape.kind(), ToolShapeKind::kCapsule);
   EXPECT_EQ(s.instruments[0].motion, InstrumentMotion::kDynamic);
   EXPECT_DOUBLE_EQ(s.instruments[0].mass, 0.05);
-  EXPECT_EQ(s.instruments[0].contact, ContactKind::kStick);
+  EXPECT_EQ(s.instruments[0].contact, InstrumentContact::kGrasp);
+  ASSERT_TRUE(s.instruments[0].jaws.has_value());
+  EXPECT_TRUE(region_contains(*s.instruments[0].jaws, Eigen::Vector3d(0, 0, -0.01)));
+  EXPECT_FALSE(region_contains(*s.instruments[0].jaws, Eigen::Vector3d(0, 0, 0.001)));
+  EXPECT_DOUBLE_EQ(s.instruments[0].script.force(0.75).z(), 0.2);  // the first force key's value holds before it
+  EXPECT_DOUBLE_EQ(s.instruments[1].script.force(0.75).norm(), 0.0);  // no force key: none
+  EXPECT_FALSE(s.instruments[1].jaws.has_value());
   EXPECT_EQ(s.instruments[0].motion_location, (dir_ / "scene.yaml").string() + ":8:13");
   ASSERT_EQ(s.instruments[0].script.events_between(1.0, 2.0).size(), 1u);
   EXPECT_EQ(s.instruments[0].script.events_between(1.0, 2.0)[0].kind, ScriptEventKind::kRelease);
   EXPECT_EQ(s.instruments[1].shape.kind(), ToolShapeKind::kBox);
   EXPECT_EQ(s.instruments[1].motion, InstrumentMotion::kKinematic);  // default
-  EXPECT_EQ(s.instruments[1].contact, ContactKind::kFrictionless);   // default
+  EXPECT_EQ(s.instruments[1].contact, InstrumentContact::kFrictionless);  // default
   EXPECT_EQ(s.instruments[2].shape.kind(), ToolShapeKind::kCylinder);
   EXPECT_EQ(s.instruments[3].shape.kind(), ToolShapeKind::kConvexHull);
   ASSERT_TRUE(s.restoring.has_value());
@@ -654,11 +678,29 @@ TEST_F(SceneTest, InstrumentErrors) {
             "'flying'");
   EXPECT_EQ(error_of(replaced(k, "motion: kinematic", "motion: {dynamic: {mass: -1}}")),
             "DIR/scene.yaml:8:30: instruments[0].motion.dynamic.mass: must be > 0 kg, got '-1'");
-  EXPECT_EQ(error_of(replaced(k, "contact: frictionless", "contact: grasp")),
-            "DIR/scene.yaml:9:14: instruments[0].contact: grasp contact is not supported yet by this version (use "
-            "frictionless or stick)");
   EXPECT_EQ(error_of(replaced(k, "contact: frictionless", "contact: sticky")),
-            "DIR/scene.yaml:9:14: instruments[0].contact: expected frictionless or stick, got 'sticky'");
+            "DIR/scene.yaml:9:14: instruments[0].contact: expected frictionless, stick or grasp, got 'sticky'");
+  EXPECT_EQ(error_of(replaced(k, "contact: frictionless", "contact: frictionless\n    jaws: {sphere: {center: [0, 0, 0], "
+                                                          "radius: 0.01}}")),
+            "DIR/scene.yaml:10:11: instruments[0].jaws: jaws are for grasp instruments (this one's contact is "
+            "frictionless)");
+  EXPECT_EQ(error_of(replaced(k, "contact: frictionless", "contact: grasp\n    jaws: {vertices: ids.txt}")),
+            "DIR/scene.yaml:10:11: instruments[0].jaws: the jaws are a region in the tool frame: box, sphere, "
+            "half_space or not (no vertex list)");
+  EXPECT_EQ(error_of(replaced(k, "{t: 1.0, position: [0, 0, 0.065]}", "{t: 1.0, event: grasp}")),
+            "DIR/scene.yaml:13:25: instruments[0].script[2].event: grasp events need `contact: grasp` (this "
+            "instrument's is frictionless)");
+  EXPECT_EQ(error_of(replaced(k, "{t: 1.0, position: [0, 0, 0.065]}", "{t: 1.0, force: [0, 0, 1]}")),
+            "DIR/scene.yaml:13:25: instruments[0].script[2].force: forces drive dynamic instruments; a kinematic one "
+            "follows its poses (use motion: {dynamic: {mass: KG}})");
+  EXPECT_EQ(error_of(replaced(k, "motion: kinematic", "motion: {dynamic: {mass: 0.1}}")),
+            "DIR/scene.yaml:12:28: instruments[0].script[1].position: a dynamic instrument moves under gravity, the "
+            "organ and its `force` keys: only the first key may give a pose (its start)");
+  EXPECT_EQ(error_of(k + "variants: [{name: soft, material: {shear_modulus: 1.0e3}}, {name: soft, material: "
+                         "{poisson_ratio: 0.3}}]\n"),
+            "DIR/scene.yaml:17:67: variants[1].name: duplicate variant name 'soft' (also variants[0])");
+  EXPECT_EQ(error_of(k + "variants: [{name: stiff, material: {shear_modulus: -4}}]\n"),
+            "DIR/scene.yaml:17:52: variants[0].material.shear_modulus: must be > 0 Pa, got '-4'");
   EXPECT_EQ(error_of(replaced(k,
                               "    script:\n      - {t: 0.0, position: [0, 0, 0.062]}\n"
                               "      - {t: 0.5, position: [0, 0, 0.057], orientation: [1, 0, 0, 0]}\n"
@@ -670,7 +712,7 @@ TEST_F(SceneTest, InstrumentErrors) {
             "list of 3");
   EXPECT_EQ(error_of(replaced(k, "position: [0, 0, 0.062]", "pos: [0, 0, 0.062]")),
             "DIR/scene.yaml:11:18: instruments[0].script[0].pos: unknown key (expected one of: t, position, "
-            "orientation, event)");
+            "orientation, event, force)");
   EXPECT_EQ(error_of(replaced(k, "{t: 0.0, position: [0, 0, 0.062]}", "{t: 0.0, event: squeeze}")),
             "DIR/scene.yaml:11:25: instruments[0].script[0].event: unknown event 'squeeze' (expected grasp or "
             "release)");
@@ -689,7 +731,7 @@ TEST_F(SceneTest, InstrumentErrors) {
             "both");
   EXPECT_EQ(error_of(replaced(k, "  - name: probe", "  - name: probe\n    colour: red")),
             "DIR/scene.yaml:7:5: instruments[0].colour: unknown key (expected one of: name, shape, motion, contact, "
-            "script)");
+            "jaws, script)");
   EXPECT_EQ(error_of(replaced(k, "gravity: [0, 0, -9.81]", "gravity: [0, 0]")),
             "DIR/scene.yaml:15:62: simulation.gravity: expected a list of 3 numbers, got a list of 2");
   EXPECT_EQ(error_of(replaced(k, "shape: {sphere: {radius: 0.005}}",

@@ -124,7 +124,8 @@ TEST_F(SceneRun, WritesForcesFramesAndSummary) {
   EXPECT_NE(vtp.find("Name=\"contact\""), std::string::npos);
 
   const std::string summary = read_text(dir_ / "out" / "summary.json");
-  for (const char* key : {"\"hash\": \"", "\"collision\"", "\"contact_solve\"", "\"restoring\"", "\"median_s\"",
+  for (const char* key : {"\"hash\": \"", "\"collision\"", "\"coupling\"", "\"constraint_solve\"",
+                          "\"surface_update\"", "\"restoring\"", "\"median_s\"",
                           "\"p99_s\"", "\"states_visited\": [\"rest\", \"deforming\", \"restoring\", \"rest\"]",
                           "\"transitions\"", "\"cause\": \"release\"", "\"peak_force\"", "\"final_max_displacement\"",
                           "\"constraints_dropped\""}) {
@@ -178,22 +179,71 @@ TEST_F(SceneRun, StickContactAndSubsteps) {
   EXPECT_GT(r.peak_force[0], 0.0);
 }
 
-TEST_F(SceneRun, RejectsDynamicInstruments) {
+// A dynamic probe dropped onto the box comes to rest on it: the organ carries its weight (m g within 1 %), and the
+// force the organ exerts on the body balances gravity (Newton's third law through the Bullet world of run_scene).
+TEST_F(SceneRun, DynamicProbeComesToRestCarryingItsWeight) {
   std::string text = kRunScene;
   text.replace(text.find("motion: kinematic"), 17, "motion: {dynamic: {mass: 0.05}}");
+  text.replace(text.find("      - {t: 0.05, position: [0, 0, 0.057], orientation: [1, 0, 0, 0]}\n"), 70, "");
+  text.replace(text.find("      - {t: 0.1, position: [0, 0, 0.065]}\n"), 42, "");
+  // A 20 mm sphere over the centre of a 25 mm top cell rests in the cup of its four corners (the coarse top has no
+  // vertex under a smaller probe: see BulletOrgan's DynamicProbeSweep).
+  text.replace(text.find("radius: 0.01}"), 13, "radius: 0.02}");
+  text.replace(text.find("position: [0, 0, 0.062]"), 23, "position: [0.0125, 0.0125, 0.0600]");
+  text.replace(text.find("duration: 0.3"), 13, "duration: 1.5");
+  text.replace(text.find("substeps: 1"), 11, "substeps: 4");
   const Scene s = scene(text);
-  ASSERT_EQ(s.instruments.size(), 1u);
-  EXPECT_EQ(s.instruments[0].motion, InstrumentMotion::kDynamic);
-  EXPECT_DOUBLE_EQ(s.instruments[0].mass, 0.05);
-  try {
-    run_scene(s, dir_ / "out");
-    FAIL() << "no error";
-  } catch (const Error& e) {
-    EXPECT_EQ(std::string(e.what()), (dir_ / "scene.yaml").string() +
-                                         ":8:13: instruments[0].motion: dynamic instruments are not supported yet by "
-                                         "`organbem run`");
-  }
-  EXPECT_FALSE(fs::exists(dir_ / "out" / "forces.csv"));
+  ASSERT_EQ(s.instruments[0].motion, InstrumentMotion::kDynamic);
+  RunOptions options;
+  options.progress = false;
+  options.snapshots = false;
+  const SceneRunResult r = run_scene(s, dir_ / "out", options);
+  const auto rows = csv_rows(read_text(dir_ / "out" / "forces.csv"));
+  ASSERT_GT(rows.size(), 2u);
+  const double mg = 0.05 * 9.81;
+  const double fz = std::stod(rows.back()[4]);
+  std::printf("  dynamic 50 g probe on the tiny box: final Fz %.6f N (m g %.6f N), peak %.4f N, %s contacts\n", fz, mg,
+              r.peak_force[0], rows.back()[8].c_str());
+  EXPECT_NEAR(fz, mg, 0.01 * mg);
+  EXPECT_GT(std::stoi(rows.back()[8]), 0);
+  EXPECT_EQ(rows.back()[9], "deforming");
+  const auto poses = csv_rows(read_text(dir_ / "out" / "poses.csv"));
+  ASSERT_EQ(poses.size(), rows.size());
+  EXPECT_EQ(poses[0], (std::vector<std::string>{"t", "instrument", "x", "y", "z", "qw", "qx", "qy", "qz"}));
+  const double z_end = std::stod(poses.back()[4]), z_before = std::stod(poses[poses.size() - 5][4]);
+  EXPECT_LT(z_end, 0.0600);                   // it fell and sank into the organ ...
+  EXPECT_GT(z_end, 0.05);                     // ... but rests on it
+  EXPECT_NEAR(z_end, z_before, 1e-6);         // at rest
+  EXPECT_NE(read_text(dir_ / "out" / "summary.json").find("\"final_position\": ["), std::string::npos);
+}
+
+// A grasper closes on the top of the box and lifts it: the grasped vertices follow the tool (pulled up), the organ
+// pulls the tool back down, and after the release the surface restores.
+TEST_F(SceneRun, GraspPullsTheTissueUntilRelease) {
+  std::string text = kRunScene;
+  text.replace(text.find("contact: frictionless"), 21,
+               "contact: grasp\n    jaws: {box: {min: [-0.015, -0.015, -0.02], max: [0.015, 0.015, 0.0]}}");
+  const std::string script = text.substr(text.find("    script:"), text.find("restoring:") - text.find("    script:"));
+  text.replace(text.find(script), script.size(),
+               "    script:\n      - {t: 0.0, position: [0, 0, 0.0601]}\n      - {t: 0.01, position: [0, 0, 0.0601], event: grasp}\n"
+               "      - {t: 0.1, position: [0, 0, 0.0631]}\n      - {t: 0.15, event: release}\n");
+  const Scene s = scene(text);
+  ASSERT_EQ(s.instruments[0].contact, InstrumentContact::kGrasp);
+  RunOptions options;
+  options.progress = false;
+  options.snapshots = false;
+  const SceneRunResult r = run_scene(s, dir_ / "out", options);
+  ASSERT_EQ(r.event_log.size(), 2u);
+  EXPECT_EQ(r.event_log[0].rfind("probe grasp at t = 0.01 s: ", 0), 0u) << r.event_log[0];
+  EXPECT_EQ(r.event_log[0].find(": 0 vertices"), std::string::npos);
+  const auto rows = csv_rows(read_text(dir_ / "out" / "forces.csv"));
+  // Frame at t = 0.1 s (every 10 steps of 2 ms): lifted 3 mm.
+  const auto& lifted = rows[6];
+  ASSERT_EQ(lifted[0], "0.1");
+  EXPECT_LT(std::stod(lifted[4]), 0.0);  // the organ pulls the tool down
+  EXPECT_NEAR(std::stod(lifted[10]), 0.003, 1e-9);  // the grasped vertex (0, 0, 0.05) follows the tool exactly
+  EXPECT_EQ(r.states_visited, (std::vector<std::string>{"rest", "deforming", "restoring", "rest"}));
+  EXPECT_LT(r.final_max_displacement, 1e-4 * 0.1);
 }
 
 TEST_F(SceneRun, UsesTheBasisCache) {

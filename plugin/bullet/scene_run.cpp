@@ -1,4 +1,4 @@
-/// @file Scripted kinematic instrument scenes: the step loop, forces.csv, VTK frames, summary.json, PNG snapshots.
+/// @file Scripted instrument scenes on a Bullet world: the step loop, forces.csv, poses.csv, VTK frames, summary.json, PNG snapshots.
 #include "organbem/scene_run.hpp"
 
 #include <unistd.h>
@@ -13,6 +13,10 @@
 #include <map>
 #include <sstream>
 
+#include <btBulletDynamicsCommon.h>
+
+#include "organbem/bullet_organ.hpp"
+#include "organbem/bullet_shapes.hpp"
 #include "organbem/contact_detection.hpp"
 #include "organbem/error.hpp"
 #include "organbem/organ_model.hpp"
@@ -157,12 +161,6 @@ std::string write_snapshot_png(const fs::path& png, const SurfaceMesh& mesh, con
   return why;
 }
 
-/// A vertex held by a stick tool: where on the tool (tool frame) and the tool normal there (tool frame).
-struct Attachment {
-  Eigen::Vector3d local_point;
-  Eigen::Vector3d local_normal;
-};
-
 void json_timing(std::ostream& o, const char* name, const PhaseTiming& t, bool last) {
   o << "    " << json_quote(name) << ": {\"samples\": " << t.samples << ", \"median_s\": " << num(t.median)
     << ", \"p99_s\": " << num(t.p99) << "}" << (last ? "\n" : ",\n");
@@ -188,12 +186,9 @@ SceneRunResult run_scene(const Scene& scene, const fs::path& out_dir, const RunO
     throw Error(scene.file.string() + ": instruments: the scene has no instruments to run (a static scene is solved "
                                       "with `organbem solve`)");
   }
-  for (std::size_t i = 0; i < scene.instruments.size(); ++i) {
-    const InstrumentSpec& inst = scene.instruments[i];
-    if (inst.motion == InstrumentMotion::kDynamic) {
-      throw Error(inst.motion_location + ": instruments[" + std::to_string(i) +
-                  "].motion: dynamic instruments are not supported yet by `organbem run`");
-    }
+  if (!scene.variants.empty()) {
+    throw Error(scene.file.string() + ": variants: the scene has " + std::to_string(scene.variants.size()) +
+                " material variants; run each (scene_variant) into its own folder");
   }
   SceneRunResult result;
   result.warnings = scene.warnings;
@@ -205,29 +200,65 @@ SceneRunResult run_scene(const Scene& scene, const fs::path& out_dir, const RunO
     model = build_organ_model(scene.spec);
   }
   result.model_seconds = seconds_since(model_start);
-  const OrganModelSpec& spec = model->spec;
-  const SurfaceMesh& mesh = spec.mesh;
+  const SurfaceMesh& mesh = model->spec.mesh;
   const Eigen::Index nv = mesh.vertices.rows();
-  std::vector<char> loadable(static_cast<std::size_t>(nv), 0);
-  for (Eigen::Index v = 0; v < nv; ++v) {
-    const std::size_t i = static_cast<std::size_t>(v);
-    const bool fixed = i < spec.bc.fixed.size() && spec.bc.fixed[i];
-    loadable[i] = !fixed && (spec.loadable.empty() || (i < spec.loadable.size() && spec.loadable[i])) ? 1 : 0;
-  }
 
-  OrganStateOptions state_options;
-  state_options.restoring = scene.restoring;
-  OrganState state = make_organ_state(*model, state_options);
-  OrganCollider collider(mesh);
+  // The instruments are rigid bodies of a Bullet world; the organ couples to them through BulletOrgan (one code path
+  // for kinematic, dynamic, stick and grasp instruments). Bodies do not collide with each other: the organ is their
+  // only contact partner here.
+  btDefaultCollisionConfiguration bt_config;
+  btCollisionDispatcher bt_dispatcher(&bt_config);
+  btDbvtBroadphase bt_broadphase;
+  btSequentialImpulseConstraintSolver bt_solver;
+  btDiscreteDynamicsWorld world(&bt_dispatcher, &bt_broadphase, &bt_solver, &bt_config);
+  world.setGravity(btVector3(btScalar(scene.simulation.gravity.x()), btScalar(scene.simulation.gravity.y()),
+                             btScalar(scene.simulation.gravity.z())));
+  std::vector<std::unique_ptr<btCollisionShape>> bt_shapes;
+  std::vector<std::unique_ptr<btRigidBody>> bodies;
+  struct BodyGuard {  // remove the bodies before the world goes (declared after it: destroyed first)
+    btDiscreteDynamicsWorld& w;
+    std::vector<std::unique_ptr<btRigidBody>>& b;
+    ~BodyGuard() {
+      for (auto& body : b) w.removeRigidBody(body.get());
+    }
+  } guard{world, bodies};
   const int tools = static_cast<int>(scene.instruments.size());
-  std::vector<ToolGeometry> geometry;
   for (const InstrumentSpec& inst : scene.instruments) {
-    geometry.emplace_back(inst.shape);
+    const Eigen::AlignedBox3d box = inst.shape.local_bounds();
+    // Inertia only (no contacts between bodies): exact for spheres, the local bounding box otherwise.
+    if (inst.shape.kind() == ToolShapeKind::kSphere) {
+      bt_shapes.push_back(std::make_unique<btSphereShape>(btScalar(inst.shape.radius())));
+    } else {
+      const Eigen::Vector3d half = 0.5 * box.sizes();
+      bt_shapes.push_back(std::make_unique<btBoxShape>(btVector3(btScalar(half.x()), btScalar(half.y()),
+                                                                 btScalar(half.z()))));
+    }
+    const bool dynamic = inst.motion == InstrumentMotion::kDynamic;
+    const btScalar mass = dynamic ? btScalar(inst.mass) : btScalar(0);
+    btVector3 inertia(0, 0, 0);
+    if (dynamic) bt_shapes.back()->calculateLocalInertia(mass, inertia);
+    btRigidBody::btRigidBodyConstructionInfo info(mass, nullptr, bt_shapes.back().get(), inertia);
+    info.m_startWorldTransform = pose_to_bullet(inst.script.pose(0.0));
+    info.m_linearDamping = 0;
+    info.m_angularDamping = 0;
+    auto body = std::make_unique<btRigidBody>(info);
+    body->setCollisionFlags(body->getCollisionFlags() | btCollisionObject::CF_NO_CONTACT_RESPONSE |
+                            (dynamic ? 0 : btCollisionObject::CF_KINEMATIC_OBJECT));
+    body->setActivationState(DISABLE_DEACTIVATION);
+    world.addRigidBody(body.get());
+    bodies.push_back(std::move(body));
     result.instruments.push_back(inst.name);
   }
+  BulletOrganOptions organ_options;
+  organ_options.state.restoring = scene.restoring;
+  BulletOrgan organ(&world, model, organ_options);
+  for (int i = 0; i < tools; ++i) {
+    const InstrumentSpec& inst = scene.instruments[static_cast<std::size_t>(i)];
+    organ.add_instrument(bodies[static_cast<std::size_t>(i)].get(), inst.shape, inst.contact);
+    if (inst.motion == InstrumentMotion::kKinematic) organ.set_pose(i, inst.script.pose(0.0));
+  }
+  const OrganState& state = organ.state();
   result.peak_force.assign(static_cast<std::size_t>(tools), 0.0);
-  std::vector<std::map<int, Attachment>> attached(static_cast<std::size_t>(tools));
-  const double margin = 1.0e-6 * model->length_scale;
 
   const SimulationSpec& sim = scene.simulation;
   const OutputSpec& out_spec = scene.output;
@@ -240,31 +271,41 @@ SceneRunResult run_scene(const Scene& scene, const fs::path& out_dir, const RunO
   std::ofstream csv = open_file(csv_path);
   csv << "t,instrument,fx,fy,fz,tx,ty,tz,contact_vertices,state,max_displacement\n";
   csv.precision(10);
+  const fs::path poses_path = out_dir / "poses.csv";
+  std::ofstream poses = open_file(poses_path);
+  poses << "t,instrument,x,y,z,qw,qx,qy,qz\n";
+  poses.precision(12);
+  // A few sampled vertices for regression traces: six loadable vertices spread over the loadable list.
+  std::vector<int> sampled;
+  {
+    std::vector<int> loadable;
+    const auto& off = model->basis.vertex_node_offset;
+    for (int v = 0; v < static_cast<int>(nv); ++v)
+      if (static_cast<Eigen::Index>(off.size()) == nv + 1 && off[v + 1] > off[v]) loadable.push_back(v);
+    const std::size_t n = std::min<std::size_t>(6, loadable.size());
+    for (std::size_t i = 0; i < n; ++i) sampled.push_back(loadable[(2 * i + 1) * loadable.size() / (2 * n)]);
+  }
+  const fs::path samples_path = out_dir / "samples.csv";
+  std::ofstream samples = open_file(samples_path);
+  samples << "t,vertex,ux,uy,uz\n";
+  samples.precision(10);
   std::ostringstream pvd;
   pvd << "<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"0.1\" byte_order=\"LittleEndian\">\n"
       << "<Collection>\n";
   if (out_spec.vtk) fs::create_directories(out_dir / "frames");
 
-  std::vector<double> t_collision, t_solve, t_restore;
+  std::vector<double> t_collision, t_coupling, t_solve, t_update, t_restore;
+  bool has_dynamic = false;
+  for (const InstrumentSpec& inst : scene.instruments) has_dynamic |= inst.motion == InstrumentMotion::kDynamic;
   result.states_visited.push_back(organ_phase_name(state.phase));
   std::size_t events_seen = 0;
   std::size_t next_snapshot = 0;
   const bool bar = options.progress && ::isatty(2);
   int last_percent = -1;
 
-  const auto active_counts = [&]() {
-    std::vector<int> count(static_cast<std::size_t>(tools), 0);
-    if (state.phase != OrganPhase::kDeforming) return count;
-    for (std::size_t i = 0; i < state.solved_contacts.size(); ++i) {
-      const int t = state.solved_contacts[i].tool;
-      if (t >= 0 && t < tools && i < state.contact.active.size() && state.contact.active[i]) ++count[t];
-    }
-    return count;
-  };
-
+  double now = 0.0;  // exact multiple of sub_dt (no accumulated rounding)
   const auto output_frame = [&](long k) {
-    const double t = state.time;
-    const std::vector<int> count = active_counts();
+    const double t = now;
     const double max_u = max_norm(state.displacement);
     // Equilibrium of the organ: the support reaction (traction integrated over the fixed vertices) must balance the
     // force the tools feel, within the BEM error.
@@ -283,8 +324,16 @@ SceneRunResult run_scene(const Scene& scene, const fs::path& out_dir, const RunO
       const Eigen::Vector3d m = i < static_cast<int>(state.tool_torque.size()) ? state.tool_torque[i]
                                                                                  : Eigen::Vector3d::Zero();
       csv << t << ',' << scene.instruments[static_cast<std::size_t>(i)].name << ',' << f.x() << ',' << f.y() << ','
-          << f.z() << ',' << m.x() << ',' << m.y() << ',' << m.z() << ',' << count[static_cast<std::size_t>(i)] << ','
+          << f.z() << ',' << m.x() << ',' << m.y() << ',' << m.z() << ',' << organ.contact_vertices(i) << ','
           << organ_phase_name(state.phase) << ',' << max_u << '\n';
+      const Eigen::Vector3d x = organ.organ_side_position(i);
+      const Eigen::Quaterniond q(pose_from_bullet(organ.body(i)->getWorldTransform()).linear());
+      poses << t << ',' << scene.instruments[static_cast<std::size_t>(i)].name << ',' << x.x() << ',' << x.y() << ','
+            << x.z() << ',' << q.w() << ',' << q.x() << ',' << q.y() << ',' << q.z() << '\n';
+    }
+    for (const int v : sampled) {
+      samples << t << ',' << v << ',' << state.displacement(v, 0) << ',' << state.displacement(v, 1) << ','
+              << state.displacement(v, 2) << '\n';
     }
     if (out_spec.vtk) {
       char name[64];
@@ -297,11 +346,11 @@ SceneRunResult run_scene(const Scene& scene, const fs::path& out_dir, const RunO
 
   const auto maybe_snapshot = [&]() {
     while (next_snapshot < out_spec.snapshots.size() &&
-           state.time >= out_spec.snapshots[next_snapshot] - 0.5 * sim.dt) {
+           now >= out_spec.snapshots[next_snapshot] - 0.5 * sim.dt) {
       const double want = out_spec.snapshots[next_snapshot++];
       if (!options.snapshots) continue;
       const fs::path png = out_dir / ("snapshot_" + fixed3(want) + ".png");
-      const std::string why = write_snapshot_png(png, mesh, state.displacement, state.time);
+      const std::string why = write_snapshot_png(png, mesh, state.displacement, now);
       if (why.empty()) {
         ++result.snapshots_written;
       } else {
@@ -315,82 +364,50 @@ SceneRunResult run_scene(const Scene& scene, const fs::path& out_dir, const RunO
   maybe_snapshot();
   for (long k = 1; k <= n_steps; ++k) {
     for (int j = 0; j < substeps; ++j) {
-      const double t_new = (static_cast<double>(k - 1) * substeps + j + 1) * sub_dt;
-      // --- collision ---
-      const auto c0 = Clock::now();
-      collider.update(state.displacement);
-      std::vector<ContactConstraint> constraints;
-      state.tool_centers.assign(static_cast<std::size_t>(tools), Eigen::Vector3d::Zero());
+      const double t_old = (static_cast<double>(k - 1) * substeps + j) * sub_dt;
+      const double t_new = t_old + sub_dt;
       for (int i = 0; i < tools; ++i) {
         const InstrumentSpec& inst = scene.instruments[static_cast<std::size_t>(i)];
-        const Pose pose = inst.script.pose(t_new);
-        state.tool_centers[static_cast<std::size_t>(i)] = pose.translation();
-        const std::vector<VertexContact> found =
-            collider.find_contacts(geometry[static_cast<std::size_t>(i)], pose, margin);
-        if (inst.contact == ContactKind::kStick) {
-          auto& held = attached[static_cast<std::size_t>(i)];
-          // Release the vertices whose last traction pulled on the tool.
-          if (state.phase == OrganPhase::kDeforming) {
-            for (std::size_t c = 0; c < state.solved_contacts.size(); ++c) {
-              const ContactConstraint& sc = state.solved_contacts[c];
-              if (sc.tool != i || static_cast<Eigen::Index>(c) >= state.contact.traction.rows()) continue;
-              const auto it = held.find(sc.vertex);
-              if (it == held.end()) continue;
-              const Eigen::Vector3d n = pose.linear() * it->second.local_normal;
-              if (state.contact.traction.row(static_cast<Eigen::Index>(c)).dot(n.transpose()) < 0.0) held.erase(it);
-            }
-          }
-          for (const VertexContact& vc : found) {
-            if (vc.distance >= 0.0 || !loadable[static_cast<std::size_t>(vc.vertex)] || held.count(vc.vertex)) continue;
-            held[vc.vertex] = Attachment{pose.inverse() * vc.point, pose.linear().transpose() * vc.normal};
-          }
-          for (const auto& [v, a] : held) {
-            ContactConstraint cc;
-            cc.vertex = v;
-            cc.tool = i;
-            cc.kind = ContactKind::kStick;
-            cc.target = pose * a.local_point - mesh.vertices.row(v).transpose();
-            cc.normal = pose.linear() * a.local_normal;
-            constraints.push_back(cc);
-          }
-        } else {
-          for (const VertexContact& vc : found) {
-            if (!(vc.distance < margin) || !loadable[static_cast<std::size_t>(vc.vertex)]) continue;
-            ContactConstraint cc;
-            cc.vertex = vc.vertex;
-            cc.tool = i;
-            cc.kind = ContactKind::kFrictionless;
-            const Eigen::Vector3d current =
-                mesh.vertices.row(vc.vertex).transpose() + state.displacement.row(vc.vertex).transpose();
-            cc.target = state.displacement.row(vc.vertex).transpose() + (vc.point - current);
-            cc.normal = vc.normal;
-            constraints.push_back(cc);
+        // Events inside (t_old, t_new] act at the start of this substep, at the tool's current pose.
+        for (const ScriptEvent& e : inst.script.events_between(t_old, t_new)) {
+          if (e.kind == ScriptEventKind::kGrasp) {
+            const int held = inst.jaws ? organ.grasp(i, *inst.jaws) : organ.grasp(i);
+            result.event_log.push_back(inst.name + " grasp at t = " + num(e.t) + " s: " + std::to_string(held) +
+                                       " vertices");
+            if (held == 0) result.warnings.push_back(inst.name + ": the grasp at t = " + num(e.t) + " s held no vertex");
+          } else {
+            organ.release(i);
+            result.event_log.push_back(inst.name + " release at t = " + num(e.t) + " s");
           }
         }
+        if (inst.motion == InstrumentMotion::kKinematic) {
+          organ.set_pose(i, inst.script.pose(t_new));
+        } else {
+          const Eigen::Vector3d f = inst.script.force(t_new);
+          bodies[static_cast<std::size_t>(i)]->applyCentralForce(
+              btVector3(btScalar(f.x()), btScalar(f.y()), btScalar(f.z())));
+        }
       }
-      state.contacts = std::move(constraints);
-      t_collision.push_back(seconds_since(c0));
-      // --- organ step ---
       const OrganPhase before = state.phase;
-      const auto s0 = Clock::now();
-      step(*model, state, sub_dt);
-      const double ts = seconds_since(s0);
+      world.stepSimulation(btScalar(sub_dt), 0);  // one Bullet step = one organ step (BulletOrgan's pre-tick)
+      const BulletOrganTimes& times = organ.stats().last;
+      t_collision.push_back(times.collision);
+      if (has_dynamic) t_coupling.push_back(times.coupling);
       if (state.phase == OrganPhase::kDeforming) {
-        t_solve.push_back(ts);
+        t_solve.push_back(times.constraint_solve);
+        t_update.push_back(times.surface_update);
       } else if (before == OrganPhase::kRestoring || state.phase == OrganPhase::kRestoring) {
-        t_restore.push_back(ts);
+        t_restore.push_back(times.constraint_solve + times.surface_update);
       }
-      state.time = t_new;  // exact multiple of sub_dt (no accumulated rounding)
       for (; events_seen < state.events.size(); ++events_seen) {
         result.states_visited.push_back(organ_phase_name(state.events[events_seen].to));
       }
       for (int i = 0; i < tools; ++i) {
-        if (i < static_cast<int>(state.tool_force.size())) {
-          result.peak_force[static_cast<std::size_t>(i)] =
-              std::max(result.peak_force[static_cast<std::size_t>(i)], state.tool_force[i].norm());
-        }
+        result.peak_force[static_cast<std::size_t>(i)] =
+            std::max(result.peak_force[static_cast<std::size_t>(i)], organ.force(i).norm());
       }
       ++result.steps;
+      now = t_new;
     }
     if (k % out_spec.every == 0) output_frame(k);
     maybe_snapshot();
@@ -400,7 +417,7 @@ SceneRunResult run_scene(const Scene& scene, const fs::path& out_dir, const RunO
         last_percent = percent;
         const int filled = percent * 30 / 100;
         std::fprintf(stderr, "\r[%.*s%*s] %3d%%  t = %.3f s  %s   ", filled, "##############################",
-                     30 - filled, "", percent, state.time, organ_phase_name(state.phase));
+                     30 - filled, "", percent, now, organ_phase_name(state.phase));
         std::fflush(stderr);
       }
     }
@@ -408,6 +425,8 @@ SceneRunResult run_scene(const Scene& scene, const fs::path& out_dir, const RunO
   if (bar) std::fprintf(stderr, "\n");
   result.run_seconds = seconds_since(run_start);
   close_file(csv, csv_path);
+  close_file(poses, poses_path);
+  close_file(samples, samples_path);
   if (out_spec.vtk) {
     pvd << "</Collection>\n</VTKFile>\n";
     const fs::path pvd_path = out_dir / "frames.pvd";
@@ -420,7 +439,9 @@ SceneRunResult run_scene(const Scene& scene, const fs::path& out_dir, const RunO
   result.final_max_displacement = max_norm(state.displacement);
   result.hash = displacement_hash(state.displacement);
   result.collision = timing_of(t_collision);
+  result.coupling = timing_of(t_coupling);
   result.contact_solve = timing_of(t_solve);
+  result.surface_update = timing_of(t_update);
   result.restoring = timing_of(t_restore);
   result.organ_warnings = state.warnings;
 
@@ -434,10 +455,15 @@ SceneRunResult run_scene(const Scene& scene, const fs::path& out_dir, const RunO
     << (model->timings.from_cache ? "true" : "false") << ",\n  \"cache_note\": " << json_quote(result.cache_note)
     << ",\n  \"run_seconds\": " << num(result.run_seconds) << ",\n  \"timings\": {\n";
   json_timing(o, "collision", result.collision, false);
-  json_timing(o, "contact_solve", result.contact_solve, false);
+  json_timing(o, "coupling", result.coupling, false);
+  json_timing(o, "constraint_solve", result.contact_solve, false);
+  json_timing(o, "surface_update", result.surface_update, false);
   json_timing(o, "restoring", result.restoring, true);
-  o << "  },\n  \"timings_note\": \"per organ step; contact_solve = step() while deforming (constraint solve and "
-       "surface update); restoring = step() while restoring\",\n  \"states_visited\": [";
+  o << "  },\n  \"timings_note\": \"per organ step; collision = contact queries + BVH refit; coupling = implicit "
+       "Newton solves of dynamic instruments; constraint_solve = capacitance solve while deforming; surface_update = "
+       "the rest of the organ step while deforming; restoring = organ step while restoring\",\n  \"events\": [";
+  for (std::size_t i = 0; i < result.event_log.size(); ++i) o << (i ? ", " : "") << json_quote(result.event_log[i]);
+  o << "],\n  \"states_visited\": [";
   for (std::size_t i = 0; i < result.states_visited.size(); ++i) {
     o << (i ? ", " : "") << json_quote(result.states_visited[i]);
   }
@@ -455,7 +481,9 @@ SceneRunResult run_scene(const Scene& scene, const fs::path& out_dir, const RunO
   o << "],\n  \"instruments\": [";
   for (int i = 0; i < tools; ++i) {
     o << (i ? ",\n" : "\n") << "    {\"name\": " << json_quote(result.instruments[static_cast<std::size_t>(i)])
-      << ", \"peak_force\": " << num(result.peak_force[static_cast<std::size_t>(i)]) << "}";
+      << ", \"peak_force\": " << num(result.peak_force[static_cast<std::size_t>(i)])
+      << ", \"final_position\": [" << num(organ.organ_side_position(i).x()) << ", "
+      << num(organ.organ_side_position(i).y()) << ", " << num(organ.organ_side_position(i).z()) << "]}";
   }
   o << "\n  ],\n  \"equilibrium_residual\": " << num(result.equilibrium_residual)
     << ",\n  \"final_max_displacement\": " << num(result.final_max_displacement)
