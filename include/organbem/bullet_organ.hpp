@@ -39,7 +39,8 @@
 /// J = m / h^2 + (1 + tau / h) K, K = -dF_bem/dy (3 by 3, per instrument) obtained from three extra contact solves
 /// with the targets moved by the tool translation (the response is linear in the targets). This is backward Euler in
 /// the translation (unconditionally stable, dissipative) with a physical contact damping; the organ is then advanced
-/// once with the contacts at y and its force is applied unchanged, so the force on the body is exactly minus the
+/// once with the contacts at y and its force is applied unchanged (a body's linear factor, e.g. a probe guided along
+/// one axis, enters g and J as Bullet applies it), so the force on the body is exactly minus the
 /// force the tool exerts on the organ. Rotation is explicit (torque at the predicted pose); cross-coupling between
 /// instruments is ignored in J. Single precision: the position used for the organ is a double shadow of Bullet's
 /// (advanced with the velocity Bullet integrated), resynchronised when Bullet's float position differs from it by

@@ -28,6 +28,9 @@ struct InstrumentSpec {
   ToolShape shape = ToolShape::sphere(0.005);            ///< Shape in the tool frame.
   InstrumentMotion motion = InstrumentMotion::kKinematic;  ///< kinematic or {dynamic: {mass}}.
   double mass = 0.0;                                     ///< kg (dynamic only).
+  Eigen::Vector3d linear_factor = Eigen::Vector3d::Ones();   ///< Dynamic: Bullet's linear factor per world axis (0 locks
+                                                             ///< it: a probe guided along z is [0, 0, 1]).
+  Eigen::Vector3d angular_factor = Eigen::Vector3d::Ones();  ///< Dynamic: Bullet's angular factor (0 = no rotation).
   InstrumentContact contact = InstrumentContact::kFrictionless;  ///< frictionless, stick or grasp.
   std::optional<Region> jaws;                            ///< grasp: what the jaws hold, in the tool frame (m); empty =
                                                          ///< the vertices within the grasp margin of the tool.

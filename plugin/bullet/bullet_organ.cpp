@@ -381,6 +381,7 @@ void BulletOrgan::pre_tick(double h) {
     int t;
     double mass, big_m;
     Eigen::Vector3d x0, v0, b, x1;
+    Eigen::Matrix3d lam;  // Bullet's linear factor: locked axes get no force (b is already factored by Bullet)
   };
   std::vector<Dyn> dyn;
   for (size_t t = 0; t < nt; ++t) {
@@ -413,12 +414,13 @@ void BulletOrgan::pre_tick(double h) {
       }
     }
     d.b = from_bt(in.body->getTotalForce());
+    d.lam = from_bt(in.body->getLinearFactor()).asDiagonal();
     // First guess: the linear model of the last solve (exact at rest), else free flight.
     Eigen::Matrix3d j = d.big_m * Eigen::Matrix3d::Identity();
     Eigen::Vector3d rhs = d.big_m * (d.x0 + h * d.v0) + d.b;
     if (in.have_last) {
-      j += lead * in.last_k;
-      rhs += in.last_force + in.last_k * (in.last_y + (tau / h) * d.x0);
+      j += lead * d.lam * in.last_k;
+      rhs += d.lam * (in.last_force + in.last_k * (in.last_y + (tau / h) * d.x0));
     }
     d.x1 = j.partialPivLu().solve(rhs);
     if (!d.x1.allFinite()) d.x1 = d.x0 + h * d.v0 + d.b / d.big_m;
@@ -482,7 +484,7 @@ void BulletOrgan::pre_tick(double h) {
   bool fresh_k = false;
   if (!dyn.empty()) {
     auto residual = [&](const Dyn& d) -> Eigen::Vector3d {
-      return d.big_m * (d.x1 - d.x0 - h * d.v0) - d.b - f[d.t];
+      return d.big_m * (d.x1 - d.x0 - h * d.v0) - d.b - d.lam * f[d.t];
     };
     auto scale_of = [&](const Dyn& d) {
       return d.b.norm() + f[d.t].norm() + d.big_m * (d.x1 - d.x0 - h * d.v0).norm() + 1e-300;
@@ -549,7 +551,7 @@ void BulletOrgan::pre_tick(double h) {
       fresh_k = true;
       for (Dyn& d : dyn) {
         const Eigen::Vector3d g = residual(d);
-        const Eigen::Matrix3d j = d.big_m * Eigen::Matrix3d::Identity() + lead * k[d.t];
+        const Eigen::Matrix3d j = d.big_m * Eigen::Matrix3d::Identity() + lead * d.lam * k[d.t];
         const Eigen::Vector3d dx = j.partialPivLu().solve(g);
         if (dx.allFinite()) d.x1 -= dx;
       }
@@ -557,7 +559,7 @@ void BulletOrgan::pre_tick(double h) {
         // phi_a along the direction of the step just taken (the bracket direction if the new point loses contact)
         const Dyn& d = dyn[0];
         const Eigen::Vector3d dx = d.x1 - xa;
-        Eigen::Vector3d ga = d.big_m * (xa - d.x0 - h * d.v0) - d.b - f[d.t];
+        Eigen::Vector3d ga = d.big_m * (xa - d.x0 - h * d.v0) - d.b - d.lam * f[d.t];
         phi_a = dx.dot(ga);
       }
     }

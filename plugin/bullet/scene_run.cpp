@@ -245,6 +245,12 @@ SceneRunResult run_scene(const Scene& scene, const fs::path& out_dir, const RunO
     body->setCollisionFlags(body->getCollisionFlags() | btCollisionObject::CF_NO_CONTACT_RESPONSE |
                             (dynamic ? 0 : btCollisionObject::CF_KINEMATIC_OBJECT));
     body->setActivationState(DISABLE_DEACTIVATION);
+    if (dynamic) {
+      body->setLinearFactor(btVector3(btScalar(inst.linear_factor.x()), btScalar(inst.linear_factor.y()),
+                                      btScalar(inst.linear_factor.z())));
+      body->setAngularFactor(btVector3(btScalar(inst.angular_factor.x()), btScalar(inst.angular_factor.y()),
+                                       btScalar(inst.angular_factor.z())));
+    }
     world.addRigidBody(body.get());
     bodies.push_back(std::move(body));
     result.instruments.push_back(inst.name);

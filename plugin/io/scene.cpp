@@ -806,10 +806,20 @@ class Parser {
         } else if (m.IsMap()) {
           const Fields g = fields(m, mp, {"dynamic"});
           const YAML::Node& d = require(g, "dynamic", m, mp).value;
-          const Fields h = fields(d, child_path(mp, "dynamic"), {"mass"});
+          const Fields h = fields(d, child_path(mp, "dynamic"), {"mass", "linear_factor", "angular_factor"});
           inst.motion = InstrumentMotion::kDynamic;
           inst.mass = positive(require(h, "mass", d, child_path(mp, "dynamic")).value,
                                child_path(mp, "dynamic.mass"), " kg");
+          for (const char* key : {"linear_factor", "angular_factor"}) {
+            if (!h.count(key)) continue;
+            const YAML::Node& n = h.at(key).value;
+            const std::string kp = child_path(mp, std::string("dynamic.") + key);
+            const Eigen::Vector3d v = vec3(n, kp);
+            if ((v.array() < 0.0).any() || (v.array() > 1.0).any()) {
+              fail(n.Mark(), kp, "each entry must be in [0, 1] (0 locks the axis, 1 frees it)");
+            }
+            (std::string(key) == "linear_factor" ? inst.linear_factor : inst.angular_factor) = v;
+          }
         } else {
           fail(m.Mark(), mp, "expected `kinematic` or `{dynamic: {mass: KG}}`, got " + describe(m));
         }

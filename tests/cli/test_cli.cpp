@@ -207,17 +207,35 @@ TEST_F(Cli, RunSimulatesAnInstrumentScene) {
   EXPECT_TRUE(contains(out_, "no load cases")) << out_;
 }
 
-TEST_F(Cli, RunRejectsDynamicInstruments) {
+TEST_F(Cli, RunRejectsBadScenesWithTheirLocation) {
   std::string text = kProbeScene;
   text.replace(text.find("motion: kinematic"), 17, "motion: {dynamic: {mass: 0.05}}");
-  write("scene.yaml", text);
+  write("scene.yaml", text);  // a dynamic instrument only takes its start pose from the script
   EXPECT_EQ(run("run scene.yaml --out results"), 1);
-  EXPECT_EQ(err_, "scene.yaml:8:13: instruments[0].motion: dynamic instruments are not supported yet by `organbem run`\n");
+  EXPECT_TRUE(contains(err_, "scene.yaml:12:")) << err_;
+  EXPECT_TRUE(contains(err_, "only the first key may give a pose (its start)\n")) << err_;
   text = kProbeScene;
   text.replace(text.find("dt: 0.002"), 9, "dt: -1");
   write("bad.yaml", text);
   EXPECT_EQ(run("run bad.yaml --out results"), 1);
   EXPECT_EQ(err_, "bad.yaml:15:18: simulation.dt: must be > 0 s, got '-1'\n");
+}
+
+TEST_F(Cli, RunWritesOneFolderPerVariant) {
+  write("scene.yaml", kProbeScene + std::string("variants: [{name: soft, material: {shear_modulus: 5.0e3}}, "
+                                                "{name: stiff, material: {shear_modulus: 2.0e4}}]\n"));
+  ASSERT_EQ(run("run scene.yaml --out results"), 0) << out_ << err_;
+  EXPECT_TRUE(fs::exists(dir_ / "results" / "soft" / "forces.csv"));
+  EXPECT_TRUE(fs::exists(dir_ / "results" / "stiff" / "forces.csv"));
+  EXPECT_TRUE(contains(out_, "variant 'soft': shear modulus 5000 Pa")) << out_;
+  // Same motion, four times the modulus: four times the peak force (linear elasticity, same active set).
+  const auto peak = [&](const std::string& name) {
+    double p = 0;
+    for (const auto& row : organbem::testing_support::csv_rows(organbem::testing_support::read_text(dir_ / "results" / name / "forces.csv")))
+      if (row.size() > 4 && row[0] != "t") p = std::max(p, std::abs(std::stod(row[4])));
+    return p;
+  };
+  EXPECT_NEAR(peak("stiff") / peak("soft"), 4.0, 1e-6);
 }
 
 TEST_F(Cli, RunDefaultsToThePalpationDemo) {
