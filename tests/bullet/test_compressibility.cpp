@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include "../test_support.hpp"
+#include "scene_goldens.hpp"
 
 #include <cmath>
 #include <cstdio>
@@ -47,10 +48,7 @@ TEST(Compressibility, PushBulgesAndPullDrawsInAtNearlyConstantVolume) {
   const Scene scene = load_scene(fs::path(ORGANBEM_SOURCE_DIR) / "scenes" / "compressibility.yaml");
   ASSERT_DOUBLE_EQ(scene.spec.material.poisson_ratio, 0.45);
   const fs::path out = testing_support::golden_scratch("compressibility");
-  RunOptions quiet;
-  quiet.progress = false;
-  quiet.snapshots = false;
-  const SceneRunResult r = run_scene(scene, out, quiet);
+  const SceneRunResult r = testing_support::run_against_golden(scene, out, "compressibility");
   const SurfaceMesh& mesh = scene.spec.mesh;
   const Eigen::Index nv = mesh.vertices.rows();
   const double v0 = volume(mesh.vertices, mesh.triangles), height = 0.04;

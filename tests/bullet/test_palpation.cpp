@@ -2,6 +2,8 @@
 // rest -> deforming -> restoring -> rest, each transition within one step of where the geometry puts it.
 #include <gtest/gtest.h>
 
+#include "scene_goldens.hpp"
+
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -53,10 +55,7 @@ TEST(Palpation, StatesFollowTheProbe) {
   ASSERT_GT(away, first);
   ASSERT_GT(exit, away);
   const fs::path out = fs::temp_directory_path() / ("organbem_palpation_" + std::to_string(::getpid()));
-  RunOptions quiet;
-  quiet.progress = false;
-  quiet.snapshots = false;
-  const SceneRunResult r = run_scene(scene, out, quiet);
+  const SceneRunResult r = testing_support::run_against_golden(scene, out, "kidney_palpation");
   ASSERT_EQ(r.states_visited, (std::vector<std::string>{"rest", "deforming", "restoring", "rest"}));
   ASSERT_EQ(r.events.size(), 3u);
   // Held surface at the end of the hold: max |u| of the forces.csv frame just before the release.

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include "../test_support.hpp"
+#include "scene_goldens.hpp"
 
 #include <cmath>
 #include <cstdio>
@@ -45,16 +46,13 @@ Held held_state(const fs::path& out) {
 TEST(PullPush, SameForceGivesDisplacementInverseToTheShearModulus) {
   const Scene scene = load_scene(fs::path(ORGANBEM_SOURCE_DIR) / "scenes" / "kidney_pull_push.yaml");
   ASSERT_EQ(scene.variants.size(), 2u);
-  RunOptions quiet;
-  quiet.progress = false;
-  quiet.snapshots = false;
   Held h[2];
   double g[2];
   for (std::size_t i = 0; i < 2; ++i) {
     const Scene v = scene_variant(scene, i);
     g[i] = v.spec.material.shear_modulus;
     const fs::path out = testing_support::golden_scratch("pull_push_" + v.variant);
-    const SceneRunResult r = run_scene(v, out, quiet);
+    const SceneRunResult r = testing_support::run_against_golden(v, out, "kidney_pull_push/" + v.variant);
     h[i] = held_state(out);
     std::printf("  %s (G = %g Pa): pull %.5f N -> %.4f mm, push %.5f N -> %.4f mm, equilibrium residual %.2g %%\n",
                 v.variant.c_str(), g[i], h[i].pull_force, 1e3 * h[i].pull_u, h[i].push_force, 1e3 * h[i].push_u,

@@ -16,6 +16,9 @@
 
 #include "organbem/contact_solve.hpp"
 #include "organbem/mesh_generate.hpp"
+#include "organbem/mesh_io.hpp"
+
+#include <filesystem>
 
 namespace organbem {
 namespace {
@@ -199,6 +202,25 @@ TEST(Hertz, RigidSphereOnElasticBlockMatchesHertzForceAndContactRadius) {
     EXPECT_LT(equil, 0.01);
     EXPECT_LT(std::abs(force.x()) + std::abs(force.y()), 1e-3 * force.z());  // symmetric up to the diagonals
   }
+}
+
+}  // namespace
+}  // namespace organbem
+
+namespace organbem {
+namespace {
+
+// scenes/hertz_indentation.yaml runs on exactly this test's mesh, shipped as scenes/meshes/hertz_block.obj (OBJ keeps
+// the vertex order and full precision). Regenerate with ORGANBEM_UPDATE_GOLDENS=1 after changing hertz_mesh().
+TEST(Hertz, ShippedSceneMeshIsTheTestMesh) {
+  const HertzMesh hm = hertz_mesh();
+  const std::filesystem::path file =
+      std::filesystem::path(ORGANBEM_SOURCE_DIR) / "scenes" / "meshes" / "hertz_block.obj";
+  if (std::getenv("ORGANBEM_UPDATE_GOLDENS")) save_mesh(hm.mesh, file);
+  const SurfaceMesh shipped = load_mesh(file);
+  ASSERT_EQ(shipped.vertices.rows(), hm.mesh.vertices.rows());
+  EXPECT_EQ(shipped.triangles, hm.mesh.triangles);
+  EXPECT_LE((shipped.vertices - hm.mesh.vertices).cwiseAbs().maxCoeff(), 1e-15);
 }
 
 }  // namespace
