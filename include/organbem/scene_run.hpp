@@ -19,7 +19,7 @@
 /// - samples.csv: `t,vertex,ux,uy,uz`, the displacement of six loadable vertices (spread over the loadable list) at
 ///   the same frames, for regression traces;
 /// - summary.json: phase timings (median, p99), script events, states visited, transitions, warnings, peak forces, final max
-///   displacement and the determinism hash of the final displacement;
+///   displacement, the determinism hash of the run (every output frame) and the hash of the final displacement;
 /// - snapshot_T.png at the requested output.snapshots times (gnuplot, vertices coloured by |u|), skipped with a
 ///   warning when gnuplot fails.
 #include <cstdint>
@@ -54,7 +54,9 @@ struct SceneRunResult {
   double final_max_displacement = 0.0;          ///< m.
   double equilibrium_residual = 0.0;            ///< Largest |support reaction - sum of tool forces| / |sum of tool
                                                 ///< forces| over the output frames while deforming (-).
-  std::string hash;                             ///< FNV-1a 64 of the final displacement bits (16 hex digits).
+  std::string hash;                             ///< Determinism hash of the run: FNV-1a 64 over the bits of every
+                                                ///< output frame's displacement and tool forces (16 hex digits).
+  std::string final_hash;                       ///< displacement_hash of the final displacement.
   PhaseTiming collision;                        ///< Collider refit + find_contacts (all tools).
   PhaseTiming coupling;                         ///< Implicit coupling of dynamic instruments (Newton contact solves).
   PhaseTiming contact_solve;                    ///< Capacitance constraint solve of the organ step while deforming.

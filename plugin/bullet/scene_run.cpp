@@ -168,17 +168,28 @@ void json_timing(std::ostream& o, const char* name, const PhaseTiming& t, bool l
 
 }  // namespace
 
-std::string displacement_hash(const Vertices& displacement) {
-  std::uint64_t h = 1469598103934665603ull;
-  const auto* c = reinterpret_cast<const unsigned char*>(displacement.data());
-  const std::size_t n = sizeof(double) * static_cast<std::size_t>(displacement.size());
-  for (std::size_t i = 0; i < n; ++i) {
+namespace {
+constexpr std::uint64_t kFnvOffset = 1469598103934665603ull;
+
+void fnv_bytes(std::uint64_t& h, const double* data, std::size_t count) {
+  const auto* c = reinterpret_cast<const unsigned char*>(data);
+  for (std::size_t i = 0; i < sizeof(double) * count; ++i) {
     h ^= c[i];
     h *= 1099511628211ull;
   }
+}
+
+std::string hex16(std::uint64_t h) {
   char buf[17];
   std::snprintf(buf, sizeof(buf), "%016llx", static_cast<unsigned long long>(h));
   return buf;
+}
+}  // namespace
+
+std::string displacement_hash(const Vertices& displacement) {
+  std::uint64_t h = kFnvOffset;
+  fnv_bytes(h, displacement.data(), static_cast<std::size_t>(displacement.size()));
+  return hex16(h);
 }
 
 SceneRunResult run_scene(const Scene& scene, const fs::path& out_dir, const RunOptions& options) {
@@ -310,6 +321,7 @@ SceneRunResult run_scene(const Scene& scene, const fs::path& out_dir, const RunO
   int last_percent = -1;
 
   double now = 0.0;  // exact multiple of sub_dt (no accumulated rounding)
+  std::uint64_t trajectory = kFnvOffset;  // every output frame's displacement and tool forces
   const auto output_frame = [&](long k) {
     const double t = now;
     const double max_u = max_norm(state.displacement);
@@ -336,6 +348,11 @@ SceneRunResult run_scene(const Scene& scene, const fs::path& out_dir, const RunO
       const Eigen::Quaterniond q(pose_from_bullet(organ.body(i)->getWorldTransform()).linear());
       poses << t << ',' << scene.instruments[static_cast<std::size_t>(i)].name << ',' << x.x() << ',' << x.y() << ','
             << x.z() << ',' << q.w() << ',' << q.x() << ',' << q.y() << ',' << q.z() << '\n';
+    }
+    fnv_bytes(trajectory, state.displacement.data(), static_cast<std::size_t>(state.displacement.size()));
+    for (int i = 0; i < tools; ++i) {
+      const Eigen::Vector3d f = organ.force(i);
+      fnv_bytes(trajectory, f.data(), 3);
     }
     for (const int v : sampled) {
       samples << t << ',' << v << ',' << state.displacement(v, 0) << ',' << state.displacement(v, 1) << ','
@@ -443,7 +460,8 @@ SceneRunResult run_scene(const Scene& scene, const fs::path& out_dir, const RunO
 
   result.events = state.events;
   result.final_max_displacement = max_norm(state.displacement);
-  result.hash = displacement_hash(state.displacement);
+  result.hash = hex16(trajectory);
+  result.final_hash = displacement_hash(state.displacement);
   result.collision = timing_of(t_collision);
   result.coupling = timing_of(t_coupling);
   result.contact_solve = timing_of(t_solve);
@@ -493,7 +511,8 @@ SceneRunResult run_scene(const Scene& scene, const fs::path& out_dir, const RunO
   }
   o << "\n  ],\n  \"equilibrium_residual\": " << num(result.equilibrium_residual)
     << ",\n  \"final_max_displacement\": " << num(result.final_max_displacement)
-    << ",\n  \"hash\": " << json_quote(result.hash) << "\n}\n";
+    << ",\n  \"hash\": " << json_quote(result.hash) << ",\n  \"final_hash\": " << json_quote(result.final_hash)
+    << "\n}\n";
   const fs::path summary_path = out_dir / "summary.json";
   std::ofstream s = open_file(summary_path);
   s << o.str();

@@ -35,7 +35,7 @@ inline void expect_matches_golden(const std::filesystem::path& out, const std::s
   std::ifstream hash(golden / "hash.txt");
   std::string expected;
   hash >> expected;
-  std::printf("  golden %s: final-state hash %s%s\n", name.c_str(), r.hash.c_str(),
+  std::printf("  golden %s: run hash %s%s\n", name.c_str(), r.hash.c_str(),
               r.hash == expected ? " (= golden)" : " (golden's differs: other CPU / BLAS; traces agree)");
 }
 

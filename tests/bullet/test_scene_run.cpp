@@ -145,6 +145,12 @@ TEST_F(SceneRun, Deterministic) {
   const SceneRunResult b = run_scene(s, dir_ / "b", options);
   EXPECT_EQ(a.hash, b.hash);
   EXPECT_EQ(read_text(dir_ / "a" / "forces.csv"), read_text(dir_ / "b" / "forces.csv"));
+  // ... and for any assembly thread count (bem.threads).
+  for (const char* threads : {"1", "2"}) {
+    const SceneRunResult c = run_scene(scene(kRunScene + std::string("bem: {threads: ") + threads + "}\n"),
+                                       dir_ / (std::string("t") + threads), options);
+    EXPECT_EQ(c.hash, a.hash) << threads << " threads";
+  }
 }
 
 TEST_F(SceneRun, HashOfTheDeformedState) {
@@ -161,7 +167,16 @@ TEST_F(SceneRun, HashOfTheDeformedState) {
   text.replace(text.find("0.057]"), 6, "0.058]");
   const SceneRunResult b = run_scene(scene(text), dir_ / "b", options);
   EXPECT_NE(a.hash, b.hash);
+  EXPECT_NE(a.final_hash, b.final_hash);
   EXPECT_EQ(displacement_hash(Vertices::Zero(2, 3)), displacement_hash(Vertices::Zero(2, 3)));
+  // Two full runs that differ only in the middle both end at rest (same final state) but not with the same run hash.
+  text.replace(text.find("duration: 0.05"), 14, "duration: 0.3");
+  const SceneRunResult c = run_scene(scene(text), dir_ / "c", options);
+  text.replace(text.find("0.058]"), 6, "0.057]");
+  const SceneRunResult d = run_scene(scene(text), dir_ / "d", options);
+  ASSERT_EQ(c.states_visited.back(), "rest");
+  EXPECT_EQ(c.final_hash, d.final_hash);
+  EXPECT_NE(c.hash, d.hash);
 }
 
 TEST_F(SceneRun, StickContactAndSubsteps) {
