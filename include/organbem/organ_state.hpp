@@ -52,6 +52,8 @@ struct OrganWarnings {
                                    ///< vertex, tool < 0, non-finite target, or zero / non-finite normal (frictionless).
   long nonfinite_solution = 0;     ///< Steps whose contact solution was not finite (the previous BEM part was kept).
   long bad_time_step = 0;          ///< step() calls with dt not finite or <= 0 (the state was left unchanged).
+  long large_displacement = 0;     ///< Steps whose largest displacement exceeded options.large_displacement: linear
+                                   ///< elasticity is far outside its small-strain range there (computed anyway).
 };
 
 /// Wall-clock times of the last step() (s), for run summaries; the physics never reads them.
@@ -67,6 +69,8 @@ struct OrganStateOptions {
   double rest_displacement = 0.0;  ///< Rest when every |u_res| is below it (m); 0 = 1e-4 L (10 um for L = 0.1 m).
   double rest_velocity = 0.0;      ///< ... and every restoring speed is below it (m/s); 0 = 1e-3 L per second.
   int max_contact_iterations = 50;  ///< Active-set iteration cap of solve_contact (>= 1).
+  double large_displacement = 0.0;  ///< Count a warning when some |u| exceeds it (m); 0 = a quarter of the smallest
+                                    ///< extent of the organ's bounding box (its thickness: 25 % strain at least).
 };
 
 /// Per-step state of one organ; make it with make_organ_state, advance it with step.
@@ -104,7 +108,7 @@ struct OrganState {
 };
 
 /// A state at rest for the model; throws Error naming "restoring.*", "organ_state.rest_displacement",
-/// "organ_state.rest_velocity", "organ_state.max_contact_iterations" or "density" on a bad option.
+/// "organ_state.rest_velocity", "organ_state.max_contact_iterations", "organ_state.large_displacement" or "density" on a bad option.
 OrganState make_organ_state(const OrganModel& model, const OrganStateOptions& options = {});
 
 /// Advances the state by dt (s) with the contacts in state.contacts (see the file comment); O(V) without contact, one

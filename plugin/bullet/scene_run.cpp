@@ -500,7 +500,8 @@ SceneRunResult run_scene(const Scene& scene, const fs::path& out_dir, const RunO
   o << (result.events.empty() ? "]" : "\n  ]") << ",\n  \"warnings\": {\"contact_not_converged\": "
     << state.warnings.contact_not_converged << ", \"constraints_dropped\": " << state.warnings.constraints_dropped
     << ", \"nonfinite_solution\": " << state.warnings.nonfinite_solution
-    << ", \"bad_time_step\": " << state.warnings.bad_time_step << "},\n  \"messages\": [";
+    << ", \"bad_time_step\": " << state.warnings.bad_time_step
+    << ", \"large_displacement\": " << state.warnings.large_displacement << "},\n  \"messages\": [";
   for (std::size_t i = 0; i < result.warnings.size(); ++i) o << (i ? ", " : "") << json_quote(result.warnings[i]);
   o << "],\n  \"instruments\": [";
   for (int i = 0; i < tools; ++i) {

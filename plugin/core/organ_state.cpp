@@ -100,6 +100,15 @@ OrganState make_organ_state(const OrganModel& model, const OrganStateOptions& op
   if (options.max_contact_iterations < 1)
     throw Error("organ_state.max_contact_iterations: must be >= 1, got " +
                 std::to_string(options.max_contact_iterations));
+  if (!(options.large_displacement >= 0.0) || !std::isfinite(options.large_displacement))
+    throw Error("organ_state.large_displacement: must be finite and >= 0 m, got " +
+                error_number(options.large_displacement));
+  if (s.options.large_displacement == 0.0) {
+    const SurfaceMesh& mesh = model.spec.mesh;
+    const double thickness =
+        mesh.vertices.rows() ? (mesh.vertices.colwise().maxCoeff() - mesh.vertices.colwise().minCoeff()).minCoeff() : L;
+    s.options.large_displacement = 0.25 * (thickness > 0.0 ? thickness : L);
+  }
   if (s.options.rest_displacement == 0.0) s.options.rest_displacement = 1e-4 * L;
   if (s.options.rest_velocity == 0.0) s.options.rest_velocity = 1e-3 * L;
 
@@ -222,6 +231,8 @@ void step(const OrganModel& model, OrganState& s, double dt) {
       }
     }
   }
+  if (s.phase != OrganPhase::kRest && max_row_norm(s.displacement - s.rest_displacement) > s.options.large_displacement)
+    ++s.warnings.large_displacement;
   s.time = t_new;
   ++s.steps;
   s.last_step_times.constraint_solve = solve_seconds;

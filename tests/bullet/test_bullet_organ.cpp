@@ -297,8 +297,8 @@ TEST(BulletOrgan, RestingDynamicProbeSweep) {
   for (double G : {1e3, 1e4, 1e5, 1e6}) {
     auto model = box_model(G);
     for (double m : {1e-3, 1e-2, 1e-1, 1.0}) {
-      // KNOWN FAILURE, not asserted here (see DISABLED_HeavyProbeOnSoftestOrgan): 1 kg on 1 kPa pushes the four
-      // supporting vertices aside and the probe falls through the coarse top between vertices.
+      // Beyond small strain (see HeavyProbeOnSoftestOrganIsFlaggedBeyondSmallStrain): 1 kg on 1 kPa would sink more
+      // than the block is deep.
       if (G == 1e3 && m == 1.0 && !std::getenv("ORGANBEM_SWEEP_ALL")) continue;
       World w;
       btRigidBody* probe = w.sphere(r, m, {kCell / 2, kCell / 2, cup_height(r)});
@@ -333,8 +333,38 @@ TEST(BulletOrgan, RestingDynamicProbeSweep) {
   EXPECT_EQ(failures, 0);
 }
 
-// The missing corner of the sweep: run with ORGANBEM_SWEEP_ALL=1 (currently fails: the probe falls through).
-TEST(BulletOrgan, DISABLED_HeavyProbeOnSoftestOrgan) { GTEST_SKIP() << "set ORGANBEM_SWEEP_ALL=1 and run the sweep"; }
+// The corner the sweep leaves out: 1 kg on G = 1 kPa has no small-strain equilibrium on this block. The sink is
+// linear in m / G (4.6e-5 m at 1 g, 4.6e-4 m at 10 g, 5.0e-3 m at 100 g on 1 kPa), so 1 kg would need >= 5 cm: the
+// whole 5 cm depth of the block (100 % strain). The probe pushes its four supporting vertices aside and falls through
+// the coarse top. What the product owes then: no NaN, no crash, and a counted warning that the organ was driven
+// beyond the small-strain range (OrganWarnings::large_displacement) long before it lets the probe through.
+TEST(BulletOrgan, HeavyProbeOnSoftestOrganIsFlaggedBeyondSmallStrain) {
+  const double r = 0.03, depth = 0.05;
+  double sink_100g = 0;
+  for (double m : {0.1, 1.0}) {
+    World w;
+    btRigidBody* probe = w.sphere(r, m, {kCell / 2, kCell / 2, cup_height(r)});
+    BulletOrgan organ(&w.world, box_model(1e3));
+    organ.add_instrument(probe);
+    bool finite = true;
+    for (int f = 0; f < 180; ++f) {
+      w.world.stepSimulation(btScalar(1.0 / 60.0), 4, btScalar(1.0 / 240.0));
+      finite = finite && organ.force(0).allFinite() && organ.state().displacement.allFinite() &&
+               v3(probe->getLinearVelocity()).allFinite();
+    }
+    const double sink = cup_height(r) - organ.organ_side_position(0).z();
+    std::printf("  m = %.1f kg on G = 1 kPa: sink %.4g m, large-displacement warnings %ld (threshold %.4g m)\n", m, sink,
+                organ.state().warnings.large_displacement, organ.state().options.large_displacement);
+    EXPECT_TRUE(finite);
+    if (m == 0.1) {
+      sink_100g = sink;
+      EXPECT_EQ(organ.state().warnings.large_displacement, 0);  // 5 mm on a 5 cm block: within small strain
+    } else {
+      EXPECT_GT(organ.state().warnings.large_displacement, 0);
+    }
+  }
+  EXPECT_GE(10.0 * sink_100g, depth);  // the linear equilibrium of 1 kg lies at or below the block's bottom
+}
 
 }  // namespace
 }  // namespace organbem
