@@ -2,7 +2,10 @@
 
 #include <omp.h>
 
+#include <algorithm>
 #include <cstring>
+#include <map>
+#include <utility>
 
 namespace organbem {
 
@@ -75,7 +78,40 @@ AssembledSystem assemble_system(const ScaledGeometry& geo, const BemLayout& layo
 
   const int nv = static_cast<int>(geo.mesh.vertices.rows());
   const double lump_ratio = rules.options.lump_ratio;
+  const double far_ratio = rules.options.far_ratio;
+  const double subdivide_ratio = rules.options.subdivide_ratio;
+  const int max_depth = rules.options.max_depth;
   const KernelPair kernels(rules.poisson_ratio);
+
+  // G slots of the far field: corners whose g block lands in the same place share one. A traction node is a slot;
+  // free corners share a slot when their load columns are the same list. Elements with a pressure column (its value
+  // depends on the element normal) keep the per-element path.
+  const int nodes = static_cast<int>(layout.points.size()) - layout.free_count;
+  std::vector<int> gslot(3 * static_cast<size_t>(nf), -1);
+  std::vector<char> per_element(nf, 0);
+  std::vector<std::vector<std::pair<int, int>>> slot_columns;  // slot - nodes -> (column, kind)
+  {
+    std::map<std::vector<std::pair<int, int>>, int> groups;
+    for (int t = 0; t < nf; ++t)
+      for (int c = 0; c < 3; ++c) {
+        const int node = layout.corner_node[3 * t + c];
+        if (node >= 0) {
+          gslot[3 * t + c] = node;
+          continue;
+        }
+        if (!columns) continue;
+        std::vector<std::pair<int, int>> list;
+        for (int j = columns->offset[3 * t + c]; j < columns->offset[3 * t + c + 1]; ++j) {
+          if (columns->kind[j] > 2) per_element[t] = 1;
+          list.emplace_back(columns->column[j], columns->kind[j]);
+        }
+        if (list.empty()) continue;
+        auto [it, inserted] = groups.try_emplace(list, static_cast<int>(slot_columns.size()));
+        if (inserted) slot_columns.push_back(list);
+        gslot[3 * t + c] = nodes + it->second;
+      }
+  }
+  const int slots = nodes + static_cast<int>(slot_columns.size());
 
 #pragma omp parallel num_threads(thread_count(threads))
   {
@@ -85,6 +121,9 @@ AssembledSystem assemble_system(const ScaledGeometry& geo, const BemLayout& layo
     std::vector<double> ubuf(9 * static_cast<size_t>(nv));
     std::vector<double> nsum(3 * static_cast<size_t>(nv), 0.0);
     std::vector<int> touched;
+    FarMoments far;
+    far.h.resize(12 * static_cast<size_t>(nv));
+    far.g.resize(8 * static_cast<size_t>(slots));
 #pragma omp for schedule(dynamic, 4)
     for (int i = 0; i < npts; ++i) {
       const CollocationPoint& cp = layout.points[i];
@@ -94,6 +133,8 @@ AssembledSystem assemble_system(const ScaledGeometry& geo, const BemLayout& layo
       ElementIntegrals ei;
       Eigen::Vector3d bx;
       touched.clear();
+      std::fill(far.h.begin(), far.h.end(), 0.0);
+      std::fill(far.g.begin(), far.g.end(), 0.0);
       // Adds an H block acting on vertex v's displacement.
       auto add_h = [&](int v, const double* blk, double scale) {
         const int fi = layout.free_index[v];
@@ -146,6 +187,18 @@ AssembledSystem assemble_system(const ScaledGeometry& geo, const BemLayout& layo
           }
           continue;
         }
+        if (!singular && !per_element[t] && !e.far_points.empty()) {
+          // Unsubdivided elements: the same rule and branch as integrate_regular, summed per vertex / slot
+          // (finalised once per row below) instead of per element.
+          const double ratio = (xs - e.centroid).norm() / e.size * (1.0 + 1e-9);
+          const bool far_rule = ratio >= far_ratio;
+          if (far_rule || ratio >= subdivide_ratio || max_depth == 0) {
+            const int v[3] = {tri(t, 0), tri(t, 1), tri(t, 2)};
+            const int sl[3] = {gslot[3 * t], gslot[3 * t + 1], gslot[3 * t + 2]};
+            accumulate_far_points(xs, e, far_rule ? e.far_points : e.near_points, v, sl, far);
+            continue;
+          }
+        }
         if (singular) {
           integrate_singular(xs, bx, e, rules, ei);
         } else {
@@ -156,6 +209,26 @@ AssembledSystem assemble_system(const ScaledGeometry& geo, const BemLayout& layo
         for (int c = 0; c < 3; ++c) {
           add_h(tri(t, c), ei.h[c], 1.0);
           add_g(t, c, ei.g[c], e.n);
+        }
+      }
+      for (int v = 0; v < nv; ++v) {
+        const double* m = &far.h[12 * static_cast<size_t>(v)];
+        if (std::all_of(m, m + 10, [](double x) { return x == 0.0; })) continue;  // no far element here
+        double h[9];
+        finalize_far_h(kernels, m, h);
+        add_h(v, h, 1.0);
+        for (int q = 0; q < 9; ++q) hsum[q] += h[q];
+      }
+      for (int slot = 0; slot < slots; ++slot) {
+        const double* m = &far.g[8 * static_cast<size_t>(slot)];
+        if (m[0] == 0.0) continue;
+        double g[9];
+        finalize_far_g(kernels, m, g);
+        if (slot < nodes) {
+          add_block(sys.at, row, 3 * (layout.free_count + slot), g, -1.0);
+        } else {
+          for (const auto& [col, kind] : slot_columns[slot - nodes])
+            for (int l = 0; l < 3; ++l) sys.bt(col, row + l) += g[3 * l + kind];
         }
       }
       for (const int v : touched) {

@@ -77,12 +77,14 @@ using KernelConstants = KernelPair;  // the point kernels' constants serve the e
 //   g_c = cu sum wN_c / r ((3-4nu) I + rr),
 //   h_c = cp sum wNh_c / r^2 [drdn ((1-2nu) I + 3 rr) - (1-2nu)(r^ n^T - n r^T)],
 // so 17 scalar moments per corner suffice; `wnh` differs from the points' wn by the singular shift N_c(x).
-// Compiled twice (AVX2 + FMA and baseline x86-64) and picked at load time by the CPU (GCC function multiversioning):
-// the same binary runs everywhere; the choice changes only rounding, never the quadrature.
-__attribute__((target_clones("arch=haswell", "default")))
-void accumulate_points_impl(bool with_h, const KernelConstants& kc, const double* xp, const double* np,
-                            const QuadPoint* pts, const double (*wnh)[4], int count, ElementIntegrals& out) {
-  const bool WithH = with_h;
+// Compiled twice (AVX2 + FMA and baseline x86-64) and picked once by the CPU's features (cpuid): the same binary
+// runs everywhere; the choice changes only rounding, never the quadrature. (GCC's target_clones("arch=haswell") is
+// not used: it dispatches on the CPU *model*, so AMD CPUs with AVX2 got the baseline clone.)
+template <bool WithH>
+inline __attribute__((always_inline)) void accumulate_points_body(const KernelConstants& kc, const double* xp,
+                                                                   const double* np, const QuadPoint* pts,
+                                                                   const double (*wnh)[4], int count,
+                                                                   ElementIntegrals& out) {
   // Moment layout: [0, 8) displacement-kernel moments (7 used), [8, 20) traction-kernel moments (10 used); the
   // per-corner accumulation runs over contiguous j so that it vectorises.
   alignas(32) double acc[3][20] = {};
@@ -143,10 +145,40 @@ void accumulate_points_impl(bool with_h, const KernelConstants& kc, const double
   }
 }
 
+using AccumulateFn = void (*)(bool, const KernelConstants&, const double*, const double*, const QuadPoint*,
+                              const double (*)[4], int, ElementIntegrals&);
+
+__attribute__((target("avx2,fma"))) void accumulate_points_avx2(bool with_h, const KernelConstants& kc,
+                                                                 const double* xp, const double* np,
+                                                                 const QuadPoint* pts, const double (*wnh)[4],
+                                                                 int count, ElementIntegrals& out) {
+  if (with_h) {
+    accumulate_points_body<true>(kc, xp, np, pts, wnh, count, out);
+  } else {
+    accumulate_points_body<false>(kc, xp, np, pts, wnh, count, out);
+  }
+}
+
+void accumulate_points_baseline(bool with_h, const KernelConstants& kc, const double* xp, const double* np,
+                                const QuadPoint* pts, const double (*wnh)[4], int count, ElementIntegrals& out) {
+  if (with_h) {
+    accumulate_points_body<true>(kc, xp, np, pts, wnh, count, out);
+  } else {
+    accumulate_points_body<false>(kc, xp, np, pts, wnh, count, out);
+  }
+}
+
+AccumulateFn pick_accumulate() {
+  __builtin_cpu_init();
+  return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma") ? &accumulate_points_avx2
+                                                                          : &accumulate_points_baseline;
+}
+
 template <bool WithH>
 inline void accumulate_points(const KernelConstants& kc, const Eigen::Vector3d& x, const Eigen::Vector3d& n,
                               const QuadPoint* pts, const double (*wnh)[4], int count, ElementIntegrals& out) {
-  accumulate_points_impl(WithH, kc, x.data(), n.data(), pts, wnh, count, out);
+  static const AccumulateFn fn = pick_accumulate();
+  fn(WithH, kc, x.data(), n.data(), pts, wnh, count, out);
 }
 
 // Applies `rule` on the sub-triangle with parent barycentric corners B0, B1, B2 (physical area `area`);
@@ -213,7 +245,77 @@ void adaptive(const KernelConstants& kc, const Eigen::Vector3d& x, const Element
 
 const Eigen::Vector3d kE0(1, 0, 0), kE1(0, 1, 0), kE2(0, 0, 1);
 
+// Per point: g moments (ir, ir r r^T: 7 + pad) and h moments (b = r.n / r^2, b r r^T, (r x n) / r^2: 10 + 2 pad),
+// each added to the corner's vertex (h) and G slot (g) with the corner's weight.
+inline __attribute__((always_inline)) void far_body(const double* xp, const ElementGeometry& e,
+                                                    const std::vector<QuadPoint>& pts, const int v[3],
+                                                    const int slot[3], double* acc_h, double* acc_g) {
+  const double x0 = xp[0], x1 = xp[1], x2 = xp[2];
+  const double n0 = e.n[0], n1 = e.n[1], n2 = e.n[2];
+  for (const QuadPoint& p : pts) {
+    const double dx = p.y[0] - x0, dy = p.y[1] - x1, dz = p.y[2] - x2;
+    const double ir = 1.0 / std::sqrt(dx * dx + dy * dy + dz * dz);
+    const double r0 = dx * ir, r1 = dy * ir, r2 = dz * ir;
+    const double ir2 = ir * ir;
+    const double b = ir2 * (r0 * n0 + r1 * n1 + r2 * n2);
+    alignas(32) const double sg[8] = {ir, ir * r0 * r0, ir * r1 * r1, ir * r2 * r2,
+                                      ir * r0 * r1, ir * r0 * r2, ir * r1 * r2, 0.0};
+    alignas(32) const double sh[12] = {b,          b * r0 * r0, b * r1 * r1, b * r2 * r2, b * r0 * r1, b * r0 * r2,
+                                       b * r1 * r2, ir2 * (r1 * n2 - r2 * n1), ir2 * (r2 * n0 - r0 * n2),
+                                       ir2 * (r0 * n1 - r1 * n0), 0.0, 0.0};
+    for (int c = 0; c < 3; ++c) {
+      const double w = p.wn[c];
+      double* hv = acc_h + 12 * static_cast<std::size_t>(v[c]);
+      for (int j = 0; j < 12; ++j) hv[j] += sh[j] * w;
+      if (slot[c] >= 0) {
+        double* gv = acc_g + 8 * static_cast<std::size_t>(slot[c]);
+        for (int j = 0; j < 8; ++j) gv[j] += sg[j] * w;
+      }
+    }
+  }
+}
+
+using FarFn = void (*)(const double*, const ElementGeometry&, const std::vector<QuadPoint>&, const int*, const int*,
+                       double*, double*);
+
+__attribute__((target("avx2,fma"))) void far_avx2(const double* xp, const ElementGeometry& e,
+                                                   const std::vector<QuadPoint>& pts, const int* v, const int* slot,
+                                                   double* acc_h, double* acc_g) {
+  far_body(xp, e, pts, v, slot, acc_h, acc_g);
+}
+
+void far_baseline(const double* xp, const ElementGeometry& e, const std::vector<QuadPoint>& pts, const int* v,
+                  const int* slot, double* acc_h, double* acc_g) {
+  far_body(xp, e, pts, v, slot, acc_h, acc_g);
+}
+
+FarFn pick_far() {
+  __builtin_cpu_init();
+  return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma") ? &far_avx2 : &far_baseline;
+}
+
+constexpr int kSymmetric[9] = {0, 3, 4, 3, 1, 5, 4, 5, 2};
+
 }  // namespace
+
+void accumulate_far_points(const Eigen::Vector3d& x, const ElementGeometry& e, const std::vector<QuadPoint>& pts,
+                           const int v[3], const int s[3], FarMoments& m) {
+  static const FarFn fn = pick_far();
+  fn(x.data(), e, pts, v, s, m.h.data(), m.g.data());
+}
+
+void finalize_far_h(const KernelPair& kc, const double* m, double h[9]) {
+  // Antisymmetric part: sum w (r_l n_k - r_k n_l) / r^2 = eps_lkm C_m with C = m[7..9] = sum w (r x n) / r^2.
+  const double anti[9] = {0.0, m[9], -m[8], -m[9], 0.0, m[7], m[8], -m[7], 0.0};
+  for (int l = 0; l < 3; ++l)
+    for (int k = 0; k < 3; ++k)
+      h[3 * l + k] = kc.cp * ((l == k ? kc.a * m[0] : 0.0) + 3.0 * m[1 + kSymmetric[3 * l + k]] - kc.a * anti[3 * l + k]);
+}
+
+void finalize_far_g(const KernelPair& kc, const double* m, double g[9]) {
+  for (int l = 0; l < 3; ++l)
+    for (int k = 0; k < 3; ++k) g[3 * l + k] = kc.cu * ((l == k ? kc.b * m[0] : 0.0) + m[1 + kSymmetric[3 * l + k]]);
+}
 
 void integrate_regular(const Eigen::Vector3d& x, const ElementGeometry& e, const IntegrationRules& rules,
                        ElementIntegrals& out) {

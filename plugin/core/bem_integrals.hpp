@@ -66,6 +66,26 @@ void prepare_element(ElementGeometry& e, const IntegrationRules& rules);
 void integrate_regular(const Eigen::Vector3d& x, const ElementGeometry& e, const IntegrationRules& rules,
                        ElementIntegrals& out);
 
+/// Far-field moments of one collocation point, summed per destination instead of per element: the element integrals
+/// are linear in the quadrature weights, so the far elements around a vertex can share one finalisation and one
+/// scatter. h: 12 moments per vertex, g: 8 per G slot (a traction node or a group of load columns); see
+/// accumulate_far_points and finalize_far_h / finalize_far_g.
+struct FarMoments {
+  std::vector<double> h;  ///< 12 #V.
+  std::vector<double> g;  ///< 8 #slots.
+};
+
+/// Adds the points `pts` (e.far_points or e.near_points) of element e (corner vertices v, G slots s; -1 = none) seen
+/// from x to the moments.
+void accumulate_far_points(const Eigen::Vector3d& x, const ElementGeometry& e, const std::vector<QuadPoint>& pts,
+                           const int v[3], const int s[3], FarMoments& m);
+
+/// The 3x3 h block (row-major) of one vertex's accumulated moments.
+void finalize_far_h(const KernelPair& kc, const double* moments, double h[9]);
+
+/// The 3x3 g block (row-major) of one slot's accumulated moments.
+void finalize_far_g(const KernelPair& kc, const double* moments, double g[9]);
+
 /// Integrals for x on the element (barycentric bx): h[k] holds the regularised integral of p* (N_k - N_k(x)).
 void integrate_singular(const Eigen::Vector3d& x, const Eigen::Vector3d& bx, const ElementGeometry& e,
                         const IntegrationRules& rules, ElementIntegrals& out);
