@@ -36,6 +36,8 @@ target_include_directories(organbem PUBLIC
 target_link_libraries(organbem PUBLIC Eigen3::Eigen
   PRIVATE OpenMP::OpenMP_CXX ${OpenBLAS_LIBRARIES} assimp::assimp yaml-cpp)
 target_compile_options(organbem PRIVATE -Wall -Wextra)
+# The quadrature kernels never read errno: without it sqrt is one instruction (no library call / branch per point).
+set_source_files_properties(${PROJECT_SOURCE_DIR}/plugin/core/bem_integrals.cpp PROPERTIES COMPILE_OPTIONS -fno-math-errno)
 # --- contact: FCL / libccd (candidate triangles, tool shapes); private to the library -----------------------
 file(GLOB ORGANBEM_CONTACT_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/plugin/contact/*.cpp)
 if(ORGANBEM_CONTACT_SOURCES)

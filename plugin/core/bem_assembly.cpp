@@ -112,6 +112,13 @@ AssembledSystem assemble_system(const ScaledGeometry& geo, const BemLayout& layo
       }
   }
   const int slots = nodes + static_cast<int>(slot_columns.size());
+  std::vector<double> far2(nf), near2(nf);
+  for (int t = 0; t < nf; ++t) {
+    const double s_far = far_ratio * geo.elements[t].size / (1.0 + 1e-9);
+    const double s_near = subdivide_ratio * geo.elements[t].size / (1.0 + 1e-9);
+    far2[t] = s_far * s_far;
+    near2[t] = s_near * s_near;
+  }
 
 #pragma omp parallel num_threads(thread_count(threads))
   {
@@ -190,9 +197,10 @@ AssembledSystem assemble_system(const ScaledGeometry& geo, const BemLayout& layo
         if (!singular && !per_element[t] && !e.far_points.empty()) {
           // Unsubdivided elements: the same rule and branch as integrate_regular, summed per vertex / slot
           // (finalised once per row below) instead of per element.
-          const double ratio = (xs - e.centroid).norm() / e.size * (1.0 + 1e-9);
-          const bool far_rule = ratio >= far_ratio;
-          if (far_rule || ratio >= subdivide_ratio || max_depth == 0) {
+          // ratio = |x - c| / size (1 + 1e-9) >= threshold, squared (thresholds precomputed per element).
+          const double d2 = (xs - e.centroid).squaredNorm();
+          const bool far_rule = d2 >= far2[t];
+          if (far_rule || d2 >= near2[t] || max_depth == 0) {
             const int v[3] = {tri(t, 0), tri(t, 1), tri(t, 2)};
             const int sl[3] = {gslot[3 * t], gslot[3 * t + 1], gslot[3 * t + 2]};
             accumulate_far_points(xs, e, far_rule ? e.far_points : e.near_points, v, sl, far);
@@ -213,7 +221,7 @@ AssembledSystem assemble_system(const ScaledGeometry& geo, const BemLayout& layo
       }
       for (int v = 0; v < nv; ++v) {
         const double* m = &far.h[12 * static_cast<size_t>(v)];
-        if (std::all_of(m, m + 10, [](double x) { return x == 0.0; })) continue;  // no far element here
+        if (std::all_of(m, m + 12, [](double x) { return x == 0.0; })) continue;  // no far element here
         double h[9];
         finalize_far_h(kernels, m, h);
         add_h(v, h, 1.0);

@@ -246,31 +246,67 @@ void adaptive(const KernelConstants& kc, const Eigen::Vector3d& x, const Element
 const Eigen::Vector3d kE0(1, 0, 0), kE1(0, 1, 0), kE2(0, 0, 1);
 
 // Per point: g moments (ir, ir r r^T: 7 + pad) and h moments (b = r.n / r^2, b r r^T, (r x n) / r^2: 10 + 2 pad),
-// each added to the corner's vertex (h) and G slot (g) with the corner's weight.
+// each added to the corner's vertex (h) and G slot (g) with the corner's weight. Written with 4-lane vectors (GCC
+// vector extensions: one AVX2 FMA per lane group in the AVX2 build, two SSE2 operations in the baseline one).
+typedef double Lane4 __attribute__((vector_size(32), aligned(8), may_alias));
+
 inline __attribute__((always_inline)) void far_body(const double* xp, const ElementGeometry& e,
                                                     const std::vector<QuadPoint>& pts, const int v[3],
-                                                    const int slot[3], double* acc_h, double* acc_g) {
+                                                    const int slot[3], double* __restrict acc_h,
+                                                    double* __restrict acc_g) {
   const double x0 = xp[0], x1 = xp[1], x2 = xp[2];
   const double n0 = e.n[0], n1 = e.n[1], n2 = e.n[2];
-  for (const QuadPoint& p : pts) {
-    const double dx = p.y[0] - x0, dy = p.y[1] - x1, dz = p.y[2] - x2;
-    const double ir = 1.0 / std::sqrt(dx * dx + dy * dy + dz * dz);
-    const double r0 = dx * ir, r1 = dy * ir, r2 = dz * ir;
-    const double ir2 = ir * ir;
-    const double b = ir2 * (r0 * n0 + r1 * n1 + r2 * n2);
-    alignas(32) const double sg[8] = {ir, ir * r0 * r0, ir * r1 * r1, ir * r2 * r2,
-                                      ir * r0 * r1, ir * r0 * r2, ir * r1 * r2, 0.0};
-    alignas(32) const double sh[12] = {b,          b * r0 * r0, b * r1 * r1, b * r2 * r2, b * r0 * r1, b * r0 * r2,
-                                       b * r1 * r2, ir2 * (r1 * n2 - r2 * n1), ir2 * (r2 * n0 - r0 * n2),
-                                       ir2 * (r0 * n1 - r1 * n0), 0.0, 0.0};
-    for (int c = 0; c < 3; ++c) {
-      const double w = p.wn[c];
-      double* hv = acc_h + 12 * static_cast<std::size_t>(v[c]);
-      for (int j = 0; j < 12; ++j) hv[j] += sh[j] * w;
-      if (slot[c] >= 0) {
-        double* gv = acc_g + 8 * static_cast<std::size_t>(slot[c]);
-        for (int j = 0; j < 8; ++j) gv[j] += sg[j] * w;
-      }
+  // Sums over this element's points stay in registers (15 four-lane accumulators, named so that none lives in
+  // memory); the vertex / slot rows are touched once per element. Points go in groups of four so that the square
+  // roots and divisions are vector operations.
+  Lane4 a00 = {}, a01 = {}, a02 = {}, a10 = {}, a11 = {}, a12 = {}, a20 = {}, a21 = {}, a22 = {};
+  Lane4 b00 = {}, b01 = {}, b10 = {}, b11 = {}, b20 = {}, b21 = {};
+  const std::size_t np = pts.size();
+  for (std::size_t start = 0; start < np; start += 4) {
+    const std::size_t count = std::min<std::size_t>(4, np - start);
+    Lane4 dx = {}, dy = {}, dz = {}, w0 = {}, w1 = {}, w2 = {};
+    for (std::size_t i = 0; i < count; ++i) {
+      const QuadPoint& p = pts[start + i];
+      dx[i] = p.y[0] - x0;
+      dy[i] = p.y[1] - x1;
+      dz[i] = p.y[2] - x2;
+      w0[i] = p.wn[0];
+      w1[i] = p.wn[1];
+      w2[i] = p.wn[2];
+    }
+    for (std::size_t i = count; i < 4; ++i) dx[i] = 1.0;  // padding lanes: r = 1, zero weights
+    const Lane4 r2 = dx * dx + dy * dy + dz * dz;
+    Lane4 root;
+    for (int i = 0; i < 4; ++i) root[i] = std::sqrt(r2[i]);
+    const Lane4 ir = 1.0 / root;
+    const Lane4 r0 = dx * ir, r1 = dy * ir, r2u = dz * ir;
+    const Lane4 ir2 = ir * ir;
+    const Lane4 bn = ir2 * (r0 * n0 + r1 * n1 + r2u * n2);
+    const Lane4 c0 = ir2 * (r1 * n2 - r2u * n1), c1 = ir2 * (r2u * n0 - r0 * n2), c2 = ir2 * (r0 * n1 - r1 * n0);
+    for (std::size_t i = 0; i < count; ++i) {
+      const double q0 = r0[i], q1 = r1[i], q2 = r2u[i], iri = ir[i], bi = bn[i];
+      const Lane4 rr0 = {1.0, q0 * q0, q1 * q1, q2 * q2};
+      const Lane4 rr1 = {q0 * q1, q0 * q2, q1 * q2, 0.0};
+      const Lane4 g0 = iri * rr0, g1 = iri * rr1;
+      const Lane4 h0 = bi * rr0, h1 = bi * rr1;
+      const Lane4 h2 = {c0[i], c1[i], c2[i], 0.0};
+      const double u0 = w0[i], u1 = w1[i], u2 = w2[i];
+      a00 += h0 * u0, a01 += h1 * u0, a02 += h2 * u0, b00 += g0 * u0, b01 += g1 * u0;
+      a10 += h0 * u1, a11 += h1 * u1, a12 += h2 * u1, b10 += g0 * u1, b11 += g1 * u1;
+      a20 += h0 * u2, a21 += h1 * u2, a22 += h2 * u2, b20 += g0 * u2, b21 += g1 * u2;
+    }
+  }
+  const Lane4 ha[3][3] = {{a00, a01, a02}, {a10, a11, a12}, {a20, a21, a22}};
+  const Lane4 ga[3][2] = {{b00, b01}, {b10, b11}, {b20, b21}};
+  for (int c = 0; c < 3; ++c) {
+    Lane4* h = reinterpret_cast<Lane4*>(acc_h + 12 * static_cast<std::size_t>(v[c]));
+    h[0] += ha[c][0];
+    h[1] += ha[c][1];
+    h[2] += ha[c][2];
+    if (slot[c] >= 0) {
+      Lane4* g = reinterpret_cast<Lane4*>(acc_g + 8 * static_cast<std::size_t>(slot[c]));
+      g[0] += ga[c][0];
+      g[1] += ga[c][1];
     }
   }
 }
@@ -305,8 +341,9 @@ void accumulate_far_points(const Eigen::Vector3d& x, const ElementGeometry& e, c
 }
 
 void finalize_far_h(const KernelPair& kc, const double* m, double h[9]) {
-  // Antisymmetric part: sum w (r_l n_k - r_k n_l) / r^2 = eps_lkm C_m with C = m[7..9] = sum w (r x n) / r^2.
-  const double anti[9] = {0.0, m[9], -m[8], -m[9], 0.0, m[7], m[8], -m[7], 0.0};
+  // Layout: m[0] b, m[1..6] b r r^T (xx, yy, zz, xy, xz, yz), m[7] pad, m[8..10] C = sum w (r x n) / r^2, m[11] pad.
+  // Antisymmetric part: sum w (r_l n_k - r_k n_l) / r^2 = eps_lkm C_m.
+  const double anti[9] = {0.0, m[10], -m[9], -m[10], 0.0, m[8], m[9], -m[8], 0.0};
   for (int l = 0; l < 3; ++l)
     for (int k = 0; k < 3; ++k)
       h[3 * l + k] = kc.cp * ((l == k ? kc.a * m[0] : 0.0) + 3.0 * m[1 + kSymmetric[3 * l + k]] - kc.a * anti[3 * l + k]);

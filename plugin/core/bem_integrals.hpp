@@ -68,7 +68,7 @@ void integrate_regular(const Eigen::Vector3d& x, const ElementGeometry& e, const
 
 /// Far-field moments of one collocation point, summed per destination instead of per element: the element integrals
 /// are linear in the quadrature weights, so the far elements around a vertex can share one finalisation and one
-/// scatter. h: 12 moments per vertex, g: 8 per G slot (a traction node or a group of load columns); see
+/// scatter. h: 12 moments per vertex (b, b r r^T, pad, (r x n) / r^2, pad), g: 8 per G slot (1/r, r r^T / r, pad) (a traction node or a group of load columns); see
 /// accumulate_far_points and finalize_far_h / finalize_far_g.
 struct FarMoments {
   std::vector<double> h;  ///< 12 #V.
