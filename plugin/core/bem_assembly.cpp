@@ -195,17 +195,19 @@ AssembledSystem assemble_system(const ScaledGeometry& geo, const BemLayout& layo
           continue;
         }
         if (!singular && !per_element[t] && !e.far_points.empty()) {
-          // Unsubdivided elements: the same rule and branch as integrate_regular, summed per vertex / slot
+          // Regular elements: the same rules and subdivision as integrate_regular, summed per vertex / slot
           // (finalised once per row below) instead of per element.
           // ratio = |x - c| / size (1 + 1e-9) >= threshold, squared (thresholds precomputed per element).
           const double d2 = (xs - e.centroid).squaredNorm();
           const bool far_rule = d2 >= far2[t];
+          const int v[3] = {tri(t, 0), tri(t, 1), tri(t, 2)};
+          const int sl[3] = {gslot[3 * t], gslot[3 * t + 1], gslot[3 * t + 2]};
           if (far_rule || d2 >= near2[t] || max_depth == 0) {
-            const int v[3] = {tri(t, 0), tri(t, 1), tri(t, 2)};
-            const int sl[3] = {gslot[3 * t], gslot[3 * t + 1], gslot[3 * t + 2]};
             accumulate_far_points(xs, e, far_rule ? e.far_points : e.near_points, v, sl, far);
-            continue;
+          } else {
+            accumulate_subdivided_points(xs, e, rules, v, sl, far);
           }
+          continue;
         }
         if (singular) {
           integrate_singular(xs, bx, e, rules, ei);

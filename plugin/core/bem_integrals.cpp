@@ -251,7 +251,7 @@ const Eigen::Vector3d kE0(1, 0, 0), kE1(0, 1, 0), kE2(0, 0, 1);
 typedef double Lane4 __attribute__((vector_size(32), aligned(8), may_alias));
 
 inline __attribute__((always_inline)) void far_body(const double* xp, const ElementGeometry& e,
-                                                    const std::vector<QuadPoint>& pts, const int v[3],
+                                                    const QuadPoint* pts, std::size_t np, const int v[3],
                                                     const int slot[3], double* __restrict acc_h,
                                                     double* __restrict acc_g) {
   const double x0 = xp[0], x1 = xp[1], x2 = xp[2];
@@ -261,7 +261,6 @@ inline __attribute__((always_inline)) void far_body(const double* xp, const Elem
   // roots and divisions are vector operations.
   Lane4 a00 = {}, a01 = {}, a02 = {}, a10 = {}, a11 = {}, a12 = {}, a20 = {}, a21 = {}, a22 = {};
   Lane4 b00 = {}, b01 = {}, b10 = {}, b11 = {}, b20 = {}, b21 = {};
-  const std::size_t np = pts.size();
   for (std::size_t start = 0; start < np; start += 4) {
     const std::size_t count = std::min<std::size_t>(4, np - start);
     Lane4 dx = {}, dy = {}, dz = {}, w0 = {}, w1 = {}, w2 = {};
@@ -311,23 +310,63 @@ inline __attribute__((always_inline)) void far_body(const double* xp, const Elem
   }
 }
 
-using FarFn = void (*)(const double*, const ElementGeometry&, const std::vector<QuadPoint>&, const int*, const int*,
+using FarFn = void (*)(const double*, const ElementGeometry&, const QuadPoint*, std::size_t, const int*, const int*,
                        double*, double*);
 
-__attribute__((target("avx2,fma"))) void far_avx2(const double* xp, const ElementGeometry& e,
-                                                   const std::vector<QuadPoint>& pts, const int* v, const int* slot,
-                                                   double* acc_h, double* acc_g) {
-  far_body(xp, e, pts, v, slot, acc_h, acc_g);
+__attribute__((target("avx2,fma"))) void far_avx2(const double* xp, const ElementGeometry& e, const QuadPoint* pts,
+                                                   std::size_t np, const int* v, const int* slot, double* acc_h,
+                                                   double* acc_g) {
+  far_body(xp, e, pts, np, v, slot, acc_h, acc_g);
 }
 
-void far_baseline(const double* xp, const ElementGeometry& e, const std::vector<QuadPoint>& pts, const int* v,
+void far_baseline(const double* xp, const ElementGeometry& e, const QuadPoint* pts, std::size_t np, const int* v,
                   const int* slot, double* acc_h, double* acc_g) {
-  far_body(xp, e, pts, v, slot, acc_h, acc_g);
+  far_body(xp, e, pts, np, v, slot, acc_h, acc_g);
 }
 
 FarFn pick_far() {
   __builtin_cpu_init();
   return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma") ? &far_avx2 : &far_baseline;
+}
+
+const FarFn kFar = pick_far();
+
+// The adaptive recursion of `adaptive`, with the leaves' points summed into the moments instead of per element.
+void adaptive_far(const Eigen::Vector3d& x, const ElementGeometry& e, const IntegrationRules& rules,
+                  const Eigen::Vector3d& B0, const Eigen::Vector3d& B1, const Eigen::Vector3d& B2, double area,
+                  int depth, const int v[3], const int s[3], FarMoments& m) {
+  const QuadratureOptions& o = rules.options;
+  const Eigen::Vector3d q0 = B0[0] * e.p[0] + B0[1] * e.p[1] + B0[2] * e.p[2];
+  const Eigen::Vector3d q1 = B1[0] * e.p[0] + B1[1] * e.p[1] + B1[2] * e.p[2];
+  const Eigen::Vector3d q2 = B2[0] * e.p[0] + B2[1] * e.p[1] + B2[2] * e.p[2];
+  const double size = std::max({(q1 - q0).norm(), (q2 - q1).norm(), (q0 - q2).norm()});
+  const double ratio = (x - (q0 + q1 + q2) / 3.0).norm() / size * (1.0 + 1e-9);
+  if (ratio < o.subdivide_ratio && depth < o.max_depth) {
+    const Eigen::Vector3d m01 = 0.5 * (B0 + B1), m12 = 0.5 * (B1 + B2), m20 = 0.5 * (B2 + B0);
+    const double a4 = 0.25 * area;
+    adaptive_far(x, e, rules, B0, m01, m20, a4, depth + 1, v, s, m);
+    adaptive_far(x, e, rules, m01, B1, m12, a4, depth + 1, v, s, m);
+    adaptive_far(x, e, rules, m20, m12, B2, a4, depth + 1, v, s, m);
+    adaptive_far(x, e, rules, m01, m12, m20, a4, depth + 1, v, s, m);
+    return;
+  }
+  const TriangleRule& rule = ratio >= o.far_ratio ? rules.far_rule : rules.near_rule;
+  constexpr int kChunk = 64;
+  QuadPoint pts[kChunk];
+  const double scale = 2.0 * area;
+  const int total = static_cast<int>(rule.points.size());
+  for (int start = 0; start < total; start += kChunk) {
+    const int count = std::min(kChunk, total - start);
+    for (int i = 0; i < count; ++i) {
+      const int q = start + i;
+      const double l1 = rule.points[q][0], l2 = rule.points[q][1], l0 = 1.0 - l1 - l2;
+      const Eigen::Vector3d beta = l0 * B0 + l1 * B1 + l2 * B2;
+      const Eigen::Vector3d y = beta[0] * e.p[0] + beta[1] * e.p[1] + beta[2] * e.p[2];
+      const double w = rule.weights[q] * scale;
+      pts[i] = {{y[0], y[1], y[2]}, {w * beta[0], w * beta[1], w * beta[2], 0.0}};
+    }
+    kFar(x.data(), e, pts, static_cast<std::size_t>(count), v, s, m.h.data(), m.g.data());
+  }
 }
 
 constexpr int kSymmetric[9] = {0, 3, 4, 3, 1, 5, 4, 5, 2};
@@ -336,8 +375,12 @@ constexpr int kSymmetric[9] = {0, 3, 4, 3, 1, 5, 4, 5, 2};
 
 void accumulate_far_points(const Eigen::Vector3d& x, const ElementGeometry& e, const std::vector<QuadPoint>& pts,
                            const int v[3], const int s[3], FarMoments& m) {
-  static const FarFn fn = pick_far();
-  fn(x.data(), e, pts, v, s, m.h.data(), m.g.data());
+  kFar(x.data(), e, pts.data(), pts.size(), v, s, m.h.data(), m.g.data());
+}
+
+void accumulate_subdivided_points(const Eigen::Vector3d& x, const ElementGeometry& e, const IntegrationRules& rules,
+                                  const int v[3], const int s[3], FarMoments& m) {
+  adaptive_far(x, e, rules, kE0, kE1, kE2, e.area, 0, v, s, m);
 }
 
 void finalize_far_h(const KernelPair& kc, const double* m, double h[9]) {

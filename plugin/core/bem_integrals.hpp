@@ -80,6 +80,11 @@ struct FarMoments {
 void accumulate_far_points(const Eigen::Vector3d& x, const ElementGeometry& e, const std::vector<QuadPoint>& pts,
                            const int v[3], const int s[3], FarMoments& m);
 
+/// Adds the adaptively subdivided element e (x near it, not on it) to the moments: the subdivision of
+/// integrate_regular, with the leaves summed per vertex / slot.
+void accumulate_subdivided_points(const Eigen::Vector3d& x, const ElementGeometry& e, const IntegrationRules& rules,
+                                  const int v[3], const int s[3], FarMoments& m);
+
 /// The 3x3 h block (row-major) of one vertex's accumulated moments.
 void finalize_far_h(const KernelPair& kc, const double* moments, double h[9]);
 
