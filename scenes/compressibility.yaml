@@ -18,10 +18,10 @@ instruments:
       - {t: 0.0, position: [0, 0, 0.0455]}        # 0.5 mm above the top
       - {t: 0.2, position: [0, 0, 0.043]}         # push: 2 mm into the block
       - {t: 0.3, position: [0, 0, 0.043]}         # hold
-      - {t: 0.45, position: [0, 0, 0.045]}        # back at the rest surface
-      - {t: 0.5, position: [0, 0, 0.045], event: grasp}
-      - {t: 0.7, position: [0, 0, 0.047]}         # pull: 2 mm up
-      - {t: 0.8, position: [0, 0, 0.047]}         # hold
+      - {t: 0.45, position: [0, 0, 0.0451]}       # back, 0.1 mm above the rest surface (no touching tie)
+      - {t: 0.5, position: [0, 0, 0.0451], event: grasp}   # the top is 0.1 mm below the plate: inside the jaws
+      - {t: 0.7, position: [0, 0, 0.0471]}        # pull: 2 mm up
+      - {t: 0.8, position: [0, 0, 0.0471]}        # hold
       - {t: 0.85, event: release}
 restoring: {frequency_hz: 8, damping_ratio: 1}
 simulation: {dt: 0.002, substeps: 1, duration: 1.2, gravity: [0, 0, -9.81]}

@@ -88,7 +88,9 @@ TEST(Compressibility, PushBulgesAndPullDrawsInAtNearlyConstantVolume) {
     EXPECT_GT(dv / strain, 1.0 - 2.0 * 0.45) << hold.name << ": at least the free uniaxial (1 - 2 nu) eps";
     EXPECT_LT(dv / strain, 0.5) << hold.name << ": far from the confined eps";
   }
-  EXPECT_EQ(r.states_visited, (std::vector<std::string>{"rest", "deforming", "restoring", "rest"}));
+  // Push, let go (restoring while the plate is clear of the surface), grasp and pull, release, rest.
+  EXPECT_EQ(r.states_visited,
+            (std::vector<std::string>{"rest", "deforming", "restoring", "deforming", "restoring", "rest"}));
   fs::remove_all(out);
 }
 
