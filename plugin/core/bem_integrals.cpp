@@ -181,41 +181,73 @@ inline void accumulate_points(const KernelConstants& kc, const Eigen::Vector3d& 
   fn(WithH, kc, x.data(), n.data(), pts, wnh, count, out);
 }
 
-// Applies `rule` on the sub-triangle with parent barycentric corners B0, B1, B2 (physical area `area`);
-// `shift` (or null) holds N_c(x) subtracted from the shape functions of the h part.
+constexpr int kChunk = 64;  // points mapped per batch
+
+// Maps points [start, start + count) of `rule` onto the sub-triangle with parent barycentric corners B0, B1, B2
+// (physical area `area`); with `shift`, wnh gets the weights of the shape functions minus N_c(x).
+void map_points(const ElementGeometry& e, const TriangleRule& rule, const Eigen::Vector3d& B0,
+                const Eigen::Vector3d& B1, const Eigen::Vector3d& B2, double area, int start, int count,
+                QuadPoint* pts, const double* shift, double (*wnh)[4]) {
+  const double scale = 2.0 * area;
+  for (int i = 0; i < count; ++i) {
+    const int q = start + i;
+    const double l1 = rule.points[q][0], l2 = rule.points[q][1], l0 = 1.0 - l1 - l2;
+    const Eigen::Vector3d beta = l0 * B0 + l1 * B1 + l2 * B2;
+    const Eigen::Vector3d y = beta[0] * e.p[0] + beta[1] * e.p[1] + beta[2] * e.p[2];
+    const double w = rule.weights[q] * scale;
+    pts[i] = {{y[0], y[1], y[2]}, {w * beta[0], w * beta[1], w * beta[2], 0.0}};
+    if (shift) {
+      for (int c = 0; c < 3; ++c) wnh[i][c] = w * (beta[c] - shift[c]);
+      wnh[i][3] = 0.0;
+    }
+  }
+}
+
+// Applies `rule` on the sub-triangle B0, B1, B2 (area `area`); `shift` (or null) holds N_c(x) subtracted from the
+// shape functions of the h part.
 template <bool WithH>
 void apply_rule(const KernelConstants& kc, const Eigen::Vector3d& x, const ElementGeometry& e, const TriangleRule& rule,
                 const Eigen::Vector3d& B0, const Eigen::Vector3d& B1, const Eigen::Vector3d& B2, double area,
                 const double* shift, ElementIntegrals& out) {
-  constexpr int kChunk = 64;
   QuadPoint pts[kChunk];
   double wnh[kChunk][4];
-  const double scale = 2.0 * area;
   const int total = static_cast<int>(rule.points.size());
   for (int start = 0; start < total; start += kChunk) {
     const int count = std::min(kChunk, total - start);
-    for (int i = 0; i < count; ++i) {
-      const int q = start + i;
-      const double l1 = rule.points[q][0], l2 = rule.points[q][1], l0 = 1.0 - l1 - l2;
-      const Eigen::Vector3d beta = l0 * B0 + l1 * B1 + l2 * B2;
-      const Eigen::Vector3d y = beta[0] * e.p[0] + beta[1] * e.p[1] + beta[2] * e.p[2];
-      const double w = rule.weights[q] * scale;
-      pts[i] = {{y[0], y[1], y[2]}, {w * beta[0], w * beta[1], w * beta[2], 0.0}};
-      if (shift) {
-        for (int c = 0; c < 3; ++c) wnh[i][c] = w * (beta[c] - shift[c]);
-        wnh[i][3] = 0.0;
-      }
-    }
+    map_points(e, rule, B0, B1, B2, area, start, count, pts, shift, wnh);
     accumulate_points<WithH>(kc, x, e.n, pts, shift ? wnh : nullptr, count, out);
   }
+}
+
+// Splits the sub-triangle B0, B1, B2 in four while x is closer than subdivide_ratio sizes (up to max_depth) and
+// hands every leaf to leaf(far, B0, B1, B2, area); far = the leaf is beyond far_ratio sizes.
+template <class Leaf>
+void subdivide(const Eigen::Vector3d& x, const ElementGeometry& e, const QuadratureOptions& o,
+               const Eigen::Vector3d& B0, const Eigen::Vector3d& B1, const Eigen::Vector3d& B2, double area,
+               int depth, Leaf& leaf) {
+  const Eigen::Vector3d q0 = B0[0] * e.p[0] + B0[1] * e.p[1] + B0[2] * e.p[2];
+  const Eigen::Vector3d q1 = B1[0] * e.p[0] + B1[1] * e.p[1] + B1[2] * e.p[2];
+  const Eigen::Vector3d q2 = B2[0] * e.p[0] + B2[1] * e.p[1] + B2[2] * e.p[2];
+  const double size = std::max({(q1 - q0).norm(), (q2 - q1).norm(), (q0 - q2).norm()});
+  const double ratio = (x - (q0 + q1 + q2) / 3.0).norm() / size * (1.0 + 1e-9);
+  if (ratio < o.subdivide_ratio && depth < o.max_depth) {
+    const Eigen::Vector3d m01 = 0.5 * (B0 + B1), m12 = 0.5 * (B1 + B2), m20 = 0.5 * (B2 + B0);
+    const double a4 = 0.25 * area;
+    subdivide(x, e, o, B0, m01, m20, a4, depth + 1, leaf);
+    subdivide(x, e, o, m01, B1, m12, a4, depth + 1, leaf);
+    subdivide(x, e, o, m20, m12, B2, a4, depth + 1, leaf);
+    subdivide(x, e, o, m01, m12, m20, a4, depth + 1, leaf);
+    return;
+  }
+  leaf(ratio >= o.far_ratio, B0, B1, B2, area);
 }
 
 template <bool WithH>
 void adaptive(const KernelConstants& kc, const Eigen::Vector3d& x, const ElementGeometry& e,
               const IntegrationRules& rules, const Eigen::Vector3d& B0, const Eigen::Vector3d& B1,
-              const Eigen::Vector3d& B2, double area, int depth, ElementIntegrals& out) {
+              const Eigen::Vector3d& B2, double area, ElementIntegrals& out) {
   const QuadratureOptions& o = rules.options;
-  if (depth == 0 && !e.far_points.empty()) {
+  if (!e.far_points.empty()) {
     // Whole element: use the rules mapped once by prepare_element.
     // Thresholds are lowered by 1e-9 relative so that ratios that hit them exactly on structured meshes take the
     // same branch whatever the rounding of the scaled coordinates (results must not depend on units).
@@ -225,22 +257,9 @@ void adaptive(const KernelConstants& kc, const Eigen::Vector3d& x, const Element
     if (ratio >= o.subdivide_ratio || o.max_depth == 0)
       return accumulate_points<WithH>(kc, x, e.n, e.near_points.data(), nullptr, static_cast<int>(e.near_points.size()), out);
   }
-  const Eigen::Vector3d q0 = B0[0] * e.p[0] + B0[1] * e.p[1] + B0[2] * e.p[2];
-  const Eigen::Vector3d q1 = B1[0] * e.p[0] + B1[1] * e.p[1] + B1[2] * e.p[2];
-  const Eigen::Vector3d q2 = B2[0] * e.p[0] + B2[1] * e.p[1] + B2[2] * e.p[2];
-  const double size = std::max({(q1 - q0).norm(), (q2 - q1).norm(), (q0 - q2).norm()});
-  const double ratio = (x - (q0 + q1 + q2) / 3.0).norm() / size * (1.0 + 1e-9);
-  if (ratio < o.subdivide_ratio && depth < o.max_depth) {
-    const Eigen::Vector3d m01 = 0.5 * (B0 + B1), m12 = 0.5 * (B1 + B2), m20 = 0.5 * (B2 + B0);
-    const double a4 = 0.25 * area;
-    adaptive<WithH>(kc, x, e, rules, B0, m01, m20, a4, depth + 1, out);
-    adaptive<WithH>(kc, x, e, rules, m01, B1, m12, a4, depth + 1, out);
-    adaptive<WithH>(kc, x, e, rules, m20, m12, B2, a4, depth + 1, out);
-    adaptive<WithH>(kc, x, e, rules, m01, m12, m20, a4, depth + 1, out);
-    return;
-  }
-  const TriangleRule& rule = ratio >= o.far_ratio ? rules.far_rule : rules.near_rule;
-  apply_rule<WithH>(kc, x, e, rule, B0, B1, B2, area, nullptr, out);
+  auto leaf = [&](bool far, const Eigen::Vector3d& C0, const Eigen::Vector3d& C1, const Eigen::Vector3d& C2,
+                  double a) { apply_rule<WithH>(kc, x, e, far ? rules.far_rule : rules.near_rule, C0, C1, C2, a, nullptr, out); };
+  subdivide(x, e, o, B0, B1, B2, area, 0, leaf);
 }
 
 const Eigen::Vector3d kE0(1, 0, 0), kE1(0, 1, 0), kE2(0, 0, 1);
@@ -331,56 +350,30 @@ FarFn pick_far() {
 
 const FarFn kFar = pick_far();
 
-// The adaptive recursion of `adaptive`, with the leaves' points summed into the moments instead of per element.
-void adaptive_far(const Eigen::Vector3d& x, const ElementGeometry& e, const IntegrationRules& rules,
-                  const Eigen::Vector3d& B0, const Eigen::Vector3d& B1, const Eigen::Vector3d& B2, double area,
-                  int depth, const int v[3], const int s[3], FarMoments& m) {
-  const QuadratureOptions& o = rules.options;
-  const Eigen::Vector3d q0 = B0[0] * e.p[0] + B0[1] * e.p[1] + B0[2] * e.p[2];
-  const Eigen::Vector3d q1 = B1[0] * e.p[0] + B1[1] * e.p[1] + B1[2] * e.p[2];
-  const Eigen::Vector3d q2 = B2[0] * e.p[0] + B2[1] * e.p[1] + B2[2] * e.p[2];
-  const double size = std::max({(q1 - q0).norm(), (q2 - q1).norm(), (q0 - q2).norm()});
-  const double ratio = (x - (q0 + q1 + q2) / 3.0).norm() / size * (1.0 + 1e-9);
-  if (ratio < o.subdivide_ratio && depth < o.max_depth) {
-    const Eigen::Vector3d m01 = 0.5 * (B0 + B1), m12 = 0.5 * (B1 + B2), m20 = 0.5 * (B2 + B0);
-    const double a4 = 0.25 * area;
-    adaptive_far(x, e, rules, B0, m01, m20, a4, depth + 1, v, s, m);
-    adaptive_far(x, e, rules, m01, B1, m12, a4, depth + 1, v, s, m);
-    adaptive_far(x, e, rules, m20, m12, B2, a4, depth + 1, v, s, m);
-    adaptive_far(x, e, rules, m01, m12, m20, a4, depth + 1, v, s, m);
-    return;
-  }
-  const TriangleRule& rule = ratio >= o.far_ratio ? rules.far_rule : rules.near_rule;
-  constexpr int kChunk = 64;
-  QuadPoint pts[kChunk];
-  const double scale = 2.0 * area;
-  const int total = static_cast<int>(rule.points.size());
-  for (int start = 0; start < total; start += kChunk) {
-    const int count = std::min(kChunk, total - start);
-    for (int i = 0; i < count; ++i) {
-      const int q = start + i;
-      const double l1 = rule.points[q][0], l2 = rule.points[q][1], l0 = 1.0 - l1 - l2;
-      const Eigen::Vector3d beta = l0 * B0 + l1 * B1 + l2 * B2;
-      const Eigen::Vector3d y = beta[0] * e.p[0] + beta[1] * e.p[1] + beta[2] * e.p[2];
-      const double w = rule.weights[q] * scale;
-      pts[i] = {{y[0], y[1], y[2]}, {w * beta[0], w * beta[1], w * beta[2], 0.0}};
-    }
-    kFar(x.data(), e, pts, static_cast<std::size_t>(count), v, s, m.h.data(), m.g.data());
-  }
-}
-
 constexpr int kSymmetric[9] = {0, 3, 4, 3, 1, 5, 4, 5, 2};
 
 }  // namespace
 
+void accumulate_subdivided_points(const Eigen::Vector3d& x, const ElementGeometry& e, const IntegrationRules& rules,
+                                  const int v[3], const int s[3], FarMoments& m) {
+  // The subdivision of integrate_regular, with the leaves' points summed into the moments instead of per element.
+  auto leaf = [&](bool far, const Eigen::Vector3d& B0, const Eigen::Vector3d& B1, const Eigen::Vector3d& B2,
+                  double area) {
+    const TriangleRule& rule = far ? rules.far_rule : rules.near_rule;
+    QuadPoint pts[kChunk];
+    const int total = static_cast<int>(rule.points.size());
+    for (int start = 0; start < total; start += kChunk) {
+      const int count = std::min(kChunk, total - start);
+      map_points(e, rule, B0, B1, B2, area, start, count, pts, nullptr, nullptr);
+      kFar(x.data(), e, pts, static_cast<std::size_t>(count), v, s, m.h.data(), m.g.data());
+    }
+  };
+  subdivide(x, e, rules.options, kE0, kE1, kE2, e.area, 0, leaf);
+}
+
 void accumulate_far_points(const Eigen::Vector3d& x, const ElementGeometry& e, const std::vector<QuadPoint>& pts,
                            const int v[3], const int s[3], FarMoments& m) {
   kFar(x.data(), e, pts.data(), pts.size(), v, s, m.h.data(), m.g.data());
-}
-
-void accumulate_subdivided_points(const Eigen::Vector3d& x, const ElementGeometry& e, const IntegrationRules& rules,
-                                  const int v[3], const int s[3], FarMoments& m) {
-  adaptive_far(x, e, rules, kE0, kE1, kE2, e.area, 0, v, s, m);
 }
 
 void finalize_far_h(const KernelPair& kc, const double* m, double h[9]) {
@@ -401,7 +394,7 @@ void integrate_regular(const Eigen::Vector3d& x, const ElementGeometry& e, const
                        ElementIntegrals& out) {
   std::memset(&out, 0, sizeof(out));
   const KernelConstants kc(rules.poisson_ratio);
-  adaptive<true>(kc, x, e, rules, kE0, kE1, kE2, e.area, 0, out);
+  adaptive<true>(kc, x, e, rules, kE0, kE1, kE2, e.area, out);
 }
 
 void integrate_regular_g(const Eigen::Vector3d& x, const ElementGeometry& e, const IntegrationRules& rules,
@@ -409,7 +402,7 @@ void integrate_regular_g(const Eigen::Vector3d& x, const ElementGeometry& e, con
   ElementIntegrals tmp;
   std::memset(&tmp, 0, sizeof(tmp));
   const KernelConstants kc(rules.poisson_ratio);
-  adaptive<false>(kc, x, e, rules, kE0, kE1, kE2, e.area, 0, tmp);
+  adaptive<false>(kc, x, e, rules, kE0, kE1, kE2, e.area, tmp);
   std::memcpy(g, tmp.g, sizeof(tmp.g));
 }
 
