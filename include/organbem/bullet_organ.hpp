@@ -41,8 +41,9 @@
 /// the translation (unconditionally stable, dissipative) with a physical contact damping; the organ is then advanced
 /// once with the contacts at y and its force is applied unchanged (a body's linear factor, e.g. a probe guided along
 /// one axis, enters g and J as Bullet applies it), so the force on the body is exactly minus the
-/// force the tool exerts on the organ. Rotation is explicit (torque at the predicted pose); cross-coupling between
-/// instruments is ignored in J. Single precision: the position used for the organ is a double shadow of Bullet's
+/// force the tool exerts on the organ. Rotation is explicit (torque at the predicted pose): stable for round tips,
+/// but a light flat tool resting freely on a few stiff contacts rocks (guide it: setAngularFactor(0), or a scene's
+/// angular_factor); cross-coupling between instruments is ignored in J. Single precision: the position used for the organ is a double shadow of Bullet's
 /// (advanced with the velocity Bullet integrated), resynchronised when Bullet's float position differs from it by
 /// more than shadow_tolerance (the user moved the body): the organ force is then not quantised by float positions.
 #include <memory>

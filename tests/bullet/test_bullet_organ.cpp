@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "organbem/bullet_organ.hpp"
+#include "organbem/mesh_generate.hpp"
 #include "organbem/bullet_shapes.hpp"
 #include "organbem/contact_detection.hpp"
 #include "organbem/contact_solve.hpp"
@@ -327,6 +328,70 @@ TEST(BulletOrgan, RestingDynamicProbeSweep) {
       EXPECT_LE(err, 1e-2) << "G " << G << " m " << m;
       EXPECT_LE(vmax_last, 1e-4) << "G " << G << " m " << m;
       EXPECT_LE(vmax_last, vmax_before + 1e-9) << "G " << G << " m " << m;  // not growing
+      failures += !(err <= 1e-2 && vmax_last <= 1e-4 && finite);
+    }
+  }
+  EXPECT_EQ(failures, 0);
+}
+
+// The whole range of the issue, with a tool that has a small-strain equilibrium everywhere: a flat 15 x 15 cm plate
+// resting on a 30 x 30 x 20 cm block (bottom fixed, 5 cm cells: the plate sits on 3 x 3 top vertices), dropped from
+// 0.5 mm. 1 kg on 1 kPa indents 12 mm here (6 % of the depth); every (m, G) cell comes to rest carrying m g within
+// 1 % and without a growing oscillation at 60 Hz x 4 substeps. The plate is guided (angular factor 0): BulletOrgan
+// couples rotation explicitly, and a free flat tool on a few stiff contacts rocks (see bullet_organ.hpp).
+TEST(BulletOrgan, DynamicPlateSweepRestsOnEveryMassAndModulus) {
+  int failures = 0;
+  for (double G : {1e3, 1e4, 1e5, 1e6}) {
+    ModelOptions mo;
+    mo.threads = 2;
+    OrganModelSpec spec = box_patch_spec(2, G, 0.45, mo);  // a template: replaced by the large block below
+    spec.mesh = generate_mesh({"box", {{"size", {0.3, 0.3, 0.2}}, {"divisions", {6, 6, 4}}}});
+    const int nv = static_cast<int>(spec.mesh.vertices.rows());
+    spec.bc = BoundaryConditions{};
+    spec.bc.fixed.assign(nv, 0);
+    spec.bc.displacement = Vertices::Zero(nv, 3);
+    spec.loads.clear();
+    spec.loadable.assign(nv, 0);
+    for (int v = 0; v < nv; ++v) {
+      spec.bc.fixed[v] = spec.mesh.vertices(v, 2) <= 1e-9;
+      spec.loadable[v] = spec.mesh.vertices(v, 2) >= 0.2 - 1e-9;
+    }
+    const auto model = build_organ_model(spec);
+    for (double m : {1e-3, 1e-2, 1e-1, 1.0}) {
+      World w;
+      w.shapes.push_back(std::make_unique<btBoxShape>(btVector3(0.075f, 0.075f, 0.01f)));
+      w.shapes.back()->setMargin(0.001f);
+      btVector3 inertia(0, 0, 0);
+      w.shapes.back()->calculateLocalInertia(btScalar(m), inertia);
+      btRigidBody::btRigidBodyConstructionInfo info(btScalar(m), nullptr, w.shapes.back().get(), inertia);
+      info.m_startWorldTransform.setOrigin(btVector3(0.0f, 0.0f, btScalar(0.2 + 0.01 + 0.0005)));
+      w.bodies.push_back(std::make_unique<btRigidBody>(info));
+      btRigidBody* plate = w.bodies.back().get();
+      plate->setAngularFactor(btVector3(0, 0, 0));  // guided: BulletOrgan couples rotation explicitly (see below)
+      w.world.addRigidBody(plate);
+      BulletOrgan organ(&w.world, model);
+      organ.add_instrument(plate);
+      const double mg = m * 9.81f;
+      double vmax_last = 0, vmax_before = 0, fz = 0;
+      bool finite = true;
+      for (int f = 0; f < 180; ++f) {
+        w.world.stepSimulation(btScalar(1.0 / 60.0), 4, btScalar(1.0 / 240.0));
+        const double v = v3(plate->getLinearVelocity()).norm();
+        fz = organ.force(0).z();
+        finite = finite && std::isfinite(v) && organ.force(0).allFinite() && organ.state().displacement.allFinite();
+        if (f >= 150) vmax_last = std::max(vmax_last, v);
+        else if (f >= 120) vmax_before = std::max(vmax_before, v);
+      }
+      const double err = std::abs(fz - mg) / mg;
+      const double sink = 0.2105 - organ.organ_side_position(0).z();
+      std::printf("plate G=%-7.0e m=%-6.0e: |Fz-mg|/mg=%.2e, max|v| last 0.5 s=%.2e m/s, sink %.3e m, %d contacts, "
+                  "large-displacement warnings %ld\n",
+                  G, m, err, vmax_last, sink, organ.contact_vertices(0), organ.state().warnings.large_displacement);
+      EXPECT_TRUE(finite) << "G " << G << " m " << m;
+      EXPECT_LE(err, 1e-2) << "G " << G << " m " << m;
+      EXPECT_LE(vmax_last, 1e-4) << "G " << G << " m " << m;
+      EXPECT_LE(vmax_last, vmax_before + 1e-9) << "G " << G << " m " << m;
+      EXPECT_EQ(organ.state().warnings.large_displacement, 0) << "G " << G << " m " << m;
       failures += !(err <= 1e-2 && vmax_last <= 1e-4 && finite);
     }
   }
