@@ -168,6 +168,8 @@ class BulletOrgan {
   class Action;
 
   void check_index(int i) const;
+  /// Instrument i, checked to be a grasp instrument; throws Error otherwise.
+  Instrument& grasp_instrument(int i);
   /// Pose of instrument i as the organ sees it: set_pose while valid, the double shadow of a dynamic one, else Bullet.
   Pose current_pose(int i) const;
   int add(btRigidBody* body, const ToolShape& shape, InstrumentContact contact);

@@ -93,7 +93,8 @@ struct BulletOrgan::Instrument {
     bool grasped = false;    // grasp anchors ignore the traction sign
   };
   std::map<int, Anchor> anchors;  // by vertex, ordered (deterministic)
-  bool release_grasp = false;
+  /// Anchors vertex v as grasped at the tool-frame point (and normal) given.
+  void hold(int v, const Eigen::Vector3d& local_point, const Eigen::Vector3d& local_normal);
   bool has_pose = false;   // set_pose: double pose, valid while the body still holds `written`
   Pose pose = Pose::Identity();
   btTransform written;
@@ -235,47 +236,46 @@ void BulletOrgan::set_pose(int i, const Pose& pose) {
   if (in.body->getMotionState()) in.body->getMotionState()->setWorldTransform(in.written);
 }
 
-int BulletOrgan::grasp(int i, const Region& jaws) {
+BulletOrgan::Instrument& BulletOrgan::grasp_instrument(int i) {
   check_index(i);
   Instrument& in = *instruments_[i];
   if (in.contact != InstrumentContact::kGrasp)
     throw Error("bullet_organ.grasp: instrument " + std::to_string(i) + " is not a grasp instrument");
-  const Pose pose = current_pose(i);
-  const Pose inv = pose.inverse(Eigen::Isometry);
+  return in;
+}
+
+void BulletOrgan::Instrument::hold(int v, const Eigen::Vector3d& local_point, const Eigen::Vector3d& local_normal) {
+  Anchor a;
+  a.point = local_point;  // where the vertex is now: no jump
+  a.normal = local_normal;
+  a.grasped = true;
+  anchors[v] = a;
+}
+
+int BulletOrgan::grasp(int i, const Region& jaws) {
+  Instrument& in = grasp_instrument(i);
+  const Pose inv = current_pose(i).inverse(Eigen::Isometry);
   const auto& x = collider_.positions();
-  in.release_grasp = false;
   int n = 0;
   for (int v = 0; v < static_cast<int>(x.rows()); ++v) {
     if (!loadable(*model_, v)) continue;
     const Eigen::Vector3d local = inv * Eigen::Vector3d(x.row(v).transpose());
     if (!region_contains(jaws, local)) continue;
-    Instrument::Anchor a;
-    a.point = local;  // where the vertex is now: no jump
-    a.normal = Eigen::Vector3d::UnitZ();
-    a.grasped = true;
-    in.anchors[v] = a;
+    in.hold(v, local, Eigen::Vector3d::UnitZ());
     ++n;
   }
   return n;
 }
 
 int BulletOrgan::grasp(int i) {
-  check_index(i);
-  Instrument& in = *instruments_[i];
-  if (in.contact != InstrumentContact::kGrasp)
-    throw Error("bullet_organ.grasp: instrument " + std::to_string(i) + " is not a grasp instrument");
+  Instrument& in = grasp_instrument(i);
   const Pose pose = current_pose(i);
   const Pose inv = pose.inverse(Eigen::Isometry);
   const auto& x = collider_.positions();
   int n = 0;
-  in.release_grasp = false;
   for (const VertexContact& c : collider_.find_contacts(in.geometry, pose, options_.grasp_margin)) {
     if (c.distance > options_.grasp_margin || !loadable(*model_, c.vertex)) continue;
-    Instrument::Anchor a;
-    a.point = inv * Eigen::Vector3d(x.row(c.vertex).transpose());  // where the vertex is now: no jump
-    a.normal = inv.linear() * c.normal;
-    a.grasped = true;
-    in.anchors[c.vertex] = a;
+    in.hold(c.vertex, inv * Eigen::Vector3d(x.row(c.vertex).transpose()), inv.linear() * c.normal);
     ++n;
   }
   return n;
