@@ -84,7 +84,8 @@ class OrganCollider {
   OrganCollider& operator=(const OrganCollider&) = delete;
 
   /// Current surface = rest + `displacement` (#V by 3, m): replace + refit of the BVH, local and object AABBs
-  /// refreshed. Throws Error on a size mismatch, non-finite values or an FCL error code.
+  /// refreshed (nothing to do when the surface is unchanged). Throws Error on a size mismatch, non-finite values or
+  /// an FCL error code.
   void update(const Vertices& displacement);
   /// Same with absolute current positions (#V by 3).
   void set_positions(const Vertices& positions);
