@@ -283,9 +283,9 @@ void OrganCollider::update(const Vertices& displacement) {
     throw Error("organ collider: displacement has " + std::to_string(displacement.rows()) + " rows, the mesh " +
                 std::to_string(impl_->rest.vertices.rows()) + " vertices");
   if (!displacement.allFinite()) throw Error("organ collider: displacement must be finite");
-  Vertices next = impl_->rest.vertices + displacement;
-  if (next == impl_->current) return;  // same surface (an organ at rest): the BVH is fitted already
-  impl_->current = std::move(next);
+  // Same surface (an organ at rest): the BVH is fitted already.
+  if (((impl_->rest.vertices + displacement).array() == impl_->current.array()).all()) return;
+  impl_->current = impl_->rest.vertices + displacement;
   impl_->refit();
 }
 

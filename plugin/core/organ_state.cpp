@@ -55,6 +55,14 @@ std::vector<ContactConstraint> valid_constraints(const OrganModel& model, const 
 
 double max_row_norm(const Vertices& m) { return m.rows() ? m.rowwise().norm().maxCoeff() : 0.0; }
 
+// True if some row of a - b is longer than `limit` (no temporary: this runs every step).
+bool beyond(const Vertices& a, const Vertices& b, double limit) {
+  const double l2 = limit * limit;
+  for (Eigen::Index v = 0; v < a.rows(); ++v)
+    if ((a.row(v) - b.row(v)).squaredNorm() > l2) return true;
+  return false;
+}
+
 void transition(OrganState& s, OrganPhase to, double time, const char* cause) {
   s.events.push_back({time, s.phase, to, cause});
   s.phase = to;
@@ -231,7 +239,7 @@ void step(const OrganModel& model, OrganState& s, double dt) {
       }
     }
   }
-  if (s.phase != OrganPhase::kRest && max_row_norm(s.displacement - s.rest_displacement) > s.options.large_displacement)
+  if (s.phase != OrganPhase::kRest && beyond(s.displacement, s.rest_displacement, s.options.large_displacement))
     ++s.warnings.large_displacement;
   s.time = t_new;
   ++s.steps;
