@@ -153,7 +153,8 @@ class BulletOrgan {
   const OrganState& state() const { return state_; }               ///< Current organ state.
   const OrganModel& model() const { return *model_; }              ///< The shared immutable model.
   std::shared_ptr<const OrganModel> model_ptr() const { return model_; }
-  const OrganCollider& collider() const { return collider_; }      ///< The organ surface after the last substep.
+  const OrganCollider& collider() const { return collider_; }      ///< The organ surface after the last substep; its
+                                                                   ///< BVH covers the triangles with a loadable corner.
   const BulletOrganStats& stats() const { return stats_; }
   const BulletOrganOptions& options() const { return options_; }   ///< Resolved options (margins filled in).
   btDiscreteDynamicsWorld* world() const { return world_; }

@@ -77,6 +77,10 @@ class OrganCollider {
   /// Builds the BVH of the rest surface. Throws Error for an empty mesh, out-of-range indices, non-finite vertices
   /// or an FCL build failure.
   explicit OrganCollider(const SurfaceMesh& rest);
+  /// Same, with the BVH covering only the flagged triangles (#F flags, e.g. those a tool can load): queries find only
+  /// their vertices and a refit costs in proportion to them. Throws Error as above, for a flag count other than #F
+  /// or for no flagged triangle.
+  OrganCollider(const SurfaceMesh& rest, const std::vector<char>& covered_triangles);
   ~OrganCollider();
   OrganCollider(OrganCollider&&) noexcept;
   OrganCollider& operator=(OrganCollider&&) noexcept;
@@ -92,8 +96,9 @@ class OrganCollider {
 
   const SurfaceMesh& rest() const;            ///< Rest surface.
   const Vertices& positions() const;          ///< Current vertex positions (#V by 3).
-  Eigen::AlignedBox3d bounds() const;         ///< Current surface bounds (the refreshed BVH root box).
-  /// True if `p` (world) is inside the current closed surface (ray parity over the BVH; O(log F) typical).
+  Eigen::AlignedBox3d bounds() const;         ///< Current bounds of the covered surface (the refreshed BVH root box).
+  /// True if `p` (world) is inside the current closed surface (ray parity over the BVH, O(log F) typical; over every
+  /// triangle, O(F), when the BVH covers only some).
   bool inside(const Eigen::Vector3d& p) const;
   int vertex_count() const;
   int triangle_count() const;

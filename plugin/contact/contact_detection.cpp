@@ -140,6 +140,8 @@ struct OrganCollider::Impl {
   std::shared_ptr<Mesh> mesh;
   std::unique_ptr<fcl::CollisionObjectd> object;  // identity transform; its AABB is refreshed on every update
   std::vector<fcl::Vector3d> scratch;
+  std::vector<int> tri_index;  // BVH primitive -> mesh triangle (the covered triangles, in mesh order)
+  bool partial = false;        // the BVH covers only some triangles
   double refit_seconds = 0.0;
 
   void refit() {
@@ -173,8 +175,8 @@ struct OrganCollider::Impl {
       }
       for (std::size_t k = 0; k < result.numContacts(); ++k) {
         const fcl::Contactd& c = result.getContact(k);
-        const int tri = c.o1 == mesh.get() ? c.b1 : c.b2;  // mesh first: b1 is the triangle (pair order, fcl#601)
-        if (tri >= 0 && tri < rest.triangles.rows()) tris.push_back(tri);
+        const int prim = c.o1 == mesh.get() ? c.b1 : c.b2;  // mesh first: b1 is the triangle (pair order, fcl#601)
+        if (prim >= 0 && prim < static_cast<int>(tri_index.size())) tris.push_back(tri_index[prim]);
       }
     }
     std::sort(tris.begin(), tris.end());
@@ -184,10 +186,30 @@ struct OrganCollider::Impl {
 
   // Ray parity (odd number of crossings = inside), walking the BVH with a slab test; skewed direction so that ties on
   // edges and vertices practically never happen.
+  bool crosses(const Eigen::Vector3d& p, const Eigen::Vector3d& dir, int tri) const {
+    const Eigen::Vector3d a = current.row(rest.triangles(tri, 0)).transpose();
+    const Eigen::Vector3d e1 = current.row(rest.triangles(tri, 1)).transpose() - a;
+    const Eigen::Vector3d e2 = current.row(rest.triangles(tri, 2)).transpose() - a;
+    const Eigen::Vector3d h = dir.cross(e2);  // Moller-Trumbore
+    const double det = e1.dot(h);
+    if (det == 0.0) return false;
+    const Eigen::Vector3d sv = p - a;
+    const double u = sv.dot(h) / det;
+    if (u < 0.0 || u > 1.0) return false;
+    const Eigen::Vector3d q = sv.cross(e1);
+    const double v = dir.dot(q) / det;
+    if (v < 0.0 || u + v > 1.0) return false;
+    return e2.dot(q) / det > 0.0;
+  }
+
   bool inside(const Eigen::Vector3d& p) const {
     const Eigen::Vector3d dir = Eigen::Vector3d(0.5773, 0.5801, 0.5747).normalized();
-    const Eigen::Vector3d inv = dir.cwiseInverse();
     int crossings = 0;
+    if (partial) {  // the BVH does not cover the whole surface: every triangle (rare query, O(F))
+      for (int tri = 0; tri < static_cast<int>(rest.triangles.rows()); ++tri) crossings += crosses(p, dir, tri);
+      return crossings % 2 == 1;
+    }
+    const Eigen::Vector3d inv = dir.cwiseInverse();
     std::vector<int> stack{0};
     while (!stack.empty()) {
       const int id = stack.back();
@@ -201,20 +223,7 @@ struct OrganCollider::Impl {
         stack.push_back(node.rightChild());
         continue;
       }
-      const int tri = node.primitiveId();
-      const Eigen::Vector3d a = current.row(rest.triangles(tri, 0)).transpose();
-      const Eigen::Vector3d e1 = current.row(rest.triangles(tri, 1)).transpose() - a;
-      const Eigen::Vector3d e2 = current.row(rest.triangles(tri, 2)).transpose() - a;
-      const Eigen::Vector3d h = dir.cross(e2);  // Moller-Trumbore
-      const double det = e1.dot(h);
-      if (det == 0.0) continue;
-      const Eigen::Vector3d sv = p - a;
-      const double u = sv.dot(h) / det;
-      if (u < 0.0 || u > 1.0) continue;
-      const Eigen::Vector3d q = sv.cross(e1);
-      const double v = dir.dot(q) / det;
-      if (v < 0.0 || u + v > 1.0) continue;
-      if (e2.dot(q) / det > 0.0) ++crossings;
+      crossings += crosses(p, dir, tri_index[node.primitiveId()]);
     }
     return crossings % 2 == 1;
   }
@@ -235,7 +244,7 @@ struct OrganCollider::Impl {
         stack.push_back(node.rightChild());
         continue;
       }
-      const int tri = node.primitiveId();
+      const int tri = tri_index[node.primitiveId()];
       for (int k = 0; k < 3; ++k) {
         const int v = rest.triangles(tri, k);
         if (flags[v] & 2) continue;
@@ -250,7 +259,10 @@ struct OrganCollider::Impl {
   }
 };
 
-OrganCollider::OrganCollider(const SurfaceMesh& rest) : impl_(std::make_unique<Impl>()) {
+OrganCollider::OrganCollider(const SurfaceMesh& rest) : OrganCollider(rest, std::vector<char>{}) {}
+
+OrganCollider::OrganCollider(const SurfaceMesh& rest, const std::vector<char>& covered)
+    : impl_(std::make_unique<Impl>()) {
   const int nv = static_cast<int>(rest.vertices.rows());
   const int nf = static_cast<int>(rest.triangles.rows());
   if (nv < 3 || nf < 1)
@@ -263,10 +275,19 @@ OrganCollider::OrganCollider(const SurfaceMesh& rest) : impl_(std::make_unique<I
   impl_->current = rest.vertices;
   impl_->scratch.resize(nv);
   for (int i = 0; i < nv; ++i) impl_->scratch[i] = rest.vertices.row(i).transpose();
-  std::vector<fcl::Triangle> tris(nf);
-  for (int f = 0; f < nf; ++f) tris[f] = fcl::Triangle(rest.triangles(f, 0), rest.triangles(f, 1), rest.triangles(f, 2));
+  if (!covered.empty() && static_cast<int>(covered.size()) != nf)
+    throw Error("organ collider: the covered-triangle flags have " + std::to_string(covered.size()) +
+                " entries, the mesh " + std::to_string(nf) + " triangles");
+  std::vector<fcl::Triangle> tris;
+  for (int f = 0; f < nf; ++f) {
+    if (!covered.empty() && !covered[f]) continue;
+    impl_->tri_index.push_back(f);
+    tris.emplace_back(rest.triangles(f, 0), rest.triangles(f, 1), rest.triangles(f, 2));
+  }
+  if (tris.empty()) throw Error("organ collider: no triangle is covered");
+  impl_->partial = static_cast<int>(tris.size()) < nf;
   impl_->mesh = std::make_shared<Mesh>();
-  check_fcl(impl_->mesh->beginModel(nf, nv), "beginModel");
+  check_fcl(impl_->mesh->beginModel(static_cast<int>(tris.size()), nv), "beginModel");
   check_fcl(impl_->mesh->addSubModel(impl_->scratch, tris), "addSubModel");
   check_fcl(impl_->mesh->endModel(), "endModel");
   impl_->mesh->computeLocalAABB();

@@ -199,6 +199,44 @@ TEST(ContactDetection, EveryShapeKindMatchesBruteForceAtRandomPoses) {
   }
 }
 
+// A collider covering only part of the surface (BulletOrgan covers the triangles a tool can load) finds exactly the
+// full collider's contacts among the covered vertices, and its inside test still sees the whole closed surface.
+TEST(ContactDetection, PartialColliderMatchesTheFullOneOnItsVertices) {
+  const SurfaceMesh m = generate_mesh(MeshRecipe{"kidney", {}});
+  std::vector<char> covered(static_cast<size_t>(m.triangles.rows()), 0), vertex(static_cast<size_t>(m.vertices.rows()), 0);
+  for (Eigen::Index f = 0; f < m.triangles.rows(); ++f) {
+    const Vector3d c = (m.vertices.row(m.triangles(f, 0)) + m.vertices.row(m.triangles(f, 1)) +
+                        m.vertices.row(m.triangles(f, 2))).transpose() / 3.0;
+    if (c.z() > 0.0) {
+      covered[f] = 1;
+      for (int k = 0; k < 3; ++k) vertex[m.triangles(f, k)] = 1;
+    }
+  }
+  OrganCollider full(m), part(m, covered);
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  const ToolGeometry tool(ToolShape::sphere(0.006));
+  int compared = 0;
+  for (int trial = 0; trial < 60; ++trial) {
+    const int v0 = static_cast<int>(rng() % m.vertices.rows());
+    const Pose pose = make_pose(m.vertices.row(v0).transpose() + 0.004 * Vector3d(u(rng), u(rng), u(rng)));
+    std::set<int> a, b;
+    for (const VertexContact& k : full.find_contacts(tool, pose, 0.002))
+      if (vertex[k.vertex] && k.distance <= 0.002) a.insert(k.vertex);
+    for (const VertexContact& k : part.find_contacts(tool, pose, 0.002)) {
+      EXPECT_TRUE(vertex[k.vertex]) << "vertex " << k.vertex << " is not covered";
+      if (k.distance <= 0.002) b.insert(k.vertex);
+    }
+    EXPECT_EQ(a, b) << "trial " << trial;
+    compared += static_cast<int>(a.size());
+  }
+  EXPECT_GT(compared, 20);
+  for (const Vector3d& p : {Vector3d(0, 0, 0), Vector3d(0, 0, -0.02), Vector3d(0, 0, 0.2), Vector3d(0.03, 0, -0.01)})
+    EXPECT_EQ(part.inside(p), full.inside(p)) << p.transpose();
+  EXPECT_THROW(OrganCollider(m, std::vector<char>(3, 1)), Error);
+  EXPECT_THROW(OrganCollider(m, std::vector<char>(covered.size(), 0)), Error);
+}
+
 TEST(ContactDetection, ThinToolThroughAFaceFlagsTheTriangleVertices) {
   // A coarse box organ; a thin capsule pokes through the middle of a big top face without reaching any vertex.
   const SurfaceMesh m =
