@@ -28,6 +28,26 @@ loads:
     region: [{half_space: {point: [0.04, 0, 0], normal: [1, 0, 0]}}]
 )";
 
+/// Instrument scene on the same box: a 10 mm probe over the top vertex (0, 0, 0.05) presses 3 mm in 0.05 s, leaves
+/// by 0.1 s; dt 2 ms, 0.3 s, frames every 10 steps, a snapshot at 0.05 s.
+inline const char* const kTinyProbeScene = R"(organ:
+  mesh: {generate: box, size: [0.1, 0.1, 0.05], divisions: [4, 4, 2]}
+  material: {shear_modulus: 1.0e4, poisson_ratio: 0.45}
+  fixed: [{box: {min: [-1, -1, -1], max: [1, 1, 0.0005]}}]
+instruments:
+  - name: probe
+    shape: {sphere: {radius: 0.01}}
+    motion: kinematic
+    contact: frictionless
+    script:
+      - {t: 0.0, position: [0, 0, 0.062]}
+      - {t: 0.05, position: [0, 0, 0.057], orientation: [1, 0, 0, 0]}
+      - {t: 0.1, position: [0, 0, 0.065]}
+restoring: {frequency_hz: 20, damping_ratio: 1}
+simulation: {dt: 0.002, substeps: 1, duration: 0.3, gravity: [0, 0, -9.81]}
+output: {every: 10, vtk: true, snapshots: [0.05]}
+)";
+
 /// Whole file as text ("" if it cannot be read).
 inline std::string read_text(const std::filesystem::path& path) {
   std::ifstream in(path, std::ios::binary);

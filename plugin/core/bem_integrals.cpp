@@ -168,17 +168,18 @@ void accumulate_points_baseline(bool with_h, const KernelConstants& kc, const do
   }
 }
 
-AccumulateFn pick_accumulate() {
+// True if this CPU runs the AVX2 + FMA builds of the kernels (checked once per kernel, at load time).
+bool cpu_has_avx2_fma() {
   __builtin_cpu_init();
-  return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma") ? &accumulate_points_avx2
-                                                                          : &accumulate_points_baseline;
+  return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
 }
+
+const AccumulateFn kAccumulate = cpu_has_avx2_fma() ? &accumulate_points_avx2 : &accumulate_points_baseline;
 
 template <bool WithH>
 inline void accumulate_points(const KernelConstants& kc, const Eigen::Vector3d& x, const Eigen::Vector3d& n,
                               const QuadPoint* pts, const double (*wnh)[4], int count, ElementIntegrals& out) {
-  static const AccumulateFn fn = pick_accumulate();
-  fn(WithH, kc, x.data(), n.data(), pts, wnh, count, out);
+  kAccumulate(WithH, kc, x.data(), n.data(), pts, wnh, count, out);
 }
 
 constexpr int kChunk = 64;  // points mapped per batch
@@ -343,12 +344,7 @@ void far_baseline(const double* xp, const ElementGeometry& e, const QuadPoint* p
   far_body(xp, e, pts, np, v, slot, acc_h, acc_g);
 }
 
-FarFn pick_far() {
-  __builtin_cpu_init();
-  return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma") ? &far_avx2 : &far_baseline;
-}
-
-const FarFn kFar = pick_far();
+const FarFn kFar = cpu_has_avx2_fma() ? &far_avx2 : &far_baseline;
 
 constexpr int kSymmetric[9] = {0, 3, 4, 3, 1, 5, 4, 5, 2};
 

@@ -144,9 +144,11 @@ void step(const OrganModel& model, OrganState& s, double dt) {
   std::vector<ContactConstraint> contacts = valid_constraints(model, s.contacts, s.warnings.constraints_dropped);
 
   bool touching = false;
+  Vertices ur, vr;  // the restoring part advanced by dt, when contacts were solved
   if (!contacts.empty()) {
     // The residual keeps decaying; the BEM part is solved for what the residual does not already provide.
-    Vertices ur = s.restoring_displacement, vr = s.restoring_velocity;
+    ur = s.restoring_displacement;
+    vr = s.restoring_velocity;
     restore_step(restoring, dt, ur, vr);
     for (ContactConstraint& c : contacts) c.target -= ur.row(c.vertex).transpose();
     const auto t_solve = Clock::now();
@@ -217,6 +219,7 @@ void step(const OrganModel& model, OrganState& s, double dt) {
     for (const ContactConstraint& c : s.contacts) tools = std::max(tools, c.tool + 1);
     s.tool_force.resize(tools, Eigen::Vector3d::Zero());
     s.tool_torque.resize(tools, Eigen::Vector3d::Zero());
+    const bool advanced = s.phase == OrganPhase::kRestoring && ur.rows() > 0;  // released candidates only
     if (s.phase == OrganPhase::kDeforming) {
       // Start from the last surface with the velocity it had: no jump.
       transition(s, OrganPhase::kRestoring, t_new, "release");
@@ -226,7 +229,12 @@ void step(const OrganModel& model, OrganState& s, double dt) {
     }
     clear_contact_outputs(s);
     if (s.phase == OrganPhase::kRestoring) {
-      restore_step(restoring, dt, s.restoring_displacement, s.restoring_velocity);
+      if (advanced) {  // already advanced for the contact solve: the same step, not a second one
+        s.restoring_displacement = std::move(ur);
+        s.restoring_velocity = std::move(vr);
+      } else {
+        restore_step(restoring, dt, s.restoring_displacement, s.restoring_velocity);
+      }
       s.displacement = s.rest_displacement + s.restoring_displacement;
       s.velocity = s.restoring_velocity;
       if (max_row_norm(s.restoring_displacement) < s.options.rest_displacement &&

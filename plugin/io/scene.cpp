@@ -458,17 +458,45 @@ class Parser {
     }
   }
 
+  /// A shear modulus (Pa, > 0) at `path`.
+  double shear_modulus(const YAML::Node& n, const std::string& path) const {
+    const double g = number(n, path);
+    if (!(g > 0.0)) fail(n.Mark(), path, "must be > 0 Pa, got " + describe(n));
+    return g;
+  }
+
+  /// A Poisson ratio (in (-1, 0.5]) at `path`.
+  double poisson_ratio(const YAML::Node& n, const std::string& path) const {
+    const double nu = number(n, path);
+    if (!(nu > -1.0 && nu <= 0.5)) fail(n.Mark(), path, "must be in (-1, 0.5], got " + describe(n));
+    return nu;
+  }
+
+  /// The `name` of item i of list `list` (e.g. "instruments"): usable as a folder name and not used before in the
+  /// list (`names` collects them).
+  std::string unique_name(const Fields& f, const YAML::Node& item, const std::string& path, const char* list,
+                          const char* kind, std::size_t i, std::map<std::string, std::size_t>& names) const {
+    const YAML::Node& name_node = require(f, "name", item, path).value;
+    const std::string name = string_value(name_node, child_path(path, "name"));
+    if (!good_folder_name(name)) {
+      fail(name_node.Mark(), child_path(path, "name"),
+           "'" + name + "' is not a usable name (use letters, digits, '_', '-', '.'; not starting with '.' or '-')");
+    }
+    const auto [it, inserted] = names.try_emplace(name, i);
+    if (!inserted) {
+      fail(name_node.Mark(), child_path(path, "name"),
+           std::string("duplicate ") + kind + " name '" + name + "' (also " + index_path(list, it->second) + ")");
+    }
+    return name;
+  }
+
   void parse_material(const YAML::Node& node) {
     const Fields f = fields(node, "organ.material", {"shear_modulus", "poisson_ratio"});
     Material& m = scene_.spec.material;
-    const YAML::Node& g = require(f, "shear_modulus", node, "organ.material").value;
-    m.shear_modulus = number(g, "organ.material.shear_modulus");
-    if (!(m.shear_modulus > 0.0)) fail(g.Mark(), "organ.material.shear_modulus", "must be > 0 Pa, got " + describe(g));
-    const YAML::Node& nu = require(f, "poisson_ratio", node, "organ.material").value;
-    m.poisson_ratio = number(nu, "organ.material.poisson_ratio");
-    if (!(m.poisson_ratio > -1.0 && m.poisson_ratio <= 0.5)) {
-      fail(nu.Mark(), "organ.material.poisson_ratio", "must be in (-1, 0.5], got " + describe(nu));
-    }
+    m.shear_modulus = shear_modulus(require(f, "shear_modulus", node, "organ.material").value,
+                                    "organ.material.shear_modulus");
+    m.poisson_ratio = poisson_ratio(require(f, "poisson_ratio", node, "organ.material").value,
+                                    "organ.material.poisson_ratio");
     try {
       validate_material(m);
     } catch (const Error& e) {
@@ -784,18 +812,7 @@ class Parser {
       const Fields f = fields(item, path, {"name", "shape", "motion", "contact", "jaws", "script"});
       InstrumentSpec inst;
       inst.location = where(item.Mark());
-      const YAML::Node& name_node = require(f, "name", item, path).value;
-      inst.name = string_value(name_node, child_path(path, "name"));
-      if (!good_folder_name(inst.name)) {
-        fail(name_node.Mark(), child_path(path, "name"),
-             "'" + inst.name + "' is not a usable name (use letters, digits, '_', '-', '.'; not starting with '.' or '-')");
-      }
-      if (names.count(inst.name)) {
-        fail(name_node.Mark(), child_path(path, "name"),
-             "duplicate instrument name '" + inst.name + "' (also " + index_path("instruments", names[inst.name]) +
-                 ")");
-      }
-      names[inst.name] = i;
+      inst.name = unique_name(f, item, path, "instruments", "instrument", i, names);
       inst.shape = parse_shape(require(f, "shape", item, path).value, child_path(path, "shape"));
       if (f.count("motion")) {
         const YAML::Node& m = f.at("motion").value;
@@ -909,33 +926,15 @@ class Parser {
       const std::string path = index_path("variants", i);
       const Fields f = fields(item, path, {"name", "material"});
       SceneVariant v;
-      const YAML::Node& name_node = require(f, "name", item, path).value;
-      v.name = string_value(name_node, child_path(path, "name"));
-      if (!good_folder_name(v.name)) {
-        fail(name_node.Mark(), child_path(path, "name"),
-             "'" + v.name + "' is not a usable name (use letters, digits, '_', '-', '.'; not starting with '.' or '-')");
-      }
-      if (names.count(v.name)) {
-        fail(name_node.Mark(), child_path(path, "name"),
-             "duplicate variant name '" + v.name + "' (also " + index_path("variants", names[v.name]) + ")");
-      }
-      names[v.name] = i;
+      v.name = unique_name(f, item, path, "variants", "variant", i, names);
       const YAML::Node& m = require(f, "material", item, path).value;
       const std::string mp = child_path(path, "material");
       const Fields g = fields(m, mp, {"shear_modulus", "poisson_ratio"});
       v.material = base;
-      if (g.count("shear_modulus")) {
-        const YAML::Node& n = g.at("shear_modulus").value;
-        v.material.shear_modulus = number(n, child_path(mp, "shear_modulus"));
-        if (!(v.material.shear_modulus > 0.0))
-          fail(n.Mark(), child_path(mp, "shear_modulus"), "must be > 0 Pa, got " + describe(n));
-      }
-      if (g.count("poisson_ratio")) {
-        const YAML::Node& n = g.at("poisson_ratio").value;
-        v.material.poisson_ratio = number(n, child_path(mp, "poisson_ratio"));
-        if (!(v.material.poisson_ratio > -1.0 && v.material.poisson_ratio <= 0.5))
-          fail(n.Mark(), child_path(mp, "poisson_ratio"), "must be in (-1, 0.5], got " + describe(n));
-      }
+      if (g.count("shear_modulus"))
+        v.material.shear_modulus = shear_modulus(g.at("shear_modulus").value, child_path(mp, "shear_modulus"));
+      if (g.count("poisson_ratio"))
+        v.material.poisson_ratio = poisson_ratio(g.at("poisson_ratio").value, child_path(mp, "poisson_ratio"));
       if (g.empty()) fail(m.Mark(), mp, "give shear_modulus and / or poisson_ratio");
       scene_.variants.push_back(v);
     }

@@ -15,6 +15,14 @@
 
 namespace organbem::testing_support {
 
+/// Options of a test run: no progress bar, no PNG snapshots.
+inline RunOptions quiet_options() {
+  RunOptions quiet;
+  quiet.progress = false;
+  quiet.snapshots = false;
+  return quiet;
+}
+
 /// Compares (or, when updating, rewrites) the golden trace `name` with the outputs of a run in `out`.
 inline void expect_matches_golden(const std::filesystem::path& out, const std::string& name, const SceneRunResult& r) {
   namespace fs = std::filesystem;
@@ -41,10 +49,7 @@ inline void expect_matches_golden(const std::filesystem::path& out, const std::s
 
 /// Runs the scene quietly (no progress bar, no PNG) into `out` and checks the traces against golden `name`.
 inline SceneRunResult run_against_golden(const Scene& scene, const std::filesystem::path& out, const std::string& name) {
-  RunOptions quiet;
-  quiet.progress = false;
-  quiet.snapshots = false;
-  SceneRunResult r = run_scene(scene, out, quiet);
+  SceneRunResult r = run_scene(scene, out, quiet_options());
   expect_matches_golden(out, name, r);
   return r;
 }

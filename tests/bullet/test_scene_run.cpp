@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include "../test_support.hpp"
+#include "scene_goldens.hpp"
 
 #include <unistd.h>
 
@@ -21,23 +22,7 @@ namespace {
 namespace fs = std::filesystem;
 
 // 4 x 4 x 2 box (66 vertices), top at z = 0.05 with a vertex at (0, 0, 0.05); a 10 mm probe presses 3 mm and leaves.
-const std::string kRunScene = R"(organ:
-  mesh: {generate: box, size: [0.1, 0.1, 0.05], divisions: [4, 4, 2]}
-  material: {shear_modulus: 1.0e4, poisson_ratio: 0.45}
-  fixed: [{box: {min: [-1, -1, -1], max: [1, 1, 0.0005]}}]
-instruments:
-  - name: probe
-    shape: {sphere: {radius: 0.01}}
-    motion: kinematic
-    contact: frictionless
-    script:
-      - {t: 0.0, position: [0, 0, 0.062]}
-      - {t: 0.05, position: [0, 0, 0.057], orientation: [1, 0, 0, 0]}
-      - {t: 0.1, position: [0, 0, 0.065]}
-restoring: {frequency_hz: 20, damping_ratio: 1}
-simulation: {dt: 0.002, substeps: 1, duration: 0.3, gravity: [0, 0, -9.81]}
-output: {every: 10, vtk: true, snapshots: [0.05]}
-)";
+const std::string kRunScene = testing_support::kTinyProbeScene;
 
 using testing_support::read_text;
 
@@ -137,9 +122,7 @@ TEST_F(SceneRun, WritesForcesFramesAndSummary) {
 }
 
 TEST_F(SceneRun, Deterministic) {
-  RunOptions options;
-  options.progress = false;
-  options.snapshots = false;
+  const RunOptions options = testing_support::quiet_options();
   const Scene s = scene(kRunScene);
   const SceneRunResult a = run_scene(s, dir_ / "a", options);
   const SceneRunResult b = run_scene(s, dir_ / "b", options);
@@ -155,9 +138,7 @@ TEST_F(SceneRun, Deterministic) {
 
 TEST_F(SceneRun, HashOfTheDeformedState) {
   // Stop while the probe is pressing: the hash covers a nonzero displacement and changes with the press depth.
-  RunOptions options;
-  options.progress = false;
-  options.snapshots = false;
+  const RunOptions options = testing_support::quiet_options();
   std::string text = kRunScene;
   text.replace(text.find("duration: 0.3"), 13, "duration: 0.05");
   text.replace(text.find("snapshots: [0.05]"), 17, "snapshots: []");
@@ -180,9 +161,7 @@ TEST_F(SceneRun, HashOfTheDeformedState) {
 }
 
 TEST_F(SceneRun, StickContactAndSubsteps) {
-  RunOptions options;
-  options.progress = false;
-  options.snapshots = false;
+  const RunOptions options = testing_support::quiet_options();
   std::string text = kRunScene;
   text.replace(text.find("contact: frictionless"), 21, "contact: stick");
   text.replace(text.find("substeps: 1"), 11, "substeps: 2");
@@ -209,9 +188,7 @@ TEST_F(SceneRun, DynamicProbeComesToRestCarryingItsWeight) {
   text.replace(text.find("substeps: 1"), 11, "substeps: 4");
   const Scene s = scene(text);
   ASSERT_EQ(s.instruments[0].motion, InstrumentMotion::kDynamic);
-  RunOptions options;
-  options.progress = false;
-  options.snapshots = false;
+  const RunOptions options = testing_support::quiet_options();
   const SceneRunResult r = run_scene(s, dir_ / "out", options);
   const auto rows = csv_rows(read_text(dir_ / "out" / "forces.csv"));
   ASSERT_GT(rows.size(), 2u);
@@ -244,9 +221,7 @@ TEST_F(SceneRun, GraspPullsTheTissueUntilRelease) {
                "      - {t: 0.1, position: [0, 0, 0.0631]}\n      - {t: 0.15, event: release}\n");
   const Scene s = scene(text);
   ASSERT_EQ(s.instruments[0].contact, InstrumentContact::kGrasp);
-  RunOptions options;
-  options.progress = false;
-  options.snapshots = false;
+  const RunOptions options = testing_support::quiet_options();
   const SceneRunResult r = run_scene(s, dir_ / "out", options);
   ASSERT_EQ(r.event_log.size(), 2u);
   EXPECT_EQ(r.event_log[0].rfind("probe grasp at t = 0.01 s: ", 0), 0u) << r.event_log[0];
@@ -262,9 +237,7 @@ TEST_F(SceneRun, GraspPullsTheTissueUntilRelease) {
 }
 
 TEST_F(SceneRun, UsesTheBasisCache) {
-  RunOptions options;
-  options.progress = false;
-  options.snapshots = false;
+  const RunOptions options = testing_support::quiet_options();
   const Scene s = scene(kRunScene + "cache: true\n");
   const SceneRunResult a = run_scene(s, dir_ / "a", options);
   EXPECT_TRUE(fs::exists(dir_ / "scene.obemcache"));

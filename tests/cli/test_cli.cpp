@@ -166,23 +166,7 @@ TEST_F(Cli, RunFindsTheDemoSceneThroughTheEnvironment) {
 // --- scripted instrument scenes ----------------------------------------------------------------------------------
 
 // The tiny box with a 10 mm probe pressing 3 mm into its top and leaving; the organ restores to rest.
-const char* const kProbeScene = R"(organ:
-  mesh: {generate: box, size: [0.1, 0.1, 0.05], divisions: [4, 4, 2]}
-  material: {shear_modulus: 1.0e4, poisson_ratio: 0.45}
-  fixed: [{box: {min: [-1, -1, -1], max: [1, 1, 0.0005]}}]
-instruments:
-  - name: probe
-    shape: {sphere: {radius: 0.01}}
-    motion: kinematic
-    contact: frictionless
-    script:
-      - {t: 0.0, position: [0, 0, 0.062]}
-      - {t: 0.05, position: [0, 0, 0.057]}
-      - {t: 0.1, position: [0, 0, 0.065]}
-restoring: {frequency_hz: 20, damping_ratio: 1}
-simulation: {dt: 0.002, duration: 0.3}
-output: {every: 10}
-)";
+const char* const kProbeScene = organbem::testing_support::kTinyProbeScene;
 
 TEST_F(Cli, RunSimulatesAnInstrumentScene) {
   write("scene.yaml", kProbeScene);
