@@ -72,9 +72,17 @@ AssembledSystem assemble_system(const ScaledGeometry& geo, const BemLayout& layo
   const int nf = static_cast<int>(tri.rows());
   const bool has_ubar = ubar.rows() > 0 && ubar.cwiseAbs().maxCoeff() > 0.0;
   AssembledSystem sys;
-  sys.at = Eigen::MatrixXd::Zero(n, n);
-  sys.bt = Eigen::MatrixXd::Zero(column_count, n);
+  sys.at.resize(n, n);
+  sys.bt.resize(column_count, n);
   sys.prescribed_rhs = Eigen::VectorXd::Zero(n);
+  // Zeroed in parallel by plain stores: a zero-initialised allocation is mapped lazily, and its first
+  // read-modify-write in the loop below faults twice per page (zero page, then copy on write with a TLB shootdown
+  // to the other threads), which cost a third of the kidney's assembly time.
+#pragma omp parallel for schedule(static) num_threads(thread_count(threads))
+  for (int j = 0; j < n; ++j) {
+    sys.at.col(j).setZero();
+    sys.bt.col(j).setZero();
+  }
 
   const int nv = static_cast<int>(geo.mesh.vertices.rows());
   const double lump_ratio = rules.options.lump_ratio;
