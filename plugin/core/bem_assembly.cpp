@@ -19,6 +19,7 @@ ScaledGeometry make_scaled_geometry(const SurfaceMesh& mesh, double length_scale
     geo.elements.push_back(make_element(V.row(mesh.triangles(t, 0)).transpose(), V.row(mesh.triangles(t, 1)).transpose(),
                                         V.row(mesh.triangles(t, 2)).transpose()));
   for (ElementGeometry& e : geo.elements) prepare_element(e, rules);
+  geo.far_blocks = make_far_blocks(geo.elements);
   return geo;
 }
 
@@ -137,6 +138,7 @@ AssembledSystem assemble_system(const ScaledGeometry& geo, const BemLayout& layo
     std::vector<double> nsum(3 * static_cast<size_t>(nv), 0.0);
     std::vector<int> touched;
     FarMoments far;
+    std::vector<unsigned char> far_lanes(geo.far_blocks.blocks);  // per block: lanes that take the far rule
     far.h.resize(12 * static_cast<size_t>(nv));
     far.g.resize(8 * static_cast<size_t>(slots));
 #pragma omp for schedule(dynamic, 4)
@@ -150,6 +152,7 @@ AssembledSystem assemble_system(const ScaledGeometry& geo, const BemLayout& layo
       touched.clear();
       std::fill(far.h.begin(), far.h.end(), 0.0);
       std::fill(far.g.begin(), far.g.end(), 0.0);
+      std::fill(far_lanes.begin(), far_lanes.end(), 0);
       // Adds an H block acting on vertex v's displacement.
       auto add_h = [&](int v, const double* blk, double scale) {
         const int fi = layout.free_index[v];
@@ -207,11 +210,14 @@ AssembledSystem assemble_system(const ScaledGeometry& geo, const BemLayout& layo
           // (finalised once per row below) instead of per element.
           // ratio = |x - c| / size (1 + 1e-9) >= threshold, squared (thresholds precomputed per element).
           const double d2 = (xs - e.centroid).squaredNorm();
-          const bool far_rule = d2 >= far2[t];
+          if (d2 >= far2[t]) {  // far rule: four elements at a time, after this loop
+            far_lanes[t / 4] |= static_cast<unsigned char>(1u << (t % 4));
+            continue;
+          }
           const int v[3] = {tri(t, 0), tri(t, 1), tri(t, 2)};
           const int sl[3] = {gslot[3 * t], gslot[3 * t + 1], gslot[3 * t + 2]};
-          if (far_rule || d2 >= near2[t] || max_depth == 0) {
-            accumulate_far_points(xs, e, far_rule ? e.far_points : e.near_points, v, sl, far);
+          if (d2 >= near2[t] || max_depth == 0) {
+            accumulate_far_points(xs, e, e.near_points, v, sl, far);
           } else {
             accumulate_subdivided_points(xs, e, rules, v, sl, far);
           }
@@ -228,6 +234,18 @@ AssembledSystem assemble_system(const ScaledGeometry& geo, const BemLayout& layo
           add_h(tri(t, c), ei.h[c], 1.0);
           add_g(t, c, ei.g[c], e.n);
         }
+      }
+      for (int b = 0; b < geo.far_blocks.blocks; ++b) {
+        if (!far_lanes[b]) continue;
+        int v[12], sl[12];
+        for (int l = 0; l < 4; ++l) {
+          const int t = std::min(4 * b + l, nf - 1);
+          for (int c = 0; c < 3; ++c) {
+            v[3 * l + c] = tri(t, c);
+            sl[3 * l + c] = gslot[3 * t + c];
+          }
+        }
+        accumulate_far_block(xs, geo.far_blocks, b, far_lanes[b], v, sl, far);
       }
       for (int v = 0; v < nv; ++v) {
         const double* m = &far.h[12 * static_cast<size_t>(v)];

@@ -21,6 +21,7 @@ struct CornerColumns {
 struct ScaledGeometry {
   SurfaceMesh mesh;                      ///< Coordinates divided by L.
   std::vector<ElementGeometry> elements; ///< Per triangle.
+  FarBlocks far_blocks;                  ///< The elements' far-rule points, four elements per block.
 };
 
 /// Builds the scaled geometry with the rules mapped onto every element.

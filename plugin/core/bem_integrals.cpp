@@ -270,6 +270,25 @@ const Eigen::Vector3d kE0(1, 0, 0), kE1(0, 1, 0), kE2(0, 0, 1);
 // vector extensions: one AVX2 FMA per lane group in the AVX2 build, two SSE2 operations in the baseline one).
 typedef double Lane4 __attribute__((vector_size(32), aligned(8), may_alias));
 
+// Per lane: 1 / r, the unit direction r / |r|, 1 / r^2 and b = (r . n) / r^2 for the separations (dx, dy, dz) and
+// the normal n (N: one normal, or one per lane).
+struct LaneKernel {
+  Lane4 ir, r0, r1, r2, ir2, bn;
+};
+
+template <class N>
+inline __attribute__((always_inline)) LaneKernel lane_kernel(Lane4 dx, Lane4 dy, Lane4 dz, N n0, N n1, N n2) {
+  const Lane4 rr = dx * dx + dy * dy + dz * dz;
+  Lane4 root;
+  for (int i = 0; i < 4; ++i) root[i] = std::sqrt(rr[i]);
+  LaneKernel k;
+  k.ir = 1.0 / root;
+  k.r0 = dx * k.ir, k.r1 = dy * k.ir, k.r2 = dz * k.ir;
+  k.ir2 = k.ir * k.ir;
+  k.bn = k.ir2 * (k.r0 * n0 + k.r1 * n1 + k.r2 * n2);
+  return k;
+}
+
 inline __attribute__((always_inline)) void far_body(const double* xp, const ElementGeometry& e,
                                                     const QuadPoint* pts, std::size_t np, const int v[3],
                                                     const int slot[3], double* __restrict acc_h,
@@ -294,13 +313,8 @@ inline __attribute__((always_inline)) void far_body(const double* xp, const Elem
       w2[i] = p.wn[2];
     }
     for (std::size_t i = count; i < 4; ++i) dx[i] = 1.0;  // padding lanes: r = 1, zero weights
-    const Lane4 r2 = dx * dx + dy * dy + dz * dz;
-    Lane4 root;
-    for (int i = 0; i < 4; ++i) root[i] = std::sqrt(r2[i]);
-    const Lane4 ir = 1.0 / root;
-    const Lane4 r0 = dx * ir, r1 = dy * ir, r2u = dz * ir;
-    const Lane4 ir2 = ir * ir;
-    const Lane4 bn = ir2 * (r0 * n0 + r1 * n1 + r2u * n2);
+    const LaneKernel k = lane_kernel(dx, dy, dz, n0, n1, n2);
+    const Lane4 ir = k.ir, r0 = k.r0, r1 = k.r1, r2u = k.r2, ir2 = k.ir2, bn = k.bn;
     const Lane4 c0 = ir2 * (r1 * n2 - r2u * n1), c1 = ir2 * (r2u * n0 - r0 * n2), c2 = ir2 * (r0 * n1 - r1 * n0);
     for (std::size_t i = 0; i < count; ++i) {
       const double q0 = r0[i], q1 = r1[i], q2 = r2u[i], iri = ir[i], bi = bn[i];
@@ -346,6 +360,98 @@ void far_baseline(const double* xp, const ElementGeometry& e, const QuadPoint* p
 
 const FarFn kFar = cpu_has_avx2_fma() ? &far_avx2 : &far_baseline;
 
+// out[i] = {a[i], b[i], c[i], d[i]}.
+typedef long long Index4 __attribute__((vector_size(32)));
+inline __attribute__((always_inline)) void transpose4(Lane4 a, Lane4 b, Lane4 c, Lane4 d, Lane4 out[4]) {
+  const Lane4 t0 = __builtin_shuffle(a, b, Index4{0, 4, 2, 6}), t1 = __builtin_shuffle(a, b, Index4{1, 5, 3, 7});
+  const Lane4 t2 = __builtin_shuffle(c, d, Index4{0, 4, 2, 6}), t3 = __builtin_shuffle(c, d, Index4{1, 5, 3, 7});
+  out[0] = __builtin_shuffle(t0, t2, Index4{0, 1, 4, 5});
+  out[1] = __builtin_shuffle(t1, t3, Index4{0, 1, 4, 5});
+  out[2] = __builtin_shuffle(t0, t2, Index4{2, 3, 6, 7});
+  out[3] = __builtin_shuffle(t1, t3, Index4{2, 3, 6, 7});
+}
+
+// Four elements at once, one per lane: no shuffles while integrating, one 4 x 4 transpose per group of four moments
+// and corner at the end. Moment j of point q is s[q][j] (h: b, b rr (6), pad, (r x n) / r^2 (3), pad; g: 1/r,
+// rr / r (6), pad), summed over the points with the corner weights.
+template <int FixedPoints>
+inline __attribute__((always_inline)) void far_block_body(const double* xp, const double* d, int points,
+                                                          unsigned lanes, const int* v, const int* slot,
+                                                          double* __restrict acc_h, double* __restrict acc_g) {
+  if (FixedPoints > 0) points = FixedPoints;
+  // Far rules up to order 4 in one pass (larger ones in passes of 16 points); the default 3-point rule compiled
+  // with its point count known so that the weights stay in registers.
+  constexpr int kMaxPoints = FixedPoints > 0 ? FixedPoints : 16;
+  const Lane4 n0 = *reinterpret_cast<const Lane4*>(d), n1 = *reinterpret_cast<const Lane4*>(d + 4),
+              n2 = *reinterpret_cast<const Lane4*>(d + 8);
+  alignas(32) Lane4 acc[3][20] = {};
+  for (int q0 = 0; q0 < points; q0 += kMaxPoints) {
+    const int count = FixedPoints > 0 ? FixedPoints : std::min(kMaxPoints, points - q0);
+    alignas(32) Lane4 s[kMaxPoints][20];
+    for (int q = 0; q < count; ++q) {
+      const double* p = d + 12 + 24 * (q0 + q);
+      const Lane4 dx = *reinterpret_cast<const Lane4*>(p) - xp[0];
+      const Lane4 dy = *reinterpret_cast<const Lane4*>(p + 4) - xp[1];
+      const Lane4 dz = *reinterpret_cast<const Lane4*>(p + 8) - xp[2];
+      const LaneKernel k = lane_kernel(dx, dy, dz, n0, n1, n2);
+      const Lane4 ir = k.ir, r0 = k.r0, r1 = k.r1, r2u = k.r2, ir2 = k.ir2, bn = k.bn;
+      const Lane4 q00 = r0 * r0, q11 = r1 * r1, q22 = r2u * r2u, q01 = r0 * r1, q02 = r0 * r2u, q12 = r1 * r2u;
+      Lane4* o = s[q];
+      o[0] = bn, o[1] = bn * q00, o[2] = bn * q11, o[3] = bn * q22;
+      o[4] = bn * q01, o[5] = bn * q02, o[6] = bn * q12, o[7] = Lane4{};
+      o[8] = ir2 * (r1 * n2 - r2u * n1), o[9] = ir2 * (r2u * n0 - r0 * n2), o[10] = ir2 * (r0 * n1 - r1 * n0);
+      o[11] = Lane4{};
+      o[12] = ir, o[13] = ir * q00, o[14] = ir * q11, o[15] = ir * q22;
+      o[16] = ir * q01, o[17] = ir * q02, o[18] = ir * q12, o[19] = Lane4{};
+    }
+    for (int c = 0; c < 3; ++c) {
+      Lane4 w[kMaxPoints];
+      for (int q = 0; q < count; ++q) w[q] = *reinterpret_cast<const Lane4*>(d + 12 + 24 * (q0 + q) + 12 + 4 * c);
+      for (int j = 0; j < 20; ++j) {
+        if (j == 7 || j == 11 || j == 19) continue;
+        Lane4 sum = acc[c][j];
+        for (int q = 0; q < count; ++q) sum += s[q][j] * w[q];
+        acc[c][j] = sum;
+      }
+    }
+  }
+  for (int c = 0; c < 3; ++c) {
+    Lane4 t[5][4];
+    for (int grp = 0; grp < 5; ++grp)
+      transpose4(acc[c][4 * grp], acc[c][4 * grp + 1], acc[c][4 * grp + 2], acc[c][4 * grp + 3], t[grp]);
+    for (int l = 0; l < 4; ++l) {
+      if (!(lanes >> l & 1u)) continue;
+      Lane4* h = reinterpret_cast<Lane4*>(acc_h + 12 * static_cast<std::size_t>(v[3 * l + c]));
+      h[0] += t[0][l];
+      h[1] += t[1][l];
+      h[2] += t[2][l];
+      const int sl = slot[3 * l + c];
+      if (sl >= 0) {
+        Lane4* g = reinterpret_cast<Lane4*>(acc_g + 8 * static_cast<std::size_t>(sl));
+        g[0] += t[3][l];
+        g[1] += t[4][l];
+      }
+    }
+  }
+}
+
+using FarBlockFn = void (*)(const double*, const double*, int, unsigned, const int*, const int*, double*, double*);
+
+__attribute__((target("avx2,fma"))) void far_block_avx2(const double* xp, const double* d, int points,
+                                                         unsigned lanes, const int* v, const int* slot, double* acc_h,
+                                                         double* acc_g) {
+  if (points == 3) return far_block_body<3>(xp, d, points, lanes, v, slot, acc_h, acc_g);
+  far_block_body<0>(xp, d, points, lanes, v, slot, acc_h, acc_g);
+}
+
+void far_block_baseline(const double* xp, const double* d, int points, unsigned lanes, const int* v,
+                        const int* slot, double* acc_h, double* acc_g) {
+  if (points == 3) return far_block_body<3>(xp, d, points, lanes, v, slot, acc_h, acc_g);
+  far_block_body<0>(xp, d, points, lanes, v, slot, acc_h, acc_g);
+}
+
+const FarBlockFn kFarBlock = cpu_has_avx2_fma() ? &far_block_avx2 : &far_block_baseline;
+
 constexpr int kSymmetric[9] = {0, 3, 4, 3, 1, 5, 4, 5, 2};
 
 }  // namespace
@@ -370,6 +476,34 @@ void accumulate_subdivided_points(const Eigen::Vector3d& x, const ElementGeometr
 void accumulate_far_points(const Eigen::Vector3d& x, const ElementGeometry& e, const std::vector<QuadPoint>& pts,
                            const int v[3], const int s[3], FarMoments& m) {
   kFar(x.data(), e, pts.data(), pts.size(), v, s, m.h.data(), m.g.data());
+}
+
+FarBlocks make_far_blocks(const std::vector<ElementGeometry>& elements) {
+  FarBlocks fb;
+  const int nf = static_cast<int>(elements.size());
+  fb.points = nf > 0 ? static_cast<int>(elements.front().far_points.size()) : 0;
+  fb.blocks = (nf + 3) / 4;
+  fb.data.assign(static_cast<std::size_t>(fb.blocks) * fb.stride(), 0.0);
+  for (int t = 0; t < 4 * fb.blocks; ++t) {
+    const ElementGeometry& e = elements[std::min(t, nf - 1)];
+    double* d = fb.data.data() + static_cast<std::size_t>(t / 4) * fb.stride();
+    const int l = t % 4;
+    for (int k = 0; k < 3; ++k) d[4 * k + l] = e.n[k];
+    for (int q = 0; q < fb.points; ++q) {
+      const QuadPoint& p = e.far_points[q];
+      for (int k = 0; k < 3; ++k) {
+        d[12 + 24 * q + 4 * k + l] = p.y[k];
+        d[12 + 24 * q + 12 + 4 * k + l] = p.wn[k];
+      }
+    }
+  }
+  return fb;
+}
+
+void accumulate_far_block(const Eigen::Vector3d& x, const FarBlocks& blocks, int b, unsigned lanes, const int* v,
+                          const int* s, FarMoments& m) {
+  kFarBlock(x.data(), blocks.data.data() + static_cast<std::size_t>(b) * blocks.stride(), blocks.points, lanes, v, s,
+            m.h.data(), m.g.data());
 }
 
 void finalize_far_h(const KernelPair& kc, const double* m, double h[9]) {

@@ -85,6 +85,26 @@ void accumulate_far_points(const Eigen::Vector3d& x, const ElementGeometry& e, c
 void accumulate_subdivided_points(const Eigen::Vector3d& x, const ElementGeometry& e, const IntegrationRules& rules,
                                   const int v[3], const int s[3], FarMoments& m);
 
+/// The far-rule points of all elements, four consecutive elements per block with element 4b + l in lane l (the
+/// last block's missing lanes repeat its last element): per block the normals n[3][4], then per point y[3][4] and
+/// the weight times each corner's shape function w[3][4].
+struct FarBlocks {
+  int points = 0;            ///< Far-rule points per element.
+  int blocks = 0;            ///< ceil(#F / 4).
+  std::vector<double> data;  ///< blocks * stride() values.
+  /// Doubles per block.
+  int stride() const { return 12 + 24 * points; }
+};
+
+/// Lays out the far-rule points of prepared elements in blocks.
+FarBlocks make_far_blocks(const std::vector<ElementGeometry>& elements);
+
+/// Adds the far-rule integrals of block b's elements whose lane bit is set in `lanes` to the moments; v and s hold
+/// each lane's corner vertices and G slots (12 values each, lane-major; slot -1 = none). Lanes not set are computed
+/// and discarded (they may contain x).
+void accumulate_far_block(const Eigen::Vector3d& x, const FarBlocks& blocks, int b, unsigned lanes, const int* v,
+                          const int* s, FarMoments& m);
+
 /// The 3x3 h block (row-major) of one vertex's accumulated moments.
 void finalize_far_h(const KernelPair& kc, const double* moments, double h[9]);
 

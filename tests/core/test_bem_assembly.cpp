@@ -97,5 +97,77 @@ TEST(RigidMotion, PrescribedRigidDisplacementGivesZeroTraction) {
   EXPECT_LT(tmax, 1e-4 * 1e4 * w.norm());
 }
 
+// Reference assembly, one element integral at a time (integrate_regular / integrate_singular): the production path
+// sums far and near elements' kernel moments per vertex, four far elements per vector, and must equal it to rounding.
+Eigen::MatrixXd reference_at(const ScaledGeometry& geo, const BemLayout& layout, const IntegrationRules& rules) {
+  const Triangles& tri = geo.mesh.triangles;
+  Eigen::MatrixXd a = Eigen::MatrixXd::Zero(layout.size(), layout.size());
+  for (size_t i = 0; i < layout.points.size(); ++i) {
+    const CollocationPoint& cp = layout.points[i];
+    Eigen::Vector3d xs = Eigen::Vector3d::Zero();
+    if (cp.vertex >= 0) {
+      xs = geo.mesh.vertices.row(cp.vertex).transpose();
+    } else {
+      for (int k = 0; k < 3; ++k) xs += cp.barycentric[k] * geo.mesh.vertices.row(tri(cp.triangle, k)).transpose();
+    }
+    Eigen::Matrix3d hsum = Eigen::Matrix3d::Zero();
+    auto add_h = [&](int v, const Eigen::Matrix3d& h) {
+      if (layout.free_index[v] >= 0) a.block<3, 3>(3 * i, 3 * layout.free_index[v]) += h;
+    };
+    for (Eigen::Index t = 0; t < tri.rows(); ++t) {
+      Eigen::Vector3d bx = Eigen::Vector3d::Zero();
+      bool singular = false;
+      for (int k = 0; k < 3; ++k)
+        if (cp.vertex >= 0 && tri(t, k) == cp.vertex) singular = true, bx[k] = 1.0;
+      if (cp.vertex < 0 && cp.triangle == t) singular = true, bx = cp.barycentric;
+      ElementIntegrals ei;
+      if (singular) {
+        integrate_singular(xs, bx, geo.elements[t], rules, ei);
+      } else {
+        integrate_regular(xs, geo.elements[t], rules, ei);
+      }
+      for (int c = 0; c < 3; ++c) {
+        const Eigen::Matrix3d h = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(ei.h[c]);
+        const Eigen::Matrix3d g = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(ei.g[c]);
+        add_h(tri(t, c), h);
+        if (!singular) hsum += h;
+        const int node = layout.corner_node[3 * t + c];
+        if (node >= 0) a.block<3, 3>(3 * i, 3 * (layout.free_count + node)) -= g;
+      }
+    }
+    if (cp.vertex >= 0) {
+      add_h(cp.vertex, -hsum);
+    } else {
+      for (int k = 0; k < 3; ++k) add_h(tri(cp.triangle, k), -cp.barycentric[k] * hsum);
+    }
+  }
+  return a.transpose();
+}
+
+TEST(Assembly, SummedFarFieldEqualsElementByElementIntegration) {
+  // A box (sharp edges: several traction nodes per fixed corner vertex) with its bottom fixed, at the default far
+  // rule (3 points, the specialised kernel) and at far order 3 (6 points, the general one); 1 and 2 threads.
+  const SurfaceMesh mesh = generate_mesh({"box", {{"divisions", {5, 4, 3}}}});
+  BoundaryConditions bc;
+  bc.fixed.assign(mesh.vertices.rows(), 0);
+  for (Eigen::Index v = 0; v < mesh.vertices.rows(); ++v) bc.fixed[v] = mesh.vertices(v, 2) < 1e-9;
+  const BemLayout layout = make_bem_layout(mesh, bc, 40.0);
+  ASSERT_GT(static_cast<int>(layout.node_vertex.size()), 0);
+  for (const int far_order : {2, 3}) {
+    QuadratureOptions q;
+    q.far_order = far_order;
+    q.far_ratio = 2.0;  // most elements far on this small mesh
+    const IntegrationRules rules = make_integration_rules(q, 0.3);
+    const ScaledGeometry geo = make_scaled_geometry(mesh, 0.1, rules);
+    const Eigen::MatrixXd ref = reference_at(geo, layout, rules);
+    for (const int threads : {1, 2}) {
+      const AssembledSystem sys = assemble_system(geo, layout, {}, rules, nullptr, 0, threads);
+      const double err = (sys.at - ref).cwiseAbs().maxCoeff() / ref.cwiseAbs().maxCoeff();
+      std::printf("  far order %d, %d thread(s): max |A - A_ref| / max |A_ref| = %.1e\n", far_order, threads, err);
+      EXPECT_LT(err, 1e-13) << "far order " << far_order << ", threads " << threads;
+    }
+  }
+}
+
 }  // namespace
 }  // namespace organbem
