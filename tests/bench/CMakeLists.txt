@@ -2,4 +2,4 @@
 #   ./build/tests/bench/organbem_bench [--benchmark_filter=BasisUpdate]
 find_package(benchmark REQUIRED)
 add_executable(organbem_bench bench_bem.cpp)
-target_link_libraries(organbem_bench PRIVATE organbem benchmark::benchmark OpenMP::OpenMP_CXX)
+target_link_libraries(organbem_bench PRIVATE organbem benchmark::benchmark OpenMP::OpenMP_CXX ${OpenBLAS_LIBRARIES})  # dgemm

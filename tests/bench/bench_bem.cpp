@@ -41,6 +41,10 @@ Case& get_case(const std::string& kind, bool with_model) {
   return it->second;
 }
 
+extern "C" void dgemm_(const char* ta, const char* tb, const int* m, const int* n, const int* k, const double* alpha,
+                       const double* a, const int* lda, const double* b, const int* ldb, const double* beta, double* c,
+                       const int* ldc, std::size_t ta_len, std::size_t tb_len);
+
 void set_size_counters(benchmark::State& state, const Case& c) {
   state.counters["vertices"] = static_cast<double>(c.spec.mesh.vertices.rows());
   state.counters["loaded_vertices"] = c.loaded_vertices;
@@ -66,6 +70,12 @@ void BM_Assembly(benchmark::State& state, const std::string& kind) {
   state.counters["assembly_s"] = Counter(assembly, Counter::kAvgIterations);
   state.counters["factor_s"] = Counter(factor, Counter::kAvgIterations);
   state.counters["basis_s"] = Counter(basis, Counter::kAvgIterations);
+  // Rates of the dense phases (dgetrf: 2/3 n^3 flops; basis, dgetrs on m columns: 2 n^2 m), to compare with
+  // BM_OpenBlasGemm, the rate this machine's BLAS reaches at all.
+  const double n = c.model->layout.size(), m = c.model->basis.column_count();
+  const double iters = static_cast<double>(state.iterations());
+  state.counters["factor_gflops"] = 2.0 / 3.0 * n * n * n / (factor / iters) * 1e-9;
+  state.counters["basis_gflops"] = 2.0 * n * n * m / (basis / iters) * 1e-9;
 }
 
 // Real-time path: one load update through the precomputed basis, the product over the load's nonzero columns giving
@@ -142,6 +152,25 @@ void BM_OpenBlasLU(benchmark::State& state) {
   state.counters["n"] = kLuSize;
 }
 
+// The machine's dense floating-point roof: OpenBLAS dgemm on the kidney basis's shape (n x n times n x 3420). No
+// factorisation or triangular solve of the same size can beat this rate, so factor + full basis cannot take less than
+// (2/3 n^3 + 2 n^2 m) / gflops.
+void BM_OpenBlasGemm(benchmark::State& state) {
+  const int n = kLuSize, m = 3420;
+  const Eigen::MatrixXd& a = lu_matrix();
+  const Eigen::MatrixXd b = a.leftCols(m);
+  Eigen::MatrixXd c(n, m);
+  const double one = 1.0, zero = 0.0;
+  for (auto _ : state) {
+    dgemm_("N", "N", &n, &m, &n, &one, a.data(), &n, b.data(), &n, &zero, c.data(), &n, 1, 1);
+    benchmark::DoNotOptimize(c.data());
+  }
+  state.counters["n"] = n;
+  state.counters["m"] = m;
+  state.counters["gflops"] = benchmark::Counter(2.0 * n * n * static_cast<double>(m) * 1e-9,
+                                                benchmark::Counter::kIsIterationInvariantRate);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -160,6 +189,8 @@ int main(int argc, char** argv) {
   }
   RegisterBenchmark("BM_EigenLU", BM_EigenLU)->Unit(ms)->Iterations(1)->Repetitions(5)->ReportAggregatesOnly(true);
   RegisterBenchmark("BM_OpenBlasLU", BM_OpenBlasLU)->Unit(ms)->Iterations(1)->Repetitions(5)
+      ->ReportAggregatesOnly(true);
+  RegisterBenchmark("BM_OpenBlasGemm", BM_OpenBlasGemm)->Unit(ms)->Iterations(1)->Repetitions(5)->UseRealTime()
       ->ReportAggregatesOnly(true);
 
   benchmark::Initialize(&argc, argv);
