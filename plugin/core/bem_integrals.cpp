@@ -289,9 +289,10 @@ inline __attribute__((always_inline)) LaneKernel lane_kernel(Lane4 dx, Lane4 dy,
   return k;
 }
 
+// wh (or null: the points' own weights) holds the h part's weights, which differ on a singular element (N_c - N_c(x)).
 inline __attribute__((always_inline)) void far_body(const double* xp, const ElementGeometry& e,
-                                                    const QuadPoint* pts, std::size_t np, const int v[3],
-                                                    const int slot[3], double* __restrict acc_h,
+                                                    const QuadPoint* pts, const double (*wh)[4], std::size_t np,
+                                                    const int v[3], const int slot[3], double* __restrict acc_h,
                                                     double* __restrict acc_g) {
   const double x0 = xp[0], x1 = xp[1], x2 = xp[2];
   const double n0 = e.n[0], n1 = e.n[1], n2 = e.n[2];
@@ -302,7 +303,7 @@ inline __attribute__((always_inline)) void far_body(const double* xp, const Elem
   Lane4 b00 = {}, b01 = {}, b10 = {}, b11 = {}, b20 = {}, b21 = {};
   for (std::size_t start = 0; start < np; start += 4) {
     const std::size_t count = std::min<std::size_t>(4, np - start);
-    Lane4 dx = {}, dy = {}, dz = {}, w0 = {}, w1 = {}, w2 = {};
+    Lane4 dx = {}, dy = {}, dz = {}, w0 = {}, w1 = {}, w2 = {}, v0 = {}, v1 = {}, v2 = {};
     for (std::size_t i = 0; i < count; ++i) {
       const QuadPoint& p = pts[start + i];
       dx[i] = p.y[0] - x0;
@@ -311,6 +312,10 @@ inline __attribute__((always_inline)) void far_body(const double* xp, const Elem
       w0[i] = p.wn[0];
       w1[i] = p.wn[1];
       w2[i] = p.wn[2];
+      const double* hw = wh ? wh[start + i] : p.wn;
+      v0[i] = hw[0];
+      v1[i] = hw[1];
+      v2[i] = hw[2];
     }
     for (std::size_t i = count; i < 4; ++i) dx[i] = 1.0;  // padding lanes: r = 1, zero weights
     const LaneKernel k = lane_kernel(dx, dy, dz, n0, n1, n2);
@@ -323,10 +328,10 @@ inline __attribute__((always_inline)) void far_body(const double* xp, const Elem
       const Lane4 g0 = iri * rr0, g1 = iri * rr1;
       const Lane4 h0 = bi * rr0, h1 = bi * rr1;
       const Lane4 h2 = {c0[i], c1[i], c2[i], 0.0};
-      const double u0 = w0[i], u1 = w1[i], u2 = w2[i];
-      a00 += h0 * u0, a01 += h1 * u0, a02 += h2 * u0, b00 += g0 * u0, b01 += g1 * u0;
-      a10 += h0 * u1, a11 += h1 * u1, a12 += h2 * u1, b10 += g0 * u1, b11 += g1 * u1;
-      a20 += h0 * u2, a21 += h1 * u2, a22 += h2 * u2, b20 += g0 * u2, b21 += g1 * u2;
+      const double u0 = w0[i], u1 = w1[i], u2 = w2[i], t0 = v0[i], t1 = v1[i], t2 = v2[i];
+      a00 += h0 * t0, a01 += h1 * t0, a02 += h2 * t0, b00 += g0 * u0, b01 += g1 * u0;
+      a10 += h0 * t1, a11 += h1 * t1, a12 += h2 * t1, b10 += g0 * u1, b11 += g1 * u1;
+      a20 += h0 * t2, a21 += h1 * t2, a22 += h2 * t2, b20 += g0 * u2, b21 += g1 * u2;
     }
   }
   const Lane4 ha[3][3] = {{a00, a01, a02}, {a10, a11, a12}, {a20, a21, a22}};
@@ -344,18 +349,18 @@ inline __attribute__((always_inline)) void far_body(const double* xp, const Elem
   }
 }
 
-using FarFn = void (*)(const double*, const ElementGeometry&, const QuadPoint*, std::size_t, const int*, const int*,
-                       double*, double*);
+using FarFn = void (*)(const double*, const ElementGeometry&, const QuadPoint*, const double (*)[4], std::size_t,
+                       const int*, const int*, double*, double*);
 
 __attribute__((target("avx2,fma"))) void far_avx2(const double* xp, const ElementGeometry& e, const QuadPoint* pts,
-                                                   std::size_t np, const int* v, const int* slot, double* acc_h,
-                                                   double* acc_g) {
-  far_body(xp, e, pts, np, v, slot, acc_h, acc_g);
+                                                   const double (*wh)[4], std::size_t np, const int* v,
+                                                   const int* slot, double* acc_h, double* acc_g) {
+  far_body(xp, e, pts, wh, np, v, slot, acc_h, acc_g);
 }
 
-void far_baseline(const double* xp, const ElementGeometry& e, const QuadPoint* pts, std::size_t np, const int* v,
-                  const int* slot, double* acc_h, double* acc_g) {
-  far_body(xp, e, pts, np, v, slot, acc_h, acc_g);
+void far_baseline(const double* xp, const ElementGeometry& e, const QuadPoint* pts, const double (*wh)[4],
+                  std::size_t np, const int* v, const int* slot, double* acc_h, double* acc_g) {
+  far_body(xp, e, pts, wh, np, v, slot, acc_h, acc_g);
 }
 
 const FarFn kFar = cpu_has_avx2_fma() ? &far_avx2 : &far_baseline;
@@ -467,7 +472,7 @@ void accumulate_subdivided_points(const Eigen::Vector3d& x, const ElementGeometr
     for (int start = 0; start < total; start += kChunk) {
       const int count = std::min(kChunk, total - start);
       map_points(e, rule, B0, B1, B2, area, start, count, pts, nullptr, nullptr);
-      kFar(x.data(), e, pts, static_cast<std::size_t>(count), v, s, m.h.data(), m.g.data());
+      kFar(x.data(), e, pts, nullptr, static_cast<std::size_t>(count), v, s, m.h.data(), m.g.data());
     }
   };
   subdivide(x, e, rules.options, kE0, kE1, kE2, e.area, 0, leaf);
@@ -475,7 +480,7 @@ void accumulate_subdivided_points(const Eigen::Vector3d& x, const ElementGeometr
 
 void accumulate_far_points(const Eigen::Vector3d& x, const ElementGeometry& e, const std::vector<QuadPoint>& pts,
                            const int v[3], const int s[3], FarMoments& m) {
-  kFar(x.data(), e, pts.data(), pts.size(), v, s, m.h.data(), m.g.data());
+  kFar(x.data(), e, pts.data(), nullptr, pts.size(), v, s, m.h.data(), m.g.data());
 }
 
 FarBlocks make_far_blocks(const std::vector<ElementGeometry>& elements) {
@@ -547,6 +552,11 @@ void integrate_singular(const Eigen::Vector3d& x, const Eigen::Vector3d& bx, con
   // Duffy variables the radial direction is then polynomial and the angular integrand smooth on every piece, so the
   // rule converges fast even for slivers and shifted collocation points.
   constexpr double kMaxWedge = std::numbers::pi / 8.0;
+  // Kernel moments per corner (the far field's layout, corner c in row c), turned into 3x3 blocks at the end.
+  alignas(32) double hm[36] = {}, gm[24] = {};
+  static constexpr int kCorners[3] = {0, 1, 2};
+  QuadPoint pts[kChunk];
+  double wnh[kChunk][4];
   for (int s = 0; s < 3; ++s) {
     const Eigen::Vector3d y1 = e.p[s], y2 = e.p[(s + 1) % 3];
     const double area = 0.5 * (y1 - x).cross(y2 - x).norm();
@@ -563,9 +573,18 @@ void integrate_singular(const Eigen::Vector3d& x, const Eigen::Vector3d& bx, con
       const double next = j == pieces ? 1.0 : foot + d * std::tan(t1 + (t2 - t1) * j / pieces) / len;
       const Eigen::Vector3d b1 = (1.0 - prev) * B[s] + prev * B[(s + 1) % 3];
       const Eigen::Vector3d b2 = (1.0 - next) * B[s] + next * B[(s + 1) % 3];
-      apply_rule<true>(kc, x, e, rules.singular_rule, bx, b1, b2, (next - prev) * area, shift, out);
+      const TriangleRule& rule = rules.singular_rule;
+      for (int start = 0; start < static_cast<int>(rule.points.size()); start += kChunk) {
+        const int count = std::min(kChunk, static_cast<int>(rule.points.size()) - start);
+        map_points(e, rule, bx, b1, b2, (next - prev) * area, start, count, pts, shift, wnh);
+        kFar(x.data(), e, pts, wnh, static_cast<std::size_t>(count), kCorners, kCorners, hm, gm);
+      }
       prev = next;
     }
+  }
+  for (int c = 0; c < 3; ++c) {
+    finalize_far_h(kc, hm + 12 * c, out.h[c]);
+    finalize_far_g(kc, gm + 8 * c, out.g[c]);
   }
 }
 
