@@ -76,14 +76,14 @@ using KernelConstants = KernelPair;  // the point kernels' constants serve the e
 // With r = y - x and rr = r^ r^T the element integrals are
 //   g_c = cu sum wN_c / r ((3-4nu) I + rr),
 //   h_c = cp sum wNh_c / r^2 [drdn ((1-2nu) I + 3 rr) - (1-2nu)(r^ n^T - n r^T)],
-// so 17 scalar moments per corner suffice; `wnh` differs from the points' wn by the singular shift N_c(x).
+// so 17 scalar moments per corner suffice.
 // Compiled twice (AVX2 + FMA and baseline x86-64) and picked once by the CPU's features (cpuid): the same binary
 // runs everywhere; the choice changes only rounding, never the quadrature. (GCC's target_clones("arch=haswell") is
 // not used: it dispatches on the CPU *model*, so AMD CPUs with AVX2 got the baseline clone.)
 template <bool WithH>
 inline __attribute__((always_inline)) void accumulate_points_body(const KernelConstants& kc, const double* xp,
                                                                    const double* np, const QuadPoint* pts,
-                                                                   const double (*wnh)[4], int count,
+                                                                   int count,
                                                                    ElementIntegrals& out) {
   // Moment layout: [0, 8) displacement-kernel moments (7 used), [8, 20) traction-kernel moments (10 used); the
   // per-corner accumulation runs over contiguous j so that it vectorises.
@@ -122,9 +122,8 @@ inline __attribute__((always_inline)) void accumulate_points_body(const KernelCo
       s[16] = ir2 * r1;
       s[17] = ir2 * r2;
       s[18] = s[19] = 0.0;
-      const double* wh = wnh ? wnh[q] : p.wn;
       for (int c = 0; c < 3; ++c) {
-        const double w = wh[c];
+        const double w = p.wn[c];
         for (int j = 8; j < 20; ++j) acc[c][j] += s[j] * w;
       }
     }
@@ -145,26 +144,26 @@ inline __attribute__((always_inline)) void accumulate_points_body(const KernelCo
   }
 }
 
-using AccumulateFn = void (*)(bool, const KernelConstants&, const double*, const double*, const QuadPoint*,
-                              const double (*)[4], int, ElementIntegrals&);
+using AccumulateFn = void (*)(bool, const KernelConstants&, const double*, const double*, const QuadPoint*, int,
+                              ElementIntegrals&);
 
 __attribute__((target("avx2,fma"))) void accumulate_points_avx2(bool with_h, const KernelConstants& kc,
                                                                  const double* xp, const double* np,
-                                                                 const QuadPoint* pts, const double (*wnh)[4],
+                                                                 const QuadPoint* pts,
                                                                  int count, ElementIntegrals& out) {
   if (with_h) {
-    accumulate_points_body<true>(kc, xp, np, pts, wnh, count, out);
+    accumulate_points_body<true>(kc, xp, np, pts, count, out);
   } else {
-    accumulate_points_body<false>(kc, xp, np, pts, wnh, count, out);
+    accumulate_points_body<false>(kc, xp, np, pts, count, out);
   }
 }
 
 void accumulate_points_baseline(bool with_h, const KernelConstants& kc, const double* xp, const double* np,
-                                const QuadPoint* pts, const double (*wnh)[4], int count, ElementIntegrals& out) {
+                                const QuadPoint* pts, int count, ElementIntegrals& out) {
   if (with_h) {
-    accumulate_points_body<true>(kc, xp, np, pts, wnh, count, out);
+    accumulate_points_body<true>(kc, xp, np, pts, count, out);
   } else {
-    accumulate_points_body<false>(kc, xp, np, pts, wnh, count, out);
+    accumulate_points_body<false>(kc, xp, np, pts, count, out);
   }
 }
 
@@ -178,8 +177,8 @@ const AccumulateFn kAccumulate = cpu_has_avx2_fma() ? &accumulate_points_avx2 : 
 
 template <bool WithH>
 inline void accumulate_points(const KernelConstants& kc, const Eigen::Vector3d& x, const Eigen::Vector3d& n,
-                              const QuadPoint* pts, const double (*wnh)[4], int count, ElementIntegrals& out) {
-  kAccumulate(WithH, kc, x.data(), n.data(), pts, wnh, count, out);
+                              const QuadPoint* pts, int count, ElementIntegrals& out) {
+  kAccumulate(WithH, kc, x.data(), n.data(), pts, count, out);
 }
 
 constexpr int kChunk = 64;  // points mapped per batch
@@ -204,19 +203,17 @@ void map_points(const ElementGeometry& e, const TriangleRule& rule, const Eigen:
   }
 }
 
-// Applies `rule` on the sub-triangle B0, B1, B2 (area `area`); `shift` (or null) holds N_c(x) subtracted from the
-// shape functions of the h part.
+// Applies `rule` on the sub-triangle B0, B1, B2 (area `area`).
 template <bool WithH>
 void apply_rule(const KernelConstants& kc, const Eigen::Vector3d& x, const ElementGeometry& e, const TriangleRule& rule,
                 const Eigen::Vector3d& B0, const Eigen::Vector3d& B1, const Eigen::Vector3d& B2, double area,
-                const double* shift, ElementIntegrals& out) {
+                ElementIntegrals& out) {
   QuadPoint pts[kChunk];
-  double wnh[kChunk][4];
   const int total = static_cast<int>(rule.points.size());
   for (int start = 0; start < total; start += kChunk) {
     const int count = std::min(kChunk, total - start);
-    map_points(e, rule, B0, B1, B2, area, start, count, pts, shift, wnh);
-    accumulate_points<WithH>(kc, x, e.n, pts, shift ? wnh : nullptr, count, out);
+    map_points(e, rule, B0, B1, B2, area, start, count, pts, nullptr, nullptr);
+    accumulate_points<WithH>(kc, x, e.n, pts, count, out);
   }
 }
 
@@ -254,12 +251,12 @@ void adaptive(const KernelConstants& kc, const Eigen::Vector3d& x, const Element
     // same branch whatever the rounding of the scaled coordinates (results must not depend on units).
     const double ratio = (x - e.centroid).norm() / e.size * (1.0 + 1e-9);
     if (ratio >= o.far_ratio)
-      return accumulate_points<WithH>(kc, x, e.n, e.far_points.data(), nullptr, static_cast<int>(e.far_points.size()), out);
+      return accumulate_points<WithH>(kc, x, e.n, e.far_points.data(), static_cast<int>(e.far_points.size()), out);
     if (ratio >= o.subdivide_ratio || o.max_depth == 0)
-      return accumulate_points<WithH>(kc, x, e.n, e.near_points.data(), nullptr, static_cast<int>(e.near_points.size()), out);
+      return accumulate_points<WithH>(kc, x, e.n, e.near_points.data(), static_cast<int>(e.near_points.size()), out);
   }
   auto leaf = [&](bool far, const Eigen::Vector3d& C0, const Eigen::Vector3d& C1, const Eigen::Vector3d& C2,
-                  double a) { apply_rule<WithH>(kc, x, e, far ? rules.far_rule : rules.near_rule, C0, C1, C2, a, nullptr, out); };
+                  double a) { apply_rule<WithH>(kc, x, e, far ? rules.far_rule : rules.near_rule, C0, C1, C2, a, out); };
   subdivide(x, e, o, B0, B1, B2, area, 0, leaf);
 }
 
