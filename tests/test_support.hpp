@@ -48,6 +48,14 @@ simulation: {dt: 0.002, substeps: 1, duration: 0.3, gravity: [0, 0, -9.81]}
 output: {every: 10, vtk: true, snapshots: [0.05]}
 )";
 
+/// `text` with the first occurrence of `from` replaced by `to`; a missing `from` fails the test (text unchanged).
+inline std::string replaced(std::string text, const std::string& from, const std::string& to) {
+  const std::size_t at = text.find(from);
+  EXPECT_NE(at, std::string::npos) << from;
+  if (at != std::string::npos) text.replace(at, from.size(), to);
+  return text;
+}
+
 /// Whole file as text ("" if it cannot be read).
 inline std::string read_text(const std::filesystem::path& path) {
   std::ifstream in(path, std::ios::binary);

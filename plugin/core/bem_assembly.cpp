@@ -121,6 +121,14 @@ AssembledSystem assemble_system(const ScaledGeometry& geo, const BemLayout& layo
       }
   }
   const int slots = nodes + static_cast<int>(slot_columns.size());
+  // Per far block: the corner vertices and G slots of its four lanes (lane-major; missing lanes repeat the last
+  // element, never scattered).
+  std::vector<int> block_v(12 * static_cast<size_t>(geo.far_blocks.blocks)), block_s(block_v.size());
+  for (size_t j = 0; j < block_v.size(); ++j) {
+    const int t = std::min(static_cast<int>(j / 3), nf - 1), c = static_cast<int>(j % 3);
+    block_v[j] = tri(t, c);
+    block_s[j] = gslot[3 * t + c];
+  }
   std::vector<double> far2(nf), near2(nf);
   for (int t = 0; t < nf; ++t) {
     const double s_far = far_ratio * geo.elements[t].size / (1.0 + 1e-9);
@@ -235,18 +243,9 @@ AssembledSystem assemble_system(const ScaledGeometry& geo, const BemLayout& layo
           add_g(t, c, ei.g[c], e.n);
         }
       }
-      for (int b = 0; b < geo.far_blocks.blocks; ++b) {
-        if (!far_lanes[b]) continue;
-        int v[12], sl[12];
-        for (int l = 0; l < 4; ++l) {
-          const int t = std::min(4 * b + l, nf - 1);
-          for (int c = 0; c < 3; ++c) {
-            v[3 * l + c] = tri(t, c);
-            sl[3 * l + c] = gslot[3 * t + c];
-          }
-        }
-        accumulate_far_block(xs, geo.far_blocks, b, far_lanes[b], v, sl, far);
-      }
+      for (int b = 0; b < geo.far_blocks.blocks; ++b)
+        if (far_lanes[b])
+          accumulate_far_block(xs, geo.far_blocks, b, far_lanes[b], &block_v[12 * b], &block_s[12 * b], far);
       for (int v = 0; v < nv; ++v) {
         const double* m = &far.h[12 * static_cast<size_t>(v)];
         if (std::all_of(m, m + 12, [](double x) { return x == 0.0; })) continue;  // no far element here

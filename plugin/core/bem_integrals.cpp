@@ -70,115 +70,10 @@ void prepare_element(ElementGeometry& e, const IntegrationRules& rules) {
 
 namespace {
 
-using KernelConstants = KernelPair;  // the point kernels' constants serve the element moments too
-
-// Kernel moments over a set of points, vectorised over the three corners (4 lanes, the last one padding).
-// With r = y - x and rr = r^ r^T the element integrals are
-//   g_c = cu sum wN_c / r ((3-4nu) I + rr),
-//   h_c = cp sum wNh_c / r^2 [drdn ((1-2nu) I + 3 rr) - (1-2nu)(r^ n^T - n r^T)],
-// so 17 scalar moments per corner suffice.
-// Compiled twice (AVX2 + FMA and baseline x86-64) and picked once by the CPU's features (cpuid): the same binary
-// runs everywhere; the choice changes only rounding, never the quadrature. (GCC's target_clones("arch=haswell") is
-// not used: it dispatches on the CPU *model*, so AMD CPUs with AVX2 got the baseline clone.)
-template <bool WithH>
-inline __attribute__((always_inline)) void accumulate_points_body(const KernelConstants& kc, const double* xp,
-                                                                   const double* np, const QuadPoint* pts,
-                                                                   int count,
-                                                                   ElementIntegrals& out) {
-  // Moment layout: [0, 8) displacement-kernel moments (7 used), [8, 20) traction-kernel moments (10 used); the
-  // per-corner accumulation runs over contiguous j so that it vectorises.
-  alignas(32) double acc[3][20] = {};
-  const double x0 = xp[0], x1 = xp[1], x2 = xp[2];
-  const double n0 = np[0], n1 = np[1], n2 = np[2];
-  for (int q = 0; q < count; ++q) {
-    const QuadPoint& p = pts[q];
-    const double dx = p.y[0] - x0, dy = p.y[1] - x1, dz = p.y[2] - x2;
-    const double ir = 1.0 / std::sqrt(dx * dx + dy * dy + dz * dz);
-    const double r0 = dx * ir, r1 = dy * ir, r2 = dz * ir;
-    alignas(32) double s[20];
-    s[0] = ir;
-    s[1] = ir * r0 * r0;
-    s[2] = ir * r1 * r1;
-    s[3] = ir * r2 * r2;
-    s[4] = ir * r0 * r1;
-    s[5] = ir * r0 * r2;
-    s[6] = ir * r1 * r2;
-    s[7] = 0.0;
-    for (int c = 0; c < 3; ++c) {
-      const double w = p.wn[c];
-      for (int j = 0; j < 8; ++j) acc[c][j] += s[j] * w;
-    }
-    if (WithH) {
-      const double ir2 = ir * ir;
-      const double b = ir2 * (r0 * n0 + r1 * n1 + r2 * n2);
-      s[8] = b;
-      s[9] = b * r0 * r0;
-      s[10] = b * r1 * r1;
-      s[11] = b * r2 * r2;
-      s[12] = b * r0 * r1;
-      s[13] = b * r0 * r2;
-      s[14] = b * r1 * r2;
-      s[15] = ir2 * r0;
-      s[16] = ir2 * r1;
-      s[17] = ir2 * r2;
-      s[18] = s[19] = 0.0;
-      for (int c = 0; c < 3; ++c) {
-        const double w = p.wn[c];
-        for (int j = 8; j < 20; ++j) acc[c][j] += s[j] * w;
-      }
-    }
-  }
-  static constexpr int kSym[9] = {0, 3, 4, 3, 1, 5, 4, 5, 2};
-  const double nn[3] = {n0, n1, n2};
-  for (int c = 0; c < 3; ++c) {
-    const double* m = acc[c];
-    for (int l = 0; l < 3; ++l)
-      for (int k = 0; k < 3; ++k)
-        out.g[c][3 * l + k] += kc.cu * ((l == k ? kc.b * m[0] : 0.0) + m[1 + kSym[3 * l + k]]);
-    if (WithH) {
-      for (int l = 0; l < 3; ++l)
-        for (int k = 0; k < 3; ++k)
-          out.h[c][3 * l + k] += kc.cp * ((l == k ? kc.a * m[8] : 0.0) + 3.0 * m[9 + kSym[3 * l + k]] -
-                                          kc.a * (m[15 + l] * nn[k] - m[15 + k] * nn[l]));
-    }
-  }
-}
-
-using AccumulateFn = void (*)(bool, const KernelConstants&, const double*, const double*, const QuadPoint*, int,
-                              ElementIntegrals&);
-
-__attribute__((target("avx2,fma"))) void accumulate_points_avx2(bool with_h, const KernelConstants& kc,
-                                                                 const double* xp, const double* np,
-                                                                 const QuadPoint* pts,
-                                                                 int count, ElementIntegrals& out) {
-  if (with_h) {
-    accumulate_points_body<true>(kc, xp, np, pts, count, out);
-  } else {
-    accumulate_points_body<false>(kc, xp, np, pts, count, out);
-  }
-}
-
-void accumulate_points_baseline(bool with_h, const KernelConstants& kc, const double* xp, const double* np,
-                                const QuadPoint* pts, int count, ElementIntegrals& out) {
-  if (with_h) {
-    accumulate_points_body<true>(kc, xp, np, pts, count, out);
-  } else {
-    accumulate_points_body<false>(kc, xp, np, pts, count, out);
-  }
-}
-
 // True if this CPU runs the AVX2 + FMA builds of the kernels (checked once per kernel, at load time).
 bool cpu_has_avx2_fma() {
   __builtin_cpu_init();
   return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
-}
-
-const AccumulateFn kAccumulate = cpu_has_avx2_fma() ? &accumulate_points_avx2 : &accumulate_points_baseline;
-
-template <bool WithH>
-inline void accumulate_points(const KernelConstants& kc, const Eigen::Vector3d& x, const Eigen::Vector3d& n,
-                              const QuadPoint* pts, int count, ElementIntegrals& out) {
-  kAccumulate(WithH, kc, x.data(), n.data(), pts, count, out);
 }
 
 constexpr int kChunk = 64;  // points mapped per batch
@@ -203,20 +98,6 @@ void map_points(const ElementGeometry& e, const TriangleRule& rule, const Eigen:
   }
 }
 
-// Applies `rule` on the sub-triangle B0, B1, B2 (area `area`).
-template <bool WithH>
-void apply_rule(const KernelConstants& kc, const Eigen::Vector3d& x, const ElementGeometry& e, const TriangleRule& rule,
-                const Eigen::Vector3d& B0, const Eigen::Vector3d& B1, const Eigen::Vector3d& B2, double area,
-                ElementIntegrals& out) {
-  QuadPoint pts[kChunk];
-  const int total = static_cast<int>(rule.points.size());
-  for (int start = 0; start < total; start += kChunk) {
-    const int count = std::min(kChunk, total - start);
-    map_points(e, rule, B0, B1, B2, area, start, count, pts, nullptr, nullptr);
-    accumulate_points<WithH>(kc, x, e.n, pts, count, out);
-  }
-}
-
 // Splits the sub-triangle B0, B1, B2 in four while x is closer than subdivide_ratio sizes (up to max_depth) and
 // hands every leaf to leaf(far, B0, B1, B2, area); far = the leaf is beyond far_ratio sizes.
 template <class Leaf>
@@ -238,26 +119,6 @@ void subdivide(const Eigen::Vector3d& x, const ElementGeometry& e, const Quadrat
     return;
   }
   leaf(ratio >= o.far_ratio, B0, B1, B2, area);
-}
-
-template <bool WithH>
-void adaptive(const KernelConstants& kc, const Eigen::Vector3d& x, const ElementGeometry& e,
-              const IntegrationRules& rules, const Eigen::Vector3d& B0, const Eigen::Vector3d& B1,
-              const Eigen::Vector3d& B2, double area, ElementIntegrals& out) {
-  const QuadratureOptions& o = rules.options;
-  if (!e.far_points.empty()) {
-    // Whole element: use the rules mapped once by prepare_element.
-    // Thresholds are lowered by 1e-9 relative so that ratios that hit them exactly on structured meshes take the
-    // same branch whatever the rounding of the scaled coordinates (results must not depend on units).
-    const double ratio = (x - e.centroid).norm() / e.size * (1.0 + 1e-9);
-    if (ratio >= o.far_ratio)
-      return accumulate_points<WithH>(kc, x, e.n, e.far_points.data(), static_cast<int>(e.far_points.size()), out);
-    if (ratio >= o.subdivide_ratio || o.max_depth == 0)
-      return accumulate_points<WithH>(kc, x, e.n, e.near_points.data(), static_cast<int>(e.near_points.size()), out);
-  }
-  auto leaf = [&](bool far, const Eigen::Vector3d& C0, const Eigen::Vector3d& C1, const Eigen::Vector3d& C2,
-                  double a) { apply_rule<WithH>(kc, x, e, far ? rules.far_rule : rules.near_rule, C0, C1, C2, a, out); };
-  subdivide(x, e, o, B0, B1, B2, area, 0, leaf);
 }
 
 const Eigen::Vector3d kE0(1, 0, 0), kE1(0, 1, 0), kE2(0, 0, 1);
@@ -286,7 +147,14 @@ inline __attribute__((always_inline)) LaneKernel lane_kernel(Lane4 dx, Lane4 dy,
   return k;
 }
 
-// wh (or null: the points' own weights) holds the h part's weights, which differ on a singular element (N_c - N_c(x)).
+// With r = y - x and rr = r^ r^T the element integrals are
+//   g_c = cu sum wN_c / r ((3-4nu) I + rr),
+//   h_c = cp sum wNh_c / r^2 [drdn ((1-2nu) I + 3 rr) - (1-2nu)(r^ n^T - n r^T)],
+// so 17 scalar moments per corner suffice (finalize_far_h / finalize_far_g make the 3x3 blocks). wh (or null: the
+// points' own weights) holds the h part's weights wNh, which differ on a singular element (N_c - N_c(x)).
+// Compiled twice (AVX2 + FMA and baseline x86-64) and picked once by the CPU's features (cpuid): the same binary
+// runs everywhere; the choice changes only rounding, never the quadrature. (GCC's target_clones("arch=haswell") is
+// not used: it dispatches on the CPU *model*, so AMD CPUs with AVX2 got the baseline clone.)
 inline __attribute__((always_inline)) void far_body(const double* xp, const ElementGeometry& e,
                                                     const QuadPoint* pts, const double (*wh)[4], std::size_t np,
                                                     const int v[3], const int slot[3], double* __restrict acc_h,
@@ -361,6 +229,41 @@ void far_baseline(const double* xp, const ElementGeometry& e, const QuadPoint* p
 }
 
 const FarFn kFar = cpu_has_avx2_fma() ? &far_avx2 : &far_baseline;
+
+// Adds the moments of `rule` mapped onto the sub-triangle B0, B1, B2 (area `area`); `shift` (or null) holds N_c(x),
+// subtracted from the shape functions of the h part.
+void rule_moments(const Eigen::Vector3d& x, const ElementGeometry& e, const TriangleRule& rule,
+                  const Eigen::Vector3d& B0, const Eigen::Vector3d& B1, const Eigen::Vector3d& B2, double area,
+                  const double* shift, const int* v, const int* s, double* acc_h, double* acc_g) {
+  QuadPoint pts[kChunk];
+  double wnh[kChunk][4];
+  const int total = static_cast<int>(rule.points.size());
+  for (int start = 0; start < total; start += kChunk) {
+    const int count = std::min(kChunk, total - start);
+    map_points(e, rule, B0, B1, B2, area, start, count, pts, shift, wnh);
+    kFar(x.data(), e, pts, shift ? wnh : nullptr, static_cast<std::size_t>(count), v, s, acc_h, acc_g);
+  }
+}
+
+// Adds the moments of element e split adaptively around x (x near it, not on it).
+void subdivided_moments(const Eigen::Vector3d& x, const ElementGeometry& e, const IntegrationRules& rules,
+                        const int* v, const int* s, double* acc_h, double* acc_g) {
+  auto leaf = [&](bool far, const Eigen::Vector3d& B0, const Eigen::Vector3d& B1, const Eigen::Vector3d& B2,
+                  double area) {
+    rule_moments(x, e, far ? rules.far_rule : rules.near_rule, B0, B1, B2, area, nullptr, v, s, acc_h, acc_g);
+  };
+  subdivide(x, e, rules.options, kE0, kE1, kE2, e.area, 0, leaf);
+}
+
+constexpr int kCorners[3] = {0, 1, 2};  // per-element moments: corner c in row c
+
+// One element's per-corner moments turned into its 3x3 blocks.
+void finalize_corners(const KernelPair& kc, const double* hm, const double* gm, ElementIntegrals& out) {
+  for (int c = 0; c < 3; ++c) {
+    finalize_far_h(kc, hm + 12 * c, out.h[c]);
+    finalize_far_g(kc, gm + 8 * c, out.g[c]);
+  }
+}
 
 // out[i] = {a[i], b[i], c[i], d[i]}.
 typedef long long Index4 __attribute__((vector_size(32)));
@@ -460,19 +363,7 @@ constexpr int kSymmetric[9] = {0, 3, 4, 3, 1, 5, 4, 5, 2};
 
 void accumulate_subdivided_points(const Eigen::Vector3d& x, const ElementGeometry& e, const IntegrationRules& rules,
                                   const int v[3], const int s[3], FarMoments& m) {
-  // The subdivision of integrate_regular, with the leaves' points summed into the moments instead of per element.
-  auto leaf = [&](bool far, const Eigen::Vector3d& B0, const Eigen::Vector3d& B1, const Eigen::Vector3d& B2,
-                  double area) {
-    const TriangleRule& rule = far ? rules.far_rule : rules.near_rule;
-    QuadPoint pts[kChunk];
-    const int total = static_cast<int>(rule.points.size());
-    for (int start = 0; start < total; start += kChunk) {
-      const int count = std::min(kChunk, total - start);
-      map_points(e, rule, B0, B1, B2, area, start, count, pts, nullptr, nullptr);
-      kFar(x.data(), e, pts, nullptr, static_cast<std::size_t>(count), v, s, m.h.data(), m.g.data());
-    }
-  };
-  subdivide(x, e, rules.options, kE0, kE1, kE2, e.area, 0, leaf);
+  subdivided_moments(x, e, rules, v, s, m.h.data(), m.g.data());
 }
 
 void accumulate_far_points(const Eigen::Vector3d& x, const ElementGeometry& e, const std::vector<QuadPoint>& pts,
@@ -524,24 +415,30 @@ void finalize_far_g(const KernelPair& kc, const double* m, double g[9]) {
 
 void integrate_regular(const Eigen::Vector3d& x, const ElementGeometry& e, const IntegrationRules& rules,
                        ElementIntegrals& out) {
-  std::memset(&out, 0, sizeof(out));
-  const KernelConstants kc(rules.poisson_ratio);
-  adaptive<true>(kc, x, e, rules, kE0, kE1, kE2, e.area, out);
+  alignas(32) double hm[36] = {}, gm[24] = {};
+  const QuadratureOptions& o = rules.options;
+  // Whole element on the rules mapped once by prepare_element, unless near. Thresholds are lowered by 1e-9 relative
+  // so that ratios that hit them exactly on structured meshes take the same branch whatever the rounding of the
+  // scaled coordinates (results must not depend on units).
+  const double ratio = (x - e.centroid).norm() / e.size * (1.0 + 1e-9);
+  if (!e.far_points.empty() && (ratio >= o.subdivide_ratio || o.max_depth == 0)) {
+    const std::vector<QuadPoint>& pts = ratio >= o.far_ratio ? e.far_points : e.near_points;
+    kFar(x.data(), e, pts.data(), nullptr, pts.size(), kCorners, kCorners, hm, gm);
+  } else {
+    subdivided_moments(x, e, rules, kCorners, kCorners, hm, gm);
+  }
+  finalize_corners(KernelPair(rules.poisson_ratio), hm, gm, out);
 }
 
 void integrate_regular_g(const Eigen::Vector3d& x, const ElementGeometry& e, const IntegrationRules& rules,
                          double g[3][9]) {
   ElementIntegrals tmp;
-  std::memset(&tmp, 0, sizeof(tmp));
-  const KernelConstants kc(rules.poisson_ratio);
-  adaptive<false>(kc, x, e, rules, kE0, kE1, kE2, e.area, tmp);
+  integrate_regular(x, e, rules, tmp);
   std::memcpy(g, tmp.g, sizeof(tmp.g));
 }
 
 void integrate_singular(const Eigen::Vector3d& x, const Eigen::Vector3d& bx, const ElementGeometry& e,
                         const IntegrationRules& rules, ElementIntegrals& out) {
-  std::memset(&out, 0, sizeof(out));
-  const KernelConstants kc(rules.poisson_ratio);
   const double shift[3] = {bx[0], bx[1], bx[2]};
   const Eigen::Vector3d B[3] = {kE0, kE1, kE2};
   // Sub-triangles with apex x (degenerate ones skipped when x is a corner); the Duffy rule's apex is its vertex 0.
@@ -551,9 +448,6 @@ void integrate_singular(const Eigen::Vector3d& x, const Eigen::Vector3d& bx, con
   constexpr double kMaxWedge = std::numbers::pi / 8.0;
   // Kernel moments per corner (the far field's layout, corner c in row c), turned into 3x3 blocks at the end.
   alignas(32) double hm[36] = {}, gm[24] = {};
-  static constexpr int kCorners[3] = {0, 1, 2};
-  QuadPoint pts[kChunk];
-  double wnh[kChunk][4];
   for (int s = 0; s < 3; ++s) {
     const Eigen::Vector3d y1 = e.p[s], y2 = e.p[(s + 1) % 3];
     const double area = 0.5 * (y1 - x).cross(y2 - x).norm();
@@ -570,19 +464,11 @@ void integrate_singular(const Eigen::Vector3d& x, const Eigen::Vector3d& bx, con
       const double next = j == pieces ? 1.0 : foot + d * std::tan(t1 + (t2 - t1) * j / pieces) / len;
       const Eigen::Vector3d b1 = (1.0 - prev) * B[s] + prev * B[(s + 1) % 3];
       const Eigen::Vector3d b2 = (1.0 - next) * B[s] + next * B[(s + 1) % 3];
-      const TriangleRule& rule = rules.singular_rule;
-      for (int start = 0; start < static_cast<int>(rule.points.size()); start += kChunk) {
-        const int count = std::min(kChunk, static_cast<int>(rule.points.size()) - start);
-        map_points(e, rule, bx, b1, b2, (next - prev) * area, start, count, pts, shift, wnh);
-        kFar(x.data(), e, pts, wnh, static_cast<std::size_t>(count), kCorners, kCorners, hm, gm);
-      }
+      rule_moments(x, e, rules.singular_rule, bx, b1, b2, (next - prev) * area, shift, kCorners, kCorners, hm, gm);
       prev = next;
     }
   }
-  for (int c = 0; c < 3; ++c) {
-    finalize_far_h(kc, hm + 12 * c, out.h[c]);
-    finalize_far_g(kc, gm + 8 * c, out.g[c]);
-  }
+  finalize_corners(KernelPair(rules.poisson_ratio), hm, gm, out);
 }
 
 }  // namespace organbem

@@ -25,6 +25,7 @@ namespace fs = std::filesystem;
 const std::string kRunScene = testing_support::kTinyProbeScene;
 
 using testing_support::read_text;
+using testing_support::replaced;
 
 using testing_support::csv_rows;
 
@@ -140,20 +141,20 @@ TEST_F(SceneRun, HashOfTheDeformedState) {
   // Stop while the probe is pressing: the hash covers a nonzero displacement and changes with the press depth.
   const RunOptions options = testing_support::quiet_options();
   std::string text = kRunScene;
-  text.replace(text.find("duration: 0.3"), 13, "duration: 0.05");
-  text.replace(text.find("snapshots: [0.05]"), 17, "snapshots: []");
+  text = replaced(text, "duration: 0.3", "duration: 0.05");
+  text = replaced(text, "snapshots: [0.05]", "snapshots: []");
   const SceneRunResult a = run_scene(scene(text), dir_ / "a", options);
   EXPECT_EQ(a.states_visited, (std::vector<std::string>{"rest", "deforming"}));
   EXPECT_GT(a.final_max_displacement, 0.001);
-  text.replace(text.find("0.057]"), 6, "0.058]");
+  text = replaced(text, "0.057]", "0.058]");
   const SceneRunResult b = run_scene(scene(text), dir_ / "b", options);
   EXPECT_NE(a.hash, b.hash);
   EXPECT_NE(a.final_hash, b.final_hash);
   EXPECT_EQ(displacement_hash(Vertices::Zero(2, 3)), displacement_hash(Vertices::Zero(2, 3)));
   // Two full runs that differ only in the middle both end at rest (same final state) but not with the same run hash.
-  text.replace(text.find("duration: 0.05"), 14, "duration: 0.3");
+  text = replaced(text, "duration: 0.05", "duration: 0.3");
   const SceneRunResult c = run_scene(scene(text), dir_ / "c", options);
-  text.replace(text.find("0.058]"), 6, "0.057]");
+  text = replaced(text, "0.058]", "0.057]");
   const SceneRunResult d = run_scene(scene(text), dir_ / "d", options);
   ASSERT_EQ(c.states_visited.back(), "rest");
   EXPECT_EQ(c.final_hash, d.final_hash);
@@ -163,8 +164,8 @@ TEST_F(SceneRun, HashOfTheDeformedState) {
 TEST_F(SceneRun, StickContactAndSubsteps) {
   const RunOptions options = testing_support::quiet_options();
   std::string text = kRunScene;
-  text.replace(text.find("contact: frictionless"), 21, "contact: stick");
-  text.replace(text.find("substeps: 1"), 11, "substeps: 2");
+  text = replaced(text, "contact: frictionless", "contact: stick");
+  text = replaced(text, "substeps: 1", "substeps: 2");
   const SceneRunResult r = run_scene(scene(text), dir_ / "out", options);
   EXPECT_EQ(r.steps, 300);
   ASSERT_GE(r.states_visited.size(), 2u);
@@ -177,15 +178,15 @@ TEST_F(SceneRun, StickContactAndSubsteps) {
 // force the organ exerts on the body balances gravity (Newton's third law through the Bullet world of run_scene).
 TEST_F(SceneRun, DynamicProbeComesToRestCarryingItsWeight) {
   std::string text = kRunScene;
-  text.replace(text.find("motion: kinematic"), 17, "motion: {dynamic: {mass: 0.05}}");
-  text.replace(text.find("      - {t: 0.05, position: [0, 0, 0.057], orientation: [1, 0, 0, 0]}\n"), 70, "");
-  text.replace(text.find("      - {t: 0.1, position: [0, 0, 0.065]}\n"), 42, "");
+  text = replaced(text, "motion: kinematic", "motion: {dynamic: {mass: 0.05}}");
+  text = replaced(text, "      - {t: 0.05, position: [0, 0, 0.057], orientation: [1, 0, 0, 0]}\n", "");
+  text = replaced(text, "      - {t: 0.1, position: [0, 0, 0.065]}\n", "");
   // A 20 mm sphere over the centre of a 25 mm top cell rests in the cup of its four corners (the coarse top has no
   // vertex under a smaller probe: see BulletOrgan's DynamicProbeSweep).
-  text.replace(text.find("radius: 0.01}"), 13, "radius: 0.02}");
-  text.replace(text.find("position: [0, 0, 0.062]"), 23, "position: [0.0125, 0.0125, 0.0600]");
-  text.replace(text.find("duration: 0.3"), 13, "duration: 1.5");
-  text.replace(text.find("substeps: 1"), 11, "substeps: 4");
+  text = replaced(text, "radius: 0.01}", "radius: 0.02}");
+  text = replaced(text, "position: [0, 0, 0.062]", "position: [0.0125, 0.0125, 0.0600]");
+  text = replaced(text, "duration: 0.3", "duration: 1.5");
+  text = replaced(text, "substeps: 1", "substeps: 4");
   const Scene s = scene(text);
   ASSERT_EQ(s.instruments[0].motion, InstrumentMotion::kDynamic);
   const RunOptions options = testing_support::quiet_options();
@@ -213,12 +214,13 @@ TEST_F(SceneRun, DynamicProbeComesToRestCarryingItsWeight) {
 // pulls the tool back down, and after the release the surface restores.
 TEST_F(SceneRun, GraspPullsTheTissueUntilRelease) {
   std::string text = kRunScene;
-  text.replace(text.find("contact: frictionless"), 21,
-               "contact: grasp\n    jaws: {box: {min: [-0.015, -0.015, -0.02], max: [0.015, 0.015, 0.0]}}");
+  text = replaced(text, "contact: frictionless",
+                  "contact: grasp\n    jaws: {box: {min: [-0.015, -0.015, -0.02], max: [0.015, 0.015, 0.0]}}");
   const std::string script = text.substr(text.find("    script:"), text.find("restoring:") - text.find("    script:"));
-  text.replace(text.find(script), script.size(),
-               "    script:\n      - {t: 0.0, position: [0, 0, 0.0601]}\n      - {t: 0.01, position: [0, 0, 0.0601], event: grasp}\n"
-               "      - {t: 0.1, position: [0, 0, 0.0631]}\n      - {t: 0.15, event: release}\n");
+  text = replaced(text, script,
+                  "    script:\n      - {t: 0.0, position: [0, 0, 0.0601]}\n"
+                  "      - {t: 0.01, position: [0, 0, 0.0601], event: grasp}\n"
+                  "      - {t: 0.1, position: [0, 0, 0.0631]}\n      - {t: 0.15, event: release}\n");
   const Scene s = scene(text);
   ASSERT_EQ(s.instruments[0].contact, InstrumentContact::kGrasp);
   const RunOptions options = testing_support::quiet_options();

@@ -16,6 +16,7 @@ namespace {
 namespace fs = std::filesystem;
 
 using organbem::testing_support::read_text;
+using organbem::testing_support::replaced;
 
 std::string quoted(const fs::path& path) { return "'" + path.string() + "'"; }
 
@@ -144,7 +145,7 @@ TEST_F(Cli, SolveUsesTheCache) {
 
 TEST_F(Cli, BadSceneFailsWithALocation) {
   std::string text = kTinyScene;
-  text.replace(text.find("shear_modulus: 1.0e4"), 20, "shear_modulus: soft");
+  text = replaced(text, "shear_modulus: 1.0e4", "shear_modulus: soft");
   write("bad.yaml", text);
   EXPECT_EQ(run("solve bad.yaml --out results"), 1);
   EXPECT_EQ(err_, "bad.yaml:3:29: organ.material.shear_modulus: expected a number, got 'soft'\n");
@@ -193,13 +194,13 @@ TEST_F(Cli, RunSimulatesAnInstrumentScene) {
 
 TEST_F(Cli, RunRejectsBadScenesWithTheirLocation) {
   std::string text = kProbeScene;
-  text.replace(text.find("motion: kinematic"), 17, "motion: {dynamic: {mass: 0.05}}");
+  text = replaced(text, "motion: kinematic", "motion: {dynamic: {mass: 0.05}}");
   write("scene.yaml", text);  // a dynamic instrument only takes its start pose from the script
   EXPECT_EQ(run("run scene.yaml --out results"), 1);
   EXPECT_TRUE(contains(err_, "scene.yaml:12:")) << err_;
   EXPECT_TRUE(contains(err_, "only the first key may give a pose (its start)\n")) << err_;
   text = kProbeScene;
-  text.replace(text.find("dt: 0.002"), 9, "dt: -1");
+  text = replaced(text, "dt: 0.002", "dt: -1");
   write("bad.yaml", text);
   EXPECT_EQ(run("run bad.yaml --out results"), 1);
   EXPECT_EQ(err_, "bad.yaml:15:18: simulation.dt: must be > 0 s, got '-1'\n");

@@ -21,6 +21,7 @@
 namespace organbem {
 namespace {
 namespace fs = std::filesystem;
+using testing_support::replaced;
 
 // 4 x 4 x 2 box: 66 vertices, 128 triangles, 25 of them on the bottom (z = 0).
 const std::string kScene = testing_support::kTinyBoxScene;
@@ -48,14 +49,6 @@ class SceneTest : public testing_support::FolderTest {
     }
     return "(no error)";
   }
-
-  static std::string replaced(std::string text, const std::string& from, const std::string& to) {
-    const std::size_t at = text.find(from);
-    EXPECT_NE(at, std::string::npos) << from;
-    if (at != std::string::npos) text.replace(at, from.size(), to);
-    return text;
-  }
-
 };
 
 int count(const std::vector<char>& flags) {
