@@ -21,6 +21,7 @@
 #include "organbem/error.hpp"
 #include "organbem/organ_model.hpp"
 #include "organbem/result_io.hpp"
+#include "organbem/subprocess.hpp"
 
 namespace organbem {
 namespace fs = std::filesystem;
@@ -122,42 +123,37 @@ void write_frame_vtp(const fs::path& path, const SurfaceMesh& mesh, const OrganS
   close_file(out, path);
 }
 
-/// PNG of the vertices coloured by |u| through gnuplot; returns an error text, empty on success.
+/// PNG of the vertices coloured by |u| through gnuplot; returns an error text, empty on success. gnuplot runs without
+/// a shell in the PNG's folder and its script names only the generated file names (never the user's paths).
 std::string write_snapshot_png(const fs::path& png, const SurfaceMesh& mesh, const Vertices& u, double t) {
-  const fs::path data = png.parent_path() / (png.stem().string() + ".dat");
-  const fs::path script = png.parent_path() / (png.stem().string() + ".gp");
-  const fs::path log = png.parent_path() / (png.stem().string() + ".log");
+  const fs::path dir = png.parent_path().empty() ? fs::path(".") : png.parent_path();
+  const std::string stem = png.stem().string();
+  if (!plain_file_name(png.filename().string())) return "snapshot name '" + png.filename().string() + "' is not plain";
+  const std::string data = stem + ".dat", script = stem + ".gp";
   {
-    std::ofstream d = open_file(data);
+    std::ofstream d = open_file(dir / data);
     d.precision(9);
     for (Eigen::Index v = 0; v < mesh.vertices.rows(); ++v) {
       const Eigen::RowVector3d p = mesh.vertices.row(v) + u.row(v);
       d << p.x() << ' ' << p.y() << ' ' << p.z() << ' ' << 1000.0 * u.row(v).norm() << '\n';
     }
-    close_file(d, data);
-    std::ofstream g = open_file(script);
+    close_file(d, dir / data);
+    std::ofstream g = open_file(dir / script);
     g << "set terminal pngcairo size 900,700\n"
-      << "set output '" << png.string() << "'\n"
+      << "set output '" << png.filename().string() << "'\n"
       << "set title 't = " << fixed3(t) << " s, max |u| = " << fixed3(1000.0 * max_norm(u)) << " mm'\n"
       << "set view equal xyz\nset view 60, 30\nset xlabel 'x (m)'\nset ylabel 'y (m)'\nset zlabel 'z (m)'\n"
       << "set cblabel '|u| (mm)'\nset palette rgb 33,13,10\n"
-      << "splot '" << data.string() << "' using 1:2:3:4 with points pointtype 7 pointsize 0.7 palette notitle\n";
-    close_file(g, script);
+      << "splot '" << data << "' using 1:2:3:4 with points pointtype 7 pointsize 0.7 palette notitle\n";
+    close_file(g, dir / script);
   }
-  const std::string command = "gnuplot '" + script.string() + "' >'" + log.string() + "' 2>&1";
-  const int rc = std::system(command.c_str());
+  std::string why = run_gnuplot(dir, script);
   std::error_code ec;
-  std::string why;
-  if (rc != 0 || !fs::exists(png, ec) || fs::file_size(png, ec) == 0) {
-    std::ifstream in(log);
-    std::string first;
-    std::getline(in, first);
-    why = "gnuplot failed (exit status " + std::to_string(rc) + ")" + (first.empty() ? "" : ": " + first);
-    fs::remove(png, ec);
-  }
-  fs::remove(data, ec);
-  fs::remove(script, ec);
-  fs::remove(log, ec);
+  if (why.empty() && (!fs::exists(png, ec) || fs::file_size(png, ec) == 0)) why = "gnuplot wrote no PNG";
+  if (!why.empty()) fs::remove(png, ec);
+  fs::remove(dir / data, ec);
+  fs::remove(dir / script, ec);
+  fs::remove(dir / (script + ".log"), ec);
   return why;
 }
 

@@ -14,6 +14,7 @@
 
 #include "organbem/error.hpp"
 #include "organbem/mesh_generate.hpp"
+#include "organbem/subprocess.hpp"
 #include "organbem/verification.hpp"
 #include "report_command.hpp"
 
@@ -232,8 +233,9 @@ int report_command(const std::vector<std::string>& args) {
     gp << "plot for [i=0:" << series.size() - 1 << "] 'error_vs_time.dat' index i using 1:2 with linespoints "
        << "title columnheader(1)\n";
     gp.close();
-    const std::string cmd = "cd '" + out.string() + "' && gnuplot error_vs_time.gp 2>gnuplot.log";
-    if (std::system(cmd.c_str()) != 0) std::cerr << "report: gnuplot failed or is missing; no PNG written\n";
+    // No shell: gnuplot runs in DIR on the relative names above, whatever characters DIR has.
+    if (const std::string why = run_gnuplot(out, "error_vs_time.gp"); !why.empty())
+      std::cerr << "report: " << why << "; no PNG written\n";
     std::cout << "report written to " << (out / "report.md").string() << "\n";
     for (const PaperRow& p : paper)
       std::printf("  %-7s V %4d: standard BEM %.1f ms, cached LU %.2f ms, basis %.1f us (%.0fx)\n", p.organ.c_str(),

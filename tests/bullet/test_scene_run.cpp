@@ -251,3 +251,39 @@ TEST_F(SceneRun, UsesTheBasisCache) {
 
 }  // namespace
 }  // namespace organbem
+
+namespace organbem {
+namespace {
+
+// Issue 11, class 2: the snapshot's gnuplot once ran through a shell with the output path inside quotes. A scene and
+// an output folder whose names close the quote and chain commands must still give the PNG and run nothing.
+TEST_F(SceneRun, SnapshotWithHostileFolderNamesRunsNoCommand) {
+  const std::string hostile = "o'; touch PWNED; echo '$(touch PWNED2)`touch PWNED3`";
+  const fs::path scene_dir = dir_ / ("scene " + hostile);
+  fs::create_directories(scene_dir);
+  const fs::path file = scene_dir / "probe's scene.yaml";
+  std::ofstream(file, std::ios::binary) << kRunScene;
+  const fs::path out = dir_ / hostile;
+  RunOptions options;
+  options.progress = false;
+  const fs::path cwd = fs::current_path();
+  fs::current_path(dir_);  // a relative `touch PWNED` would land here
+  const SceneRunResult r = run_scene(load_scene(file), out, options);
+  fs::current_path(cwd);
+  for (const char* f : {"PWNED", "PWNED2", "PWNED3"}) {
+    EXPECT_FALSE(fs::exists(dir_ / f)) << f;
+    EXPECT_FALSE(fs::exists(out / f)) << f;
+  }
+  if (r.warnings.empty()) {
+    EXPECT_GT(fs::file_size(out / "snapshot_0.050.png"), 1000u);
+  } else {  // no gnuplot here: the warning says so, and nothing is left behind
+    EXPECT_NE(r.warnings.front().find("gnuplot"), std::string::npos) << r.warnings.front();
+  }
+  for (const auto& e : fs::directory_iterator(out)) {
+    const std::string ext = e.path().extension().string();
+    EXPECT_TRUE(ext != ".gp" && ext != ".dat" && ext != ".log") << e.path();
+  }
+}
+
+}  // namespace
+}  // namespace organbem
