@@ -21,3 +21,21 @@ DenseLu dense_lu_factor(Eigen::MatrixXd&& a, bool transposed = false);
 void dense_lu_solve(const DenseLu& lu, Eigen::MatrixXd& b);
 
 }  // namespace organbem
+
+namespace organbem {
+
+/// Sets OpenBLAS's thread count for the lifetime of the scope and restores it after (for small factorisations inside
+/// a step loop, where spinning BLAS threads cost more than they bring). Not thread-safe: OpenBLAS's count is global.
+class BlasThreadScope {
+ public:
+  /// Uses `threads` BLAS threads (>= 1) until destruction.
+  explicit BlasThreadScope(int threads);
+  ~BlasThreadScope();
+  BlasThreadScope(const BlasThreadScope&) = delete;
+  BlasThreadScope& operator=(const BlasThreadScope&) = delete;
+
+ private:
+  int previous_ = 0;
+};
+
+}  // namespace organbem

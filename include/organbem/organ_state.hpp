@@ -21,6 +21,7 @@
 #include <Eigen/Core>
 
 #include "organbem/contact_solve.hpp"
+#include "organbem/contact_solver.hpp"
 #include "organbem/organ_model.hpp"
 #include "organbem/restoring.hpp"
 #include "organbem/surface_mesh.hpp"
@@ -58,8 +59,8 @@ struct OrganWarnings {
 
 /// Wall-clock times of the last step() (s), for run summaries; the physics never reads them.
 struct OrganStepTimes {
-  double constraint_solve = 0.0;  ///< solve_contact (0 unless deforming).
-  double surface_update = 0.0;    ///< Everything else of the step: restoring part, surface, velocity, tool forces.
+  double constraint_solve = 0.0;  ///< evaluate_step: the contact solve and the tool forces (0 without contacts).
+  double surface_update = 0.0;    ///< commit_step: full-surface response, restoring part, velocity, torques.
 };
 
 /// Settings of an organ state; zero thresholds mean "relative to the organ's size L = model.length_scale".
@@ -105,14 +106,52 @@ struct OrganState {
   std::vector<PhaseEvent> events;  ///< Every transition so far, in order.
   OrganWarnings warnings;          ///< Counted problems.
   OrganStepTimes last_step_times;  ///< Times of the last step (s).
+
+  ContactSolver solver;  ///< Cache of the incremental contact solve (compliance blocks, factor, warm start); the
+                         ///< physics does not depend on what it holds, only the cost does.
 };
+
+/// One substep's work over one organ, computed once per phase: prepare_step (resolve the restoring part), then
+/// set_step_contacts and evaluate_step as often as a coupling loop needs (each evaluation solves only the small
+/// contact system and the tool forces), then commit_step once (writes the state from the last evaluation).
+struct StepContext {
+  double dt = 0.0;                          ///< Substep (s); not finite or <= 0: commit_step counts bad_time_step.
+  std::vector<ContactConstraint> contacts;  ///< Valid constraints, one per vertex, targets minus the advanced u_res.
+  long dropped = 0;                         ///< Constraints set_step_contacts dropped (counted by commit_step).
+  Vertices ur;                              ///< Restoring part advanced by dt (#V by 3, m; empty until needed).
+  Vertices vr;                              ///< Its velocity (m/s).
+  ContactSolution solution;                 ///< Last evaluation: tractions and active set (x empty).
+  std::vector<Eigen::Vector3d> force;       ///< Last evaluation: force the organ exerts on each tool (N).
+  bool evaluated = false;                   ///< evaluate_step ran on the current contacts.
+  double solve_seconds = 0.0;               ///< Time of the last evaluation (s).
+};
+
+/// Starts a substep of dt seconds; takes its contacts from state.contacts (set_step_contacts). Never throws.
+StepContext prepare_step(const OrganModel& model, const OrganState& state, double dt);
+
+/// Replaces the contacts of the substep (validated, one per vertex, targets shifted by the advanced restoring part)
+/// and marks it unevaluated. Never throws (bad constraints are counted when committed).
+void set_step_contacts(const OrganModel& model, const OrganState& state, StepContext& ctx,
+                       const std::vector<ContactConstraint>& contacts);
+
+/// Solves the substep's contact system (incrementally, with state.solver) and the tool forces; the surface is not
+/// touched. O(what changed since the last evaluation). Never throws.
+void evaluate_step(const OrganModel& model, OrganState& state, StepContext& ctx);
+
+/// -dF/dy (N/m) of `tool` at the last evaluation (ContactSolver::stiffness). Never throws.
+Eigen::Matrix3d step_stiffness(OrganState& state, int tool);
+
+/// Writes the state from the last evaluation (evaluating first if needed): phase, surface (one full-surface update),
+/// velocity, tool forces and torques, warnings; time advances by dt. Never throws.
+void commit_step(const OrganModel& model, OrganState& state, StepContext& ctx);
 
 /// A state at rest for the model; throws Error naming "restoring.*", "organ_state.rest_displacement",
 /// "organ_state.rest_velocity", "organ_state.max_contact_iterations", "organ_state.large_displacement" or "density" on a bad option.
 OrganState make_organ_state(const OrganModel& model, const OrganStateOptions& options = {});
 
-/// Advances the state by dt (s) with the contacts in state.contacts (see the file comment); O(V) without contact, one
-/// solve_contact (O(k^3 + n k)) with k contacts. Never throws: bad constraints and bad dt are counted in warnings.
+/// Advances the state by dt (s) with the contacts in state.contacts (see the file comment): prepare_step,
+/// evaluate_step, commit_step. O(V) without contact; with k contacts the incremental solve plus one O(n k) surface
+/// update. Never throws: bad constraints and bad dt are counted in warnings.
 void step(const OrganModel& model, OrganState& state, double dt);
 
 }  // namespace organbem

@@ -20,7 +20,6 @@
 
 #include "organbem/bullet_shapes.hpp"
 #include "organbem/error.hpp"
-#include "organbem/restoring.hpp"
 
 namespace organbem {
 
@@ -442,57 +441,35 @@ void BulletOrgan::pre_tick(double h) {
   }
   auto y_of = [&](const Dyn& d) -> Eigen::Vector3d { return lead * d.x1 - (tau / h) * d.x0; };
 
-  // Restoring part after this step, as step() will compute it (the constraints are solved for target - u_res).
-  Vertices ur = state_.restoring_displacement, vr = state_.restoring_velocity;
-  restore_step(*state_.options.restoring, h, ur, vr);
-  const int iterations = state_.options.max_contact_iterations;
+  // One organ substep in phases: every Newton evaluation replaces the contacts and solves only the small system and
+  // the forces (evaluate_step); the commit writes the state from the last evaluation, at the final poses.
+  StepContext ctx = prepare_step(model, state_, h);
+  std::vector<std::vector<std::pair<int, Eigen::Vector3d>>> new_anchors;
+  std::vector<Pose> evaluated_poses;
+  double collision_seconds = 0.0;
+  using Clock = std::chrono::steady_clock;
+  auto query = [&]() {  // constraints at `poses`: one FCL query per instrument
+    const auto t0 = Clock::now();
+    const std::vector<ContactConstraint> cons = build_constraints(poses, &new_anchors);
+    collision_seconds += std::chrono::duration<double>(Clock::now() - t0).count();
+    state_.contacts = cons;
+    set_step_contacts(model, state_, ctx, cons);
+    evaluated_poses = poses;
+  };
 
   // Contact force of every instrument at the poses, and -dF/dy of the dynamic ones when `with_k`.
   std::vector<Eigen::Vector3d> f(nt);
   std::vector<Eigen::Matrix3d> k(nt, Eigen::Matrix3d::Zero());
-  using Clock = std::chrono::steady_clock;
   const auto t_coupling = Clock::now();
   auto evaluate_at = [&](bool with_k) {
-    ++stats_.newton_iterations;
-    std::vector<ContactConstraint> cons = build_constraints(poses, nullptr);
-    for (ContactConstraint& c : cons) c.target -= ur.row(c.vertex).transpose();
-    std::fill(f.begin(), f.end(), Eigen::Vector3d::Zero());
-    if (cons.empty()) {
-      std::fill(k.begin(), k.end(), Eigen::Matrix3d::Zero());
-      return;
+    if (!with_k || evaluated_poses.size() != nt) {
+      ++stats_.newton_iterations;
+      query();
+      evaluate_step(model, state_, ctx);
+      for (size_t t = 0; t < nt; ++t) f[t] = t < ctx.force.size() ? ctx.force[t] : Eigen::Vector3d::Zero();
     }
-    const ContactSolution sol = solve_contact(model, cons, iterations);
-    Eigen::Vector3d m;
-    for (size_t t = 0; t < nt; ++t) tool_reaction(model, cons, sol, int(t), Eigen::Vector3d::Zero(), f[t], m);
     if (!with_k) return;
-    for (const Dyn& d : dyn) {
-      double scale = 1e-6 * model.length_scale;
-      bool any = false;
-      for (const ContactConstraint& c : cons)
-        if (c.tool == d.t) {
-          scale = std::max(scale, c.target.cwiseAbs().maxCoeff());
-          any = true;
-        }
-      k[d.t].setZero();
-      if (!any) continue;
-      const double step = 1e-7 * scale;
-      for (int col = 0; col < 3; ++col) {
-        std::vector<ContactConstraint> moved = cons;
-        for (ContactConstraint& c : moved) {
-          if (c.tool != d.t) continue;
-          if (c.kind == ContactKind::kFrictionless) {
-            const Eigen::Vector3d n = c.normal.normalized();
-            c.target += step * n(col) * n;  // the gap changes by n . dy
-          } else {
-            c.target(col) += step;  // anchored: follows the tool
-          }
-        }
-        const ContactSolution s2 = solve_contact(model, moved, iterations);
-        Eigen::Vector3d f2, m2;
-        tool_reaction(model, moved, s2, d.t, Eigen::Vector3d::Zero(), f2, m2);
-        k[d.t].col(col) = -(f2 - f[d.t]) / step;
-      }
-    }
+    for (const Dyn& d : dyn) k[d.t] = step_stiffness(state_, d.t);  // from the factor of the last evaluation
   };
 
   bool fresh_k = false;
@@ -583,19 +560,20 @@ void BulletOrgan::pre_tick(double h) {
 
   stats_.last.coupling = dyn.empty() ? 0.0 : std::chrono::duration<double>(Clock::now() - t_coupling).count();
 
-  // Commit: one organ step with the contacts at the final poses; its force is what the bodies get.
-  const auto t_collision = Clock::now();
-  std::vector<std::vector<std::pair<int, Eigen::Vector3d>>> new_anchors;
-  state_.contacts = build_constraints(poses, &new_anchors);
+  // Commit at the final poses: the last evaluation when it was taken there (always, for dynamic instruments),
+  // else (kinematic instruments only) the one query and evaluation of this substep.
+  bool same = evaluated_poses.size() == nt;
+  for (size_t t = 0; same && t < nt; ++t) same = evaluated_poses[t].matrix() == poses[t].matrix();
+  if (!same) query();
   state_.tool_centers.assign(nt, Eigen::Vector3d::Zero());
   for (size_t t = 0; t < nt; ++t) state_.tool_centers[t] = poses[t].translation();
-  stats_.last.collision = std::chrono::duration<double>(Clock::now() - t_collision).count();
-  step(model, state_, h);
+  commit_step(model, state_, ctx);
   stats_.last.constraint_solve = state_.last_step_times.constraint_solve;
   stats_.last.surface_update = state_.last_step_times.surface_update;
   const auto t_refit = Clock::now();
   collider_.update(state_.displacement);
-  stats_.last.collision += std::chrono::duration<double>(Clock::now() - t_refit).count();
+  stats_.last.collision = collision_seconds + std::chrono::duration<double>(Clock::now() - t_refit).count();
+  if (!dyn.empty()) stats_.last.coupling = std::max(0.0, stats_.last.coupling - collision_seconds);
 
   for (size_t t = 0; t < nt; ++t) {
     Instrument& in = *instruments_[t];

@@ -16,20 +16,11 @@
 
 #include "organbem/dense_lu.hpp"
 #include "organbem/error.hpp"
+#include "contact_candidates.hpp"
 
 namespace organbem {
 
-namespace {
-
-struct Candidate {
-  int constraint = -1;  // index into the caller's constraints
-  int vertex = -1;
-  int free_index = -1;  // displacement block of the vertex
-  bool stick = false;
-  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();  // unit, frictionless only
-  Eigen::Vector3d target = Eigen::Vector3d::Zero();
-  int offset = 0;  // first reduced unknown
-};
+namespace detail {
 
 bool loadable_free_vertex(const OrganModel& model, int v) {
   if (v < 0 || v >= model.layout.vertex_count) return false;
@@ -68,8 +59,20 @@ std::vector<Candidate> select_candidates(const OrganModel& model, const std::vec
   out.reserve(all.size());
   for (const Candidate& c : all)
     if (out.empty() || out.back().vertex != c.vertex) out.push_back(c);
+  int m = 0;
+  for (Candidate& c : out) {
+    c.offset = m;
+    m += c.stick ? 3 : 1;
+  }
   return out;
 }
+
+}  // namespace detail
+
+using detail::Candidate;
+using detail::select_candidates;
+
+namespace {
 
 // Solves S z = r with LAPACK's LU (OpenBLAS, the model's own dense LU; faster than Eigen's for m > ~100), regularising
 // a matrix that is singular to working precision.
@@ -189,17 +192,7 @@ ContactSolution solve_contact(const OrganModel& model, const std::vector<Contact
     }
     have[j] = 1;
   };
-  double scale = 0.0;
-  for (int i = 0; i < k; ++i) {
-    const Eigen::Vector3d u0 = L * base.segment<3>(3 * cand[i].free_index);
-    const Eigen::Vector3d du = cand[i].target - u0;
-    scale = std::max(scale, du.cwiseAbs().maxCoeff());
-    if (cand[i].stick)
-      r.segment<3>(cand[i].offset) = du;
-    else
-      r[cand[i].offset] = cand[i].normal.dot(du);
-  }
-  if (!(scale > 0.0) || !r.allFinite()) scale = 0.0;
+  const double scale = detail::target_residual(cand, base, L, r);
 
   // Active set. Frictionless i: p_i >= 0, gap w_i = (S z - r)_i >= 0, p_i w_i = 0. Initial guess: the vertices that
   // penetrate without contact tractions (r_i > 0). Block principal pivoting (Judice & Pires 1994) switches every
@@ -253,17 +246,7 @@ ContactSolution solve_contact(const OrganModel& model, const std::vector<Contact
       sol.converged = true;
       break;
     }
-    const int count = static_cast<int>(bad.size());
-    if (count < best) {
-      best = count;
-      tries = 3;
-      for (int i : bad) on[i] = !on[i];
-    } else if (tries > 0) {
-      --tries;
-      for (int i : bad) on[i] = !on[i];
-    } else {
-      on[bad.back()] = !on[bad.back()];
-    }
+    detail::pivot(bad, on, best, tries);
   }
 
   // Response: x = base + columns * t / G over the active vertices' load nodes (the set of the last solve; at the

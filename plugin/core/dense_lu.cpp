@@ -47,3 +47,21 @@ void dense_lu_solve(const DenseLu& f, Eigen::MatrixXd& b) {
 }
 
 }  // namespace organbem
+
+extern "C" {
+void openblas_set_num_threads(int num_threads);
+int openblas_get_num_threads(void);
+}
+
+namespace organbem {
+
+BlasThreadScope::BlasThreadScope(int threads) : previous_(openblas_get_num_threads()) {
+  if (threads < 1) threads = 1;
+  if (threads != previous_) openblas_set_num_threads(threads);
+}
+
+BlasThreadScope::~BlasThreadScope() {
+  if (openblas_get_num_threads() != previous_) openblas_set_num_threads(previous_);
+}
+
+}  // namespace organbem

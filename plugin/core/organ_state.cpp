@@ -131,34 +131,87 @@ OrganState make_organ_state(const OrganModel& model, const OrganStateOptions& op
   return s;
 }
 
+StepContext prepare_step(const OrganModel& model, const OrganState& s, double dt) {
+  StepContext ctx;
+  ctx.dt = dt;
+  set_step_contacts(model, s, ctx, s.contacts);
+  return ctx;
+}
+
+void set_step_contacts(const OrganModel& model, const OrganState& s, StepContext& ctx,
+                       const std::vector<ContactConstraint>& in) {
+  ctx.dropped = 0;
+  ctx.contacts = valid_constraints(model, in, ctx.dropped);
+  ctx.evaluated = false;
+  if (ctx.contacts.empty() || !(ctx.dt > 0.0) || !std::isfinite(ctx.dt)) return;
+  if (ctx.ur.rows() == 0) {
+    // The residual keeps decaying; the BEM part is solved for what the residual does not already provide.
+    ctx.ur = s.restoring_displacement;
+    ctx.vr = s.restoring_velocity;
+    restore_step(*s.options.restoring, ctx.dt, ctx.ur, ctx.vr);
+  }
+  for (ContactConstraint& c : ctx.contacts) c.target -= ctx.ur.row(c.vertex).transpose();
+}
+
+void evaluate_step(const OrganModel& model, OrganState& s, StepContext& ctx) {
+  using Clock = std::chrono::steady_clock;
+  const auto t0 = Clock::now();
+  ctx.evaluated = true;
+  int tools = static_cast<int>(s.tool_force.size());
+  for (const ContactConstraint& c : ctx.contacts) tools = std::max(tools, c.tool + 1);
+  for (const ContactConstraint& c : s.contacts) tools = std::max(tools, c.tool + 1);
+  ctx.force.assign(tools, Eigen::Vector3d::Zero());
+  if (ctx.contacts.empty()) {
+    ctx.solution = ContactSolution{};
+    ctx.solve_seconds = 0.0;
+    return;
+  }
+  ctx.solution = s.solver.solve(model, ctx.contacts, model.basis.prescribed_response,
+                                s.options.max_contact_iterations, false);
+  for (int t = 0; t < tools; ++t) {
+    const Eigen::Vector3d f = tool_force(ctx.contacts, ctx.solution, t, s.solver.hat_areas());
+    if (f.allFinite()) ctx.force[t] = f;
+  }
+  ctx.solve_seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+}
+
+Eigen::Matrix3d step_stiffness(OrganState& s, int tool) { return s.solver.stiffness(tool); }
+
 void step(const OrganModel& model, OrganState& s, double dt) {
+  StepContext ctx = prepare_step(model, s, dt);
+  commit_step(model, s, ctx);
+}
+
+void commit_step(const OrganModel& model, OrganState& s, StepContext& ctx) {
+  const double dt = ctx.dt;
   if (!(dt > 0.0) || !std::isfinite(dt)) {
     ++s.warnings.bad_time_step;
     return;
   }
+  if (!ctx.evaluated) evaluate_step(model, s, ctx);
   using Clock = std::chrono::steady_clock;
   const auto t_start = Clock::now();
-  double solve_seconds = 0.0;
+  const double solve_seconds = ctx.solve_seconds;
   const RestoringOptions& restoring = *s.options.restoring;
   const double t_new = s.time + dt;
-  std::vector<ContactConstraint> contacts = valid_constraints(model, s.contacts, s.warnings.constraints_dropped);
+  s.warnings.constraints_dropped += ctx.dropped;
+  std::vector<ContactConstraint>& contacts = ctx.contacts;
 
   bool touching = false;
-  Vertices ur, vr;  // the restoring part advanced by dt, when contacts were solved
+  Vertices& ur = ctx.ur;  // the restoring part advanced by dt, when contacts were solved
+  Vertices& vr = ctx.vr;
   if (!contacts.empty()) {
-    // The residual keeps decaying; the BEM part is solved for what the residual does not already provide.
-    ur = s.restoring_displacement;
-    vr = s.restoring_velocity;
-    restore_step(restoring, dt, ur, vr);
-    for (ContactConstraint& c : contacts) c.target -= ur.row(c.vertex).transpose();
-    const auto t_solve = Clock::now();
-    ContactSolution sol = solve_contact(model, contacts, s.options.max_contact_iterations);
-    solve_seconds = std::chrono::duration<double>(Clock::now() - t_solve).count();
+    ContactSolution& sol = ctx.solution;
+    const bool any_active = std::any_of(sol.active.begin(), sol.active.end(), [](char a) { return a != 0; });
+    bool finite = sol.traction.allFinite();
     Vertices u_bem;
-    if (sol.x.size() == model.layout.size() && sol.x.allFinite()) u_bem = vertex_displacement(model, sol.x);
-    const bool finite = u_bem.rows() == s.displacement.rows() && u_bem.allFinite();
+    if (finite && any_active) {
+      contact_response(model, contacts, sol, model.basis.prescribed_response, sol.x);  // the one full-surface update
+      if (sol.x.size() == model.layout.size() && sol.x.allFinite()) u_bem = vertex_displacement(model, sol.x);
+      finite = u_bem.rows() == s.displacement.rows() && u_bem.allFinite();
+    }
     // Only a constraint the active set keeps is a contact: candidates it releases (gaps) leave the phase alone.
-    touching = !finite || std::any_of(sol.active.begin(), sol.active.end(), [](char a) { return a != 0; });
+    touching = !finite || any_active;
     if (touching) {
       if (s.phase != OrganPhase::kDeforming) transition(s, OrganPhase::kDeforming, t_new, "contact");
       s.restoring_displacement = std::move(ur);
@@ -252,8 +305,7 @@ void step(const OrganModel& model, OrganState& s, double dt) {
   s.time = t_new;
   ++s.steps;
   s.last_step_times.constraint_solve = solve_seconds;
-  s.last_step_times.surface_update =
-      std::max(0.0, std::chrono::duration<double>(Clock::now() - t_start).count() - solve_seconds);
+  s.last_step_times.surface_update = std::chrono::duration<double>(Clock::now() - t_start).count();
 }
 
 }  // namespace organbem

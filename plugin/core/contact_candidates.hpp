@@ -1,0 +1,63 @@
+#pragma once
+// Internal: the constraint selection shared by solve_contact (the from-scratch reference) and ContactSolver.
+#include <algorithm>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "organbem/contact_solve.hpp"
+#include "organbem/organ_model.hpp"
+
+namespace organbem::detail {
+
+/// One valid constraint as the small system sees it.
+struct Candidate {
+  int constraint = -1;  ///< Index into the caller's constraints.
+  int vertex = -1;      ///< Mesh vertex.
+  int free_index = -1;  ///< Displacement block of the vertex.
+  bool stick = false;   ///< kStick (3 unknowns) or frictionless (1 unknown, t = p n).
+  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();  ///< Unit normal (frictionless only).
+  Eigen::Vector3d target = Eigen::Vector3d::Zero();   ///< Prescribed displacement (m).
+  int offset = 0;       ///< First reduced unknown.
+};
+
+/// True if v is a free vertex with at least one load node.
+bool loadable_free_vertex(const OrganModel& model, int v);
+
+/// Valid constraints, one per vertex (kStick first, then the lowest index), sorted by vertex (= memory order of rows);
+/// offsets filled (3 per kStick, 1 per frictionless).
+std::vector<Candidate> select_candidates(const OrganModel& model, const std::vector<ContactConstraint>& constraints);
+
+/// r (m entries, sized by the caller): what the contact tractions must add at each candidate, target - L base
+/// (kStick: 3 components; frictionless: along the normal). Returns the largest component (0 if not finite).
+inline double target_residual(const std::vector<Candidate>& cand, const Eigen::VectorXd& base, double L,
+                              Eigen::VectorXd& r) {
+  double scale = 0.0;
+  for (const Candidate& c : cand) {
+    const Eigen::Vector3d du = c.target - L * base.segment<3>(3 * c.free_index);
+    scale = std::max(scale, du.cwiseAbs().maxCoeff());
+    if (c.stick)
+      r.segment<3>(c.offset) = du;
+    else
+      r[c.offset] = c.normal.dot(du);
+  }
+  return scale > 0.0 && r.allFinite() ? scale : 0.0;
+}
+
+/// One block-principal-pivoting update (Judice & Pires 1994) of the active flags `on` from the infeasible candidates
+/// `bad`: switch them all while their number drops (3 tries otherwise), then Murty's single pivot (the last one).
+inline void pivot(const std::vector<int>& bad, std::vector<char>& on, int& best, int& tries) {
+  const int count = static_cast<int>(bad.size());
+  if (count < best) {
+    best = count;
+    tries = 3;
+    for (int i : bad) on[i] = !on[i];
+  } else if (tries > 0) {
+    --tries;
+    for (int i : bad) on[i] = !on[i];
+  } else {
+    on[bad.back()] = !on[bad.back()];
+  }
+}
+
+}  // namespace organbem::detail

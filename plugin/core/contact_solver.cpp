@@ -1,0 +1,653 @@
+// Incremental contact solve (include/organbem/contact_solver.hpp).
+//
+// Notation: the set A (entries, sorted by vertex) has m reduced unknowns; S_A (m x m) maps them to the prescribed
+// quantities (u for kStick, n . u for frictionless) through the cached 3x3 compliance blocks. The reference set R has
+// the LU factor F of S_R + shift I (normals frozen at factor time). For a later set A = P + E (P: entries of R, E: new
+// ones) with D = R \ A left out, the preconditioner M is S restricted to A with the normals of R and of each entry of
+// E frozen when it first entered:
+//   B = [F  S_RE; S_ER  S_EE + shift I]   (extended unknowns [R; E]),  Schur complement Sigma = S_EE - S_ER F^-1 S_RE,
+//   M^-1 b = the [P; E] part of B^-1 (b + U mu), mu chosen so that the D part is zero (Woodbury with C = B^-1 U).
+// M equals S_A when no normal changed, so the refinement z += M^-1 (r - S_A z) converges in one sweep then, and in a
+// few when the tool moved (the normals turn by about its motion over its radius per step).
+#include "organbem/contact_solver.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <limits>
+
+#include <Eigen/Geometry>
+
+#include "contact_candidates.hpp"
+#include "organbem/error.hpp"
+
+namespace organbem {
+
+namespace {
+
+constexpr int kMaxRefinement = 10;       // sweeps before refactoring at once
+constexpr double kResidualTol = 1e-13;   // relative to max |r| (tractions then agree with a direct LU to ~1e-11)
+// A solve that needed more sweeps than 4 + m / 50 marks the reference stale (the normals drifted from those it was
+// factored with); the next solve refactors. A sweep costs ~4 m^2 flops, a factorisation 2/3 m^3.
+int stale_sweeps(int m) { return 4 + m / 50; }
+
+bool same_constraints(const std::vector<ContactConstraint>& a, const std::vector<ContactConstraint>& b) {
+  if (a.size() != b.size()) return false;
+  for (size_t i = 0; i < a.size(); ++i) {
+    const ContactConstraint& x = a[i];
+    const ContactConstraint& y = b[i];
+    if (x.vertex != y.vertex || x.tool != y.tool || x.kind != y.kind || x.target != y.target || x.normal != y.normal)
+      return false;
+  }
+  return true;
+}
+
+bool same_vector(const Eigen::VectorXd& a, const Eigen::VectorXd& b) {
+  return a.size() == b.size() && (a.size() == 0 || std::memcmp(a.data(), b.data(), sizeof(double) * a.size()) == 0);
+}
+
+}  // namespace
+
+Eigen::VectorXd vertex_hat_areas(const SurfaceMesh& mesh) {
+  Eigen::VectorXd w = Eigen::VectorXd::Zero(mesh.vertices.rows());
+  for (Eigen::Index t = 0; t < mesh.triangles.rows(); ++t) {
+    const int a = mesh.triangles(t, 0), b = mesh.triangles(t, 1), c = mesh.triangles(t, 2);
+    const Eigen::Vector3d pa = mesh.vertices.row(a), pb = mesh.vertices.row(b), pc = mesh.vertices.row(c);
+    const double third = (pb - pa).cross(pc - pa).norm() / 6.0;
+    for (int v : {a, b, c}) w[v] += third;
+  }
+  return w;
+}
+
+Eigen::Vector3d tool_force(const std::vector<ContactConstraint>& constraints, const ContactSolution& solution,
+                           int tool, const Eigen::VectorXd& hat_areas) {
+  Eigen::Vector3d force = Eigen::Vector3d::Zero();
+  const size_t nc = constraints.size();
+  if (solution.active.size() != nc || static_cast<size_t>(solution.traction.rows()) != nc) return force;
+  for (size_t i = 0; i < nc; ++i) {
+    const int v = constraints[i].vertex;
+    if (!solution.active[i] || constraints[i].tool != tool || v < 0 || v >= hat_areas.size()) continue;
+    force += -hat_areas[v] * solution.traction.row(static_cast<Eigen::Index>(i)).transpose();
+  }
+  return force;
+}
+
+void contact_response(const OrganModel& model, const std::vector<ContactConstraint>& constraints,
+                      const ContactSolution& solution, const Eigen::VectorXd& base, Eigen::VectorXd& x) {
+  x = base;
+  const size_t nc = constraints.size();
+  if (base.size() != model.layout.size() || solution.active.size() != nc ||
+      static_cast<size_t>(solution.traction.rows()) != nc)
+    return;
+  // Vertex order (the memory order of the columns' rows), as solve_contact adds them.
+  std::vector<int> order;
+  for (size_t i = 0; i < nc; ++i)
+    if (solution.active[i] && detail::loadable_free_vertex(model, constraints[i].vertex)) order.push_back(int(i));
+  std::stable_sort(order.begin(), order.end(),
+                   [&](int a, int b) { return constraints[a].vertex < constraints[b].vertex; });
+  const DeformationBasis& basis = model.basis;
+  const double s = 1.0 / model.traction_scale;
+  for (int i : order) {
+    const Eigen::Vector3d t = solution.traction.row(i).transpose();
+    const int v = constraints[i].vertex;
+    for (int q = basis.vertex_node_offset[v]; q < basis.vertex_node_offset[v + 1]; ++q) {
+      const int c0 = basis.node_column[basis.vertex_nodes[q]];
+      for (int d = 0; d < 3; ++d)
+        if (t[d] != 0.0) x.noalias() += (t[d] * s) * basis.columns.col(c0 + d);
+    }
+  }
+}
+
+void ContactSolver::reset() { *this = ContactSolver(); }
+
+void ContactSolver::bind(const OrganModel& model) {
+  if (model_ == &model && key_ == model.key && static_cast<int>(slot_of_.size()) == model.layout.vertex_count) return;
+  reset();
+  model_ = &model;
+  key_ = model.key;
+  const int nv = model.layout.vertex_count;
+  slot_of_.assign(nv, -1);
+  ref_index_of_.assign(nv, -1);
+  was_active_.assign(nv, -1);
+  hat_area_ = vertex_hat_areas(model.spec.mesh);
+}
+
+int ContactSolver::ensure_slot(int vertex) {
+  int& s = slot_of_[vertex];
+  if (s >= 0) return s;
+  const int cap = static_cast<int>(h_.cols() / 3);
+  if (slots_ == cap) {
+    const int grown = std::max(64, 2 * cap);
+    Eigen::MatrixXd h = Eigen::MatrixXd::Zero(3 * grown, 3 * grown);
+    h.topLeftCorner(3 * slots_, 3 * slots_) = h_.topLeftCorner(3 * slots_, 3 * slots_);
+    h_.swap(h);
+  }
+  s = slots_++;
+  slot_vertex_.push_back(vertex);
+  column_ready_.push_back(0);
+  // Rows of the new slot in every column already gathered.
+  const OrganModel& model = *model_;
+  const DeformationBasis& basis = model.basis;
+  const int fi = model.layout.free_index[vertex];
+  const double lg = model.length_scale / model.traction_scale;
+  for (int j = 0; j < slots_ - 1; ++j) {
+    if (!column_ready_[j]) continue;
+    const int v = slot_vertex_[j];
+    Eigen::Matrix3d b = Eigen::Matrix3d::Zero();
+    for (int q = basis.vertex_node_offset[v]; q < basis.vertex_node_offset[v + 1]; ++q) {
+      const int c0 = basis.node_column[basis.vertex_nodes[q]];
+      for (int d = 0; d < 3; ++d) b.col(d) += basis.columns.col(c0 + d).segment<3>(3 * fi);
+    }
+    block(s, j) = lg * b;
+  }
+  return s;
+}
+
+void ContactSolver::ensure_column(int slot) {
+  if (column_ready_[slot]) return;
+  const OrganModel& model = *model_;
+  const DeformationBasis& basis = model.basis;
+  const int v = slot_vertex_[slot];
+  const double lg = model.length_scale / model.traction_scale;
+  auto col = h_.middleCols<3>(3 * slot);
+  col.topRows(3 * slots_).setZero();
+  for (int q = basis.vertex_node_offset[v]; q < basis.vertex_node_offset[v + 1]; ++q) {
+    const int c0 = basis.node_column[basis.vertex_nodes[q]];
+    for (int d = 0; d < 3; ++d) {
+      const double* src = basis.columns.col(c0 + d).data();
+      double* dst = col.col(d).data();
+      for (int i = 0; i < slots_; ++i) {
+        const double* p = src + 3 * model.layout.free_index[slot_vertex_[i]];
+        dst[3 * i] += p[0];
+        dst[3 * i + 1] += p[1];
+        dst[3 * i + 2] += p[2];
+      }
+    }
+  }
+  col.topRows(3 * slots_) *= lg;
+  column_ready_[slot] = 1;
+  ++stats_.gathered_vertices;
+}
+
+void ContactSolver::compact(const std::vector<int>& keep_vertices) {
+  std::vector<int> old_slots;
+  for (int v : keep_vertices)
+    if (slot_of_[v] >= 0) old_slots.push_back(slot_of_[v]);
+  std::sort(old_slots.begin(), old_slots.end());
+  const int n = static_cast<int>(old_slots.size());
+  const int cap = std::max(64, 2 * n);
+  Eigen::MatrixXd h = Eigen::MatrixXd::Zero(3 * cap, 3 * cap);
+  std::vector<int> vertex(n);
+  std::vector<char> ready(n);
+  for (int b = 0; b < n; ++b) {
+    ready[b] = column_ready_[old_slots[b]];
+    vertex[b] = slot_vertex_[old_slots[b]];
+    if (!ready[b]) continue;
+    for (int a = 0; a < n; ++a) h.block<3, 3>(3 * a, 3 * b) = h_.block<3, 3>(3 * old_slots[a], 3 * old_slots[b]);
+  }
+  for (int v : slot_vertex_) slot_of_[v] = -1;
+  for (int a = 0; a < n; ++a) slot_of_[vertex[a]] = a;
+  slot_vertex_ = std::move(vertex);
+  column_ready_ = std::move(ready);
+  slots_ = n;
+  h_.swap(h);
+  ++stats_.compactions;
+}
+
+void ContactSolver::build_system(const std::vector<Entry>& rows, const std::vector<Entry>& cols, Eigen::MatrixXd& s) {
+  const int mr = rows.empty() ? 0 : rows.back().offset + (rows.back().stick ? 3 : 1);
+  const int mc = cols.empty() ? 0 : cols.back().offset + (cols.back().stick ? 3 : 1);
+  s.resize(mr, mc);
+  for (const Entry& cj : cols) {
+    const int sj = slot_of_[cj.vertex];
+    ensure_column(sj);
+    for (const Entry& ci : rows) {
+      const auto b = block(slot_of_[ci.vertex], sj);
+      if (cj.stick) {
+        if (ci.stick)
+          s.block<3, 3>(ci.offset, cj.offset) = b;
+        else
+          s.block<1, 3>(ci.offset, cj.offset).noalias() = ci.normal.transpose() * b;
+      } else {
+        const Eigen::Vector3d c = b * cj.normal;
+        if (ci.stick)
+          s.block<3, 1>(ci.offset, cj.offset) = c;
+        else
+          s(ci.offset, cj.offset) = ci.normal.dot(c);
+      }
+    }
+  }
+}
+
+bool ContactSolver::factor_reference(const std::vector<Entry>& set) {
+  have_ref_ = false;
+  pre_valid_ = false;
+  for (const Entry& e : ref_) ref_index_of_[e.vertex] = -1;
+  ref_.clear();
+  ext_.clear();
+  inv_col_.clear();
+  Eigen::MatrixXd s;
+  build_system(set, set, s);
+  ++stats_.factorizations;
+  bool ok = false;
+  shift_ = 0.0;
+  try {
+    ref_lu_ = dense_lu_factor(Eigen::MatrixXd(s));
+    ok = ref_lu_.rcond > 1e-13;
+  } catch (const Error&) {
+  }
+  if (!ok) {  // as solve_contact: a tiny Tikhonov shift for dependent constraints (coincident vertices)
+    double d = s.rows() ? s.diagonal().cwiseAbs().maxCoeff() : 1.0;
+    if (!(d > 0.0) || !std::isfinite(d)) d = 1.0;
+    shift_ = 1e-10 * d;
+    s.diagonal().array() += shift_;
+    try {
+      ref_lu_ = dense_lu_factor(std::move(s));
+    } catch (const Error&) {
+      return false;
+    }
+  }
+  ref_ = set;
+  stale_ = false;
+  for (int i = 0; i < static_cast<int>(ref_.size()); ++i) ref_index_of_[ref_[i].vertex] = i;
+  inv_col_.assign(ref_lu_.lu.rows(), Eigen::VectorXd());
+  have_ref_ = true;
+  return true;
+}
+
+bool ContactSolver::setup_preconditioner(const std::vector<Entry>& set) {
+  pre_valid_ = false;
+  const int m_ref = static_cast<int>(ref_lu_.lu.rows());
+  const int m = set.empty() ? 0 : set.back().offset + (set.back().stick ? 3 : 1);
+  pre_map_.assign(m, -1);
+  std::vector<char> kept(m_ref, 0);
+  std::vector<int> ext_entries;  // indices into set
+  pre_ext_.clear();
+  for (int i = 0; i < static_cast<int>(set.size()); ++i) {
+    const Entry& e = set[i];
+    const int r = ref_index_of_[e.vertex];
+    if (r >= 0 && ref_[r].stick == e.stick) {
+      for (int a = 0; a < (e.stick ? 3 : 1); ++a) {
+        pre_map_[e.offset + a] = ref_[r].offset + a;
+        kept[ref_[r].offset + a] = 1;
+      }
+    } else {
+      ext_entries.push_back(i);
+    }
+  }
+  pre_left_.clear();
+  for (int u = 0; u < m_ref; ++u)
+    if (!kept[u]) pre_left_.push_back(u);
+  int m_ext = 0;
+  for (int i : ext_entries) m_ext += set[i].stick ? 3 : 1;
+  const int changed = m_ext + static_cast<int>(pre_left_.size());
+  if (changed > std::max(8, m_ref / 4)) return false;
+
+  // Extensions: reuse the bordered data of an entry that entered earlier (same vertex and kind), else compute it.
+  pre_ext_off_.clear();
+  int off = m_ref;
+  for (int i : ext_entries) {
+    const Entry& e = set[i];
+    int found = -1;
+    for (int x = 0; x < static_cast<int>(ext_.size()); ++x)
+      if (ext_[x].entry.vertex == e.vertex && ext_[x].entry.stick == e.stick) {
+        found = x;
+        break;
+      }
+    if (found < 0) {
+      Extension x;
+      x.entry = e;
+      x.entry.offset = 0;
+      const std::vector<Entry> one{x.entry};
+      build_system(ref_, one, x.s_re);
+      build_system(one, ref_, x.s_er);
+      x.w = x.s_re;
+      try {
+        dense_lu_solve(ref_lu_, x.w);
+      } catch (const Error&) {
+        return false;
+      }
+      ext_.push_back(std::move(x));
+      found = static_cast<int>(ext_.size()) - 1;
+    }
+    pre_ext_.push_back(found);
+    pre_ext_off_.push_back(off);
+    for (int a = 0; a < (e.stick ? 3 : 1); ++a) pre_map_[e.offset + a] = off + a;
+    off += e.stick ? 3 : 1;
+  }
+  pre_size_ = off;
+  pre_s_er_.resize(m_ext, m_ref);
+  pre_w_.resize(m_ref, m_ext);
+  std::vector<Entry> ext_set;
+  int eo = 0;
+  for (int x : pre_ext_) {
+    const int w = static_cast<int>(ext_[x].w.cols());
+    pre_s_er_.middleRows(eo, w) = ext_[x].s_er;
+    pre_w_.middleCols(eo, w) = ext_[x].w;
+    Entry e = ext_[x].entry;
+    e.offset = eo;
+    ext_set.push_back(e);
+    eo += w;
+  }
+  if (m_ext > 0) {
+    Eigen::MatrixXd see;
+    build_system(ext_set, ext_set, see);
+    see.diagonal().array() += shift_;
+    see.noalias() -= pre_s_er_ * pre_w_;
+    try {
+      pre_schur_ = dense_lu_factor(std::move(see));
+    } catch (const Error&) {
+      return false;
+    }
+    if (!(pre_schur_.rcond > 1e-13)) return false;
+  }
+  // Left-out reference unknowns: columns of B^-1 at them (F^-1 columns cached while the reference lives).
+  const int md = static_cast<int>(pre_left_.size());
+  pre_c_.resize(pre_size_, md);
+  for (int k = 0; k < md; ++k) {
+    const int d = pre_left_[k];
+    if (inv_col_[d].size() == 0) {
+      Eigen::MatrixXd e = Eigen::MatrixXd::Zero(m_ref, 1);
+      e(d, 0) = 1.0;
+      try {
+        dense_lu_solve(ref_lu_, e);
+      } catch (const Error&) {
+        return false;
+      }
+      inv_col_[d] = e.col(0);
+    }
+    const Eigen::VectorXd& x0 = inv_col_[d];
+    if (m_ext > 0) {
+      Eigen::MatrixXd xe = -(pre_s_er_ * x0);
+      dense_lu_solve(pre_schur_, xe);
+      pre_c_.col(k).head(m_ref) = x0 - pre_w_ * xe.col(0);
+      pre_c_.col(k).tail(m_ext) = xe.col(0);
+    } else {
+      pre_c_.col(k) = x0;
+    }
+  }
+  if (md > 0) {
+    Eigen::MatrixXd cdd(md, md);
+    for (int a = 0; a < md; ++a)
+      for (int b = 0; b < md; ++b) cdd(a, b) = pre_c_(pre_left_[a], b);
+    try {
+      pre_cdd_ = dense_lu_factor(std::move(cdd));
+    } catch (const Error&) {
+      return false;
+    }
+    if (!(pre_cdd_.rcond > 1e-13)) return false;
+  }
+  if (m_ext > 0 || md > 0) ++stats_.bordered_solves;
+  pre_set_ = set;
+  pre_valid_ = true;
+  return true;
+}
+
+void ContactSolver::apply_preconditioner(const Eigen::VectorXd& b, Eigen::VectorXd& y) const {
+  const int m_ref = static_cast<int>(ref_lu_.lu.rows());
+  const int m_ext = pre_size_ - m_ref;
+  Eigen::MatrixXd ext = Eigen::MatrixXd::Zero(pre_size_, 1);
+  for (int u = 0; u < static_cast<int>(pre_map_.size()); ++u) ext(pre_map_[u], 0) = b[u];
+  Eigen::MatrixXd yr = ext.topRows(m_ref);
+  dense_lu_solve(ref_lu_, yr);
+  if (m_ext > 0) {
+    Eigen::MatrixXd ye = ext.bottomRows(m_ext) - pre_s_er_ * yr;
+    dense_lu_solve(pre_schur_, ye);
+    ext.topRows(m_ref) = yr - pre_w_ * ye;
+    ext.bottomRows(m_ext) = ye;
+  } else {
+    ext.topRows(m_ref) = yr;
+  }
+  const int md = static_cast<int>(pre_left_.size());
+  if (md > 0) {
+    Eigen::MatrixXd mu(md, 1);
+    for (int k = 0; k < md; ++k) mu(k, 0) = -ext(pre_left_[k], 0);
+    dense_lu_solve(pre_cdd_, mu);
+    ext.col(0).noalias() += pre_c_ * mu.col(0);
+  }
+  y.resize(static_cast<Eigen::Index>(pre_map_.size()));
+  for (int u = 0; u < static_cast<int>(pre_map_.size()); ++u) y[u] = ext(pre_map_[u], 0);
+}
+
+bool ContactSolver::solve_set(const std::vector<Entry>& set, const Eigen::MatrixXd& r, Eigen::MatrixXd& z) {
+  const int m = static_cast<int>(r.rows());
+  z.setZero(m, r.cols());
+  last_set_ = set;  // the set the stiffness is taken on (empty: nothing active)
+  if (m == 0) {
+    last_s_.resize(0, 0);
+    return true;
+  }
+  auto same = [](const std::vector<Entry>& a, const std::vector<Entry>& b) {
+    if (a.size() != b.size()) return false;
+    for (size_t i = 0; i < a.size(); ++i)
+      if (a[i].vertex != b[i].vertex || a[i].stick != b[i].stick) return false;
+    return true;
+  };
+  Eigen::MatrixXd& s = last_s_;
+  build_system(set, set, s);
+  Eigen::MatrixXd shifted;
+  for (int attempt = 0; attempt < 2; ++attempt) {
+    bool ready = false;
+    if (attempt == 0 && have_ref_ && !stale_) ready = (pre_valid_ && same(pre_set_, set)) || setup_preconditioner(set);
+    if (!ready && (!factor_reference(set) || !setup_preconditioner(set))) return false;
+    const Eigen::MatrixXd* sp = &s;
+    if (shift_ > 0.0) {  // the regularised system of the reference
+      shifted = s;
+      shifted.diagonal().array() += shift_;
+      sp = &shifted;
+    }
+    bool converged = true;
+    int sweeps = 0;
+    for (int c = 0; c < r.cols() && converged; ++c) {
+      const Eigen::VectorXd rc = r.col(c);
+      const double tol = kResidualTol * std::max(rc.cwiseAbs().maxCoeff(), std::numeric_limits<double>::min());
+      Eigen::VectorXd zc, dz;
+      apply_preconditioner(rc, zc);
+      converged = false;
+      double last = std::numeric_limits<double>::infinity();
+      for (int it = 0; it <= kMaxRefinement; ++it) {
+        const Eigen::VectorXd res = rc - *sp * zc;
+        const double norm = res.cwiseAbs().maxCoeff();
+        if (!std::isfinite(norm)) break;
+        // Converged, or stalled at round-off (a direct LU's own floor is of this order).
+        if (norm <= tol || (norm <= 100.0 * tol && norm > 0.5 * last)) {
+          converged = true;
+          break;
+        }
+        if (it == kMaxRefinement) break;
+        last = norm;
+        ++sweeps;
+        ++stats_.refinement_iterations;
+        apply_preconditioner(res, dz);
+        zc += dz;
+      }
+      if (converged) z.col(c) = zc;
+    }
+    if (converged) {
+      stale_ = sweeps > stale_sweeps(m) * static_cast<int>(r.cols());
+      return z.allFinite();
+    }
+  }
+  return false;
+}
+
+Eigen::Matrix3d ContactSolver::stiffness(int tool) {
+  Eigen::Matrix3d k = Eigen::Matrix3d::Zero();
+  if (!have_last_ || last_set_.empty() || !model_) return k;
+  const int m = static_cast<int>(last_s_.rows());
+  Eigen::MatrixXd dr = Eigen::MatrixXd::Zero(m, 3);
+  bool any = false;
+  for (const Entry& e : last_set_) {
+    if (e.tool != tool) continue;
+    any = true;
+    if (e.stick)
+      dr.block<3, 3>(e.offset, 0).setIdentity();
+    else
+      dr.block<1, 3>(e.offset, 0) = e.normal.transpose();
+  }
+  if (!any) return k;
+  // The same system as the last solve (its matrix and preconditioner are still in place).
+  const std::vector<Entry> set = last_set_;
+  Eigen::MatrixXd dz;
+  if (!solve_set(set, dr, dz)) return k;
+  for (const Entry& e : set) {
+    if (e.tool != tool) continue;
+    const double w = hat_area_[e.vertex];
+    for (int c = 0; c < 3; ++c) {
+      const Eigen::Vector3d dt = e.stick ? Eigen::Vector3d(dz.block<3, 1>(e.offset, c)) : Eigen::Vector3d(dz(e.offset, c) * e.normal);
+      k.col(c) += w * dt;
+    }
+  }
+  return k.allFinite() ? k : Eigen::Matrix3d::Zero();
+}
+
+ContactSolution ContactSolver::solve(const OrganModel& model, const std::vector<ContactConstraint>& constraints,
+                                     const Eigen::VectorXd& base, int max_iterations, bool response) {
+  bind(model);
+  ++stats_.solves;
+  if (have_last_ && same_constraints(constraints, last_constraints_) && same_vector(base, last_base_)) {
+    ++stats_.reused;
+    if (response && last_solution_.x.size() != model.layout.size())
+      contact_response(model, constraints, last_solution_, base, last_solution_.x);
+    ContactSolution out = last_solution_;
+    if (!response) out.x.resize(0);
+    return out;
+  }
+  BlasThreadScope one_thread(1);
+  const int nc = static_cast<int>(constraints.size());
+  const int n = model.layout.size();
+  ContactSolution sol;
+  sol.active.assign(nc, 0);
+  sol.traction.setZero(nc, 3);
+  auto finish = [&](ContactSolution&& out) {
+    last_constraints_ = constraints;
+    last_base_ = base;
+    last_solution_ = out;
+    have_last_ = true;
+    if (!response) out.x.resize(0);
+    return std::move(out);
+  };
+  if (base.size() != n) {
+    sol.x = model.basis.prescribed_response;
+    sol.dropped = nc;
+    sol.converged = false;
+    last_set_.clear();
+    return finish(std::move(sol));
+  }
+  std::vector<detail::Candidate> cand = detail::select_candidates(model, constraints);
+  const int k = static_cast<int>(cand.size());
+  sol.dropped = nc - k;
+  if (k == 0) {
+    if (response) sol.x = base;
+    last_set_.clear();
+    for (int v : warm_vertices_) was_active_[v] = -1;
+    warm_vertices_.clear();
+    return finish(std::move(sol));
+  }
+  // Compliance cache: drop the vertices that stopped being candidates once they dominate it.
+  if (slots_ > 2 * k + 64) {
+    std::vector<int> keep;
+    keep.reserve(k);
+    for (const auto& c : cand) keep.push_back(c.vertex);
+    compact(keep);
+  }
+  std::vector<int> slot(k);
+  for (int i = 0; i < k; ++i) slot[i] = ensure_slot(cand[i].vertex);
+  const int m = cand.back().offset + (cand.back().stick ? 3 : 1);
+
+  const double L = model.length_scale;
+  Eigen::VectorXd r(m);
+  const double scale = detail::target_residual(cand, base, L, r);
+
+  // Warm start: a vertex keeps its last status; a new one starts active if it penetrates without contact tractions.
+  std::vector<char> on(k, 1), used;
+  for (int i = 0; i < k; ++i) {
+    if (cand[i].stick) continue;
+    const signed char w = static_cast<signed char>(was_active_[cand[i].vertex]);
+    on[i] = w >= 0 ? static_cast<char>(w) : static_cast<char>(r[cand[i].offset] > 0.0);
+  }
+  const double tol_w = 1e-10 * scale;
+  max_iterations = std::max(1, max_iterations);
+  int best = std::numeric_limits<int>::max(), tries = 3;
+  std::vector<Entry> set;
+  std::vector<int> set_of_cand(k, -1);
+  Eigen::MatrixXd za;
+  Eigen::VectorXd z = Eigen::VectorXd::Zero(m);
+  sol.converged = false;
+  auto entry_of = [&](int i, int offset) {
+    Entry e;
+    e.vertex = cand[i].vertex;
+    e.stick = cand[i].stick;
+    e.normal = cand[i].normal;
+    e.offset = offset;
+    e.tool = constraints[cand[i].constraint].tool;
+    return e;
+  };
+  for (int it = 0; it < max_iterations; ++it) {
+    set.clear();
+    Eigen::Index ma = 0;
+    for (int i = 0; i < k; ++i) {
+      set_of_cand[i] = -1;
+      if (!on[i]) continue;
+      set_of_cand[i] = static_cast<int>(ma);
+      set.push_back(entry_of(i, static_cast<int>(ma)));
+      ma += cand[i].stick ? 3 : 1;
+    }
+    Eigen::MatrixXd ra(ma, 1);
+    for (int i = 0; i < k; ++i)
+      if (on[i]) ra.middleRows(set_of_cand[i], cand[i].stick ? 3 : 1) = r.segment(cand[i].offset, cand[i].stick ? 3 : 1);
+    used = on;
+    sol.iterations = it + 1;
+    if (!solve_set(set, ra, za)) {
+      z.setZero();
+      sol.regularized = sol.regularized || shift_ > 0.0;
+      break;
+    }
+    sol.regularized = sol.regularized || shift_ > 0.0;
+    z.setZero();
+    for (int i = 0; i < k; ++i)
+      if (on[i]) z.segment(cand[i].offset, cand[i].stick ? 3 : 1) = za.col(0).segment(set_of_cand[i], cand[i].stick ? 3 : 1);
+    const double tol_p = 1e-10 * (za.size() ? za.cwiseAbs().maxCoeff() : 0.0);
+    std::vector<int> bad;
+    for (int i = 0; i < k; ++i) {
+      if (cand[i].stick) continue;
+      const int o = cand[i].offset;
+      if (on[i]) {
+        if (z[o] < -tol_p) bad.push_back(i);
+      } else {
+        // Gap of a released candidate under the current tractions: n_i . sum_j H_ij t_j - r_i.
+        Eigen::Vector3d u = Eigen::Vector3d::Zero();
+        for (int j = 0; j < k; ++j) {
+          if (!on[j]) continue;
+          const Eigen::Vector3d t = cand[j].stick ? Eigen::Vector3d(z.segment<3>(cand[j].offset))
+                                                  : Eigen::Vector3d(z[cand[j].offset] * cand[j].normal);
+          u.noalias() += block(slot[i], slot[j]) * t;
+        }
+        const double w = cand[i].normal.dot(u) - r[o];
+        if (w < -tol_w) bad.push_back(i);
+      }
+    }
+    if (bad.empty()) {
+      sol.converged = true;
+      break;
+    }
+    detail::pivot(bad, on, best, tries);
+  }
+  on = used;
+  // Warm start of the next call and the set the stiffness is taken on.
+  for (int v : warm_vertices_) was_active_[v] = -1;
+  warm_vertices_.clear();
+  for (int i = 0; i < k; ++i) {
+    was_active_[cand[i].vertex] = on[i] ? 1 : 0;
+    warm_vertices_.push_back(cand[i].vertex);
+    if (!on[i]) continue;
+    const int o = cand[i].offset;
+    const Eigen::Vector3d t = cand[i].stick ? Eigen::Vector3d(z.segment<3>(o)) : Eigen::Vector3d(z[o] * cand[i].normal);
+    sol.active[cand[i].constraint] = 1;
+    sol.traction.row(cand[i].constraint) = t.transpose();
+  }
+  if (response) contact_response(model, constraints, sol, base, sol.x);
+  return finish(std::move(sol));
+}
+
+}  // namespace organbem

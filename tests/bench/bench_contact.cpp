@@ -1,0 +1,188 @@
+// Contact step at realistic contact sizes (issue 9): BM_ContactStep/<k> for k = 20, 100, 250, 1000 contact vertices.
+//
+// Organ: a 100 x 100 x 40 mm block, 40 x 40 x 3 cells (2.5 mm on top; 3842 vertices, 11526 unknowns), bottom fixed,
+// the whole top face loadable (1681 vertices, 5043 basis columns), G = 10 kPa, nu = 0.45. The model is cached in
+// $ORGANBEM_BENCH_CACHE or /tmp/organbem_bench_contact.obemcache (first run: about a minute to build).
+// Tool: a rigid sphere R = 0.3 m pressed to the depth d = a^2 / R whose Hertz contact radius a covers k top vertices,
+// sliding sideways 2 mm sinusoidally over 500 steps (up to 25 um per step, e.g. 25 mm/s at 1 kHz), so every step has
+// new normals and vertices entering and leaving. One iteration = one step: FCL query of the rest surface (margin
+// 0.5 mm), constraints, contact solve (tractions only) and tool force. Counters: median / p99 per step (us), mean
+// active contacts, factorisations per step.
+//   BM_ContactStep/<k>            the incremental solve (ContactSolver)
+//   BM_ContactStepReference/<k>   today's from-scratch solve_contact (refactors every active-set iteration, and
+//                                 always computes the full-surface response)
+//   BM_SurfaceUpdate/<k>          the full-surface response of the step's tractions (basis columns x tractions)
+//   BM_BasisRead/<k>              reading the same columns once (the memory-bandwidth bound of BM_SurfaceUpdate)
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdlib>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <benchmark/benchmark.h>
+
+#include "organbem/contact_detection.hpp"
+#include "organbem/contact_solve.hpp"
+#include "organbem/contact_solver.hpp"
+#include "organbem/mesh_generate.hpp"
+#include "organbem/organ_model.hpp"
+#include "organbem/tool_shape.hpp"
+
+namespace {
+
+using namespace organbem;
+
+constexpr double kTop = 0.04, kRadius = 0.3, kSpacing = 0.1 / 40;
+
+struct ContactCase {
+  std::shared_ptr<const OrganModel> model;
+  std::unique_ptr<OrganCollider> collider;
+  std::unique_ptr<ToolGeometry> tool;
+};
+
+ContactCase& contact_case() {
+  static ContactCase c = [] {
+    ContactCase cc;
+    OrganModelSpec spec;
+    spec.mesh = generate_mesh({"box", {{"size", {0.1, 0.1, kTop}}, {"divisions", {40, 40, 3}}}});
+    spec.material = Material{1.0e4, 0.45};
+    const Vertices& v = spec.mesh.vertices;
+    spec.bc.fixed.assign(v.rows(), 0);
+    spec.loadable.assign(v.rows(), 0);
+    for (int i = 0; i < v.rows(); ++i) {
+      spec.bc.fixed[i] = v(i, 2) < 1e-9;
+      spec.loadable[i] = v(i, 2) > kTop - 1e-9;
+    }
+    const char* env = std::getenv("ORGANBEM_BENCH_CACHE");
+    std::string note;
+    cc.model = load_or_build_organ_model(spec, env ? env : "/tmp/organbem_bench_contact.obemcache", &note);
+    cc.collider = std::make_unique<OrganCollider>(cc.model->spec.mesh);
+    cc.tool = std::make_unique<ToolGeometry>(ToolShape::sphere(kRadius));
+    return cc;
+  }();
+  return c;
+}
+
+// Sphere pose at step i for about k contact vertices.
+Pose tool_pose(int k, long i) {
+  const double a = kSpacing * std::sqrt(k / M_PI);
+  const double d = a * a / kRadius;
+  const double x = 0.002 * std::sin(2.0 * M_PI * static_cast<double>(i) / 500.0);
+  return make_pose(Eigen::Vector3d(x, 0.0, kTop + kRadius - d));
+}
+
+std::vector<ContactConstraint> constraints_at(const ContactCase& c, const Pose& pose) {
+  std::vector<ContactConstraint> out;
+  for (const VertexContact& vc : c.collider->find_contacts(*c.tool, pose, 5e-4)) {
+    ContactConstraint k;
+    k.vertex = vc.vertex;
+    k.normal = vc.normal;
+    k.target = -vc.distance * vc.normal;  // the surface is at rest here: u = 0
+    out.push_back(k);
+  }
+  return out;
+}
+
+double percentile(std::vector<double> t, double q) {
+  if (t.empty()) return 0.0;
+  std::sort(t.begin(), t.end());
+  return t[std::min(t.size() - 1, static_cast<size_t>(q * static_cast<double>(t.size())))];
+}
+
+enum class Mode { kIncremental, kReference };
+
+void contact_step(benchmark::State& state, Mode mode) {
+  ContactCase& c = contact_case();
+  const OrganModel& m = *c.model;
+  const int k = static_cast<int>(state.range(0));
+  ContactSolver solver;
+  std::vector<double> times;
+  double active = 0.0;
+  long i = 0;
+  // Warm up: the first step gathers and factors everything (a contact that starts), not a steady step.
+  {
+    const auto cons = constraints_at(c, tool_pose(k, i++));
+    solver.solve(m, cons, m.basis.prescribed_response, 50, false);
+  }
+  const long f0 = solver.stats().factorizations;
+  for (auto _ : state) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const std::vector<ContactConstraint> cons = constraints_at(c, tool_pose(k, i++));
+    const ContactSolution s = mode == Mode::kIncremental ? solver.solve(m, cons, m.basis.prescribed_response, 50, false)
+                                                         : solve_contact(m, cons);
+    Eigen::Vector3d f = tool_force(cons, s, 0, solver.hat_areas().size() ? solver.hat_areas()
+                                                                          : vertex_hat_areas(m.spec.mesh));
+    benchmark::DoNotOptimize(f);
+    times.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    for (char a : s.active) active += a;
+  }
+  const double n = static_cast<double>(times.size());
+  state.counters["median_us"] = 1e6 * percentile(times, 0.5);
+  state.counters["p99_us"] = 1e6 * percentile(times, 0.99);
+  state.counters["active"] = active / n;
+  if (mode == Mode::kIncremental) {
+    state.counters["factor_per_step"] = static_cast<double>(solver.stats().factorizations - f0) / n;
+    state.counters["sweeps_per_step"] = static_cast<double>(solver.stats().refinement_iterations) / n;
+  }
+}
+
+void BM_ContactStep(benchmark::State& state) { contact_step(state, Mode::kIncremental); }
+void BM_ContactStepReference(benchmark::State& state) { contact_step(state, Mode::kReference); }
+
+// Full-surface response of one step's tractions, and the bound: reading the same basis columns once.
+struct SurfaceCase {
+  std::vector<ContactConstraint> cons;
+  ContactSolution sol;
+  std::vector<int> columns;
+};
+SurfaceCase surface_case(int k) {
+  ContactCase& c = contact_case();
+  SurfaceCase s;
+  s.cons = constraints_at(c, tool_pose(k, 0));
+  ContactSolver solver;
+  s.sol = solver.solve(*c.model, s.cons, c.model->basis.prescribed_response, 50, false);
+  const DeformationBasis& b = c.model->basis;
+  for (size_t i = 0; i < s.cons.size(); ++i) {
+    if (!s.sol.active[i]) continue;
+    const int v = s.cons[i].vertex;
+    for (int q = b.vertex_node_offset[v]; q < b.vertex_node_offset[v + 1]; ++q)
+      for (int d = 0; d < 3; ++d) s.columns.push_back(b.node_column[b.vertex_nodes[q]] + d);
+  }
+  return s;
+}
+
+void BM_SurfaceUpdate(benchmark::State& state) {
+  ContactCase& c = contact_case();
+  const SurfaceCase s = surface_case(static_cast<int>(state.range(0)));
+  Eigen::VectorXd x;
+  for (auto _ : state) {
+    contact_response(*c.model, s.cons, s.sol, c.model->basis.prescribed_response, x);
+    benchmark::DoNotOptimize(x.data());
+  }
+  const double bytes = 8.0 * static_cast<double>(c.model->layout.size()) * static_cast<double>(s.columns.size());
+  state.counters["columns"] = static_cast<double>(s.columns.size());
+  state.counters["GB_per_s"] = benchmark::Counter(bytes * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
+}
+
+void BM_BasisRead(benchmark::State& state) {
+  ContactCase& c = contact_case();
+  const SurfaceCase s = surface_case(static_cast<int>(state.range(0)));
+  const Eigen::MatrixXd& cols = c.model->basis.columns;
+  for (auto _ : state) {
+    double sum = 0.0;
+    for (int j : s.columns) sum += cols.col(j).sum();
+    benchmark::DoNotOptimize(sum);
+  }
+  const double bytes = 8.0 * static_cast<double>(c.model->layout.size()) * static_cast<double>(s.columns.size());
+  state.counters["columns"] = static_cast<double>(s.columns.size());
+  state.counters["GB_per_s"] = benchmark::Counter(bytes * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
+}
+
+}  // namespace
+
+BENCHMARK(BM_ContactStep)->Arg(20)->Arg(100)->Arg(250)->Arg(1000)->Unit(benchmark::kMicrosecond)->Iterations(500);
+BENCHMARK(BM_ContactStepReference)->Arg(20)->Arg(100)->Arg(250)->Arg(1000)->Unit(benchmark::kMicrosecond)->Iterations(100);
+BENCHMARK(BM_SurfaceUpdate)->Arg(20)->Arg(250)->Arg(1000)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_BasisRead)->Arg(20)->Arg(250)->Arg(1000)->Unit(benchmark::kMicrosecond);
