@@ -47,12 +47,14 @@
 /// (advanced with the velocity Bullet integrated), resynchronised when Bullet's float position differs from it by
 /// more than shadow_tolerance (the user moved the body): the organ force is then not quantised by float positions.
 #include <memory>
+#include <mutex>
 #include <utility>
 #include <vector>
 
 #include <Eigen/Core>
 
 #include "organbem/contact_detection.hpp"
+#include "organbem/haptic_probe.hpp"
 #include "organbem/organ_model.hpp"
 #include "organbem/organ_state.hpp"
 #include "organbem/region.hpp"
@@ -133,6 +135,19 @@ class BulletOrgan {
   /// Release event: the grasped vertices of instrument i are let go (next substep). Throws Error for a bad index.
   void release(int i);
 
+  /// Makes instrument i keep a haptic snapshot (haptic_probe.hpp) after every substep: six extra solves with the
+  /// substep's factor, O(k^2) each; only for the instruments enabled. Throws Error for a bad index.
+  void enable_haptics(int i);
+  /// Force (N, world) of the organ on instrument i at `pose`, from the last substep's contact set (and its torque
+  /// about the pose's origin in `torque` when not null). Equals force(i) at the substep's pose, is continuous in the
+  /// pose and O(k). Thread-safe: may be called from any thread while another steps the world (add every instrument
+  /// and enable haptics before that thread starts). Zero before the first substep. Throws Error for a bad index or
+  /// an instrument without enable_haptics.
+  Eigen::Vector3d haptic_force(int i, const Pose& pose, Eigen::Vector3d* torque = nullptr) const;
+  /// The last substep's snapshot of instrument i (null before the first substep); thread-safe like haptic_force.
+  /// Throws Error for a bad index or an instrument without enable_haptics.
+  std::shared_ptr<const HapticSnapshot> haptic_snapshot(int i) const;
+
   int instrument_count() const { return static_cast<int>(instruments_.size()); }
   /// Force the organ exerts on instrument i in the last substep (N, world); throws Error for a bad index.
   Eigen::Vector3d force(int i) const;
@@ -187,6 +202,7 @@ class BulletOrgan {
   std::vector<std::unique_ptr<Instrument>> instruments_;
   std::unique_ptr<Action> action_;
   BulletOrganStats stats_;
+  mutable std::mutex haptic_mutex_;  // guards every Instrument::haptic snapshot pointer
 };
 
 }  // namespace organbem

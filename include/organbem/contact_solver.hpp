@@ -21,6 +21,7 @@
 
 #include "organbem/contact_solve.hpp"
 #include "organbem/dense_lu.hpp"
+#include "organbem/haptic_probe.hpp"
 #include "organbem/organ_model.hpp"
 
 namespace organbem {
@@ -29,6 +30,7 @@ namespace organbem {
 struct ContactSolverStats {
   long solves = 0;                 ///< solve() calls.
   long reused = 0;                 ///< solve() calls answered by the previous one (identical constraints and base).
+  long active_set_iterations = 0;  ///< Active-set (block principal pivoting) iterations, all solves together.
   long factorizations = 0;         ///< Small LU factorisations from scratch (new reference sets).
   long bordered_solves = 0;        ///< Active-set solves answered through the reference factor.
   long refinement_iterations = 0;  ///< Iterative-refinement sweeps, all solves together.
@@ -53,6 +55,13 @@ class ContactSolver {
   /// active constraint or nothing was solved yet. Never throws.
   Eigen::Matrix3d stiffness(int tool);
 
+  /// Haptic snapshot of tool `tool` at the last solve (see haptic_probe.hpp): its active contacts of `constraints`
+  /// (the constraints of that solve) with their tractions from `solution`, contact points points.row(i) (world, m,
+  /// one row per constraint) and the traction response to a rigid tool motion about `pose`'s origin (six solves with
+  /// the factor in place). Empty contacts when the tool had none. Never throws.
+  HapticSnapshot haptic_snapshot(int tool, const std::vector<ContactConstraint>& constraints,
+                                 const ContactSolution& solution, const Eigen::MatrixX3d& points, const Pose& pose);
+
   /// Forgets everything (cache, factor, warm start).
   void reset();
 
@@ -69,6 +78,7 @@ class ContactSolver {
     Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();
     int offset = 0;  // first reduced unknown in its set
     int tool = 0;
+    int constraint = -1;  // index into the solved constraints
   };
   struct Extension {  // a constraint outside the reference set, bordered onto it (frozen normal)
     Entry entry;

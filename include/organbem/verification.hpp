@@ -41,6 +41,11 @@ double lame_inner_displacement(double inner_radius, double outer_radius, double 
 /// The scene-format example block: box 0.1 x 0.1 x 0.05 m, bottom fixed, 1 kPa patch load on top (divisions n x n x n/2).
 OrganModelSpec box_patch_spec(int divisions, double shear_modulus, double poisson_ratio, const ModelOptions& options);
 
+/// The contact tests' and benchmarks' organ: a box of `size` (m, x and y centred, z in [0, size.z]) with `divisions`
+/// cells, its bottom face fixed and its top face loadable; material G (Pa), nu; no loads. Throws Error on bad sizes.
+OrganModelSpec top_loadable_box_spec(const Eigen::Vector3d& size, const Eigen::Vector3i& divisions, double shear_modulus,
+                                     double poisson_ratio);
+
 /// Downward traction on the triangles nearest the top vertex, taken by centroid distance while their corners number
 /// at most `max_vertices` (Pa); `loaded_vertices` (optional) receives the corner count.
 SurfaceLoad top_patch_load(const SurfaceMesh& mesh, int max_vertices, double traction, int* loaded_vertices = nullptr);

@@ -130,6 +130,10 @@ struct BulletOrgan::Instrument {
   Eigen::Vector3d last_y = Eigen::Vector3d::Zero();
   Eigen::Matrix3d last_k = Eigen::Matrix3d::Zero();
 
+  // Haptics: the last substep's snapshot (read under BulletOrgan::haptic_mutex_).
+  bool haptics = false;
+  std::shared_ptr<const HapticSnapshot> haptic;
+
   Instrument(btRigidBody* b, ToolShape shape, InstrumentContact c) : body(b), geometry(std::move(shape)), contact(c) {}
 };
 
@@ -299,6 +303,29 @@ void BulletOrgan::release(int i) {
   Instrument& in = *instruments_[i];
   for (auto it = in.anchors.begin(); it != in.anchors.end();)
     it = it->second.grasped ? in.anchors.erase(it) : std::next(it);
+}
+
+void BulletOrgan::enable_haptics(int i) {
+  check_index(i);
+  instruments_[i]->haptics = true;
+}
+
+std::shared_ptr<const HapticSnapshot> BulletOrgan::haptic_snapshot(int i) const {
+  check_index(i);
+  const Instrument& in = *instruments_[i];
+  if (!in.haptics)
+    throw Error("bullet_organ.haptic_force: instrument " + std::to_string(i) + " has no haptics (enable_haptics)");
+  std::lock_guard<std::mutex> lock(haptic_mutex_);
+  return in.haptic;
+}
+
+Eigen::Vector3d BulletOrgan::haptic_force(int i, const Pose& pose, Eigen::Vector3d* torque) const {
+  const std::shared_ptr<const HapticSnapshot> snap = haptic_snapshot(i);
+  if (!snap) {
+    if (torque) torque->setZero();
+    return Eigen::Vector3d::Zero();
+  }
+  return organbem::haptic_force(*snap, pose, torque);
 }
 
 Eigen::Vector3d BulletOrgan::force(int i) const {
@@ -570,6 +597,24 @@ void BulletOrgan::pre_tick(double h) {
   commit_step(model, state_, ctx);
   stats_.last.constraint_solve = state_.last_step_times.constraint_solve;
   stats_.last.surface_update = state_.last_step_times.surface_update;
+  // Haptic snapshots of the enabled instruments: the committed contact set with its rigid-motion response.
+  for (size_t t = 0; t < nt; ++t) {
+    Instrument& in = *instruments_[t];
+    if (!in.haptics) continue;
+    auto snap = std::make_shared<HapticSnapshot>();
+    snap->pose = poses[t];
+    const std::vector<ContactConstraint>& sc = state_.solved_contacts;
+    if (!sc.empty() && state_.contact.active.size() == sc.size()) {
+      Eigen::MatrixX3d points(static_cast<Eigen::Index>(sc.size()), 3);
+      for (size_t c = 0; c < sc.size(); ++c)  // the tool-surface point: rest + total target
+        points.row(static_cast<Eigen::Index>(c)) = model.spec.mesh.vertices.row(sc[c].vertex) + sc[c].target.transpose() +
+                                                   state_.restoring_displacement.row(sc[c].vertex);
+      *snap = state_.solver.haptic_snapshot(static_cast<int>(t), sc, state_.contact, points, poses[t]);
+    }
+    snap->time = state_.time;
+    std::lock_guard<std::mutex> lock(haptic_mutex_);
+    in.haptic = std::move(snap);
+  }
   const auto t_refit = Clock::now();
   collider_.update(state_.displacement);
   stats_.last.collision = collision_seconds + std::chrono::duration<double>(Clock::now() - t_refit).count();

@@ -501,6 +501,86 @@ Eigen::Matrix3d ContactSolver::stiffness(int tool) {
   return k.allFinite() ? k : Eigen::Matrix3d::Zero();
 }
 
+HapticSnapshot ContactSolver::haptic_snapshot(int tool, const std::vector<ContactConstraint>& constraints,
+                                             const ContactSolution& solution, const Eigen::MatrixX3d& points,
+                                             const Pose& pose) {
+  HapticSnapshot snap;
+  snap.pose = pose;
+  const size_t nc = constraints.size();
+  if (!have_last_ || last_set_.empty() || !model_ || solution.active.size() != nc ||
+      static_cast<size_t>(solution.traction.rows()) != nc || static_cast<size_t>(points.rows()) != nc)
+    return snap;
+  const int m = static_cast<int>(last_s_.rows());
+  const Eigen::Vector3d c = pose.translation();
+  Eigen::MatrixXd dr = Eigen::MatrixXd::Zero(m, 6);
+  bool any = false;
+  for (const Entry& e : last_set_) {
+    if (e.tool != tool || e.constraint < 0 || static_cast<size_t>(e.constraint) >= nc || !solution.active[e.constraint])
+      continue;
+    any = true;
+    const Eigen::Vector3d arm = points.row(e.constraint).transpose() - c;
+    if (e.stick) {  // the target moves by dy + dtheta x arm = dy - [arm]x dtheta
+      dr.block<3, 3>(e.offset, 0).setIdentity();
+      Eigen::Matrix3d cross;
+      cross << 0, -arm.z(), arm.y(), arm.z(), 0, -arm.x(), -arm.y(), arm.x(), 0;
+      dr.block<3, 3>(e.offset, 3) = -cross;
+    } else {  // the gap changes by n . dy + (arm x n) . dtheta
+      dr.block<1, 3>(e.offset, 0) = e.normal.transpose();
+      dr.block<1, 3>(e.offset, 3) = arm.cross(e.normal).transpose();
+    }
+  }
+  if (!any) return snap;
+  const std::vector<Entry> set = last_set_;
+  Eigen::MatrixXd dz;
+  if (!solve_set(set, dr, dz)) return snap;
+  for (const Entry& e : set) {
+    if (e.tool != tool || e.constraint < 0 || static_cast<size_t>(e.constraint) >= nc || !solution.active[e.constraint])
+      continue;
+    HapticContact h;
+    h.stick = e.stick;
+    h.normal = e.normal;
+    h.point = points.row(e.constraint).transpose();
+    h.weight = hat_area_[e.vertex];
+    h.traction = solution.traction.row(e.constraint).transpose();
+    if (e.stick)
+      h.dtraction = dz.middleRows<3>(e.offset);
+    else
+      h.dtraction = e.normal * dz.row(e.offset);
+    if (!h.dtraction.allFinite()) h.dtraction.setZero();
+    snap.contacts.push_back(h);
+  }
+  // The step's force in the constraints' order (as tool_force sums it), so that the pose of the step gives it exactly.
+  snap.force = tool_force(constraints, solution, tool, hat_area_);
+  return snap;
+}
+
+Eigen::Vector3d haptic_force(const HapticSnapshot& snap, const Pose& pose, Eigen::Vector3d* torque) {
+  Eigen::Vector3d force = Eigen::Vector3d::Zero(), moment = Eigen::Vector3d::Zero();
+  const Eigen::Vector3d dy = pose.translation() - snap.pose.translation();
+  const Eigen::AngleAxisd rot(pose.linear() * snap.pose.linear().transpose());
+  const Eigen::Vector3d dtheta = rot.angle() * rot.axis();
+  const bool at_step = dy.isZero(0.0) && dtheta.isZero(0.0);
+  Eigen::Matrix<double, 6, 1> twist;
+  twist << dy, dtheta;
+  for (const HapticContact& h : snap.contacts) {
+    Eigen::Vector3d t = h.traction;
+    if (!at_step) {
+      t += h.dtraction * twist;
+      if (!h.stick) t = std::max(0.0, t.dot(h.normal)) * h.normal;  // a frictionless contact lets go, never pulls
+    }
+    const Eigen::Vector3d f = -h.weight * t;
+    force += f;
+    if (torque) {
+      const Eigen::Vector3d arm = rot * (h.point - snap.pose.translation());  // the point moves with the tool
+      moment += arm.cross(f);
+    }
+  }
+  if (at_step) force = snap.force;  // bit-identical to the step's force
+  if (!force.allFinite()) force.setZero();
+  if (torque) *torque = moment.allFinite() ? moment : Eigen::Vector3d::Zero();
+  return force;
+}
+
 ContactSolution ContactSolver::solve(const OrganModel& model, const std::vector<ContactConstraint>& constraints,
                                      const Eigen::VectorXd& base, int max_iterations, bool response) {
   bind(model);
@@ -572,6 +652,7 @@ ContactSolution ContactSolver::solve(const OrganModel& model, const std::vector<
   std::vector<Entry> set;
   std::vector<int> set_of_cand(k, -1);
   Eigen::MatrixXd za;
+  Eigen::VectorXd u_all;
   Eigen::VectorXd z = Eigen::VectorXd::Zero(m);
   sol.converged = false;
   auto entry_of = [&](int i, int offset) {
@@ -581,6 +662,7 @@ ContactSolution ContactSolver::solve(const OrganModel& model, const std::vector<
     e.normal = cand[i].normal;
     e.offset = offset;
     e.tool = constraints[cand[i].constraint].tool;
+    e.constraint = cand[i].constraint;
     return e;
   };
   for (int it = 0; it < max_iterations; ++it) {
@@ -608,6 +690,19 @@ ContactSolution ContactSolver::solve(const OrganModel& model, const std::vector<
     for (int i = 0; i < k; ++i)
       if (on[i]) z.segment(cand[i].offset, cand[i].stick ? 3 : 1) = za.col(0).segment(set_of_cand[i], cand[i].stick ? 3 : 1);
     const double tol_p = 1e-10 * (za.size() ? za.cwiseAbs().maxCoeff() : 0.0);
+    // Displacements the tractions cause at every cached vertex: u = H(:, A) t, streaming the active columns (the
+    // gaps of the released candidates need it; column order keeps the reads contiguous).
+    bool any_released = false;
+    for (int i = 0; i < k && !any_released; ++i) any_released = !on[i] && !cand[i].stick;
+    if (any_released) {
+      u_all.setZero(3 * slots_);
+      for (int j = 0; j < k; ++j) {
+        if (!on[j]) continue;
+        const Eigen::Vector3d t = cand[j].stick ? Eigen::Vector3d(z.segment<3>(cand[j].offset))
+                                                : Eigen::Vector3d(z[cand[j].offset] * cand[j].normal);
+        u_all.noalias() += h_.block(0, 3 * slot[j], 3 * slots_, 3) * t;
+      }
+    }
     std::vector<int> bad;
     for (int i = 0; i < k; ++i) {
       if (cand[i].stick) continue;
@@ -616,17 +711,11 @@ ContactSolution ContactSolver::solve(const OrganModel& model, const std::vector<
         if (z[o] < -tol_p) bad.push_back(i);
       } else {
         // Gap of a released candidate under the current tractions: n_i . sum_j H_ij t_j - r_i.
-        Eigen::Vector3d u = Eigen::Vector3d::Zero();
-        for (int j = 0; j < k; ++j) {
-          if (!on[j]) continue;
-          const Eigen::Vector3d t = cand[j].stick ? Eigen::Vector3d(z.segment<3>(cand[j].offset))
-                                                  : Eigen::Vector3d(z[cand[j].offset] * cand[j].normal);
-          u.noalias() += block(slot[i], slot[j]) * t;
-        }
-        const double w = cand[i].normal.dot(u) - r[o];
+        const double w = cand[i].normal.dot(u_all.segment<3>(3 * slot[i])) - r[o];
         if (w < -tol_w) bad.push_back(i);
       }
     }
+    ++stats_.active_set_iterations;
     if (bad.empty()) {
       sol.converged = true;
       break;

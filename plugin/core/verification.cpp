@@ -168,6 +168,22 @@ VerificationResult verify_lame_sphere(int level, double nu, const ModelOptions& 
   return r;
 }
 
+OrganModelSpec top_loadable_box_spec(const Eigen::Vector3d& size, const Eigen::Vector3i& divisions, double G,
+                                     double nu) {
+  OrganModelSpec spec;
+  spec.mesh = generate_mesh({"box", {{"size", {size.x(), size.y(), size.z()}},
+                                     {"divisions", {double(divisions.x()), double(divisions.y()), double(divisions.z())}}}});
+  spec.material = Material{G, nu};
+  const Vertices& v = spec.mesh.vertices;
+  spec.bc.fixed.assign(v.rows(), 0);
+  spec.loadable.assign(v.rows(), 0);
+  for (Eigen::Index i = 0; i < v.rows(); ++i) {
+    spec.bc.fixed[i] = v(i, 2) < 1e-9 * size.z();
+    spec.loadable[i] = v(i, 2) > size.z() * (1.0 - 1e-9);
+  }
+  return spec;
+}
+
 OrganModelSpec box_patch_spec(int divisions, double G, double nu, const ModelOptions& options) {
   OrganModelSpec spec;
   const int nz = std::max(1, divisions / 2);

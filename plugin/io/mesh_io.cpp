@@ -1,4 +1,5 @@
-// Mesh file IO: reading through assimp (OBJ, STL, PLY, OFF, glTF), welding, file vertex order; writing OBJ/STL/PLY/OFF.
+// Mesh file IO: reading (PLY and OFF with OrganBEM's own readers, OBJ, STL and glTF through assimp), welding, file
+// vertex order; writing OBJ/STL/PLY/OFF. Hostile files: see mesh_readers.hpp and mesh_file.cpp.
 #include "organbem/mesh_io.hpp"
 
 #include <algorithm>
@@ -7,11 +8,10 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdlib>
-#include <cstring>
+#include <cstdio>
 #include <fstream>
 #include <map>
 #include <optional>
-#include <sstream>
 #include <string>
 #include <vector>
 
@@ -24,6 +24,7 @@
 
 #include "organbem/error.hpp"
 #include "organbem/mesh_check.hpp"
+#include "mesh_readers.hpp"
 
 namespace organbem {
 namespace {
@@ -34,13 +35,6 @@ std::string lower_ext(const std::filesystem::path& file) {
   std::string e = file.extension().string();
   for (char& c : e) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
   return e;
-}
-
-std::string read_all(const std::filesystem::path& file) {
-  std::ifstream in(file, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
 }
 
 // ---- the file's own vertex list (OBJ, OFF, PLY) -------------------------------------------------
@@ -67,178 +61,6 @@ std::vector<Eigen::Vector3d> obj_vertices(const std::string& text) {
     pos = end + 1;
   }
   return v;
-}
-
-/// Whitespace-separated tokens of an OFF file with '#' comments removed.
-std::vector<std::string> off_tokens(const std::string& text, size_t max_tokens) {
-  std::vector<std::string> t;
-  std::istringstream in(text);
-  std::string line;
-  while (t.size() < max_tokens && std::getline(in, line)) {
-    const size_t hash = line.find('#');
-    if (hash != std::string::npos) line.resize(hash);
-    std::istringstream ls(line);
-    std::string tok;
-    while (ls >> tok) t.push_back(tok);
-  }
-  return t;
-}
-
-std::optional<std::vector<Eigen::Vector3d>> off_vertices(const std::string& text) {
-  // Vertex count is unknown before the header: read the header first.
-  std::vector<std::string> t = off_tokens(text, 4);
-  if (t.empty() || (t[0] != "OFF" && t[0] != "COFF" && t[0] != "NOFF" && t[0] != "CNOFF")) return std::nullopt;
-  if (t.size() < 2) return std::nullopt;
-  const long nv = std::strtol(t[1].c_str(), nullptr, 10);
-  if (nv < 0) return std::nullopt;
-  // Each vertex line starts with 3 coordinates; colours/normals may follow, so read line by line.
-  std::istringstream in(text);
-  std::string line;
-  int header_numbers = 0;  // counts nv nf ne
-  bool seen_magic = false;
-  std::vector<Eigen::Vector3d> v;
-  while (static_cast<long>(v.size()) < nv && std::getline(in, line)) {
-    const size_t hash = line.find('#');
-    if (hash != std::string::npos) line.resize(hash);
-    std::istringstream ls(line);
-    std::string tok;
-    if (!seen_magic) {
-      if (!(ls >> tok)) continue;
-      seen_magic = true;
-    }
-    if (header_numbers < 3) {
-      while (header_numbers < 3 && ls >> tok) ++header_numbers;
-      continue;
-    }
-    Eigen::Vector3d q;
-    if (ls >> q[0] >> q[1] >> q[2]) v.push_back(q);
-  }
-  if (static_cast<long>(v.size()) != nv) return std::nullopt;
-  return v;
-}
-
-int ply_type_size(const std::string& t) {
-  if (t == "char" || t == "uchar" || t == "int8" || t == "uint8") return 1;
-  if (t == "short" || t == "ushort" || t == "int16" || t == "uint16") return 2;
-  if (t == "int" || t == "uint" || t == "int32" || t == "uint32" || t == "float" || t == "float32") return 4;
-  if (t == "double" || t == "float64") return 8;
-  return 0;
-}
-
-double ply_read_binary(const char* p, const std::string& t, bool big_endian) {
-  const int n = ply_type_size(t);
-  unsigned char b[8];
-  std::memcpy(b, p, n);
-  if (big_endian) std::reverse(b, b + n);
-  if (t == "char" || t == "int8") return static_cast<double>(static_cast<signed char>(b[0]));
-  if (t == "uchar" || t == "uint8") return b[0];
-  if (t == "short" || t == "int16") { std::int16_t v; std::memcpy(&v, b, 2); return v; }
-  if (t == "ushort" || t == "uint16") { std::uint16_t v; std::memcpy(&v, b, 2); return v; }
-  if (t == "int" || t == "int32") { std::int32_t v; std::memcpy(&v, b, 4); return v; }
-  if (t == "uint" || t == "uint32") { std::uint32_t v; std::memcpy(&v, b, 4); return v; }
-  if (t == "float" || t == "float32") { float v; std::memcpy(&v, b, 4); return v; }
-  double v;
-  std::memcpy(&v, b, 8);
-  return v;
-}
-
-struct PlyProperty {
-  std::string name, type, count_type;  // count_type non-empty for lists
-};
-struct PlyElement {
-  std::string name;
-  long count = 0;
-  std::vector<PlyProperty> props;
-};
-
-/// Vertex positions of a PLY file (ASCII or binary) in file order; nullopt if the file cannot be parsed here.
-std::optional<std::vector<Eigen::Vector3d>> ply_vertices(const std::string& data) {
-  const size_t end_header = data.find("end_header");
-  if (data.compare(0, 3, "ply") != 0 || end_header == std::string::npos) return std::nullopt;
-  size_t body = data.find('\n', end_header);
-  if (body == std::string::npos) return std::nullopt;
-  ++body;
-  std::istringstream hs(data.substr(0, end_header));
-  std::string line, format;
-  std::vector<PlyElement> elems;
-  while (std::getline(hs, line)) {
-    std::istringstream ls(line);
-    std::string w;
-    ls >> w;
-    if (w == "format") {
-      ls >> format;
-    } else if (w == "element") {
-      PlyElement e;
-      ls >> e.name >> e.count;
-      elems.push_back(e);
-    } else if (w == "property" && !elems.empty()) {
-      PlyProperty p;
-      std::string t;
-      ls >> t;
-      if (t == "list") {
-        ls >> p.count_type >> p.type >> p.name;
-      } else {
-        p.type = t;
-        ls >> p.name;
-      }
-      elems.back().props.push_back(p);
-    }
-  }
-  std::vector<Eigen::Vector3d> v;
-  if (format == "ascii") {
-    std::istringstream in(data.substr(body));
-    for (const PlyElement& e : elems) {
-      if (e.name != "vertex") {
-        for (long i = 0; i < e.count; ++i)
-          if (!std::getline(in, line)) return std::nullopt;
-        continue;
-      }
-      int ix = -1, iy = -1, iz = -1;
-      for (size_t k = 0; k < e.props.size(); ++k) {
-        if (!e.props[k].count_type.empty()) return std::nullopt;
-        if (e.props[k].name == "x") ix = static_cast<int>(k);
-        if (e.props[k].name == "y") iy = static_cast<int>(k);
-        if (e.props[k].name == "z") iz = static_cast<int>(k);
-      }
-      if (ix < 0 || iy < 0 || iz < 0) return std::nullopt;
-      for (long i = 0; i < e.count; ++i) {
-        std::vector<double> vals(e.props.size());
-        for (double& x : vals)
-          if (!(in >> x)) return std::nullopt;
-        v.emplace_back(vals[ix], vals[iy], vals[iz]);
-      }
-      return v;
-    }
-    return std::nullopt;
-  }
-  const bool big = format == "binary_big_endian";
-  if (!big && format != "binary_little_endian") return std::nullopt;
-  size_t pos = body;
-  for (const PlyElement& e : elems) {
-    for (const PlyProperty& p : e.props)
-      if (ply_type_size(p.type) == 0 || (!p.count_type.empty() && ply_type_size(p.count_type) == 0)) return std::nullopt;
-    const bool is_vertex = e.name == "vertex";
-    for (long i = 0; i < e.count; ++i) {
-      Eigen::Vector3d q = Eigen::Vector3d::Zero();
-      for (const PlyProperty& p : e.props) {
-        if (!p.count_type.empty()) {
-          const int cs = ply_type_size(p.count_type);
-          if (pos + cs > data.size()) return std::nullopt;
-          const double n = ply_read_binary(data.data() + pos, p.count_type, big);
-          pos += cs + static_cast<size_t>(n) * ply_type_size(p.type);
-          continue;
-        }
-        const int s = ply_type_size(p.type);
-        if (pos + s > data.size()) return std::nullopt;
-        if (is_vertex && (p.name == "x" || p.name == "y" || p.name == "z"))
-          q[p.name[0] - 'x'] = ply_read_binary(data.data() + pos, p.type, big);
-        pos += s;
-      }
-      if (is_vertex) v.push_back(q);
-    }
-    if (is_vertex) return v;
-  }
-  return std::nullopt;
 }
 
 /// Maps welded vertices (float keys) to the first file vertex with the same position; -1 where none matches.
@@ -279,16 +101,55 @@ std::vector<int> match_file_vertices(const std::vector<Key>& welded, const std::
 struct ReadInfo {
   long file_vertices = -1;  // vertices listed in the file (OBJ/OFF/PLY), -1 if not read
   long dropped = 0;         // unused or duplicate file vertices left out
+  long short_faces = 0;     // PLY/OFF faces with fewer than 3 corners, left out
 };
 
-SurfaceMesh read_impl(const std::filesystem::path& file, double scale, ReadInfo* info) {
-  const std::string name = file.string();
-  if (!(scale > 0) || !std::isfinite(scale))
-    throw Error(name + ": scale must be a positive finite number (got " + std::to_string(scale) + ")");
-  std::error_code ec;
-  if (!std::filesystem::is_regular_file(file, ec)) throw Error(name + ": file not found");
+/// Welds triangle corners by exact float position, in first-occurrence order.
+struct Welder {
+  explicit Welder(const std::string& file_name) : name(file_name) {}
+  int vertex(float x, float y, float z) {
+    if (!std::isfinite(x) || !std::isfinite(y) || !std::isfinite(z))
+      throw Error(name + ": vertex with a non-finite coordinate in triangle " + std::to_string(tris.size()));
+    const Key k{x, y, z};
+    auto [it, fresh] = index.try_emplace(k, static_cast<int>(keys.size()));
+    if (fresh) keys.push_back(k);
+    return it->second;
+  }
+  const std::string& name;
+  std::map<Key, int> index;
+  std::vector<Key> keys;
+  std::vector<std::array<int, 3>> tris;
+};
 
+/// PLY and OFF: OrganBEM's own readers (mesh_readers.hpp says why), triangulated as assimp did.
+std::vector<Eigen::Vector3d> read_own(const std::string& name, const std::string& ext, const std::string& data,
+                                      Welder& weld, ReadInfo* info) {
+  mesh_detail::PolygonMesh poly = ext == ".ply" ? mesh_detail::read_ply(name, data) : mesh_detail::read_off(name, data);
+  const mesh_detail::Triangulation tri = mesh_detail::triangulate_like_assimp(poly);
+  if (info) info->short_faces = tri.short_faces;
+  std::vector<int> local(poly.vertices.size(), -1);
+  for (const std::array<int, 3>& f : tri.triangles) {
+    std::array<int, 3> t{};
+    for (int c = 0; c < 3; ++c) {
+      const int vi = f[c];
+      if (local[vi] < 0) {
+        const Eigen::Vector3d& p = poly.vertices[vi];
+        local[vi] = weld.vertex(static_cast<float>(p[0]), static_cast<float>(p[1]), static_cast<float>(p[2]));
+      }
+      t[c] = local[vi];
+    }
+    weld.tris.push_back(t);
+  }
+  return std::move(poly.vertices);
+}
+
+/// OBJ, STL, glTF (and whatever else assimp reads): assimp, fed the checked bytes through a guarded IO system.
+void read_with_assimp(const std::filesystem::path& file, const std::string& ext, const std::string& data,
+                      Welder& weld) {
+  const std::string& name = weld.name;
+  const std::uint64_t budget = mesh_detail::check_before_assimp(file, ext, data);
   Assimp::Importer importer;
+  importer.SetIOHandler(mesh_detail::new_guarded_io_system(name, data));  // the importer owns it
   importer.SetPropertyInteger(AI_CONFIG_PP_RVC_FLAGS, aiComponent_NORMALS | aiComponent_TANGENTS_AND_BITANGENTS |
                                                           aiComponent_COLORS | aiComponent_TEXCOORDS |
                                                           aiComponent_BONEWEIGHTS | aiComponent_ANIMATIONS |
@@ -303,10 +164,16 @@ SurfaceMesh read_impl(const std::filesystem::path& file, double scale, ReadInfo*
   const aiScene* scene = importer.ReadFile(name, flags);
   if (!scene) throw Error(name + ": cannot read mesh: " + importer.GetErrorString());
 
-  // Weld across sub-meshes by exact position, in first-occurrence order.
-  std::map<Key, int> index;
-  std::vector<Key> keys;
-  std::vector<std::array<int, 3>> tris;
+  // Every vertex and triangle takes at least a byte of the file (or of a glTF's buffers).
+  std::uint64_t nv = 0, nf = 0;
+  for (unsigned mi = 0; mi < scene->mNumMeshes; ++mi) {
+    nv += scene->mMeshes[mi]->mNumVertices;
+    nf += scene->mMeshes[mi]->mNumFaces;
+  }
+  if (nv > budget || nf > budget)
+    throw Error(name + ": cannot read mesh: the importer returned " + std::to_string(nv) + " vertices and " +
+                std::to_string(nf) + " faces, more than " + std::to_string(budget) + " bytes can hold");
+
   for (unsigned mi = 0; mi < scene->mNumMeshes; ++mi) {
     const aiMesh* m = scene->mMeshes[mi];
     std::vector<int> local(m->mNumVertices, -1);
@@ -318,32 +185,37 @@ SurfaceMesh read_impl(const std::filesystem::path& file, double scale, ReadInfo*
         const unsigned vi = f.mIndices[c];
         if (local[vi] < 0) {
           const aiVector3D& p = m->mVertices[vi];
-          if (!std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.z))
-            throw Error(name + ": vertex with a non-finite coordinate in triangle " + std::to_string(tris.size()));
-          const Key k{p.x, p.y, p.z};
-          auto [it, fresh] = index.try_emplace(k, static_cast<int>(keys.size()));
-          if (fresh) keys.push_back(k);
-          local[vi] = it->second;
+          local[vi] = weld.vertex(p.x, p.y, p.z);
         }
         t[c] = local[vi];
       }
-      tris.push_back(t);
+      weld.tris.push_back(t);
     }
   }
-  if (tris.empty()) throw Error(name + ": no triangles found");
+}
 
+SurfaceMesh read_impl(const std::filesystem::path& file, double scale, ReadInfo* info) {
+  const std::string name = file.string();
+  if (!(scale > 0) || !std::isfinite(scale))
+    throw Error(name + ": scale must be a positive finite number (got " + std::to_string(scale) + ")");
+  // Regular files only (missing, directory, FIFO, device: each its own message); read once, at most its size.
+  const std::string data = mesh_detail::read_mesh_file(file);
+  const std::string ext = lower_ext(file);
+
+  // Weld across sub-meshes by exact position, in first-occurrence order.
+  Welder weld(name);
   // OBJ, OFF, PLY: the file's own vertex order (and full double precision).
   std::optional<std::vector<Eigen::Vector3d>> file_v;
-  const std::string ext = lower_ext(file);
-  if (ext == ".obj" || ext == ".off" || ext == ".ply") {
-    const std::string data = read_all(file);
-    if (ext == ".obj")
-      file_v = obj_vertices(data);
-    else if (ext == ".off")
-      file_v = off_vertices(data);
-    else
-      file_v = ply_vertices(data);
+  if (ext == ".ply" || ext == ".off") {
+    file_v = read_own(name, ext, data, weld, info);
+  } else {
+    read_with_assimp(file, ext, data, weld);
+    if (ext == ".obj") file_v = obj_vertices(data);
   }
+  const std::vector<Key>& keys = weld.keys;
+  const std::vector<std::array<int, 3>>& tris = weld.tris;
+  if (tris.empty()) throw Error(name + ": no triangles found");
+
   SurfaceMesh mesh;
   std::vector<int> to_file;
   if (file_v) to_file = match_file_vertices(keys, *file_v);
@@ -383,6 +255,9 @@ SurfaceMesh load_mesh(const std::filesystem::path& file, double scale, std::vect
   ReadInfo info;
   const SurfaceMesh raw = read_impl(file, scale, &info);
   std::vector<std::string> notes;
+  if (info.short_faces > 0)
+    notes.push_back("left out " + std::to_string(info.short_faces) + (info.short_faces == 1 ? " face" : " faces") +
+                    " with fewer than 3 vertices");
   if (info.dropped > 0)
     notes.push_back("left out " + std::to_string(info.dropped) + " of the file's " + std::to_string(info.file_vertices) +
                     " vertices (unused by any triangle or duplicate positions); the others keep the file's order");

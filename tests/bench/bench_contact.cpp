@@ -26,7 +26,7 @@
 #include "organbem/contact_detection.hpp"
 #include "organbem/contact_solve.hpp"
 #include "organbem/contact_solver.hpp"
-#include "organbem/mesh_generate.hpp"
+#include "organbem/verification.hpp"
 #include "organbem/organ_model.hpp"
 #include "organbem/tool_shape.hpp"
 
@@ -45,16 +45,7 @@ struct ContactCase {
 ContactCase& contact_case() {
   static ContactCase c = [] {
     ContactCase cc;
-    OrganModelSpec spec;
-    spec.mesh = generate_mesh({"box", {{"size", {0.1, 0.1, kTop}}, {"divisions", {40, 40, 3}}}});
-    spec.material = Material{1.0e4, 0.45};
-    const Vertices& v = spec.mesh.vertices;
-    spec.bc.fixed.assign(v.rows(), 0);
-    spec.loadable.assign(v.rows(), 0);
-    for (int i = 0; i < v.rows(); ++i) {
-      spec.bc.fixed[i] = v(i, 2) < 1e-9;
-      spec.loadable[i] = v(i, 2) > kTop - 1e-9;
-    }
+    const OrganModelSpec spec = top_loadable_box_spec({0.1, 0.1, kTop}, {40, 40, 3}, 1.0e4, 0.45);
     const char* env = std::getenv("ORGANBEM_BENCH_CACHE");
     std::string note;
     cc.model = load_or_build_organ_model(spec, env ? env : "/tmp/organbem_bench_contact.obemcache", &note);
@@ -125,6 +116,7 @@ void contact_step(benchmark::State& state, Mode mode) {
   if (mode == Mode::kIncremental) {
     state.counters["factor_per_step"] = static_cast<double>(solver.stats().factorizations - f0) / n;
     state.counters["sweeps_per_step"] = static_cast<double>(solver.stats().refinement_iterations) / n;
+    state.counters["pivots_per_step"] = static_cast<double>(solver.stats().active_set_iterations) / n;
   }
 }
 

@@ -11,7 +11,7 @@
 
 #include "organbem/contact_solve.hpp"
 #include "organbem/contact_solver.hpp"
-#include "organbem/mesh_generate.hpp"
+#include "organbem/verification.hpp"
 
 namespace organbem {
 namespace {
@@ -20,19 +20,7 @@ using Constraints = std::vector<ContactConstraint>;
 
 // 100 x 100 x 50 mm box, 16 x 16 x 6 cells (3.1 mm on top), bottom fixed, the top face loadable (G 10 kPa, nu 0.45).
 const OrganModel& box_model() {
-  static const auto model = [] {
-    OrganModelSpec spec;
-    spec.mesh = generate_mesh({"box", {{"size", {0.1, 0.1, 0.05}}, {"divisions", {16, 16, 6}}}});
-    spec.material = Material{1.0e4, 0.45};
-    const Vertices& v = spec.mesh.vertices;
-    spec.bc.fixed.assign(v.rows(), 0);
-    spec.loadable.assign(v.rows(), 0);
-    for (int i = 0; i < v.rows(); ++i) {
-      spec.bc.fixed[i] = v(i, 2) < 1e-9;
-      spec.loadable[i] = v(i, 2) > 0.05 - 1e-9;
-    }
-    return build_organ_model(spec);
-  }();
+  static const auto model = build_organ_model(top_loadable_box_spec({0.1, 0.1, 0.05}, {16, 16, 6}, 1.0e4, 0.45));
   return *model;
 }
 
