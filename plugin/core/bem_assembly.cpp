@@ -60,7 +60,8 @@ Eigen::Vector3d scaled_position(const ScaledGeometry& geo, const CollocationPoin
   return xs;
 }
 
-int thread_count(int threads) { return threads > 0 ? threads : omp_get_max_threads(); }
+// Never more threads than processors (100000 overflowed libgomp's thread stacks); results do not depend on it.
+int thread_count(int threads) { return threads > 0 ? std::min(threads, std::max(1, omp_get_num_procs())) : omp_get_max_threads(); }
 
 }  // namespace
 

@@ -12,6 +12,7 @@
 #include <map>
 #include <set>
 #include <sstream>
+#include <thread>
 
 #include "organbem/error.hpp"
 #include "organbem/material.hpp"
@@ -613,6 +614,13 @@ class Parser {
       const YAML::Node& value = f.at("threads").value;
       options.threads = integer(value, "bem.threads");
       if (options.threads < 0) fail(value.Mark(), "bem.threads", "must be >= 0 (0 = all cores), got " + describe(value));
+      // More threads than the hardware has only costs (100000 overflowed libgomp's stacks): capped, with a word.
+      const int hardware = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+      if (options.threads > hardware) {
+        scene_.warnings.push_back(where(value.Mark()) + ": bem.threads: " + std::to_string(options.threads) +
+                                  " capped at the " + std::to_string(hardware) + " hardware threads");
+        options.threads = hardware;
+      }
     }
     if (f.count("quadrature")) {
       const YAML::Node& q = f.at("quadrature").value;
@@ -978,12 +986,7 @@ class Parser {
       sim.substeps = integer(n, "simulation.substeps");
       if (sim.substeps < 1) fail(n.Mark(), "simulation.substeps", "must be >= 1, got " + describe(n));
     }
-    if (f.count("duration")) {
-      sim.duration = positive(f.at("duration").value, "simulation.duration", " s");
-      if (sim.duration / sim.dt > 1.0e8) {
-        fail(f.at("duration").value.Mark(), "simulation.duration", "more than 1e8 steps of simulation.dt");
-      }
-    }
+    if (f.count("duration")) sim.duration = positive(f.at("duration").value, "simulation.duration", " s");
     if (f.count("gravity")) sim.gravity = vec3(f.at("gravity").value, "simulation.gravity");
   }
 
@@ -1014,10 +1017,35 @@ class Parser {
   /// Default duration and snapshot range checks (needs instruments, simulation and output together).
   void finish_simulation(const Fields& top) {
     SimulationSpec& sim = scene_.simulation;
-    if (sim.duration <= 0.0) {
+    const bool implicit = sim.duration <= 0.0;
+    if (implicit) {
       double end = 0.0;
       for (const InstrumentSpec& i : scene_.instruments) end = std::max(end, i.script.end_time());
       sim.duration = end + 1.0;
+    }
+    // Every count derived from these numbers is bounded before a run uses it: steps and substeps (1e8 at most),
+    // and a step no longer than the run.
+    const YAML::Node sim_node = top.count("simulation") ? top.at("simulation").value : YAML::Node();
+    auto mark_of = [&](const char* key) {
+      if (sim_node && sim_node.IsMap() && sim_node[key]) return sim_node[key].Mark();
+      return sim_node ? sim_node.Mark() : YAML::Mark();
+    };
+    const std::string length = implicit ? "the scripts' end + 1 s = " + format_g(sim.duration) + " s"
+                                        : format_g(sim.duration) + " s";
+    const double steps = sim.duration / sim.dt;
+    if (!(steps <= 1.0e8)) {
+      fail(mark_of(implicit ? "dt" : "duration"), implicit ? "simulation.dt" : "simulation.duration",
+           "more than 1e8 steps of simulation.dt (duration " + length + ", dt " + format_g(sim.dt) + " s)");
+    }
+    if (!(steps * sim.substeps <= 1.0e8)) {
+      fail(mark_of("substeps"), "simulation.substeps",
+           "more than 1e8 substeps in all (duration " + length + " / dt " + format_g(sim.dt) + " s x " +
+               std::to_string(sim.substeps) + ")");
+    }
+    if (sim.dt > sim.duration * (1.0 + 1e-12)) {
+      fail(mark_of("dt"), "simulation.dt",
+           "is longer than the simulation (duration " + length + "): the run would be one step of " +
+               format_g(sim.dt) + " s");
     }
     if (top.count("output") && !scene_.output.snapshots.empty()) {
       const YAML::Node& s = top.at("output").value["snapshots"];

@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <fstream>
 #include <string>
+#include <thread>
 
 #include <charconv>
 #include <cmath>
@@ -740,6 +741,44 @@ TEST_F(SceneTest, InstrumentErrors) {
   EXPECT_EQ(error_of(kScene + "instruments: []\n"),
             "DIR/scene.yaml:12:14: instruments: expected a non-empty list of instruments ({name, shape, motion, "
             "contact, script}), got an empty list");
+}
+
+}  // namespace
+}  // namespace organbem
+
+namespace organbem {
+namespace {
+
+// Issue 11, class 4: every count derived from user numbers is bounded before use. The probe scene's simulation line
+// is "simulation: {dt: 0.002, substeps: 1, duration: 0.3, ...}" (tests/test_support.hpp).
+TEST_F(SceneTest, StepCountsAndThreadsAreBounded) {
+  const std::string probe = testing_support::kTinyProbeScene;
+  const std::string sim = "simulation: {dt: 0.002, substeps: 1, duration: 0.3, gravity: [0, 0, -9.81]}";
+  // dt so small that duration / dt overflows any count (once: one step run, the full duration claimed).
+  EXPECT_EQ(error_of(replaced(probe, sim, "simulation: {dt: 1.0e-300, duration: 0.3}")),
+            "DIR/scene.yaml:15:38: simulation.duration: more than 1e8 steps of simulation.dt (duration 0.3 s, "
+            "dt 1e-300 s)");
+  // Substeps count too (1e9 substeps ran forever).
+  EXPECT_EQ(error_of(replaced(probe, sim, "simulation: {dt: 0.002, substeps: 1000000000, duration: 0.3}")),
+            "DIR/scene.yaml:15:35: simulation.substeps: more than 1e8 substeps in all (duration 0.3 s / dt 0.002 s x "
+            "1000000000)");
+  // An implicit duration (the scripts' end + 1 s) is bounded like an explicit one: a key at t = 1e9 s.
+  EXPECT_EQ(error_of(replaced(replaced(probe, sim, "simulation: {dt: 0.002}"), "{t: 0.1, position",
+                              "{t: 1.0e9, position")),
+            "DIR/scene.yaml:15:18: simulation.dt: more than 1e8 steps of simulation.dt (duration the scripts' end + "
+            "1 s = 1e+09 s, dt 0.002 s)");
+  // A step longer than the run is an error, not one silent step.
+  EXPECT_EQ(error_of(replaced(probe, sim, "simulation: {dt: 2.0, duration: 0.3}")),
+            "DIR/scene.yaml:15:18: simulation.dt: is longer than the simulation (duration 0.3 s): the run would be "
+            "one step of 2 s");
+  // More assembly threads than the hardware: capped, with a warning naming the line.
+  const Scene s = parse(probe + "bem: {threads: 100000}\n");
+  const int hardware = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  EXPECT_EQ(s.spec.options.threads, hardware);
+  ASSERT_FALSE(s.warnings.empty());
+  EXPECT_EQ(replaced(s.warnings.back(), dir_.string() + "/", "DIR/"), "DIR/scene.yaml:17:16: bem.threads: 100000 capped at the " + std::to_string(hardware) +
+                                   " hardware threads")
+      << s.warnings.back();
 }
 
 }  // namespace
