@@ -9,7 +9,7 @@
 ///   is solved against it by a bordered (Schur-complement) update for the constraints that entered and a Woodbury
 ///   elimination of those that left, as the preconditioner of an iterative refinement on the current system (current
 ///   normals and targets) to 1e-13 relative residual. It is refactored only when the update would be larger than a
-///   quarter of the set, or the refinement needed more than 4 + m/50 sweeps (the normals drifted from the reference);
+///   eighth of the set, or the refinement needed more than 4 + m/50 sweeps (the normals drifted from the reference);
 /// - tractions first: the full-surface response x = base + columns t (O(n k), memory bound) is computed only on
 ///   request (`response`), so Newton loops and haptic queries that need only forces never touch it.
 /// Small factorisations run with one OpenBLAS thread (BlasThreadScope): threads spinning in sched_yield cost more
@@ -92,7 +92,9 @@ class ContactSolver {
   void ensure_column(int slot);
   void compact(const std::vector<int>& keep_vertices);
   // 3x3 physical compliance block (m/Pa): displacement of slot a per unit hat traction at slot b.
-  Eigen::Block<Eigen::MatrixXd, 3, 3> block(int a, int b) { return h_.block<3, 3>(3 * a, 3 * b); }
+  Eigen::Map<Eigen::Matrix3d> block(int a, int b) {
+    return Eigen::Map<Eigen::Matrix3d>(hb_.data() + 9 * (static_cast<size_t>(b) * cap_ + a));
+  }
   void build_system(const std::vector<Entry>& rows, const std::vector<Entry>& cols, Eigen::MatrixXd& s);
   bool factor_reference(const std::vector<Entry>& set);
   bool setup_preconditioner(const std::vector<Entry>& set);
@@ -108,7 +110,9 @@ class ContactSolver {
   std::vector<int> slot_of_;      // per vertex: slot or -1
   std::vector<int> slot_vertex_;  // per slot
   std::vector<char> column_ready_;
-  Eigen::MatrixXd h_;             // 3 cap by 3 cap, physical compliance
+  std::vector<double> hb_;        // cap x cap 3x3 blocks, block (a, b) at 9 (b cap + a): physical compliance (m/Pa),
+                                  // each block contiguous, so rows and columns of blocks stream
+  int cap_ = 0;
   int slots_ = 0;
 
   // Reference factor and its extensions.

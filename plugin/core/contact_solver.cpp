@@ -115,17 +115,19 @@ void ContactSolver::bind(const OrganModel& model) {
 int ContactSolver::ensure_slot(int vertex) {
   int& s = slot_of_[vertex];
   if (s >= 0) return s;
-  const int cap = static_cast<int>(h_.cols() / 3);
-  if (slots_ == cap) {
-    const int grown = std::max(64, 2 * cap);
-    Eigen::MatrixXd h = Eigen::MatrixXd::Zero(3 * grown, 3 * grown);
-    h.topLeftCorner(3 * slots_, 3 * slots_) = h_.topLeftCorner(3 * slots_, 3 * slots_);
-    h_.swap(h);
+  if (slots_ == cap_) {
+    const int grown = std::max(64, 2 * cap_);
+    std::vector<double> h(9 * static_cast<size_t>(grown) * grown, 0.0);
+    for (int j = 0; j < slots_; ++j)
+      std::copy_n(hb_.data() + 9 * static_cast<size_t>(j) * cap_, 9 * static_cast<size_t>(slots_),
+                  h.data() + 9 * static_cast<size_t>(j) * grown);
+    hb_.swap(h);
+    cap_ = grown;
   }
   s = slots_++;
   slot_vertex_.push_back(vertex);
   column_ready_.push_back(0);
-  // Rows of the new slot in every column already gathered.
+  // Blocks of the new slot's rows in every column already gathered.
   const OrganModel& model = *model_;
   const DeformationBasis& basis = model.basis;
   const int fi = model.layout.free_index[vertex];
@@ -149,22 +151,22 @@ void ContactSolver::ensure_column(int slot) {
   const DeformationBasis& basis = model.basis;
   const int v = slot_vertex_[slot];
   const double lg = model.length_scale / model.traction_scale;
-  auto col = h_.middleCols<3>(3 * slot);
-  col.topRows(3 * slots_).setZero();
+  double* col = hb_.data() + 9 * static_cast<size_t>(slot) * cap_;  // blocks (i, slot), i = 0, 1, ...
+  std::fill_n(col, 9 * static_cast<size_t>(slots_), 0.0);
   for (int q = basis.vertex_node_offset[v]; q < basis.vertex_node_offset[v + 1]; ++q) {
     const int c0 = basis.node_column[basis.vertex_nodes[q]];
     for (int d = 0; d < 3; ++d) {
       const double* src = basis.columns.col(c0 + d).data();
-      double* dst = col.col(d).data();
       for (int i = 0; i < slots_; ++i) {
         const double* p = src + 3 * model.layout.free_index[slot_vertex_[i]];
-        dst[3 * i] += p[0];
-        dst[3 * i + 1] += p[1];
-        dst[3 * i + 2] += p[2];
+        double* dst = col + 9 * static_cast<size_t>(i) + 3 * d;  // column d of the 3x3 block
+        dst[0] += p[0];
+        dst[1] += p[1];
+        dst[2] += p[2];
       }
     }
   }
-  col.topRows(3 * slots_) *= lg;
+  for (size_t k = 0; k < 9 * static_cast<size_t>(slots_); ++k) col[k] *= lg;
   column_ready_[slot] = 1;
   ++stats_.gathered_vertices;
 }
@@ -176,21 +178,24 @@ void ContactSolver::compact(const std::vector<int>& keep_vertices) {
   std::sort(old_slots.begin(), old_slots.end());
   const int n = static_cast<int>(old_slots.size());
   const int cap = std::max(64, 2 * n);
-  Eigen::MatrixXd h = Eigen::MatrixXd::Zero(3 * cap, 3 * cap);
+  std::vector<double> h(9 * static_cast<size_t>(cap) * cap, 0.0);
   std::vector<int> vertex(n);
   std::vector<char> ready(n);
   for (int b = 0; b < n; ++b) {
     ready[b] = column_ready_[old_slots[b]];
     vertex[b] = slot_vertex_[old_slots[b]];
     if (!ready[b]) continue;
-    for (int a = 0; a < n; ++a) h.block<3, 3>(3 * a, 3 * b) = h_.block<3, 3>(3 * old_slots[a], 3 * old_slots[b]);
+    for (int a = 0; a < n; ++a)
+      std::copy_n(hb_.data() + 9 * (static_cast<size_t>(old_slots[b]) * cap_ + old_slots[a]), 9,
+                  h.data() + 9 * (static_cast<size_t>(b) * cap + a));
   }
   for (int v : slot_vertex_) slot_of_[v] = -1;
   for (int a = 0; a < n; ++a) slot_of_[vertex[a]] = a;
   slot_vertex_ = std::move(vertex);
   column_ready_ = std::move(ready);
   slots_ = n;
-  h_.swap(h);
+  hb_.swap(h);
+  cap_ = cap;
   ++stats_.compactions;
 }
 
@@ -281,7 +286,7 @@ bool ContactSolver::setup_preconditioner(const std::vector<Entry>& set) {
   int m_ext = 0;
   for (int i : ext_entries) m_ext += set[i].stick ? 3 : 1;
   const int changed = m_ext + static_cast<int>(pre_left_.size());
-  if (changed > std::max(8, m_ref / 4)) return false;
+  if (changed > std::max(8, m_ref / 8)) return false;
 
   // Extensions: reuse the bordered data of an entry that entered earlier (same vertex and kind), else compute it.
   pre_ext_off_.clear();
@@ -700,7 +705,8 @@ ContactSolution ContactSolver::solve(const OrganModel& model, const std::vector<
         if (!on[j]) continue;
         const Eigen::Vector3d t = cand[j].stick ? Eigen::Vector3d(z.segment<3>(cand[j].offset))
                                                 : Eigen::Vector3d(z[cand[j].offset] * cand[j].normal);
-        u_all.noalias() += h_.block(0, 3 * slot[j], 3 * slots_, 3) * t;
+        const double* col = hb_.data() + 9 * static_cast<size_t>(slot[j]) * cap_;
+        for (int a = 0; a < slots_; ++a) u_all.segment<3>(3 * a).noalias() += Eigen::Map<const Eigen::Matrix3d>(col + 9 * a) * t;
       }
     }
     std::vector<int> bad;

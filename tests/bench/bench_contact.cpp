@@ -7,7 +7,9 @@
 // sliding sideways 2 mm sinusoidally over 500 steps (up to 25 um per step, e.g. 25 mm/s at 1 kHz), so every step has
 // new normals and vertices entering and leaving. One iteration = one step: FCL query of the rest surface (margin
 // 0.5 mm), constraints, contact solve (tractions only) and tool force. Counters: median / p99 per step (us), mean
-// active contacts, factorisations per step.
+// active contacts, factorisations per step; query_* (FCL query and constraints) and solve_* (contact solve and force)
+// split the step. The sphere is far larger than a real instrument tip (R = 0.3 m, to reach 1000 contacts on this
+// grid), so the query, which tests every triangle under the sphere's bounding box, is pessimistic.
 //   BM_ContactStep/<k>            the incremental solve (ContactSolver)
 //   BM_ContactStepReference/<k>   today's from-scratch solve_contact (refactors every active-set iteration, and
 //                                 always computes the full-surface response)
@@ -98,9 +100,11 @@ void contact_step(benchmark::State& state, Mode mode) {
     solver.solve(m, cons, m.basis.prescribed_response, 50, false);
   }
   const long f0 = solver.stats().factorizations;
+  std::vector<double> query_times;
   for (auto _ : state) {
     const auto t0 = std::chrono::steady_clock::now();
     const std::vector<ContactConstraint> cons = constraints_at(c, tool_pose(k, i++));
+    query_times.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
     const ContactSolution s = mode == Mode::kIncremental ? solver.solve(m, cons, m.basis.prescribed_response, 50, false)
                                                          : solve_contact(m, cons);
     Eigen::Vector3d f = tool_force(cons, s, 0, solver.hat_areas().size() ? solver.hat_areas()
@@ -113,6 +117,10 @@ void contact_step(benchmark::State& state, Mode mode) {
   state.counters["median_us"] = 1e6 * percentile(times, 0.5);
   state.counters["p99_us"] = 1e6 * percentile(times, 0.99);
   state.counters["active"] = active / n;
+  state.counters["query_median_us"] = 1e6 * percentile(query_times, 0.5);
+  for (size_t q = 0; q < times.size(); ++q) times[q] -= query_times[q];
+  state.counters["solve_median_us"] = 1e6 * percentile(times, 0.5);
+  state.counters["solve_p99_us"] = 1e6 * percentile(times, 0.99);
   if (mode == Mode::kIncremental) {
     state.counters["factor_per_step"] = static_cast<double>(solver.stats().factorizations - f0) / n;
     state.counters["sweeps_per_step"] = static_cast<double>(solver.stats().refinement_iterations) / n;
