@@ -56,33 +56,46 @@ struct OrganModel {
   std::uint64_t key = 0;       ///< Hash of spec and format version.
 };
 
-/// Validates the spec and precomputes the model; throws Error (field named) on bad input or a singular system.
+/// Validates the spec and precomputes the model; throws Error (field named) on bad input (also G outside
+/// [1e-300, 1e300] Pa, a mesh spanning outside [1e-30, 1e30] m, a traction whose force over the organ area or ratio
+/// to G exceeds 1e300), on a body whose fixed vertices leave a rigid motion free ("organ.fixed: shell ...", see
+/// check_support), or on a system matrix with a reciprocal condition estimate below 1e-7 (at default quadrature
+/// well-posed models measure 5e-6 .. 2e-3, under-constrained ones 3e-11 .. 3e-8).
 std::shared_ptr<const OrganModel> build_organ_model(const OrganModelSpec& spec);
 
 /// 64-bit hash of everything the model depends on (mesh, material, bc, loads, loadable set, options, format version).
 std::uint64_t organ_model_key(const OrganModelSpec& spec);
 
-/// Writes the model to a binary cache file; throws Error if the file cannot be written.
+/// Writes the model to a binary cache file through a temporary of its own (FILE.tmp.<pid>.<n>.<random>) renamed into
+/// place, so concurrent writers never clash and readers see a whole file; throws Error ("FILE: cannot write the model
+/// cache: ...") if it cannot, leaving no temporary behind.
 void save_organ_model(const OrganModel& model, const std::filesystem::path& file);
 
-/// Loads a cache file if it matches the spec; returns null and sets `why` if missing, stale or corrupt.
+/// Loads a cache file if it matches the spec; returns null and sets `why` if missing, stale or corrupt (checksum,
+/// sizes, header fields rcond and timings out of range, pivots, NaN); throws Error only for an invalid spec.
 std::shared_ptr<const OrganModel> load_organ_model(const OrganModelSpec& spec, const std::filesystem::path& file,
                                                    std::string* why);
 
-/// Loads from the cache when valid, else builds and rewrites it; `note` says which happened and why.
+/// Loads from the cache when valid, else builds and rewrites it; `note` says which happened and why. Failing to write
+/// the cache is not an error: the note says "cache not written: ..." and `warning` (optional) receives the reason.
+/// Throws Error only as build_organ_model does.
 std::shared_ptr<const OrganModel> load_or_build_organ_model(const OrganModelSpec& spec,
-                                                            const std::filesystem::path& file, std::string* note);
+                                                            const std::filesystem::path& file, std::string* note,
+                                                            std::string* warning = nullptr);
 
-/// Standard BEM: integrates the load per triangle and solves with the cached LU (throws Error on size mismatch).
+/// Standard BEM: integrates the load per triangle and solves with the cached LU; throws Error on a size mismatch or a
+/// non-finite result (see expand_solution).
 StaticSolution solve_static_direct(const OrganModel& model, const SurfaceLoad& load);
 
-/// Deformation-basis path: a product of the basis with the load's nonzero nodal values; throws Error if the load touches a non-loadable vertex.
+/// Deformation-basis path: a product of the basis with the load's nonzero nodal values; throws Error if the load
+/// touches a non-loadable vertex or the result is not finite (see expand_solution).
 StaticSolution solve_static_by_basis(const OrganModel& model, const SurfaceLoad& load);
 
 /// Expresses a load on the basis columns; throws Error if it touches a non-loadable vertex or varies inside a load node.
 BasisLoad basis_load(const OrganModel& model, const SurfaceLoad& load);
 
-/// Turns scaled unknowns into nodal displacement/traction and forces (physical units).
+/// Turns scaled unknowns into nodal displacement (m) / traction (Pa) and forces (N); throws Error ("load 'NAME': the
+/// displacement at vertex V is not finite ...", "the solution: ..." for an unnamed load) if any of them overflowed.
 StaticSolution expand_solution(const OrganModel& model, const Eigen::VectorXd& x, const SurfaceLoad& load);
 
 /// Standard BEM without any cache: assembles, factors and solves for one load (the paper's baseline).

@@ -54,6 +54,12 @@ struct OutputSpec {
   std::vector<double> snapshots;   ///< Times (s) of PNG snapshots, increasing, within [0, duration].
 };
 
+/// `haptics:` settings: a haptic device polling one instrument's force between world steps.
+struct HapticsSpec {
+  int instrument = -1;     ///< Index into Scene::instruments (by name in the file).
+  double rate_hz = 1000;   ///< Query rate (Hz, > 0; at most 1e8 queries in the whole run).
+};
+
 /// One `variants:` entry: the same scene with another material (e.g. two shear moduli).
 struct SceneVariant {
   std::string name;    ///< Output subfolder name.
@@ -73,6 +79,7 @@ struct Scene {
   SimulationSpec simulation;                ///< `simulation:` (defaults when absent).
   OutputSpec output;                        ///< `output:` (defaults when absent).
   std::vector<SceneVariant> variants;       ///< `variants:`; empty = the scene runs as written.
+  std::optional<HapticsSpec> haptics;       ///< `haptics: {instrument: NAME, rate_hz: R}`; empty = none.
   std::string variant;                      ///< Name of the variant this scene is (scene_variant), else empty.
 };
 

@@ -62,6 +62,8 @@ struct SceneRunResult {
   PhaseTiming contact_solve;                    ///< Capacitance constraint solve of the organ step while deforming.
   PhaseTiming surface_update;                   ///< The rest of the organ step while deforming (surface, forces).
   PhaseTiming restoring;                        ///< step() while restoring (or at rest).
+  PhaseTiming haptic_query;                     ///< Each BulletOrgan::haptic_force call of `haptics:` (samples =
+                                                ///< queries; haptics.csv has their forces).
   double model_seconds = 0.0;                   ///< Model build or cache load.
   double run_seconds = 0.0;                     ///< Step loop with outputs.
   long steps = 0;                               ///< Organ steps.

@@ -327,9 +327,13 @@ SceneRunResult run_scene(const Scene& scene, const fs::path& out_dir, const RunO
       Eigen::Vector3d tools_sum = Eigen::Vector3d::Zero();
       for (const Eigen::Vector3d& f : state.tool_force) tools_sum += f;
       if (tools_sum.norm() > 0.0) {
-        const StaticSolution s = expand_solution(*model, state.contact.x, SurfaceLoad{});
-        result.equilibrium_residual =
-            std::max(result.equilibrium_residual, (s.reaction_force - tools_sum).norm() / tools_sum.norm());
+        try {  // commit_step keeps only finite states, so this cannot throw; if it ever did, say so and go on
+          const StaticSolution s = expand_solution(*model, state.contact.x, SurfaceLoad{});
+          result.equilibrium_residual =
+              std::max(result.equilibrium_residual, (s.reaction_force - tools_sum).norm() / tools_sum.norm());
+        } catch (const Error& e) {
+          result.warnings.push_back("frame at t = " + num(t) + " s: no equilibrium residual: " + e.what());
+        }
       }
     }
     for (int i = 0; i < tools; ++i) {
@@ -378,6 +382,15 @@ SceneRunResult run_scene(const Scene& scene, const fs::path& out_dir, const RunO
     }
   };
 
+  std::ofstream haptics_csv;
+  std::vector<double> t_haptic;
+  long haptic_q = 0;  // next haptic query: t = haptic_q / rate_hz
+  if (scene.haptics) {
+    organ.enable_haptics(scene.haptics->instrument);
+    haptics_csv = open_file(out_dir / "haptics.csv");
+    haptics_csv << "t,fx,fy,fz\n";
+    haptics_csv.precision(10);
+  }
   const auto run_start = Clock::now();
   output_frame(0);
   maybe_snapshot();
@@ -417,6 +430,26 @@ SceneRunResult run_scene(const Scene& scene, const fs::path& out_dir, const RunO
         t_update.push_back(times.surface_update);
       } else if (before == OrganPhase::kRestoring || state.phase == OrganPhase::kRestoring) {
         t_restore.push_back(times.constraint_solve + times.surface_update);
+      }
+      // The haptic device between this substep and the next: queries at its own rate at the tool's script pose
+      // (kinematic) or its current pose (dynamic), answered from the substep's snapshot.
+      if (scene.haptics) {
+        const int hi = scene.haptics->instrument;
+        const InstrumentSpec& inst = scene.instruments[static_cast<std::size_t>(hi)];
+        // Queries at t_q = q / rate in [t_new, t_new + sub_dt) and up to the end (those before the first substep get its
+        // snapshot too).
+        const double rate = scene.haptics->rate_hz;
+        const double end = std::min(t_new + sub_dt - 1e-9 * sub_dt, sim.duration + 1e-9 * sub_dt);
+        for (double next_haptic = static_cast<double>(haptic_q) / rate; next_haptic < end;
+             next_haptic = static_cast<double>(++haptic_q) / rate) {
+          const Pose pose = inst.motion == InstrumentMotion::kKinematic
+                                ? inst.script.pose(next_haptic)
+                                : pose_from_bullet(bodies[static_cast<std::size_t>(hi)]->getWorldTransform());
+          const auto q0 = Clock::now();
+          const Eigen::Vector3d f = organ.haptic_force(hi, pose);
+          t_haptic.push_back(seconds_since(q0));
+          haptics_csv << next_haptic << ',' << f.x() << ',' << f.y() << ',' << f.z() << '\n';
+        }
       }
       for (; events_seen < state.events.size(); ++events_seen) {
         result.states_visited.push_back(organ_phase_name(state.events[events_seen].to));
@@ -463,6 +496,7 @@ SceneRunResult run_scene(const Scene& scene, const fs::path& out_dir, const RunO
   result.contact_solve = timing_of(t_solve);
   result.surface_update = timing_of(t_update);
   result.restoring = timing_of(t_restore);
+  result.haptic_query = timing_of(t_haptic);
   result.organ_warnings = state.warnings;
 
   // --- summary.json ---
@@ -478,7 +512,8 @@ SceneRunResult run_scene(const Scene& scene, const fs::path& out_dir, const RunO
   json_timing(o, "coupling", result.coupling, false);
   json_timing(o, "constraint_solve", result.contact_solve, false);
   json_timing(o, "surface_update", result.surface_update, false);
-  json_timing(o, "restoring", result.restoring, true);
+  json_timing(o, "restoring", result.restoring, !scene.haptics);
+  if (scene.haptics) json_timing(o, "haptic_query", result.haptic_query, true);
   o << "  },\n  \"timings_note\": \"per organ step; collision = contact queries + BVH refit; coupling = implicit "
        "Newton solves of dynamic instruments; constraint_solve = capacitance solve while deforming; surface_update = "
        "the rest of the organ step while deforming; restoring = organ step while restoring\",\n  \"events\": [";

@@ -145,7 +145,12 @@ int solve_scene(const SolveArgs& a) {
   std::shared_ptr<const organbem::OrganModel> model;
   std::string cache_note;
   if (!scene.cache_file.empty()) {
-    model = organbem::load_or_build_organ_model(spec, scene.cache_file, &cache_note);
+    std::string cache_warning;
+    model = organbem::load_or_build_organ_model(spec, scene.cache_file, &cache_note, &cache_warning);
+    if (!cache_warning.empty()) {
+      std::cerr << "warning: " << cache_warning << " (the model is used without it)\n";
+      scene.warnings.push_back(cache_warning);
+    }
   } else {
     model = organbem::build_organ_model(spec);
   }

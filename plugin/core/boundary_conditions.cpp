@@ -1,6 +1,7 @@
 /// @file Total per-triangle traction of a static load case.
 #include "organbem/boundary_conditions.hpp"
 
+#include <cmath>
 #include <string>
 
 #include <Eigen/Geometry>
@@ -32,7 +33,13 @@ Eigen::Matrix<double, Eigen::Dynamic, 3> load_traction(const SurfaceMesh& mesh, 
       const Eigen::Vector3d v2 = mesh.vertices.row(mesh.triangles(f, 2)).transpose();
       const Eigen::Vector3d normal = (v1 - v0).cross(v2 - v0);
       const double length = normal.norm();
-      if (length > 0.0) total.row(f) -= (p / length) * normal.transpose();
+      if (!(length > 0.0)) continue;
+      const double scale = p / length;  // overflows for p near the largest double on a small triangle
+      if (std::isfinite(scale)) {
+        total.row(f) -= scale * normal.transpose();
+      } else {
+        total.row(f) -= p * (normal / length).transpose();
+      }
     }
   }
   return total;

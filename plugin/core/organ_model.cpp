@@ -2,22 +2,50 @@
 
 #include <omp.h>
 
+#include <unistd.h>
+
 #include <algorithm>
+#include <atomic>
+#include <cerrno>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <fstream>
+#include <random>
 #include <string>
+#include <system_error>
 
 #include "bem_assembly.hpp"
 #include "mesh_topology.hpp"
 #include "organbem/error.hpp"
+#include "organbem/support_check.hpp"
 
 namespace organbem {
 
 namespace {
 
 constexpr std::uint32_t kFormatVersion = 2;
+
+// Input ranges that keep every scaled quantity (x / L, t / G, traction x area) many orders inside the doubles.
+constexpr double kMinShearModulus = 1e-300, kMaxShearModulus = 1e300;  // Pa
+constexpr double kMinOrganSize = 1e-30, kMaxOrganSize = 1e30;  // m: squared triangle areas (~L^4) stay normal
+constexpr double kMaxScaledValue = 1e300;
+
+// Smallest accepted reciprocal condition estimate of the scaled system matrix (dgecon, 1-norm). Measured at default
+// quadrature: well-posed models 6e-6 (a 12 x 12 x 6 box held at three vertices) to 1.5e-3, 1e-5 or more for every
+// face-supported box (66..1538 vertices), table-1 organ and shipped scene (up to 6402 unknowns); under-constrained
+// ones (one fixed vertex, a fixed edge, an unsupported second shell) 3e-11 .. 2.7e-8; three fixed points 1e-4 L off
+// a line 7.5e-9, 1e-3 L off 7e-8 (displacements of 140 m under 1 kPa). At the coarsest quadrature the two sets
+// overlap (under-constrained up to 7e-5), which is why analyse_support decides first, geometrically; the equilibrium
+// residual overlaps at any quadrature (well-posed up to 0.9 %, under-constrained from 0.03 %), so it is no criterion.
+constexpr double kMinRcond = 1e-7;
+
+std::string num(double value) {
+  char buffer[32];
+  std::snprintf(buffer, sizeof buffer, "%.6g", value);
+  return buffer;
+}
 
 // dst = src^T in 64 x 64 tiles, in parallel over the destination's columns (Eigen's plain transpose assignment
 // strides through dst one element per cache line: 0.1 s for the kidney's 3420 x 3882 basis, against 0.02 s here).
@@ -41,6 +69,11 @@ double seconds_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
+double length_scale_of(const SurfaceMesh& mesh) {
+  const Eigen::Vector3d ext = mesh.vertices.colwise().maxCoeff() - mesh.vertices.colwise().minCoeff();
+  return ext.maxCoeff();
+}
+
 void validate_spec(const OrganModelSpec& spec) {
   const auto nv = spec.mesh.vertices.rows();
   const auto nf = spec.mesh.triangles.rows();
@@ -49,6 +82,14 @@ void validate_spec(const OrganModelSpec& spec) {
   if (spec.mesh.triangles.minCoeff() < 0 || spec.mesh.triangles.maxCoeff() >= nv)
     throw Error("organ.mesh: a triangle references a vertex index out of range");
   validate_material(spec.material);
+  const double g = spec.material.shear_modulus;
+  if (!(g >= kMinShearModulus && g <= kMaxShearModulus))
+    throw Error("organ.material.shear_modulus: must be between 1e-300 and 1e300 Pa, so that tractions divided by it "
+                "stay finite (got " + error_number(g) + ")");
+  const double size = length_scale_of(spec.mesh);
+  if (!(size >= kMinOrganSize && size <= kMaxOrganSize))
+    throw Error("organ.mesh: the mesh spans " + num(size) +
+                " m; it must span between 1e-30 and 1e30 m, so that its areas and forces stay finite");
   validate_quadrature(spec.options.quadrature);
   if (static_cast<Eigen::Index>(spec.bc.fixed.size()) != nv)
     throw Error("organ.fixed: " + std::to_string(spec.bc.fixed.size()) + " flags given for " + std::to_string(nv) +
@@ -58,6 +99,12 @@ void validate_spec(const OrganModelSpec& spec) {
                 std::to_string(nv) + " vertices");
   if (spec.bc.displacement.rows() != 0 && !spec.bc.displacement.allFinite())
     throw Error("organ.displaced: prescribed displacement contains NaN or infinity");
+  if (spec.bc.displacement.rows() != 0) {
+    const double largest = spec.bc.displacement.cwiseAbs().maxCoeff();
+    if (!(largest / size <= kMaxScaledValue))
+      throw Error("organ.displaced: a prescribed displacement of " + error_number(largest) +
+                  " m is out of range for an organ spanning " + num(size) + " m (more than 1e300 times it)");
+  }
   int fixed = 0;
   for (char f : spec.bc.fixed) fixed += f ? 1 : 0;
   if (fixed == 0)
@@ -77,11 +124,23 @@ void validate_spec(const OrganModelSpec& spec) {
     if ((l.traction.rows() && !l.traction.allFinite()) || (l.pressure.size() && !l.pressure.allFinite()))
       throw Error("loads." + l.name + ": contains NaN or infinity");
   }
-}
-
-double length_scale_of(const SurfaceMesh& mesh) {
-  const Eigen::Vector3d ext = mesh.vertices.colwise().maxCoeff() - mesh.vertices.colwise().minCoeff();
-  return ext.maxCoeff();
+  if (!spec.loads.empty()) {
+    const double area = triangle_areas(spec.mesh).sum();
+    for (const SurfaceLoad& l : spec.loads) {
+      if (!l.traction.rows() && !l.pressure.size()) continue;
+      const Eigen::Matrix<double, Eigen::Dynamic, 3> t = load_traction(spec.mesh, l);
+      double largest = 0.0;
+      for (Eigen::Index f = 0; f < t.rows(); ++f) largest = std::max(largest, t.row(f).stableNorm());
+      if (!(largest * area <= kMaxScaledValue))
+        throw Error("loads." + l.name + ": a traction of " + num(largest) + " Pa on an organ of area " +
+                    num(area) + " m^2 gives forces above 1e300 N (out of the range of doubles)");
+      if (!(largest / g <= kMaxScaledValue))
+        throw Error("loads." + l.name + ": a traction of " + num(largest) +
+                    " Pa is more than 1e300 times the shear modulus (" + num(g) + " Pa)");
+    }
+  }
+  // Geometric support check last: it is the costliest (shells, nesting, an SVD of the fixed points).
+  check_support(spec.mesh, spec.bc.fixed);
 }
 
 // Per-triangle load signature value for case c: traction (3) and pressure.
@@ -169,11 +228,34 @@ Eigen::Matrix<double, Eigen::Dynamic, 3> scaled_displacement(const OrganModelSpe
 }
 
 void check_conditioning(const DenseLu& lu) {
-  if (!(lu.rcond > 1e-13))
-    throw Error("organ.fixed: the system matrix is singular to working precision (reciprocal condition " +
-                std::to_string(lu.rcond) +
-                "): the fixed vertices do not remove all rigid-body motions; fix at least three non-collinear "
-                "vertices");
+  if (!(lu.rcond >= kMinRcond))
+    throw Error("organ.fixed: the system matrix is nearly singular (reciprocal condition estimate " +
+                num(lu.rcond) +
+                ", below 1e-7; well-posed models have 5e-6 or more): the fixed vertices hardly stop a rigid motion, or "
+                "the mesh is degenerate (see organbem check-mesh)");
+}
+
+/// "load 'NAME'", or "the solution" for an unnamed load (the contact states of a run).
+std::string load_label(const SurfaceLoad& load) {
+  return load.name.empty() ? std::string("the solution") : "load '" + load.name + "'";
+}
+
+/// Throws Error naming the load and the first non-finite nodal value or force of a solution.
+void check_finite(const StaticSolution& s, const SurfaceLoad& load) {
+  const char* what = nullptr;
+  Eigen::Index at = -1;
+  for (Eigen::Index v = 0; v < s.displacement.rows() && !what; ++v)
+    if (!s.displacement.row(v).allFinite()) what = "displacement", at = v;
+  for (Eigen::Index v = 0; v < s.traction.rows() && !what; ++v)
+    if (!s.traction.row(v).allFinite()) what = "traction", at = v;
+  if (what)
+    throw Error(load_label(load) + ": the " + what + " at vertex " + std::to_string(at) +
+                " is not finite (a double overflowed): the load is out of range for this organ and material");
+  if (!s.applied_force.allFinite() || !s.reaction_force.allFinite() || !std::isfinite(s.applied_magnitude) ||
+      !std::isfinite(s.reaction_magnitude))
+    throw Error(load_label(load) +
+                ": the applied or reaction force is not finite (a double overflowed): the load is out of range for "
+                "this organ and material");
 }
 
 // ---- hashing and cache IO ---------------------------------------------------------------------
@@ -207,6 +289,23 @@ template <class T>
 bool read_pod(std::istream& i, T& v) { return static_cast<bool>(i.read(reinterpret_cast<char*>(&v), sizeof(v))); }
 
 constexpr char kMagic[8] = {'O', 'B', 'E', 'M', 'C', 'A', 'C', 'H'};
+
+constexpr double kMaxCachedSeconds = 1e9;  // s: a precompute phase of 30 years is a corrupt field
+
+/// FILE.tmp.<pid>.<counter>.<random>: unique per write across threads and processes.
+std::filesystem::path temporary_path(const std::filesystem::path& file) {
+  static std::atomic<unsigned long> counter{0};
+  unsigned long long random =
+      static_cast<unsigned long long>(std::chrono::steady_clock::now().time_since_epoch().count());
+  try {
+    std::random_device device;
+    random ^= (static_cast<unsigned long long>(device()) << 32) ^ device();
+  } catch (const std::exception&) {  // no entropy source: pid, counter and clock still make the name unique
+  }
+  char suffix[96];
+  std::snprintf(suffix, sizeof suffix, ".tmp.%ld.%lu.%016llx", static_cast<long>(::getpid()), counter++, random);
+  return file.string() + suffix;
+}
 
 }  // namespace
 
@@ -276,6 +375,10 @@ std::shared_ptr<const OrganModel> build_organ_model(const OrganModelSpec& spec) 
   Eigen::MatrixXd pr = sys.prescribed_rhs;
   dense_lu_solve(model->lu, pr);
   model->basis.prescribed_response = pr.col(0);
+  if (!model->basis.prescribed_response.allFinite())
+    throw Error("organ.displaced: the response to the prescribed displacement is not finite (a double overflowed)");
+  if (!model->basis.columns.allFinite())
+    throw Error("organ: the deformation basis is not finite (a double overflowed in the solve)");
   model->timings.basis_seconds = seconds_since(t0);
   return model;
 }
@@ -374,6 +477,7 @@ StaticSolution expand_solution(const OrganModel& model, const Eigen::VectorXd& x
   }
   for (int v = 0; v < nv; ++v)
     if (weight[v] > 0.0) s.traction.row(v) /= weight[v];
+  check_finite(s, load);
   return s;
 }
 
@@ -418,10 +522,24 @@ StaticSolution solve_static_full(const OrganModelSpec& spec, const SurfaceLoad& 
 }
 
 void save_organ_model(const OrganModel& model, const std::filesystem::path& file) {
-  const std::filesystem::path tmp = file.string() + ".tmp";
+  namespace fs = std::filesystem;
+  // A temporary name of its own per write (pid, counter, random), so that concurrent writers never share one; the
+  // rename replaces the cache atomically, and any failure removes the temporary.
+  const fs::path tmp = temporary_path(file);
+  struct RemoveOnFailure {
+    const fs::path& path;
+    bool armed = true;
+    ~RemoveOnFailure() {
+      std::error_code ignored;
+      if (armed) fs::remove(path, ignored);
+    }
+  } cleanup{tmp};
   {
+    errno = 0;
     std::ofstream o(tmp, std::ios::binary | std::ios::trunc);
-    if (!o) throw Error(file.string() + ": cannot write the model cache");
+    if (!o)
+      throw Error(file.string() + ": cannot write the model cache: cannot create a temporary file next to it (" +
+                  std::string(errno ? std::strerror(errno) : "unknown error") + ")");
     Hasher check;
     o.write(kMagic, sizeof(kMagic));
     write_pod(o, kFormatVersion);
@@ -442,9 +560,15 @@ void save_organ_model(const OrganModel& model, const std::filesystem::path& file
     payload(model.basis.columns.data(), sizeof(double) * n * m);
     payload(model.basis.prescribed_response.data(), sizeof(double) * n);
     write_pod(o, check.h);
-    if (!o) throw Error(file.string() + ": writing the model cache failed");
+    o.close();
+    if (!o) throw Error(file.string() + ": cannot write the model cache: writing the temporary file failed (disk full?)");
   }
-  std::filesystem::rename(tmp, file);
+  std::error_code ec;
+  fs::rename(tmp, file, ec);  // onto a directory: fails (EISDIR) after the write, and the temporary is removed
+  if (ec)
+    throw Error(file.string() + ": cannot write the model cache: cannot move the temporary file into place (" +
+                ec.message() + ")");
+  cleanup.armed = false;
 }
 
 std::shared_ptr<const OrganModel> load_organ_model(const OrganModelSpec& spec, const std::filesystem::path& file,
@@ -453,6 +577,8 @@ std::shared_ptr<const OrganModel> load_organ_model(const OrganModelSpec& spec, c
     if (why) *why = reason;
     return nullptr;
   };
+  std::error_code ec;
+  if (std::filesystem::is_directory(file, ec)) return fail("the cache path is a directory");
   std::ifstream in(file, std::ios::binary);
   if (!in) return fail("no cache file");
   char magic[8];
@@ -473,11 +599,22 @@ std::shared_ptr<const OrganModel> load_organ_model(const OrganModelSpec& spec, c
   std::int64_t n = 0, m = 0;
   if (!read_pod(in, n) || !read_pod(in, m) || n != model->layout.size() || m != model->basis.column_count())
     return fail("corrupt cache (sizes do not match)");
-  read_pod(in, model->lu.rcond);
   model->lu.transposed = true;  // build_organ_model always factors A^T
-  read_pod(in, model->timings.assembly_seconds);
-  read_pod(in, model->timings.factor_seconds);
-  read_pod(in, model->timings.basis_seconds);
+  // Header fields are outside the checksum: each must be what build_organ_model could have written.
+  const struct {
+    const char* name;
+    double* value;
+    double lo, hi;
+  } header[] = {{"rcond", &model->lu.rcond, kMinRcond, 1.0},
+                {"assembly_seconds", &model->timings.assembly_seconds, 0.0, kMaxCachedSeconds},
+                {"factor_seconds", &model->timings.factor_seconds, 0.0, kMaxCachedSeconds},
+                {"basis_seconds", &model->timings.basis_seconds, 0.0, kMaxCachedSeconds}};
+  for (const auto& field : header) {
+    if (!read_pod(in, *field.value)) return fail("corrupt cache (checksum mismatch or truncated)");
+    if (!(*field.value >= field.lo && *field.value <= field.hi))
+      return fail(std::string("corrupt cache (header field ") + field.name + " is " + num(*field.value) +
+                  ", out of range)");
+  }
   model->lu.lu.resize(n, n);
   model->lu.pivots.resize(n);
   model->basis.columns.resize(n, m);
@@ -494,20 +631,30 @@ std::shared_ptr<const OrganModel> load_organ_model(const OrganModelSpec& spec, c
   std::uint64_t stored = 0;
   if (!in || !read_pod(in, stored) || stored != check.h) return fail("corrupt cache (checksum mismatch or truncated)");
   if (in.peek() != std::char_traits<char>::eof()) return fail("corrupt cache (trailing bytes)");
+  for (int p : model->lu.pivots)
+    if (p < 1 || p > n) return fail("corrupt cache (pivot out of range)");
+  if (!model->lu.lu.allFinite() || !model->basis.columns.allFinite() || !model->basis.prescribed_response.allFinite())
+    return fail("corrupt cache (NaN or infinity in the factors or the basis)");
   model->timings.from_cache = true;
   return model;
 }
 
 std::shared_ptr<const OrganModel> load_or_build_organ_model(const OrganModelSpec& spec,
-                                                            const std::filesystem::path& file, std::string* note) {
+                                                            const std::filesystem::path& file, std::string* note,
+                                                            std::string* warning) {
   std::string why;
   if (auto model = load_organ_model(spec, file, &why)) {
     if (note) *note = "loaded from cache " + file.string();
     return model;
   }
   auto model = build_organ_model(spec);
-  save_organ_model(*model, file);
-  if (note) *note = "built (" + why + "), cache written to " + file.string();
+  try {
+    save_organ_model(*model, file);
+    if (note) *note = "built (" + why + "), cache written to " + file.string();
+  } catch (const Error& e) {  // a cache is an optimisation: the model is good without it
+    if (note) *note = "built (" + why + "), cache not written: " + e.what();
+    if (warning) *warning = e.what();
+  }
   return model;
 }
 

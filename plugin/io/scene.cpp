@@ -112,7 +112,7 @@ class Parser {
       fail(root.Mark(), "", "expected a mapping with the keys organ, loads, bem, cache, got " + describe(root));
     }
     const Fields top = fields(root, "", {"description", "organ", "loads", "bem", "cache", "instruments", "restoring",
-                                         "simulation", "output", "variants"});
+                                         "simulation", "output", "variants", "haptics"});
     if (top.count("description")) string_value(top.at("description").value, "description");
     const Entry& organ = require(top, "organ", root, "");
     parse_organ(organ);
@@ -125,6 +125,7 @@ class Parser {
     if (top.count("output")) parse_output(top.at("output").value);
     if (top.count("variants")) parse_variants(top.at("variants").value);
     finish_simulation(top);
+    if (top.count("haptics")) parse_haptics(top.at("haptics").value);
     return std::move(scene_);
   }
 
@@ -988,6 +989,24 @@ class Parser {
     }
     if (f.count("duration")) sim.duration = positive(f.at("duration").value, "simulation.duration", " s");
     if (f.count("gravity")) sim.gravity = vec3(f.at("gravity").value, "simulation.gravity");
+  }
+
+  void parse_haptics(const YAML::Node& node) {
+    const Fields f = fields(node, "haptics", {"instrument", "rate_hz"});
+    HapticsSpec h;
+    const YAML::Node& name = require(f, "instrument", node, "haptics").value;
+    const std::string n = string_value(name, "haptics.instrument");
+    for (std::size_t i = 0; i < scene_.instruments.size(); ++i)
+      if (scene_.instruments[i].name == n) h.instrument = static_cast<int>(i);
+    if (h.instrument < 0) fail(name.Mark(), "haptics.instrument", "no instrument is named '" + n + "'");
+    if (f.count("rate_hz")) {
+      const YAML::Node& r = f.at("rate_hz").value;
+      h.rate_hz = positive(r, "haptics.rate_hz", " Hz");
+      if (!(h.rate_hz * scene_.simulation.duration <= 1.0e8))
+        fail(r.Mark(), "haptics.rate_hz", "more than 1e8 queries in the run (duration " +
+                                              format_g(scene_.simulation.duration) + " s)");
+    }
+    scene_.haptics = h;
   }
 
   void parse_output(const YAML::Node& node) {

@@ -287,3 +287,52 @@ TEST_F(SceneRun, SnapshotWithHostileFolderNamesRunsNoCommand) {
 
 }  // namespace
 }  // namespace organbem
+
+namespace organbem {
+namespace {
+
+// Issue 9, section 3: `haptics:` polls the probe's force between world steps at its own rate; at the step times the
+// answer is the step's force (haptic_probe.hpp), and summary.json has the query timings.
+TEST_F(SceneRun, HapticsPollsBetweenStepsAndMatchesTheStepForce) {
+  RunOptions options = testing_support::quiet_options();
+  const SceneRunResult r =
+      run_scene(scene(kRunScene + std::string("haptics: {instrument: probe, rate_hz: 2000}\n")), dir_ / "out", options);
+  const auto haptic = csv_rows(read_text(dir_ / "out" / "haptics.csv"));
+  const auto forces = csv_rows(read_text(dir_ / "out" / "forces.csv"));
+  ASSERT_EQ(haptic.front(), (std::vector<std::string>{"t", "fx", "fy", "fz"}));
+  EXPECT_EQ(static_cast<long>(haptic.size()) - 1, 601);  // 0.3 s at 2 kHz: t = 0, 0.5 ms, ..., 300 ms
+  EXPECT_EQ(r.haptic_query.samples, 601);
+  int compared = 0, touching = 0;
+  for (size_t i = 1; i < forces.size(); ++i) {
+    const double t = std::stod(forces[i][0]);
+    const long q = std::lround(t * 2000.0);
+    if (q < 0 || q + 1 >= static_cast<long>(haptic.size())) continue;
+    ASSERT_NEAR(std::stod(haptic[q + 1][0]), t, 1e-9);
+    const double fz = std::stod(forces[i][4]), hz = std::stod(haptic[q + 1][3]);
+    EXPECT_NEAR(hz, fz, 1e-9 * std::abs(fz) + 1e-15) << "t = " << t;
+    ++compared;
+    touching += std::abs(fz) > 0.0;
+  }
+  EXPECT_GE(compared, 15);
+  EXPECT_GE(touching, 2);
+  const std::string summary = read_text(dir_ / "out" / "summary.json");
+  EXPECT_NE(summary.find("\"haptic_query\": {\"samples\": 601"), std::string::npos) << summary;
+}
+
+TEST_F(SceneRun, HapticsErrors) {
+  const auto error_of = [&](const std::string& text) -> std::string {
+    try {
+      scene(text);
+    } catch (const Error& e) {
+      return replaced(e.what(), (dir_ / "scene.yaml").string(), "SCENE");
+    }
+    return "(no error)";
+  };
+  EXPECT_EQ(error_of(kRunScene + std::string("haptics: {instrument: needle}\n")),
+            "SCENE:17:23: haptics.instrument: no instrument is named 'needle'");
+  EXPECT_EQ(error_of(kRunScene + std::string("haptics: {instrument: probe, rate_hz: 1.0e12}\n")),
+            "SCENE:17:39: haptics.rate_hz: more than 1e8 queries in the run (duration 0.3 s)");
+}
+
+}  // namespace
+}  // namespace organbem

@@ -11,6 +11,7 @@
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <vector>
 
 namespace {
 namespace fs = std::filesystem;
@@ -162,6 +163,78 @@ TEST_F(Cli, RunFindsTheDemoSceneThroughTheEnvironment) {
   ASSERT_EQ(run("run", "ORGANBEM_SCENES=" + quoted(scenes), work), 0) << out_ << err_;
   EXPECT_TRUE(fs::exists(work / "out" / "kidney_static" / "summary.json"));
   EXPECT_TRUE(fs::exists(work / "out" / "kidney_static" / "patch" / "result.vtp"));
+}
+
+// --- issue 11: under-constrained and overflowing scenes, an unusable cache ---------------------------------------
+
+/// Names of the entries under `dir` (recursively) that look like a cache temporary.
+std::vector<std::string> temporaries(const fs::path& dir) {
+  std::vector<std::string> found;
+  for (const auto& e : fs::recursive_directory_iterator(dir))
+    if (e.path().filename().string().find(".tmp") != std::string::npos) found.push_back(e.path().string());
+  return found;
+}
+
+TEST_F(Cli, HostileScenesFailBeforeWritingResults) {
+  const struct {
+    const char* from;
+    const char* to;
+    const char* error;
+  } cases[] = {
+      {"max: [1, 1, 0.0005]", "max: [-0.049, -0.049, 0.0005]",
+       "organ.fixed: shell 1 of 1 (66 vertices from vertex 0) is held only at the point (-0.05, -0.05, 0) (1 fixed "
+       "vertex): the three rotations about it are free; fix at least three non-collinear vertices of it\n"},
+      {"max: [1, 1, 0.0005]", "max: [1, -0.049, 0.0005]",
+       "organ.fixed: shell 1 of 1 (66 vertices from vertex 0) is held at 5 collinear fixed vertices: the rotation "
+       "about the axis through (0, -0.05, 0) along (1, 0, 0) is free; fix a vertex off that line\n"},
+      {"pressure: 500", "pressure: 1.7e308",
+       "loads.squeeze: a traction of 1.7e+308 Pa on an organ of area 0.04 m^2 gives forces above 1e300 N (out of "
+       "the range of doubles)\n"},
+      {"shear_modulus: 1.0e4", "shear_modulus: 1.0e-305",
+       "organ.material.shear_modulus: must be between 1e-300 and 1e300 Pa, so that tractions divided by it stay "
+       "finite (got 1e-305)\n"},
+  };
+  for (const auto& c : cases) {
+    write("scene.yaml", replaced(kTinyScene, c.from, c.to));
+    EXPECT_EQ(run("solve scene.yaml --out results"), 1) << c.to;
+    EXPECT_EQ(err_, c.error);
+    EXPECT_FALSE(fs::exists(dir_ / "results")) << c.to;
+  }
+}
+
+TEST_F(Cli, ACacheThatCannotBeWrittenIsAWarning) {
+  write("scene.yaml", std::string(kTinyScene) + "cache: cachedir\n");
+  fs::create_directories(dir_ / "cachedir");
+  ASSERT_EQ(run("solve scene.yaml --out results"), 0) << out_ << err_;
+  const std::string reason =
+      "cachedir: cannot write the model cache: cannot move the temporary file into place (Is a directory)";
+  EXPECT_EQ(err_, "warning: " + reason + " (the model is used without it)\n");
+  EXPECT_TRUE(contains(out_, "cache: built (the cache path is a directory), cache not written: " + reason + "\n"))
+      << out_;
+  EXPECT_TRUE(fs::exists(dir_ / "results" / "patch" / "displacement.csv"));
+  EXPECT_TRUE(contains(read_text(dir_ / "results" / "summary.json"), reason));
+  EXPECT_EQ(temporaries(dir_), std::vector<std::string>{});
+  EXPECT_TRUE(fs::is_empty(dir_ / "cachedir"));
+}
+
+TEST_F(Cli, TwoSolvesSharingACacheBothSucceed) {
+  // A smoke test across processes (the thread test in test_model_cache.cpp is the one that overlaps every time).
+  write("scene.yaml", std::string(kTinyScene) + "cache: true\n");
+  for (int round = 0; round < 3; ++round) {
+    fs::remove(dir_ / "scene.obemcache");
+    // Both start before either has written the cache: both build it and write it at nearly the same moment.
+    const std::string cli = quoted(ORGANBEM_CLI);
+    const std::string script = "cd " + quoted(dir_) + " && (" + cli + " solve scene.yaml --out a >a.out 2>a.err & " +
+                               "p1=$!; " + cli + " solve scene.yaml --out b >b.out 2>b.err & p2=$!; " +
+                               "wait $p1; r1=$?; wait $p2; r2=$?; exit $((r1 * 16 + r2)))";
+    const int status = std::system(script.c_str());
+    ASSERT_TRUE(WIFEXITED(status));
+    EXPECT_EQ(WEXITSTATUS(status), 0) << read_text(dir_ / "a.err") << read_text(dir_ / "b.err");
+    EXPECT_EQ(read_text(dir_ / "a.err") + read_text(dir_ / "b.err"), "");
+    EXPECT_EQ(temporaries(dir_), std::vector<std::string>{});
+  }
+  ASSERT_EQ(run("solve scene.yaml --out c"), 0) << err_;
+  EXPECT_TRUE(contains(out_, "model: loaded from")) << out_;
 }
 
 // --- scripted instrument scenes ----------------------------------------------------------------------------------

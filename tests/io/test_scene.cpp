@@ -211,7 +211,7 @@ TEST_F(SceneTest, UnknownKey) {
             "vertices, not)");
   EXPECT_EQ(error_of(kScene + "solver: lu\n"),
             "DIR/scene.yaml:12:1: solver: unknown key (expected one of: description, organ, loads, bem, cache, "
-            "instruments, restoring, simulation, output, variants)");
+            "instruments, restoring, simulation, output, variants, haptics)");
 }
 
 TEST_F(SceneTest, WrongType) {
@@ -312,7 +312,7 @@ TEST_F(SceneTest, UnsupportedSections) {
             "DIR/scene.yaml:1:18: simulation.dt: expected a number, got 'fast'");
   EXPECT_EQ(error_of("script: []\n" + kScene),
             "DIR/scene.yaml:1:1: script: unknown key (expected one of: description, organ, loads, bem, cache, "
-            "instruments, restoring, simulation, output, variants)");
+            "instruments, restoring, simulation, output, variants, haptics)");
 }
 
 TEST_F(SceneTest, DuplicatesAndNames) {
