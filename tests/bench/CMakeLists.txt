@@ -3,3 +3,11 @@
 find_package(benchmark REQUIRED)
 add_executable(organbem_bench bench_bem.cpp bench_contact.cpp)
 target_link_libraries(organbem_bench PRIVATE organbem benchmark::benchmark OpenMP::OpenMP_CXX ${OpenBLAS_LIBRARIES})  # dgemm
+# Hertz indentation, OrganBEM against Bullet's deformable FEM (btDeformableMultiBodyDynamicsWorld, linear tets):
+#   ./build/tests/bench/organbem_bench_fem [--benchmark_min_time=2]  (about 4 min; prints a side-by-side table)
+if(TARGET organbem_bullet)
+  add_executable(organbem_bench_fem bench_bullet_fem.cpp)
+  target_link_libraries(organbem_bench_fem PRIVATE organbem organbem_bullet benchmark::benchmark ${BULLET_LIBRARIES})
+  target_compile_definitions(organbem_bench_fem PRIVATE ORGANBEM_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    ORGANBEM_BENCH_CACHE_DIR="${CMAKE_CURRENT_BINARY_DIR}")
+endif()
