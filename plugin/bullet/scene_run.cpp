@@ -280,6 +280,18 @@ SceneRunResult run_scene(const Scene& scene, const fs::path& out_dir, const RunO
   const double sub_dt = sim.dt / substeps;
 
   fs::create_directories(out_dir);
+  // An output folder used before: clear what this run writes, so that no stale frame, snapshot or summary of an
+  // earlier run stays beside this one's files (a failed run then leaves no old summary.json either).
+  {
+    std::error_code ec;
+    for (const char* name : {"summary.json", "forces.csv", "poses.csv", "samples.csv", "haptics.csv", "frames.pvd"})
+      fs::remove(out_dir / name, ec);
+    fs::remove_all(out_dir / "frames", ec);
+    for (const auto& e : fs::directory_iterator(out_dir, ec)) {
+      const std::string n = e.path().filename().string();
+      if (n.rfind("snapshot_", 0) == 0 && e.path().extension() == ".png") fs::remove(e.path(), ec);
+    }
+  }
   const fs::path csv_path = out_dir / "forces.csv";
   std::ofstream csv = open_file(csv_path);
   csv << "t,instrument,fx,fy,fz,tx,ty,tz,contact_vertices,state,max_displacement\n";

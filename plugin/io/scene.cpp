@@ -410,6 +410,17 @@ class Parser {
       } catch (const Error& e) {
         fail(node.Mark(), "organ.mesh", e.what());
       }
+      // A millimetre file read as metres is a 20 m organ: say so when the size is implausible for surgery.
+      const Vertices& v = scene_.spec.mesh.vertices;
+      if (v.rows() > 0) {
+        const double extent = (v.colwise().maxCoeff() - v.colwise().minCoeff()).maxCoeff();
+        if (extent > 1.0 || extent < 1e-3) {
+          scene_.warnings.push_back(where(node.Mark()) + ": organ.mesh: the organ is " + format_g(extent) +
+                                    " m across (after mesh_scale " + format_g(scale) + "), implausible for an organ; " +
+                                    (extent > 1.0 ? "a file in millimetres needs mesh_scale: 0.001"
+                                                  : "a file in metres needs no mesh_scale"));
+        }
+      }
     } else if (node.IsMap()) {
       if (scale_node != nullptr) {
         fail(scale_node->Mark(), "organ.mesh_scale",
@@ -988,7 +999,13 @@ class Parser {
       if (sim.substeps < 1) fail(n.Mark(), "simulation.substeps", "must be >= 1, got " + describe(n));
     }
     if (f.count("duration")) sim.duration = positive(f.at("duration").value, "simulation.duration", " s");
-    if (f.count("gravity")) sim.gravity = vec3(f.at("gravity").value, "simulation.gravity");
+    if (f.count("gravity")) {
+      sim.gravity = vec3(f.at("gravity").value, "simulation.gravity");
+      // Bounded so that m g h^2 and the dynamic tools' positions stay finite (1e300 gave NaN poses).
+      if (!(sim.gravity.stableNorm() <= 1.0e4))
+        fail(f.at("gravity").value.Mark(), "simulation.gravity",
+             "must be at most 1e4 m/s^2 in magnitude (1000 g), got " + format_g(sim.gravity.stableNorm()) + " m/s^2");
+    }
   }
 
   void parse_haptics(const YAML::Node& node) {

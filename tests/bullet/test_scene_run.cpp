@@ -336,3 +336,25 @@ TEST_F(SceneRun, HapticsErrors) {
 
 }  // namespace
 }  // namespace organbem
+
+namespace organbem {
+namespace {
+
+// Issue 11, class 8: a reused output folder keeps nothing of the earlier run (a run with fewer frames and no
+// snapshot leaves no stale frame, snapshot or summary).
+TEST_F(SceneRun, ReusedOutputFolderKeepsNothingStale) {
+  RunOptions options = testing_support::quiet_options();
+  options.snapshots = true;
+  run_scene(scene(kRunScene), dir_ / "out", options);
+  ASSERT_TRUE(fs::exists(dir_ / "out" / "frames" / "frame_00150.vtp"));
+  const std::string shorter = replaced(replaced(kRunScene, "duration: 0.3", "duration: 0.1"), "snapshots: [0.05]",
+                                       "snapshots: []");
+  run_scene(scene(shorter), dir_ / "out", options);
+  EXPECT_FALSE(fs::exists(dir_ / "out" / "frames" / "frame_00150.vtp"));
+  EXPECT_TRUE(fs::exists(dir_ / "out" / "frames" / "frame_00050.vtp"));
+  EXPECT_FALSE(fs::exists(dir_ / "out" / "snapshot_0.050.png"));
+  EXPECT_NE(read_text(dir_ / "out" / "summary.json").find("\"duration\": 0.1"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace organbem

@@ -783,3 +783,36 @@ TEST_F(SceneTest, StepCountsAndThreadsAreBounded) {
 
 }  // namespace
 }  // namespace organbem
+
+namespace organbem {
+namespace {
+
+// Issue 11, classes 5 and 8: gravity is bounded (1e300 gave NaN poses); a mesh file whose size is implausible for an
+// organ (a millimetre file read as metres) gets a warning that names the fix.
+TEST_F(SceneTest, GravityBoundAndImplausibleOrganSize) {
+  const std::string probe = testing_support::kTinyProbeScene;
+  EXPECT_EQ(error_of(replaced(probe, "gravity: [0, 0, -9.81]", "gravity: [0, 0, -1.0e300]")),
+            "DIR/scene.yaml:15:62: simulation.gravity: must be at most 1e4 m/s^2 in magnitude (1000 g), got 1e+300 "
+            "m/s^2");
+  // A 100 x 100 x 50 box written in millimetres.
+  write("box_mm.obj", [] {
+    std::string obj;
+    for (int i = 0; i < 8; ++i)
+      obj += "v " + std::to_string(i & 1 ? 50 : -50) + " " + std::to_string(i & 2 ? 50 : -50) + " " +
+             std::to_string(i & 4 ? 50 : 0) + "\n";
+    for (const char* f : {"1 3 4 2", "5 6 8 7", "1 2 6 5", "3 7 8 4", "1 5 7 3", "2 4 8 6"}) obj += std::string("f ") + f + "\n";
+    return obj;
+  }());
+  const std::string mm = replaced(probe, "mesh: {generate: box, size: [0.1, 0.1, 0.05], divisions: [4, 4, 2]}",
+                                  "mesh: box_mm.obj");
+  const Scene s = parse(replaced(replaced(mm, "max: [1, 1, 0.0005]", "max: [1000, 1000, 0.5]"), "min: [-1, -1, -1]",
+                                 "min: [-1000, -1000, -1]"));
+  bool warned = false;
+  for (const std::string& w : s.warnings)
+    warned |= w.find("organ.mesh: the organ is 100 m across (after mesh_scale 1), implausible for an organ; a file in "
+                     "millimetres needs mesh_scale: 0.001") != std::string::npos;
+  EXPECT_TRUE(warned) << (s.warnings.empty() ? "(no warnings)" : s.warnings.front());
+}
+
+}  // namespace
+}  // namespace organbem
