@@ -15,6 +15,7 @@
 //                                 always computes the full-surface response)
 //   BM_SurfaceUpdate/<k>          the full-surface response of the step's tractions (basis columns x tractions)
 //   BM_BasisRead/<k>              reading the same columns once (the memory-bandwidth bound of BM_SurfaceUpdate)
+//   BM_HapticForce/<k>            one haptic force query from the step's snapshot (haptic_probe.hpp)
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -28,6 +29,7 @@
 #include "organbem/contact_detection.hpp"
 #include "organbem/contact_solve.hpp"
 #include "organbem/contact_solver.hpp"
+#include "organbem/haptic_probe.hpp"
 #include "organbem/verification.hpp"
 #include "organbem/organ_model.hpp"
 #include "organbem/tool_shape.hpp"
@@ -180,8 +182,40 @@ void BM_BasisRead(benchmark::State& state) {
   state.counters["GB_per_s"] = benchmark::Counter(bytes * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
 }
 
+// Haptic force query (haptic_probe.hpp) at k contacts: the snapshot of one step, queried at poses moving 1 um per
+// call around the step's pose (a 1-10 kHz device between world steps). Counters: median / p99 per query (us).
+void BM_HapticForce(benchmark::State& state) {
+  ContactCase& c = contact_case();
+  const OrganModel& m = *c.model;
+  const int k = static_cast<int>(state.range(0));
+  ContactSolver solver;
+  const Pose pose = tool_pose(k, 0);
+  const std::vector<ContactConstraint> cons = constraints_at(c, pose);
+  const ContactSolution sol = solver.solve(m, cons, m.basis.prescribed_response, 50, false);
+  Eigen::MatrixX3d points(static_cast<Eigen::Index>(cons.size()), 3);
+  for (size_t i = 0; i < cons.size(); ++i)
+    points.row(static_cast<Eigen::Index>(i)) = m.spec.mesh.vertices.row(cons[i].vertex) + cons[i].target.transpose();
+  const HapticSnapshot snap = solver.haptic_snapshot(0, cons, sol, points, pose);
+  std::vector<double> times;
+  long i = 0;
+  for (auto _ : state) {
+    Pose p = pose;
+    p.translation() += Eigen::Vector3d(1e-6 * std::sin(0.01 * i), 1e-6 * std::cos(0.01 * i), 1e-6 * std::sin(0.003 * i));
+    ++i;
+    const auto t0 = std::chrono::steady_clock::now();
+    Eigen::Vector3d torque;
+    const Eigen::Vector3d f = haptic_force(snap, p, &torque);
+    times.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    benchmark::DoNotOptimize(f);
+  }
+  state.counters["contacts"] = static_cast<double>(snap.contacts.size());
+  state.counters["median_us"] = 1e6 * percentile(times, 0.5);
+  state.counters["p99_us"] = 1e6 * percentile(times, 0.99);
+}
+
 }  // namespace
 
+BENCHMARK(BM_HapticForce)->Arg(20)->Arg(250)->Arg(1000)->Unit(benchmark::kMicrosecond)->Iterations(20000);
 BENCHMARK(BM_ContactStep)->Arg(20)->Arg(100)->Arg(250)->Arg(1000)->Unit(benchmark::kMicrosecond)->Iterations(500);
 BENCHMARK(BM_ContactStepReference)->Arg(20)->Arg(100)->Arg(250)->Arg(1000)->Unit(benchmark::kMicrosecond)->Iterations(100);
 BENCHMARK(BM_SurfaceUpdate)->Arg(20)->Arg(250)->Arg(1000)->Unit(benchmark::kMicrosecond);
