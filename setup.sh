@@ -20,6 +20,7 @@ packages=(
   libeigen3-dev libopenblas-dev libassimp-dev libyaml-cpp-dev
   libbullet-dev libfcl-dev libccd-dev
   libgtest-dev libbenchmark-dev gnuplot-nox
+  clang-14 libclang-rt-14-dev libomp-14-dev
 )
 
 missing=()

@@ -220,6 +220,17 @@ std::uint64_t check_before_assimp(const fs::path& file, const std::string& ext, 
     return size;
   }
   if (ext == ".gltf" || ext == ".glb") {
+    // Only a real glTF goes to assimp: for anything else it sniffs the content and may pick another importer (a
+    // .gltf holding "3ds" bytes went to the 3DS reader, which allocated without bound: fuzz regression 3ds_content_oom).
+    if (ext == ".glb" && data.compare(0, 4, "glTF") != 0)
+      fail(name, "glTF: not a binary glTF file (a .glb starts with the bytes \"glTF\")");
+    if (ext == ".gltf") {
+      std::size_t first = data.compare(0, 3, "\xEF\xBB\xBF") == 0 ? 3 : 0;  // UTF-8 byte order mark
+      while (first < data.size() && (data[first] == ' ' || data[first] == '\t' || data[first] == '\n' || data[first] == '\r'))
+        ++first;
+      if (first >= data.size() || data[first] != '{')
+        fail(name, "glTF: not a glTF file (a .gltf file is JSON and starts with '{')");
+    }
     std::string_view json(data);
     if (data.compare(0, 4, "glTF") == 0 && data.size() >= 20) {  // GLB: 12-byte header, then the JSON chunk
       std::uint32_t len = 0;
