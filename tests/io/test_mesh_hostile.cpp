@@ -3,6 +3,8 @@
 // readers checked against assimp's (through OBJ).
 #include <gtest/gtest.h>
 
+#include "../test_support.hpp"
+
 #include <array>
 #include <chrono>
 #include <cstdint>
@@ -105,22 +107,8 @@ long peak_rss_kib() {
   return u.ru_maxrss;
 }
 
-class MeshHostile : public ::testing::Test {
+class MeshHostile : public organbem::testing_support::FolderTest {  // dir_, write()
  protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() / ("organbem_mesh_hostile_" + std::to_string(::getpid()) + "_" +
-                                        ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::create_directories(dir_);
-  }
-  void TearDown() override {
-    std::error_code ec;
-    fs::remove_all(dir_, ec);
-  }
-  fs::path write(const std::string& name, const std::string& content) {
-    const fs::path p = dir_ / name;
-    std::ofstream(p, std::ios::binary) << content;
-    return p;
-  }
   /// The Error text of reading `p` (load_mesh if `load`), checked to come within 5 s (a watchdog writes to a
   /// FIFO that blocks the reader, so a regression fails instead of hanging) and to raise peak memory by < 64 MiB.
   std::string error_of(const fs::path& p, bool load = false) {
@@ -149,7 +137,6 @@ class MeshHostile : public ::testing::Test {
     EXPECT_LT(peak_rss_kib() - rss0, 64 * 1024) << p << " raised peak memory too much";
     return what;
   }
-  fs::path dir_;
 };
 
 // ---- not regular files ---------------------------------------------------------------------------------------
