@@ -224,6 +224,20 @@ std::uint64_t check_before_assimp(const fs::path& file, const std::string& ext, 
     // .gltf holding "3ds" bytes went to the 3DS reader, which allocated without bound: fuzz regression 3ds_content_oom).
     if (ext == ".glb" && data.compare(0, 4, "glTF") != 0)
       fail(name, "glTF: not a binary glTF file (a .glb starts with the bytes \"glTF\")");
+    if (data.compare(0, 4, "glTF") == 0) {
+      // GLB header: total length, then the JSON chunk's length; assimp allocates what they claim (fuzz regression
+      // json_chunk_length_2gb: 2.4 GB for a 660-byte file), so both must fit the file.
+      if (size < 20) fail(name, "glTF: a binary glTF file needs a 20-byte header, the file has " + std::to_string(size));
+      std::uint32_t total = 0, chunk = 0;
+      std::memcpy(&total, data.data() + 8, 4);
+      std::memcpy(&chunk, data.data() + 12, 4);
+      if (total != size)
+        fail(name, "glTF: the binary header says " + std::to_string(total) + " bytes, the file has " +
+                       std::to_string(size));
+      if (chunk > size - 20)
+        fail(name, "glTF: the JSON chunk claims " + std::to_string(chunk) + " bytes, the file has " +
+                       std::to_string(size - 20) + " after the header");
+    }
     if (ext == ".gltf") {
       std::size_t first = data.compare(0, 3, "\xEF\xBB\xBF") == 0 ? 3 : 0;  // UTF-8 byte order mark
       while (first < data.size() && (data[first] == ' ' || data[first] == '\t' || data[first] == '\n' || data[first] == '\r'))
