@@ -8,6 +8,9 @@ export ASAN_OPTIONS="detect_leaks=1:check_initialization_order=1:strict_init_ord
 export LSAN_OPTIONS="suppressions=$_organbem_ci/lsan.supp:print_suppressions=0"
 # UBSan: a stack trace for every report; -fno-sanitize-recover=undefined (CMake) makes each one fatal.
 export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1:suppressions=$_organbem_ci/ubsan.supp"
-# TSan: fail the test on a report; libgomp is not built with TSan, so its barriers are invisible: see tsan.supp.
-export TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1:suppressions=$_organbem_ci/tsan.supp"
+# TSan (clang preset, see tsan.supp): fail on the first report; accesses made inside uninstrumented libraries
+# (OpenBLAS threads, Bullet, assimp) are not reported; LLVM's libomp is made visible to TSan by its Archer tool.
+export TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1:ignore_noninstrumented_modules=1:suppressions=$_organbem_ci/tsan.supp"
+# (Run a TSan build's tests with OMP_TOOL_LIBRARIES=/usr/lib/llvm-14/lib/libarcher.so; not set here: the ASan
+# fuzz build uses libomp too, and Archer only makes sense under TSan.)
 unset _organbem_ci
