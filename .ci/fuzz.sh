@@ -53,6 +53,7 @@ dict_of() {
 
 run_one() {  # run_one TARGET -> exit status of the fuzzer
   local t=$1 d=$b/fuzz/corpus/$1 a=$b/fuzz/artifacts/$1 log=$b/fuzz/$1.log dict
+  rm -rf "$a"
   mkdir -p "$d" "$a"
   seed "$t" "$d"
   dict=$(dict_of "$t")

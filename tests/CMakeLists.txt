@@ -42,9 +42,9 @@ if(ORGANBEM_SANITIZE_FLAGS AND TEST consumer.configure)
 endif()
 
 # Label sanitizer_slow: the tests that dominate a sanitizer run (each 45-95 s under ASan+UBSan on 2 cores, 430 of
-# the suite's 895 s; 10-18 s in Release). .ci/run's per-commit ASan stage may leave them out (-LE sanitizer_slow);
-# ORGANBEM_CI_FULL=1 runs them. The labels are set when ctest reads the gtest-discovered tests (an include file
-# read after theirs; a name that is gone is ignored).
+# the suite's 895 s; 10-18 s in Release). .ci/run runs them; ORGANBEM_ASAN_CTEST_ARGS="-LE sanitizer_slow" leaves
+# them out when time is short (about 3.5 minutes less on 2 cores). The labels are set when ctest reads the
+# gtest-discovered tests (an include file read after theirs; a name that is gone is ignored).
 set(ORGANBEM_SANITIZER_SLOW_TESTS
   Hertz.RigidSphereOnElasticBlockMatchesHertzForceAndContactRadius
   HertzScene.RunPathMatchesHertzForceAndContactRadius

@@ -15,14 +15,17 @@
 
 // As libFuzzer's -malloc_limit_mb (= -rss_limit_mb, 2048 in .ci/fuzz.sh): one allocation above the limit is a crash,
 // not a quietly caught std::bad_alloc (hostile files must need memory of the order of their size; see mesh_io.hpp).
-// Replaces the global operator new of the whole process (assimp's and yaml-cpp's allocations too). Not in ASan
-// builds: there the sanitizer's allocator reports oversized allocations (allocator_may_return_null=0).
+// Replaces the global operator new of the whole process (assimp's and yaml-cpp's allocations too). Not in ASan or
+// TSan builds: their runtimes own new/delete (ASan reports oversized allocations: allocator_may_return_null=0).
 #if defined(__has_feature)
-#if __has_feature(address_sanitizer)
-#define ORGANBEM_REPLAY_ASAN 1
+#if __has_feature(address_sanitizer) || __has_feature(thread_sanitizer) || __has_feature(memory_sanitizer)
+#define ORGANBEM_REPLAY_SANITIZER_ALLOCATOR 1
 #endif
 #endif
-#if !defined(__SANITIZE_ADDRESS__) && !defined(ORGANBEM_REPLAY_ASAN)
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+#define ORGANBEM_REPLAY_SANITIZER_ALLOCATOR 1
+#endif
+#if !defined(ORGANBEM_REPLAY_SANITIZER_ALLOCATOR)
 namespace {
 std::size_t max_allocation() {
   static const std::size_t limit = [] {
