@@ -1,0 +1,196 @@
+// BulletOrgan's instruments: adding them, poses, grasp and release, accessors, and the constraints of their contacts.
+#include <map>
+#include <string>
+#include <utility>
+
+#include "instrument.hpp"
+#include "organbem/bullet_shapes.hpp"
+#include "organbem/error.hpp"
+
+namespace organbem {
+
+using detail::from_bt;
+using detail::loadable;
+
+void BulletOrgan::check_index(int i) const {
+  if (i < 0 || i >= instrument_count())
+    throw Error("bullet_organ.instrument: index " + std::to_string(i) + " out of range [0, " +
+                std::to_string(instrument_count()) + ")");
+}
+
+int BulletOrgan::add_instrument(btRigidBody* body, InstrumentContact contact) {
+  if (!body) throw Error("bullet_organ.instrument.body: must not be null");
+  if (!body->getCollisionShape()) throw Error("bullet_organ.instrument.body: has no collision shape");
+  BulletShapeOptions o;
+  o.field = "bullet_organ.instrument[" + std::to_string(instrument_count()) + "].shape";
+  return add(body, tool_shape_from_bullet(*body->getCollisionShape(), o).shape, contact);
+}
+
+int BulletOrgan::add_instrument(btRigidBody* body, const ToolShape& shape, InstrumentContact contact) {
+  if (!body) throw Error("bullet_organ.instrument.body: must not be null");
+  return add(body, shape, contact);
+}
+
+int BulletOrgan::add(btRigidBody* body, const ToolShape& shape, InstrumentContact contact) {
+  for (const auto& in : instruments_)
+    if (in->body == body) throw Error("bullet_organ.instrument.body: this body is already an instrument");
+  auto in = std::make_unique<Instrument>(body, shape, contact);
+  in->dynamic = !body->isStaticOrKinematicObject() && body->getInvMass() > 0;
+  if (in->dynamic) body->setActivationState(DISABLE_DEACTIVATION);
+  in->organ_position = from_bt(body->getWorldTransform().getOrigin());
+  instruments_.push_back(std::move(in));
+  return instrument_count() - 1;
+}
+
+Pose BulletOrgan::current_pose(int i) const {
+  const Instrument& in = *instruments_[i];
+  const btTransform& wt = in.body->getWorldTransform();
+  if (!in.dynamic && in.has_pose && wt == in.written) return in.pose;
+  Pose pose = pose_from_bullet(wt);
+  if (in.dynamic && in.have_shadow) pose.translation() = in.organ_position;
+  return pose;
+}
+
+void BulletOrgan::set_pose(int i, const Pose& pose) {
+  check_index(i);
+  Instrument& in = *instruments_[i];
+  if (in.dynamic)
+    throw Error("bullet_organ.set_pose: instrument " + std::to_string(i) + " is dynamic (its pose is Bullet's)");
+  in.pose = pose;
+  in.has_pose = true;
+  in.written = pose_to_bullet(pose);
+  in.body->setWorldTransform(in.written);
+  if (in.body->getMotionState()) in.body->getMotionState()->setWorldTransform(in.written);
+}
+
+BulletOrgan::Instrument& BulletOrgan::grasp_instrument(int i) {
+  check_index(i);
+  Instrument& in = *instruments_[i];
+  if (in.contact != InstrumentContact::kGrasp)
+    throw Error("bullet_organ.grasp: instrument " + std::to_string(i) + " is not a grasp instrument");
+  return in;
+}
+
+void BulletOrgan::Instrument::hold(int v, const Eigen::Vector3d& local_point, const Eigen::Vector3d& local_normal) {
+  Anchor a;
+  a.point = local_point;  // where the vertex is now: no jump
+  a.normal = local_normal;
+  a.grasped = true;
+  anchors[v] = a;
+}
+
+int BulletOrgan::grasp(int i, const Region& jaws) {
+  Instrument& in = grasp_instrument(i);
+  const Pose inv = current_pose(i).inverse(Eigen::Isometry);
+  const auto& x = collider_.positions();
+  int n = 0;
+  for (int v = 0; v < static_cast<int>(x.rows()); ++v) {
+    if (!loadable(*model_, v)) continue;
+    const Eigen::Vector3d local = inv * Eigen::Vector3d(x.row(v).transpose());
+    if (!region_contains(jaws, local)) continue;
+    in.hold(v, local, Eigen::Vector3d::UnitZ());
+    ++n;
+  }
+  return n;
+}
+
+int BulletOrgan::grasp(int i) {
+  Instrument& in = grasp_instrument(i);
+  const Pose pose = current_pose(i);
+  const Pose inv = pose.inverse(Eigen::Isometry);
+  const auto& x = collider_.positions();
+  int n = 0;
+  for (const VertexContact& c : collider_.find_contacts(in.geometry, pose, options_.grasp_margin)) {
+    if (c.distance > options_.grasp_margin || !loadable(*model_, c.vertex)) continue;
+    in.hold(c.vertex, inv * Eigen::Vector3d(x.row(c.vertex).transpose()), inv.linear() * c.normal);
+    ++n;
+  }
+  return n;
+}
+
+void BulletOrgan::release(int i) {
+  check_index(i);
+  Instrument& in = *instruments_[i];
+  for (auto it = in.anchors.begin(); it != in.anchors.end();)
+    it = it->second.grasped ? in.anchors.erase(it) : std::next(it);
+}
+
+Eigen::Vector3d BulletOrgan::force(int i) const {
+  check_index(i);
+  return instruments_[i]->force;
+}
+Eigen::Vector3d BulletOrgan::torque(int i) const {
+  check_index(i);
+  return instruments_[i]->torque;
+}
+Eigen::Vector3d BulletOrgan::applied_force(int i) const {
+  check_index(i);
+  return instruments_[i]->applied;
+}
+int BulletOrgan::contact_vertices(int i) const {
+  check_index(i);
+  return instruments_[i]->active;
+}
+int BulletOrgan::anchored_vertices(int i) const {
+  check_index(i);
+  return static_cast<int>(instruments_[i]->anchors.size());
+}
+Eigen::Vector3d BulletOrgan::organ_side_position(int i) const {
+  check_index(i);
+  return instruments_[i]->organ_position;
+}
+btRigidBody* BulletOrgan::body(int i) const {
+  check_index(i);
+  return instruments_[i]->body;
+}
+
+std::vector<ContactConstraint> BulletOrgan::build_constraints(
+    const std::vector<Pose>& poses, std::vector<std::vector<std::pair<int, Eigen::Vector3d>>>* new_anchors) const {
+  const OrganModel& model = *model_;
+  const Vertices& rest = model.spec.mesh.vertices;
+  const Vertices& u = state_.displacement;
+  std::vector<ContactConstraint> out;
+  if (new_anchors) new_anchors->assign(instruments_.size(), {});
+  for (size_t t = 0; t < instruments_.size(); ++t) {
+    const Instrument& in = *instruments_[t];
+    const Pose& pose = poses[t];
+    for (const auto& [v, a] : in.anchors) {
+      ContactConstraint c;
+      c.vertex = v;
+      c.tool = static_cast<int>(t);
+      c.kind = ContactKind::kStick;
+      c.target = pose * a.point - rest.row(v).transpose();
+      c.normal = pose.linear() * a.normal;
+      out.push_back(c);
+    }
+    for (const VertexContact& vc : collider_.find_contacts(in.geometry, pose, options_.contact_margin)) {
+      if (vc.distance > options_.contact_margin || in.anchors.count(vc.vertex) || !loadable(model, vc.vertex)) continue;
+      ContactConstraint c;
+      c.vertex = vc.vertex;
+      c.tool = static_cast<int>(t);
+      // rest + u is inside by -distance along the normal: rest + (u - distance n) is the tool-surface point.
+      c.target = u.row(vc.vertex).transpose() - vc.distance * vc.normal;
+      c.normal = vc.normal;
+      if (in.contact == InstrumentContact::kStick && vc.distance < 0.0) {
+        c.kind = ContactKind::kStick;
+        if (new_anchors) (*new_anchors)[t].emplace_back(vc.vertex, vc.normal);
+      }
+      out.push_back(c);
+    }
+  }
+  // One constraint per vertex (two tools on one vertex): the first wins, a stick one over frictionless ones.
+  std::vector<ContactConstraint> unique;
+  unique.reserve(out.size());
+  std::map<int, size_t> slot;
+  for (const ContactConstraint& c : out) {
+    auto [it, inserted] = slot.try_emplace(c.vertex, unique.size());
+    if (inserted) {
+      unique.push_back(c);
+    } else if (c.kind == ContactKind::kStick && unique[it->second].kind != ContactKind::kStick) {
+      unique[it->second] = c;
+    }
+  }
+  return unique;
+}
+
+}  // namespace organbem
