@@ -10,4 +10,7 @@ if(TARGET organbem_bullet)
   target_link_libraries(organbem_bench_fem PRIVATE organbem organbem_bullet benchmark::benchmark ${BULLET_LIBRARIES})
   target_compile_definitions(organbem_bench_fem PRIVATE ORGANBEM_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
     ORGANBEM_BENCH_CACHE_DIR="${CMAKE_CURRENT_BINARY_DIR}")
+  # BulletOrgan::pre_tick with a kinematic and a dynamic probe: ./build/tests/bench/organbem_bench_bullet
+  add_executable(organbem_bench_bullet bench_pre_tick.cpp)
+  target_link_libraries(organbem_bench_bullet PRIVATE organbem organbem_bullet benchmark::benchmark ${BULLET_LIBRARIES})
 endif()
