@@ -165,7 +165,10 @@ class BulletOrgan {
   Eigen::Vector3d organ_side_position(int i) const;
   btRigidBody* body(int i) const;  ///< The instrument's body; throws Error for a bad index.
 
-  const OrganState& state() const { return state_; }               ///< Current organ state.
+  /// Current organ state. With options.state.surface_interval > 0 the first call after a substep that left the far
+  /// part of the surface behind brings it up to date (one O(far rows x contacts) update, refresh_surface); otherwise
+  /// free. force(), contact_vertices(), collider() and the haptic queries never need it.
+  const OrganState& state() const;
   const OrganModel& model() const { return *model_; }              ///< The shared immutable model.
   std::shared_ptr<const OrganModel> model_ptr() const { return model_; }
   const OrganCollider& collider() const { return collider_; }      ///< The organ surface after the last substep; its
@@ -197,7 +200,7 @@ class BulletOrgan {
   btDiscreteDynamicsWorld* world_;
   std::shared_ptr<const OrganModel> model_;
   BulletOrganOptions options_;
-  OrganState state_;
+  mutable OrganState state_;  // mutable: state() completes the far part of the surface on read
   OrganCollider collider_;
   std::vector<std::unique_ptr<Instrument>> instruments_;
   std::unique_ptr<Action> action_;

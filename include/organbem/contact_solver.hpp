@@ -15,6 +15,7 @@
 /// Small factorisations run with one OpenBLAS thread (BlasThreadScope): threads spinning in sched_yield cost more
 /// than they bring below a few thousand unknowns and fight the caller's step loop.
 #include <cstdint>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
@@ -154,6 +155,12 @@ class ContactSolver {
 /// mismatch gives x = base).
 void contact_response(const OrganModel& model, const std::vector<ContactConstraint>& constraints,
                       const ContactSolution& solution, const Eigen::VectorXd& base, Eigen::VectorXd& x);
+
+/// As contact_response, but only on the row ranges [first, second) of x (n entries; resized to base first if it is
+/// not): the other rows keep their values. O(rows k). Never throws (a size mismatch leaves x as it was or = base).
+void contact_response_rows(const OrganModel& model, const std::vector<ContactConstraint>& constraints,
+                           const ContactSolution& solution, const Eigen::VectorXd& base,
+                           const std::vector<std::pair<int, int>>& rows, Eigen::VectorXd& x);
 
 /// Force (N) the organ exerts on tool `tool`: -sum t_v A_v / 3 over its active constraints (as tool_reaction), with
 /// the hat areas given (ContactSolver::hat_areas); needs no response x. Never throws.

@@ -16,6 +16,7 @@
 /// the restoring part starts from the last surface with its last finite-difference velocity: no jump either way.
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
@@ -72,6 +73,11 @@ struct OrganStateOptions {
   int max_contact_iterations = 50;  ///< Active-set iteration cap of solve_contact (>= 1).
   double large_displacement = 0.0;  ///< Count a warning when some |u| exceeds it (m); 0 = a quarter of the smallest
                                     ///< extent of the organ's bounding box (its thickness: 25 % strain at least).
+  double surface_interval = 0.0;    ///< Full-surface update period (s, >= 0). 0: the whole surface every step.
+                                    ///< > 0: every step updates the reachable region (vertices of triangles with a
+                                    ///< loadable corner: contacts, forces, collision surface); the rest of the surface
+                                    ///< (the far part) at most this often, when contact starts or ends, and on
+                                    ///< refresh_surface. The physics of the region is the same either way.
 };
 
 /// Per-step state of one organ; make it with make_organ_state, advance it with step.
@@ -106,6 +112,13 @@ struct OrganState {
   std::vector<PhaseEvent> events;  ///< Every transition so far, in order.
   OrganWarnings warnings;          ///< Counted problems.
   OrganStepTimes last_step_times;  ///< Times of the last step (s).
+
+  double surface_time = 0.0;    ///< Time the whole surface was last computed (s); the far part is as of then.
+  bool surface_current = true;  ///< False while the far part lags the region (surface_interval > 0, deforming).
+  std::vector<int> region_vertices;  ///< surface_interval > 0: the reachable region's vertices, sorted (else empty).
+  std::vector<int> far_vertices;     ///< surface_interval > 0: every other vertex, sorted.
+  std::vector<std::pair<int, int>> region_rows;  ///< Displacement unknowns of region_vertices as [first, second) rows.
+  std::vector<std::pair<int, int>> far_rows;     ///< ... and of far_vertices.
 
   ContactSolver solver;  ///< Cache of the incremental contact solve (compliance blocks, factor, warm start); the
                          ///< physics does not depend on what it holds, only the cost does.
@@ -145,8 +158,14 @@ Eigen::Matrix3d step_stiffness(OrganState& state, int tool);
 /// velocity, tool forces and torques, warnings; time advances by dt. Never throws.
 void commit_step(const OrganModel& model, OrganState& state, StepContext& ctx);
 
+/// Brings the far part of the surface (displacement, BEM part, velocity: the mean over the lag) up to date from the
+/// last contact solution: one O(far rows x k) update when state.surface_current is false, nothing otherwise.
+/// Never throws.
+void refresh_surface(const OrganModel& model, OrganState& state);
+
 /// A state at rest for the model; throws Error naming "restoring.*", "organ_state.rest_displacement",
-/// "organ_state.rest_velocity", "organ_state.max_contact_iterations", "organ_state.large_displacement" or "density" on a bad option.
+/// "organ_state.rest_velocity", "organ_state.max_contact_iterations", "organ_state.large_displacement",
+/// "organ_state.surface_interval" or "density" on a bad option.
 OrganState make_organ_state(const OrganModel& model, const OrganStateOptions& options = {});
 
 /// Advances the state by dt (s) with the contacts in state.contacts (see the file comment): prepare_step,

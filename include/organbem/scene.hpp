@@ -45,6 +45,8 @@ struct SimulationSpec {
   int substeps = 1;         ///< Organ steps per dt (>= 1).
   double duration = 0.0;    ///< Simulated time (s); 0 in the file = last script key + 1 s.
   Eigen::Vector3d gravity = Eigen::Vector3d(0.0, 0.0, -9.81);  ///< m/s^2 (used by dynamic instruments only).
+  double surface_interval = 0.0;  ///< Full-surface update period (s, >= 0; OrganStateOptions::surface_interval):
+                                  ///< 0 = every organ step; output frames always see the whole surface.
 };
 
 /// `output:` settings.

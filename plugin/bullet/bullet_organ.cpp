@@ -128,6 +128,11 @@ Eigen::Vector3d BulletOrgan::haptic_force(int i, const Pose& pose, Eigen::Vector
   return organbem::haptic_force(*snap, pose, torque);
 }
 
+const OrganState& BulletOrgan::state() const {
+  refresh_surface(*model_, state_);
+  return state_;
+}
+
 void BulletOrgan::pre_tick(double h) {
   if (!(h > 0.0) || !std::isfinite(h)) return;
   ++stats_.substeps;

@@ -264,6 +264,7 @@ SceneRunResult run_scene(const Scene& scene, const fs::path& out_dir, const RunO
   }
   BulletOrganOptions organ_options;
   organ_options.state.restoring = scene.restoring;
+  organ_options.state.surface_interval = scene.simulation.surface_interval;
   BulletOrgan organ(&world, model, organ_options);
   for (int i = 0; i < tools; ++i) {
     const InstrumentSpec& inst = scene.instruments[static_cast<std::size_t>(i)];
@@ -331,6 +332,7 @@ SceneRunResult run_scene(const Scene& scene, const fs::path& out_dir, const RunO
   double now = 0.0;  // exact multiple of sub_dt (no accumulated rounding)
   std::uint64_t trajectory = kFnvOffset;  // every output frame's displacement and tool forces
   const auto output_frame = [&](long k) {
+    organ.state();  // the whole surface (with simulation.surface_interval > 0 its far part may lag until read)
     const double t = now;
     const double max_u = max_norm(state.displacement);
     // Equilibrium of the organ: the support reaction (traction integrated over the fixed vertices) must balance the
@@ -384,6 +386,7 @@ SceneRunResult run_scene(const Scene& scene, const fs::path& out_dir, const RunO
            now >= out_spec.snapshots[next_snapshot] - 0.5 * sim.dt) {
       const double want = out_spec.snapshots[next_snapshot++];
       if (!options.snapshots) continue;
+      organ.state();  // the whole surface
       const fs::path png = out_dir / ("snapshot_" + fixed3(want) + ".png");
       const std::string why = write_snapshot_png(png, mesh, state.displacement, now);
       if (why.empty()) {

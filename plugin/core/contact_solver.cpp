@@ -72,14 +72,14 @@ Eigen::Vector3d tool_force(const std::vector<ContactConstraint>& constraints, co
   return force;
 }
 
-void contact_response(const OrganModel& model, const std::vector<ContactConstraint>& constraints,
-                      const ContactSolution& solution, const Eigen::VectorXd& base, Eigen::VectorXd& x) {
-  x = base;
+namespace {
+
+// The (column, factor) terms of a solution's response, in the order solve_contact adds them (vertex order).
+std::vector<std::pair<const double*, double>> response_terms(const OrganModel& model,
+                                                             const std::vector<ContactConstraint>& constraints,
+                                                             const ContactSolution& solution) {
+  std::vector<std::pair<const double*, double>> terms;
   const size_t nc = constraints.size();
-  if (base.size() != model.layout.size() || solution.active.size() != nc ||
-      static_cast<size_t>(solution.traction.rows()) != nc)
-    return;
-  // Vertex order (the memory order of the columns' rows), as solve_contact adds them.
   std::vector<int> order;
   for (size_t i = 0; i < nc; ++i)
     if (solution.active[i] && detail::loadable_free_vertex(model, constraints[i].vertex)) order.push_back(int(i));
@@ -93,9 +93,76 @@ void contact_response(const OrganModel& model, const std::vector<ContactConstrai
     for (int q = basis.vertex_node_offset[v]; q < basis.vertex_node_offset[v + 1]; ++q) {
       const int c0 = basis.node_column[basis.vertex_nodes[q]];
       for (int d = 0; d < 3; ++d)
-        if (t[d] != 0.0) x.noalias() += (t[d] * s) * basis.columns.col(c0 + d);
+        if (t[d] != 0.0) terms.emplace_back(basis.columns.col(c0 + d).data(), t[d] * s);
     }
   }
+  return terms;
+}
+
+// x[r] += f * col[r] for every term, on the row ranges given: eight columns per pass over x, each x[r] kept in a
+// register across the eight, so x is read and written once per eight columns instead of once per column and the
+// columns stream sequentially (eight prefetch streams). The additions happen in the same order and are rounded one
+// by one (no FMA contraction: the build does not enable it), so the result is bit-identical to column-by-column
+// axpys.
+void accumulate_rows(const std::vector<std::pair<const double*, double>>& terms,
+                     const std::vector<std::pair<Eigen::Index, Eigen::Index>>& ranges, double* x) {
+  constexpr size_t kGroup = 8;
+  size_t j = 0;
+  for (; j + kGroup <= terms.size(); j += kGroup) {
+    const double* c[kGroup];
+    double f[kGroup];
+    for (size_t g = 0; g < kGroup; ++g) c[g] = terms[j + g].first, f[g] = terms[j + g].second;
+    for (const auto& [b, e] : ranges)
+      for (Eigen::Index r = b; r < e; ++r) {
+        double acc = x[r];
+        acc += f[0] * c[0][r];
+        acc += f[1] * c[1][r];
+        acc += f[2] * c[2][r];
+        acc += f[3] * c[3][r];
+        acc += f[4] * c[4][r];
+        acc += f[5] * c[5][r];
+        acc += f[6] * c[6][r];
+        acc += f[7] * c[7][r];
+        x[r] = acc;
+      }
+  }
+  for (; j < terms.size(); ++j) {
+    const double* c = terms[j].first;
+    const double f = terms[j].second;
+    for (const auto& [b, e] : ranges)
+      for (Eigen::Index r = b; r < e; ++r) x[r] += f * c[r];
+  }
+}
+
+bool response_sizes_match(const OrganModel& model, const std::vector<ContactConstraint>& constraints,
+                          const ContactSolution& solution, const Eigen::VectorXd& base) {
+  const size_t nc = constraints.size();
+  return base.size() == model.layout.size() && solution.active.size() == nc &&
+         static_cast<size_t>(solution.traction.rows()) == nc;
+}
+
+}  // namespace
+
+void contact_response(const OrganModel& model, const std::vector<ContactConstraint>& constraints,
+                      const ContactSolution& solution, const Eigen::VectorXd& base, Eigen::VectorXd& x) {
+  x = base;
+  if (!response_sizes_match(model, constraints, solution, base)) return;
+  accumulate_rows(response_terms(model, constraints, solution), {{0, x.size()}}, x.data());
+}
+
+void contact_response_rows(const OrganModel& model, const std::vector<ContactConstraint>& constraints,
+                           const ContactSolution& solution, const Eigen::VectorXd& base,
+                           const std::vector<std::pair<int, int>>& rows, Eigen::VectorXd& x) {
+  const Eigen::Index n = model.layout.size();
+  if (x.size() != n) x = base;
+  if (!response_sizes_match(model, constraints, solution, base)) return;
+  std::vector<std::pair<Eigen::Index, Eigen::Index>> ranges;
+  for (const auto& [b, e] : rows) {
+    if (b < 0 || e > n || b >= e) continue;
+    x.segment(b, e - b) = base.segment(b, e - b);
+    ranges.emplace_back(b, e);
+  }
+  accumulate_rows(response_terms(model, constraints, solution), ranges, x.data());
 }
 
 void ContactSolver::reset() { *this = ContactSolver(); }

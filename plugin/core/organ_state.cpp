@@ -76,6 +76,51 @@ void clear_contact_outputs(OrganState& s) {
   for (auto& t : s.tool_torque) t.setZero();
 }
 
+// Row ranges [first, second) of the displacement unknowns of sorted vertices (consecutive unknowns merged).
+std::vector<std::pair<int, int>> unknown_rows(const OrganModel& model, const std::vector<int>& vertices) {
+  std::vector<int> starts;
+  for (int v : vertices)
+    if (model.layout.free_index[v] >= 0) starts.push_back(3 * model.layout.free_index[v]);
+  std::sort(starts.begin(), starts.end());
+  std::vector<std::pair<int, int>> rows;
+  for (int r : starts) {
+    if (!rows.empty() && rows.back().second == r) rows.back().second += 3;
+    else rows.emplace_back(r, r + 3);
+  }
+  return rows;
+}
+
+// Vertex v's BEM displacement from the scaled unknowns x, as vertex_displacement computes it.
+void set_vertex_displacement(const OrganModel& model, const Eigen::VectorXd& x, int v, Vertices& u) {
+  const int fi = model.layout.free_index[v];
+  if (fi >= 0) {
+    if (3 * fi + 2 < x.size()) u.row(v) = model.length_scale * x.segment<3>(3 * fi).transpose();
+  } else if (model.spec.bc.displacement.rows() == model.layout.vertex_count) {
+    u.row(v) = model.spec.bc.displacement.row(v);
+  } else {
+    u.row(v).setZero();
+  }
+}
+
+}  // namespace
+
+void refresh_surface(const OrganModel& model, OrganState& s) {
+  if (s.surface_current) return;
+  s.surface_current = true;
+  const Eigen::Index n = model.layout.size();
+  if (s.contact.x.size() != n || s.bem_displacement.rows() != model.layout.vertex_count) return;
+  contact_response_rows(model, s.solved_contacts, s.contact, model.basis.prescribed_response, s.far_rows, s.contact.x);
+  const double lag = s.time - s.surface_time;
+  for (int v : s.far_vertices) {
+    const Eigen::RowVector3d old = s.bem_displacement.row(v);
+    set_vertex_displacement(model, s.contact.x, v, s.bem_displacement);
+    s.displacement.row(v) = s.restoring_displacement.row(v) + s.bem_displacement.row(v);
+    if (lag > 0.0) s.velocity.row(v) += (s.bem_displacement.row(v) - old) / lag;  // the BEM part's mean velocity
+  }
+  s.surface_time = s.time;
+}
+
+namespace {
 }  // namespace
 
 const char* organ_phase_name(OrganPhase phase) {
@@ -117,6 +162,9 @@ OrganState make_organ_state(const OrganModel& model, const OrganStateOptions& op
         mesh.vertices.rows() ? (mesh.vertices.colwise().maxCoeff() - mesh.vertices.colwise().minCoeff()).minCoeff() : L;
     s.options.large_displacement = 0.25 * (thickness > 0.0 ? thickness : L);
   }
+  if (!(options.surface_interval >= 0.0) || !std::isfinite(options.surface_interval))
+    throw Error("organ_state.surface_interval: must be finite and >= 0 s (0 = the whole surface every step), got " +
+                error_number(options.surface_interval));
   if (s.options.rest_displacement == 0.0) s.options.rest_displacement = 1e-4 * L;
   if (s.options.rest_velocity == 0.0) s.options.rest_velocity = 1e-3 * L;
 
@@ -128,6 +176,20 @@ OrganState make_organ_state(const OrganModel& model, const OrganStateOptions& op
   s.velocity = Vertices::Zero(nv, 3);
   s.restoring_displacement = Vertices::Zero(nv, 3);
   s.restoring_velocity = Vertices::Zero(nv, 3);
+  if (options.surface_interval > 0.0) {  // the reachable region: vertices of triangles with a loadable corner
+    std::vector<char> in(nv, 0);
+    const Triangles& tri = model.spec.mesh.triangles;
+    const auto& off = model.basis.vertex_node_offset;
+    auto loadable = [&](int v) {
+      return model.layout.free_index[v] >= 0 && static_cast<int>(off.size()) == nv + 1 && off[v + 1] > off[v];
+    };
+    for (Eigen::Index f = 0; f < tri.rows(); ++f)
+      if (loadable(tri(f, 0)) || loadable(tri(f, 1)) || loadable(tri(f, 2)))
+        for (int k = 0; k < 3; ++k) in[tri(f, k)] = 1;
+    for (int v = 0; v < nv; ++v) (in[v] ? s.region_vertices : s.far_vertices).push_back(v);
+    s.region_rows = unknown_rows(model, s.region_vertices);
+    s.far_rows = unknown_rows(model, s.far_vertices);
+  }
   return s;
 }
 
@@ -205,9 +267,23 @@ void commit_step(const OrganModel& model, OrganState& s, StepContext& ctx) {
     const bool any_active = std::any_of(sol.active.begin(), sol.active.end(), [](char a) { return a != 0; });
     bool finite = sol.traction.allFinite();
     Vertices u_bem;
+    // Region mode (surface_interval > 0): the whole surface when contact starts or the interval is up, else only the
+    // reachable region's rows, on top of the last solution's x (whose far rows are as of surface_time).
+    const bool region_mode = s.options.surface_interval > 0.0;
+    const bool partial = region_mode && s.phase == OrganPhase::kDeforming && s.contact.x.size() == model.layout.size() &&
+                         t_new - s.surface_time < s.options.surface_interval * (1.0 - 1e-12);
     if (finite && any_active) {
-      contact_response(model, contacts, sol, model.basis.prescribed_response, sol.x);  // the one full-surface update
-      if (sol.x.size() == model.layout.size() && sol.x.allFinite()) u_bem = vertex_displacement(model, sol.x);
+      if (partial) {
+        sol.x = s.contact.x;
+        contact_response_rows(model, contacts, sol, model.basis.prescribed_response, s.region_rows, sol.x);
+        if (sol.x.allFinite()) {
+          u_bem = s.bem_displacement;
+          for (int v : s.region_vertices) set_vertex_displacement(model, sol.x, v, u_bem);
+        }
+      } else {
+        contact_response(model, contacts, sol, model.basis.prescribed_response, sol.x);  // the one full-surface update
+        if (sol.x.size() == model.layout.size() && sol.x.allFinite()) u_bem = vertex_displacement(model, sol.x);
+      }
       finite = u_bem.rows() == s.displacement.rows() && u_bem.allFinite();
     }
     // Only a constraint the active set keeps is a contact: candidates it releases (gaps) leave the phase alone.
@@ -217,6 +293,8 @@ void commit_step(const OrganModel& model, OrganState& s, StepContext& ctx) {
       s.restoring_displacement = std::move(ur);
       s.restoring_velocity = std::move(vr);
       if (!sol.converged) ++s.warnings.contact_not_converged;
+      Vertices bem_before;
+      if (region_mode && finite && !partial && !s.surface_current) bem_before = s.bem_displacement;
       if (finite) {
         s.bem_displacement = std::move(u_bem);
         s.contact = std::move(sol);
@@ -229,7 +307,16 @@ void commit_step(const OrganModel& model, OrganState& s, StepContext& ctx) {
       }
       Vertices u_new = s.restoring_displacement + s.bem_displacement;
       s.velocity = (u_new - s.displacement) / dt;
+      if (bem_before.rows() && t_new - s.surface_time > dt) {
+        // The far part caught up over the lag, not over dt: its BEM velocity is the mean over the lag.
+        const double w = 1.0 / (t_new - s.surface_time) - 1.0 / dt;
+        for (int v : s.far_vertices) s.velocity.row(v) += w * (s.bem_displacement.row(v) - bem_before.row(v));
+      }
       s.displacement = std::move(u_new);
+      if (region_mode && finite) {
+        s.surface_current = !partial;
+        if (!partial) s.surface_time = t_new;
+      }
       s.solved_contacts = std::move(contacts);
 
       s.active_contacts = 0;
@@ -274,6 +361,7 @@ void commit_step(const OrganModel& model, OrganState& s, StepContext& ctx) {
     s.tool_torque.resize(tools, Eigen::Vector3d::Zero());
     const bool advanced = s.phase == OrganPhase::kRestoring && ur.rows() > 0;  // released candidates only
     if (s.phase == OrganPhase::kDeforming) {
+      refresh_surface(model, s);  // region mode: the far part of the last surface first
       // Start from the last surface with the velocity it had: no jump.
       transition(s, OrganPhase::kRestoring, t_new, "release");
       s.restoring_displacement = s.displacement - s.rest_displacement;

@@ -990,7 +990,7 @@ class Parser {
   }
 
   void parse_simulation(const YAML::Node& node) {
-    const Fields f = fields(node, "simulation", {"dt", "substeps", "duration", "gravity"});
+    const Fields f = fields(node, "simulation", {"dt", "substeps", "duration", "gravity", "surface_interval"});
     SimulationSpec& sim = scene_.simulation;
     if (f.count("dt")) sim.dt = positive(f.at("dt").value, "simulation.dt", " s");
     if (f.count("substeps")) {
@@ -999,6 +999,12 @@ class Parser {
       if (sim.substeps < 1) fail(n.Mark(), "simulation.substeps", "must be >= 1, got " + describe(n));
     }
     if (f.count("duration")) sim.duration = positive(f.at("duration").value, "simulation.duration", " s");
+    if (f.count("surface_interval")) {
+      const YAML::Node& n = f.at("surface_interval").value;
+      sim.surface_interval = number(n, "simulation.surface_interval");
+      if (!(sim.surface_interval >= 0.0) || !std::isfinite(sim.surface_interval))
+        fail(n.Mark(), "simulation.surface_interval", "must be finite and >= 0 s (0 = every step), got " + describe(n));
+    }
     if (f.count("gravity")) {
       sim.gravity = vec3(f.at("gravity").value, "simulation.gravity");
       // Bounded so that m g h^2 and the dynamic tools' positions stay finite (1e300 gave NaN poses).

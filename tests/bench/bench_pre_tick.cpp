@@ -10,6 +10,9 @@
 //   BM_PreTick/<k>/1  dynamic sphere (a btRigidBody of the mass whose Hertz force at depth d is its weight), resting on
 //                     the block under gravity, pushed sideways by a sinusoidal force of 10 % of its weight: the implicit
 //                     backward-Euler coupling (Newton on the contact force, stiffness from the factor) every step.
+//   BM_PreTick/<k>/<d>/16  the same with surface_interval = 16 ms: every step updates the region the tool can reach
+//                     (here the whole top face and its ring, 1 813 of 3 842 vertices), the rest of the surface every
+//                     16th step (a 60 Hz display).
 // One iteration = world.stepSimulation(1 ms, 0): one substep. Counters: median / p99 of the whole step (us), and
 // the medians of BulletOrgan's split (collision = FCL queries + refit, solve = contact solve(s) and forces,
 // surface = the commit's full-surface update), contact vertices, Newton evaluations per step.
@@ -53,6 +56,7 @@ double percentile(std::vector<double> t, double q) {
 void BM_PreTick(benchmark::State& state) {
   const int k = static_cast<int>(state.range(0));
   const bool dynamic = state.range(1) != 0;
+  const double surface_interval = 1e-3 * static_cast<double>(state.range(2));
   const double a = kSpacing * std::sqrt(k / M_PI), d = a * a / kRadius;
   const double e_star = 2 * kG * (1 + kNu) / (1 - kNu * kNu);
   const double weight = (4.0 / 3.0) * e_star * std::sqrt(kRadius) * std::pow(d, 1.5);  // Hertz force at d (N)
@@ -77,7 +81,9 @@ void BM_PreTick(benchmark::State& state) {
   body.setAngularFactor(0);  // rotation is coupled explicitly (issue 10): the benchmark times the translation
   world.addRigidBody(&body);
   {
-    BulletOrgan organ(&world, block_model());
+    BulletOrganOptions options;
+    options.state.surface_interval = surface_interval;
+    BulletOrgan organ(&world, block_model(), options);
     organ.add_instrument(&body, ToolShape::sphere(kRadius));
     long i = 0;
     auto step = [&] {
@@ -117,6 +123,8 @@ void BM_PreTick(benchmark::State& state) {
 
 }  // namespace
 
-BENCHMARK(BM_PreTick)->Args({20, 0})->Args({20, 1})->Args({250, 0})->Args({250, 1})->Unit(benchmark::kMicrosecond)
+BENCHMARK(BM_PreTick)
+    ->ArgsProduct({{20, 250}, {0, 1}, {0, 16}})
+    ->Unit(benchmark::kMicrosecond)
     ->Iterations(500);
 BENCHMARK_MAIN();

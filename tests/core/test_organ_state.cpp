@@ -426,5 +426,88 @@ TEST(OrganState, OptionsAreResolvedAndValidated) {
   EXPECT_NEAR(restoring_frequency_hz(*custom.options.restoring), 5.0, 1e-12);
 }
 
+// Region mode (surface_interval > 0, issue 9 section 4): every step solves the same contacts and updates the reachable
+// region with the same arithmetic as the full-surface update, so forces and region displacements are bit-identical to
+// the full mode's; the far part lags by at most the interval, and refresh_surface (or the next full update) makes the
+// whole surface bit-identical again, with the far velocity the mean over the lag (the restoring part is zero here:
+// contact starts from rest, so the BEM part is the whole displacement).
+TEST(OrganState, RegionModeMatchesTheFullSurfaceInTheRegionAndAfterRefresh) {
+  // A 100 x 100 x 40 mm block, bottom fixed, only the top face loadable: the region is the top and its ring.
+  static const std::shared_ptr<const OrganModel> block =
+      build_organ_model(top_loadable_box_spec({0.1, 0.1, 0.04}, {8, 8, 3}, 1.0e4, 0.45));
+  const OrganModel& model = *block;
+  OrganStateOptions region_options;
+  region_options.surface_interval = 0.035;  // dt = 0.01: a full update every 4th step
+  OrganState full = make_organ_state(model), region = make_organ_state(model, region_options);
+  ASSERT_FALSE(region.region_vertices.empty());
+  ASSERT_FALSE(region.far_vertices.empty());
+  int far_free = 0;
+  for (int v : region.far_vertices) far_free += model.layout.free_index[v] >= 0;
+  ASSERT_GT(far_free, 0);
+  const Eigen::RowVector3d c(0.0, 0.0, 0.04);
+  const double dt = 0.01;
+  auto contacts_at = [&](int n) {  // a flat punch of radius 20 mm pressed 0.2 mm deeper per step
+    std::vector<ContactConstraint> out;
+    for (int v = 0; v < model.layout.vertex_count; ++v) {
+      const Eigen::RowVector3d x = model.spec.mesh.vertices.row(v);
+      if (x(2) < c(2) - 1e-9 || (x - c).head<2>().norm() > 0.02) continue;
+      ContactConstraint k;
+      k.vertex = v;
+      k.normal = Eigen::Vector3d(0, 0, -1);
+      k.target = Eigen::Vector3d(0, 0, -2e-4 * n);
+      out.push_back(k);
+    }
+    return out;
+  };
+  std::vector<Vertices> full_history{full.displacement};
+  bool lagged = false;
+  for (int n = 1; n <= 10; ++n) {
+    full.contacts = region.contacts = contacts_at(n);
+    step(model, full, dt);
+    step(model, region, dt);
+    full_history.push_back(full.displacement);
+    ASSERT_EQ(region.phase, OrganPhase::kDeforming);
+    ASSERT_EQ(full.tool_force.size(), region.tool_force.size());
+    EXPECT_TRUE(full.tool_force[0] == region.tool_force[0]) << "step " << n;
+    EXPECT_TRUE(full.tool_torque[0] == region.tool_torque[0]) << "step " << n;
+    for (int v : region.region_vertices)
+      ASSERT_TRUE(full.displacement.row(v) == region.displacement.row(v)) << "step " << n << " vertex " << v;
+    const bool same = (full.displacement.array() == region.displacement.array()).all();
+    EXPECT_EQ(same, region.surface_current) << "step " << n;
+    lagged |= !region.surface_current;
+    if (n == 7) {  // the last full update was at step 5 (t = 0.05): a lag of two steps
+      ASSERT_FALSE(region.surface_current);
+      EXPECT_NEAR(region.surface_time, 0.05, 1e-15);
+      refresh_surface(model, region);
+      EXPECT_TRUE(region.surface_current);
+      EXPECT_TRUE((full.displacement.array() == region.displacement.array()).all());
+      const double scale = max_row_norm(full.displacement - full_history[5]) / 0.02;
+      for (int v : region.far_vertices) {
+        const Eigen::RowVector3d mean = (full.displacement.row(v) - full_history[5].row(v)) / 0.02;
+        ASSERT_LE((region.velocity.row(v) - mean).norm(), 1e-9 * scale) << "vertex " << v;
+      }
+    }
+  }
+  EXPECT_TRUE(lagged);
+  // Release: the far part of the last surface is completed first, then both restore from the same shape.
+  full.contacts.clear();
+  region.contacts.clear();
+  step(model, full, dt);
+  step(model, region, dt);
+  EXPECT_EQ(region.phase, OrganPhase::kRestoring);
+  EXPECT_TRUE(region.surface_current);
+  EXPECT_LE(max_row_norm(full.displacement - region.displacement), 0.05 * max_row_norm(full.displacement));
+
+  OrganStateOptions bad;
+  bad.surface_interval = -1.0;
+  try {
+    make_organ_state(model, bad);
+    ADD_FAILURE() << "no error";
+  } catch (const Error& e) {
+    EXPECT_EQ(std::string(e.what()),
+              "organ_state.surface_interval: must be finite and >= 0 s (0 = the whole surface every step), got -1");
+  }
+}
+
 }  // namespace
 }  // namespace organbem
