@@ -1,5 +1,6 @@
 /// @file `organbem report`: error against run time over mesh levels and quadrature settings, and the source paper's
-/// Table 1 (update time of standard BEM against the deformation basis on the tissue, tumor and kidney meshes).
+/// Table 1 (update time of standard BEM against the deformation basis on the tissue, tumor and kidney meshes), and the
+/// contact step time against contact vertices (report_contact.cpp).
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -17,6 +18,7 @@
 #include "organbem/subprocess.hpp"
 #include "organbem/verification.hpp"
 #include "report_command.hpp"
+#include "report_contact.hpp"
 
 namespace organbem::cli {
 
@@ -117,7 +119,8 @@ int usage(std::ostream& o, int code) {
   o << "usage: organbem report [--quick] --out DIR\n"
        "  Runs the verification problems (uniform strain on a cube and a sphere, Lame thick sphere) over mesh\n"
        "  levels and quadrature settings, and the source paper's Table 1 rows on the tissue, tumor and kidney\n"
-       "  meshes; writes DIR/report.md, DIR/report.csv and DIR/error_vs_time.png (gnuplot).\n"
+       "  meshes, and the contact step time against contact vertices; writes DIR/report.md, DIR/report.csv,\n"
+       "  DIR/error_vs_time.png and DIR/contact_vs_k.png (gnuplot).\n"
        "  --quick   fewer levels and settings (about a minute)\n";
   return code;
 }
@@ -163,6 +166,9 @@ int report_command(const std::vector<std::string>& args) {
     paper.push_back(paper_row("tumor", 251, 31, reps));
     if (!quick) paper.push_back(paper_row("kidney", 703, 125, reps));
     std::cerr << "report: Table 1 done\n";
+    const fs::path contact_cache = fs::temp_directory_path() / (quick ? "organbem_report_contact_quick.obemcache"
+                                                                     : "organbem_bench_contact.obemcache");
+    const ContactRateReport contact = contact_rate_report(quick, contact_cache);
 
     std::ofstream csv(out / "report.csv");
     csv << "problem,quadrature,level,vertices,unknowns,assembly_s,factor_s,basis_s,update_basis_s,update_lu_s,"
@@ -209,7 +215,44 @@ int report_command(const std::vector<std::string>& args) {
          << fmt("%.1e", p.basis_vs_direct) << " |\n";
     }
     md << "\n![error against run time](error_vs_time.png)\n";
+    md << "\n## Contact step against contact vertices\n\n";
+    md << "The problem of `BM_ContactStep` (tests/bench/bench_contact.cpp): a rigid frictionless sphere R = 0.3 m "
+          "sliding 2 mm sideways (sinusoid over 500 steps) at the depth whose Hertz radius covers about k vertices "
+          "of the loadable top face of a 100 x 100 x 40 mm block (bottom fixed, G = 10 kPa, nu = 0.45; "
+       << contact.vertices << " vertices, " << contact.unknowns << " unknowns, top spacing "
+       << fmt("%.2f", 1e3 * contact.spacing) << " mm; model " << contact.model_note
+       << "). Step = FCL query + constraints + incremental contact solve + tool force (no full-surface update); "
+          "full surface = the surface update of the same tractions; reference = the from-scratch solve_contact. "
+          "Wall times in ms, medians and 99th percentiles over the steps.\n\n";
+    md << "| k | active contacts | query ms | solve ms (median / p99) | step ms (median / p99) | full surface ms | "
+          "reference solve ms | reference active-set mismatches |\n|---|---|---|---|---|---|---|---|\n";
+    for (const ContactRateRow& r : contact.rows)
+      md << "| " << r.target << " | " << fmt("%.0f", r.active) << " | " << fmt("%.3f", 1e3 * r.query_median) << " | "
+         << fmt("%.3f", 1e3 * r.solve_median) << " / " << fmt("%.3f", 1e3 * r.solve_p99) << " | "
+         << fmt("%.3f", 1e3 * r.step_median) << " / " << fmt("%.3f", 1e3 * r.step_p99) << " | "
+         << fmt("%.3f", 1e3 * r.surface_median) << " | " << fmt("%.3f", 1e3 * r.reference_median) << " | "
+         << r.reference_mismatches << " |\n";
+    for (const std::string& w : contact.warnings) md << "\nwarning: " << w << "\n";
+    md << "\n![step time against contact vertices](contact_vs_k.png)\n";
     md.close();
+    {
+      std::ofstream cd(out / "contact_vs_k.dat");
+      cd << "# active step_median_ms step_p99_ms surface_median_ms reference_median_ms\n";
+      for (const ContactRateRow& r : contact.rows)
+        cd << r.active << ' ' << 1e3 * r.step_median << ' ' << 1e3 * r.step_p99 << ' ' << 1e3 * r.surface_median << ' '
+           << 1e3 * r.reference_median << '\n';
+      std::ofstream cg(out / "contact_vs_k.gp");
+      cg << "set terminal pngcairo size 1000,700 noenhanced\nset output 'contact_vs_k.png'\nset logscale xy\n"
+            "set xlabel 'active contact vertices'\nset ylabel 'time per step (ms)'\nset grid\nset key top left\n"
+            "set title 'OrganBEM: contact step against contact vertices'\n"
+            "plot 'contact_vs_k.dat' using 1:2 with linespoints title 'step (query + incremental solve), median', "
+            "'' using 1:3 with linespoints title 'step, p99', "
+            "'' using 1:4 with linespoints title 'full-surface update, median', "
+            "'' using 1:5 with linespoints title 'from-scratch reference solve, median', "
+            "1 with lines dashtype 2 title '1 kHz'\n";
+    }
+    if (const std::string why = run_gnuplot(out, "contact_vs_k.gp"); !why.empty())
+      std::cerr << "report: " << why << "; no contact_vs_k.png written\n";
 
     // Plot: error against precompute time (assembly + factor), one curve per problem and quadrature.
     std::ofstream dat(out / "error_vs_time.dat");

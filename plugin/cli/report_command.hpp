@@ -1,5 +1,5 @@
 #pragma once
-/// @file `organbem report`: entry point implemented in report.cpp (report_stub.cpp is the placeholder).
+/// @file `organbem report`: entry point implemented in report.cpp (its contact-rate section in report_contact.cpp).
 #include <string>
 #include <vector>
 

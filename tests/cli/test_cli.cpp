@@ -100,6 +100,21 @@ TEST_F(Cli, MeshThenCheckMesh) {
   EXPECT_FALSE(err_.empty());
 }
 
+// `organbem report --quick`: the contact-rate section's incremental solve keeps the active set of the from-scratch
+// reference on every compared step (ContactSolver equals solve_contact, issue 9), at each contact size.
+TEST_F(Cli, ReportHasTheContactRateSectionAndItsIncrementalSolveMatchesTheReference) {
+  ASSERT_EQ(run("report --quick --out rep"), 0) << err_;
+  const std::string md = read_text(dir_ / "rep" / "report.md");
+  ASSERT_TRUE(contains(md, "## Contact step against contact vertices")) << md;
+  for (const char* k : {"| 20 | ", "| 100 | ", "| 250 | "}) {
+    const size_t at = md.find(std::string("\n") + k, md.find("## Contact step"));
+    ASSERT_NE(at, std::string::npos) << k << "\n" << md;
+    const std::string row = md.substr(at + 1, md.find('\n', at + 1) - at - 1);
+    EXPECT_TRUE(row.ends_with("| 0 |")) << row;  // reference active-set mismatches
+  }
+  EXPECT_TRUE(fs::exists(dir_ / "rep" / "contact_vs_k.dat"));
+}
+
 TEST_F(Cli, CheckMeshRejectsAnOpenMesh) {
   // A tetrahedron with one face missing.
   write("open.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 2 3 4\n");
