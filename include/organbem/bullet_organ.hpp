@@ -88,6 +88,16 @@ struct BulletOrganTimes {
   double surface_update = 0.0;    ///< The rest of the organ step (surface, restoring part, tool forces).
 };
 
+/// Problems of fast or extreme instruments, counted per instrument and substep (never thrown; README "Warnings").
+struct BulletOrganWarnings {
+  long tunnelling = 0;         ///< An instrument's centre crossed the organ surface within one substep and no contact
+                               ///< formed: it moved through the organ (too fast for the substep; substep finer).
+  long energy_injection = 0;   ///< The contact did more work on a dynamic instrument in a substep than the organ's
+                               ///< contact strain energy released; the excess was taken off the applied force.
+  long tool_out_of_range = 0;  ///< An instrument's pose was not finite or more than 100 organ diagonals from the
+                               ///< organ's centre: it got no contact that substep.
+};
+
 /// Counters of the coupling (for tests and reports).
 struct BulletOrganStats {
   long substeps = 0;             ///< Pre-tick calls (organ steps).
@@ -95,6 +105,7 @@ struct BulletOrganStats {
   long newton_not_converged = 0; ///< Substeps whose Newton loop hit max_newton_iterations.
   long shadow_resyncs = 0;       ///< Times a dynamic instrument's double position was reset to Bullet's.
   BulletOrganTimes last;         ///< Times of the last substep.
+  BulletOrganWarnings warnings;  ///< Fast and extreme instruments.
 };
 
 /// One organ registered with a btDiscreteDynamicsWorld; instruments are the user's btRigidBody objects.
@@ -200,6 +211,9 @@ class BulletOrgan {
   btDiscreteDynamicsWorld* world_;
   std::shared_ptr<const OrganModel> model_;
   BulletOrganOptions options_;
+  std::vector<char> out_of_range_;  // per instrument, this substep: pose not finite or far away (no contact)
+  Eigen::Vector3d centre_ = Eigen::Vector3d::Zero();  // rest bounding-box centre (m)
+  double range_ = 0.0;                                 // 100 rest bounding-box diagonals (m)
   mutable OrganState state_;  // mutable: state() completes the far part of the surface on read
   OrganCollider collider_;
   std::vector<std::unique_ptr<Instrument>> instruments_;

@@ -46,7 +46,8 @@ struct CouplingResult {
 /// Solves m (x1 - x0 - h v0) / h^2 = b + L F(y(x1)) for every body by Newton on the given force model.
 ///
 /// The first guess is the last substep's linear model (exact at rest), else free flight. For one body a bracketed
-/// Illinois regula falsi safeguards the contact/no-contact cycle of a light probe on a stiff organ. The forces are
+/// Illinois regula falsi safeguards the contact/no-contact cycle of a light probe on a stiff organ; if the iterations
+/// run out on the free side of that bracket, the result is its contact side (the body is stopped, not let through). The forces are
 /// last evaluated at the returned y (so the caller commits that evaluation); the stiffness is only evaluated inside
 /// the iteration, at earlier iterates, so no stiffness at y is returned. Never throws (an empty body list returns at once; a non-finite Newton step is
 /// skipped); the callbacks may throw, which propagates.

@@ -154,6 +154,7 @@ std::vector<ContactConstraint> BulletOrgan::build_constraints(
   for (size_t t = 0; t < instruments_.size(); ++t) {
     const Instrument& in = *instruments_[t];
     const Pose& pose = poses[t];
+    if (t < out_of_range_.size() && out_of_range_[t]) continue;  // counted by pre_tick: no contact this substep
     for (const auto& [v, a] : in.anchors) {
       ContactConstraint c;
       c.vertex = v;

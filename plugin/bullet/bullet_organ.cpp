@@ -54,6 +54,29 @@ std::vector<char> reachable_triangles(const OrganModel& model) {
   return covered;
 }
 
+// True if the segment p0-p1 crosses a triangle of the surface (vertex positions x): Moller-Trumbore on the triangles
+// whose bounding box meets the segment's. O(triangles); pre_tick calls it only for an instrument that moved more than
+// the contact margin in a substep without touching.
+bool segment_crosses_surface(const Vertices& x, const Triangles& tri, const Eigen::Vector3d& p0,
+                             const Eigen::Vector3d& p1) {
+  const Eigen::Vector3d lo = p0.cwiseMin(p1), hi = p0.cwiseMax(p1), d = p1 - p0;
+  for (Eigen::Index f = 0; f < tri.rows(); ++f) {
+    const Eigen::Vector3d a = x.row(tri(f, 0)), b = x.row(tri(f, 1)), c = x.row(tri(f, 2));
+    if ((a.cwiseMax(b).cwiseMax(c).array() < lo.array()).any() || (a.cwiseMin(b).cwiseMin(c).array() > hi.array()).any())
+      continue;
+    const Eigen::Vector3d e1 = b - a, e2 = c - a, pv = d.cross(e2);
+    const double det = e1.dot(pv);
+    if (std::abs(det) < 1e-300) continue;
+    const Eigen::Vector3d tv = p0 - a;
+    const double u = tv.dot(pv) / det;
+    if (u < 0.0 || u > 1.0) continue;
+    const Eigen::Vector3d qv = tv.cross(e1);
+    const double v = d.dot(qv) / det, s = e2.dot(qv) / det;
+    if (v >= 0.0 && u + v <= 1.0 && s >= 0.0 && s <= 1.0) return true;
+  }
+  return false;
+}
+
 }  // namespace
 
 class BulletOrgan::Action : public btActionInterface {
@@ -89,6 +112,12 @@ BulletOrgan::BulletOrgan(btDiscreteDynamicsWorld* world, std::shared_ptr<const O
   if (options_.grasp_margin == 0.0) options_.grasp_margin = 0.02 * L;
   options_.state = state_.options;
   collider_.update(state_.displacement);
+  const Vertices& rest = model_->spec.mesh.vertices;
+  if (rest.rows()) {
+    const Eigen::Vector3d lo = rest.colwise().minCoeff(), hi = rest.colwise().maxCoeff();
+    centre_ = 0.5 * (lo + hi);
+    range_ = 100.0 * std::max((hi - lo).norm(), L);
+  }
 
   action_ = std::make_unique<Action>(this);
   world_->addAction(action_.get());
@@ -180,6 +209,17 @@ void BulletOrgan::pre_tick(double h) {
     bodies.push_back(d);
   }
 
+  // Instruments with a non-finite pose or far away get no contact this substep (counted); where each one was.
+  out_of_range_.assign(nt, 0);
+  std::vector<Eigen::Vector3d> previous(nt);
+  for (size_t t = 0; t < nt; ++t) {
+    previous[t] = instruments_[t]->organ_position;
+    if (!poses[t].matrix().allFinite() || !((poses[t].translation() - centre_).norm() <= range_)) {
+      out_of_range_[t] = 1;
+      ++stats_.warnings.tool_out_of_range;
+    }
+  }
+
   // One organ substep in phases: every Newton evaluation replaces the contacts and solves only the small system and
   // the forces (evaluate_step); the commit writes the state from the last evaluation, at the final poses.
   StepContext ctx = prepare_step(model, state_, h);
@@ -197,6 +237,7 @@ void BulletOrgan::pre_tick(double h) {
   };
 
   const auto t_coupling = Clock::now();
+  CouplingResult cr;
   if (!dyn.empty()) {
     CouplingOptions co;
     co.h = h;
@@ -214,7 +255,7 @@ void BulletOrgan::pre_tick(double h) {
     auto stiffness = [&](std::vector<Eigen::Matrix3d>& k) {  // from the factor of the last evaluation
       for (size_t i = 0; i < dyn.size(); ++i) k[i] = step_stiffness(state_, dyn[i]);
     };
-    const CouplingResult cr = solve_implicit_coupling(bodies, co, forces, stiffness);
+    cr = solve_implicit_coupling(bodies, co, forces, stiffness);
     if (!cr.converged) ++stats_.newton_not_converged;
     for (size_t i = 0; i < dyn.size(); ++i) poses[dyn[i]].translation() = cr.y[i];
   }
@@ -228,6 +269,8 @@ void BulletOrgan::pre_tick(double h) {
   if (!same) query();
   state_.tool_centers.assign(nt, Eigen::Vector3d::Zero());
   for (size_t t = 0; t < nt; ++t) state_.tool_centers[t] = poses[t].translation();
+  Vertices ur_before;  // restoring part before the commit (energy check of dynamic instruments)
+  if (!dyn.empty()) ur_before = state_.restoring_displacement;
   commit_step(model, state_, ctx);
   stats_.last.constraint_solve = state_.last_step_times.constraint_solve;
   stats_.last.surface_update = state_.last_step_times.surface_update;
@@ -296,10 +339,86 @@ void BulletOrgan::pre_tick(double h) {
       it = kept ? std::next(it) : inp->anchors.erase(it);
     }
 
+  // Tunnelling: an instrument that moved more than the contact margin without touching, through the surface.
+  for (size_t t = 0; t < nt; ++t) {
+    const Eigen::Vector3d p1 = poses[t].translation();
+    if (out_of_range_[t] || instruments_[t]->active > 0 || !previous[t].allFinite() ||
+        !((p1 - previous[t]).norm() > options_.contact_margin))
+      continue;
+    if (segment_crosses_surface(collider_.positions(), model.spec.mesh.triangles, previous[t], p1))
+      ++stats_.warnings.tunnelling;
+  }
+  // Contact strain energy per instrument (Clapeyron: half the work of its tractions on the BEM displacement they made).
+  std::vector<double> energy(nt, 0.0);
+  {
+    const Eigen::VectorXd& hat = state_.solver.hat_areas();
+    const std::vector<ContactConstraint>& sc = state_.solved_contacts;
+    for (size_t c = 0; c < sc.size(); ++c) {
+      const int t = sc[c].tool, v = sc[c].vertex;
+      if (t < 0 || t >= int(nt) || c >= state_.contact.active.size() || !state_.contact.active[c] || v >= hat.size() ||
+          c >= size_t(state_.contact.traction.rows()))
+        continue;
+      const Eigen::Vector3d u = (state_.bem_displacement.row(v) - state_.rest_displacement.row(v)).transpose();
+      energy[t] += 0.5 * hat[v] * state_.contact.traction.row(static_cast<Eigen::Index>(c)).dot(u.transpose());
+    }
+  }
+
   for (size_t i = 0; i < dyn.size(); ++i) {
     Instrument& in = *instruments_[dyn[i]];
     in.applied = in.force;
-    in.applied_force_bt = to_bt(in.force);
+    // Energy: an elastic contact can give an instrument at most the strain energy it holds (backward Euler on a
+    // passive force dissipates: KE1 - KE0 = W_ext + W_contact - m |dv|^2 / 2). Contact work (relative to the restoring
+    // motion of the contact vertices) beyond that budget, by more than 1e-3 of the substep's external and kinetic
+    // energy, is injected energy (a grasp let go on a stiff organ, a near-massless tool the coupling cannot resolve):
+    // counted, and the force scaled down so that its work is the budget. The motion is the one Bullet integrates.
+    const CoupledBody& d = bodies[i];
+    const double hh = h * h;
+    const Eigen::Vector3d dx = h * d.v0 + hh * (d.b + d.linear_factor * in.force) / d.mass;
+    // The work relative to the surface: a restoring surface that carries the tool along does the work, not the
+    // contact's strain energy.
+    double surface_work = 0.0;  // the contact force's work through the restoring motion of its vertices
+    {
+      const Eigen::VectorXd& hat = state_.solver.hat_areas();
+      const std::vector<ContactConstraint>& sc = state_.solved_contacts;
+      for (size_t c = 0; c < sc.size(); ++c) {
+        const int v = sc[c].vertex;
+        if (sc[c].tool != dyn[i] || c >= state_.contact.active.size() || !state_.contact.active[c] || v >= hat.size() ||
+            c >= size_t(state_.contact.traction.rows()) || ur_before.rows() != state_.restoring_displacement.rows())
+          continue;
+        const Eigen::Vector3d dur = (state_.restoring_displacement.row(v) - ur_before.row(v)).transpose();
+        surface_work -= hat[v] * state_.contact.traction.row(static_cast<Eigen::Index>(c)).dot((d.linear_factor * dur).transpose());
+      }
+    }
+    const Eigen::Vector3d lf = d.linear_factor * in.force;
+    const double work = lf.dot(dx) - surface_work;
+    const double e0 = in.contact_energy, e1 = energy[dyn[i]];
+    const Eigen::Vector3d dx0 = h * d.v0 + hh * d.b / d.mass;  // the motion without the contact force
+    const double kinetic = 0.5 * d.mass * d.v0.squaredNorm(), external = std::abs(d.b.dot(dx0));
+    // A contact held since the last substep may give back the strain energy it held; one that formed in this substep
+    // at most the energy the instrument brought into it (an elastic bounce), never more.
+    const double budget = (in.had_contact ? e0 : kinetic + external) + 1e-3 * (external + kinetic) + 1e-300;
+    bool limited = false;
+    // No history (first substep, or the user moved the body): the energy the scene or user put in is not ours to judge.
+    if (d.have_last && work > budget && std::isfinite(work)) {
+      // Scale the contact force by alpha in [0, 1) so that its work is the budget: with dx(alpha) = dx0 + alpha h^2 L F
+      // / m (dx0: the motion without it) and the surface's share S scaling with the force, W(alpha) = alpha (L F . dx0
+      // - S) + alpha^2 h^2 |L F|^2 / m.
+      ++stats_.warnings.energy_injection;
+      limited = true;
+      const double lin = lf.dot(dx0) - surface_work;
+      const double quad = hh * lf.squaredNorm() / d.mass;
+      double alpha = 0.0;
+      if (quad > 0.0) {
+        const double disc = lin * lin + 4.0 * quad * budget;
+        alpha = disc >= 0.0 ? (-lin + std::sqrt(disc)) / (2.0 * quad) : 0.0;
+      }
+      if (!(alpha >= 0.0)) alpha = 0.0;
+      in.applied = std::min(alpha, 1.0) * in.force;
+    }
+    // What the organ still holds for this instrument: nothing once limited (the energy not given is dropped).
+    in.had_contact = in.active > 0;
+    in.contact_energy = limited || !std::isfinite(e1) ? 0.0 : e1;
+    in.applied_force_bt = to_bt(in.applied);
     in.applied_torque_bt = to_bt(in.torque);
     in.body->applyCentralForce(in.applied_force_bt);
     in.body->applyTorque(in.applied_torque_bt);
@@ -309,7 +428,7 @@ void BulletOrgan::pre_tick(double h) {
     in.shadow_h = h;
     // Force-only linear model for the next substep's first guess (the stiffness is never taken at the final pose).
     in.have_last = true;
-    in.last_force = in.force;
+    in.last_force = in.applied;  // the force Bullet got (the contact force unless energy-limited)
     in.last_y = poses[dyn[i]].translation();
   }
 }

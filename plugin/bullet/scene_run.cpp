@@ -547,7 +547,12 @@ SceneRunResult run_scene(const Scene& scene, const fs::path& out_dir, const RunO
     << state.warnings.contact_not_converged << ", \"constraints_dropped\": " << state.warnings.constraints_dropped
     << ", \"nonfinite_solution\": " << state.warnings.nonfinite_solution
     << ", \"bad_time_step\": " << state.warnings.bad_time_step
-    << ", \"large_displacement\": " << state.warnings.large_displacement << "},\n  \"messages\": [";
+    << ", \"large_displacement\": " << state.warnings.large_displacement
+    << ", \"newton_not_converged\": " << organ.stats().newton_not_converged
+    << ", \"shadow_resyncs\": " << organ.stats().shadow_resyncs
+    << ", \"tunnelling\": " << organ.stats().warnings.tunnelling
+    << ", \"energy_injection\": " << organ.stats().warnings.energy_injection
+    << ", \"tool_out_of_range\": " << organ.stats().warnings.tool_out_of_range << "},\n  \"messages\": [";
   for (std::size_t i = 0; i < result.warnings.size(); ++i) o << (i ? ", " : "") << json_quote(result.warnings[i]);
   o << "],\n  \"instruments\": [";
   for (int i = 0; i < tools; ++i) {

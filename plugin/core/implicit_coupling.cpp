@@ -119,6 +119,13 @@ CouplingResult solve_implicit_coupling(const std::vector<CoupledBody>& bodies, c
     if (single && have_a) phi_a = (r.x1[0] - xa).dot(residual_at(0, xa));  // along the step just taken
   }
   r.converged = converged;
+  if (!converged && single && have_a && r.f[0].squaredNorm() == 0.0) {
+    // Out of iterations on the free side of a bracket (a near-massless body on a stiff organ: the root lies closer to
+    // the contact onset than positions resolve): end on the contact side, so the body is stopped, not let through.
+    // The caller limits the energy that force may give (BulletOrgan: energy_injection).
+    r.x1[0] = xa;
+    evaluate();
+  }
   for (size_t i = 0; i < nb; ++i) r.y[i] = y_of(i);
   return r;
 }

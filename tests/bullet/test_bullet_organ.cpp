@@ -325,6 +325,10 @@ TEST(BulletOrgan, RestingDynamicProbeSweep) {
                   double(organ.stats().newton_iterations) / organ.stats().substeps, organ.stats().newton_not_converged,
                   organ.stats().shadow_resyncs);
       EXPECT_TRUE(finite) << "G " << G << " m " << m;
+      // A resting probe is the passive case: no warning of the fast-tool kind.
+      EXPECT_EQ(organ.stats().warnings.energy_injection, 0) << "G " << G << " m " << m;
+      EXPECT_EQ(organ.stats().warnings.tunnelling, 0) << "G " << G << " m " << m;
+      EXPECT_EQ(organ.stats().warnings.tool_out_of_range, 0) << "G " << G << " m " << m;
       EXPECT_LE(err, 1e-2) << "G " << G << " m " << m;
       EXPECT_LE(vmax_last, 1e-4) << "G " << G << " m " << m;
       EXPECT_LE(vmax_last, vmax_before + 1e-9) << "G " << G << " m " << m;  // not growing
@@ -392,6 +396,8 @@ TEST(BulletOrgan, DynamicPlateSweepRestsOnEveryMassAndModulus) {
       EXPECT_LE(vmax_last, 1e-4) << "G " << G << " m " << m;
       EXPECT_LE(vmax_last, vmax_before + 1e-9) << "G " << G << " m " << m;
       EXPECT_EQ(organ.state().warnings.large_displacement, 0) << "G " << G << " m " << m;
+      EXPECT_EQ(organ.stats().warnings.energy_injection, 0) << "G " << G << " m " << m;
+      EXPECT_EQ(organ.stats().warnings.tunnelling, 0) << "G " << G << " m " << m;
       failures += !(err <= 1e-2 && vmax_last <= 1e-4 && finite);
     }
   }
@@ -429,6 +435,66 @@ TEST(BulletOrgan, HeavyProbeOnSoftestOrganIsFlaggedBeyondSmallStrain) {
     }
   }
   EXPECT_GE(10.0 * sink_100g, depth);  // the linear equilibrium of 1 kg lies at or below the block's bottom
+}
+
+// Issue 11, class 6: fast and extreme instruments either work or are counted by name (BulletOrganWarnings).
+// A kinematic probe teleported from above the organ to below it in one substep never touches: tunnelling.
+TEST(BulletOrgan, TeleportedToolThroughTheOrganIsCountedAsTunnelling) {
+  World w;
+  btRigidBody* probe = w.sphere(0.005, 0.0, {0.0, 0.0, kTop + 0.02});
+  BulletOrgan organ(&w.world, box_model(1e4));
+  organ.add_instrument(probe);
+  w.world.stepSimulation(btScalar(1.0 / 240.0), 0);
+  EXPECT_EQ(organ.stats().warnings.tunnelling, 0);
+  organ.set_pose(0, make_pose(Vector3d(0.0, 0.0, -0.03)));  // the block spans z in [0, 0.05]: straight through it
+  w.world.stepSimulation(btScalar(1.0 / 240.0), 0);
+  EXPECT_EQ(organ.contact_vertices(0), 0);
+  EXPECT_EQ(organ.stats().warnings.tunnelling, 1);
+  organ.set_pose(0, make_pose(Vector3d(0.3, 0.0, -0.03)));  // a long move beside the organ: no warning
+  w.world.stepSimulation(btScalar(1.0 / 240.0), 0);
+  EXPECT_EQ(organ.stats().warnings.tunnelling, 1);
+  EXPECT_EQ(organ.stats().warnings.tool_out_of_range, 0);
+}
+
+// A pose far outside the scene or not finite gets no contact and is counted: tool_out_of_range; outputs stay finite.
+TEST(BulletOrgan, FarOrNonFinitePoseIsCountedAsOutOfRange) {
+  World w;
+  btRigidBody* probe = w.sphere(0.005, 0.0, {0.0, 0.0, kTop + 0.02});
+  BulletOrgan organ(&w.world, box_model(1e4));
+  organ.add_instrument(probe);
+  organ.set_pose(0, make_pose(Vector3d(1e6, 0.0, 0.0)));
+  w.world.stepSimulation(btScalar(1.0 / 240.0), 0);
+  EXPECT_EQ(organ.stats().warnings.tool_out_of_range, 1);
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  organ.set_pose(0, make_pose(Vector3d(nan, 0.0, 0.0)));
+  w.world.stepSimulation(btScalar(1.0 / 240.0), 0);
+  EXPECT_EQ(organ.stats().warnings.tool_out_of_range, 2);
+  EXPECT_TRUE(organ.force(0).allFinite());
+  EXPECT_TRUE(organ.state().displacement.allFinite());
+  EXPECT_EQ(organ.state().warnings.constraints_dropped, 0);
+}
+
+// A 1e-15 kg sphere dropped 2 mm onto a 1 GPa organ (the issue's "thrown 1.5e6 m"): it stays at the organ, every output
+// finite; whatever energy the coupling could not account for is counted as energy_injection and taken off.
+TEST(BulletOrgan, NearMasslessToolOnAStiffOrganIsNotThrownAway) {
+  World w;
+  const double r = 0.03;
+  btRigidBody* probe = w.sphere(r, 1e-15, {kCell / 2, kCell / 2, cup_height(r) + 2e-3});  // falls a few substeps
+  BulletOrgan organ(&w.world, box_model(1e9));
+  organ.add_instrument(probe);
+  double highest = 0;
+  for (int f = 0; f < 120; ++f) {
+    w.world.stepSimulation(btScalar(1.0 / 60.0), 4, btScalar(1.0 / 240.0));
+    highest = std::max(highest, organ.organ_side_position(0).z());
+    ASSERT_TRUE(organ.force(0).allFinite()) << f;
+  }
+  std::printf("near-massless: highest z %.6g m, energy_injection %ld, not converged %ld, out of range %ld\n", highest,
+              organ.stats().warnings.energy_injection, organ.stats().newton_not_converged,
+              organ.stats().warnings.tool_out_of_range);
+  EXPECT_LT(highest, cup_height(r) + 1e-2);  // it bounces (a few mm), it is not thrown (1.5e6 m before)
+  EXPECT_EQ(organ.stats().warnings.tool_out_of_range, 0);
+  EXPECT_EQ(organ.stats().warnings.tunnelling, 0);
+  EXPECT_GT(organ.stats().warnings.energy_injection, 0);  // the coupling cannot resolve it: said so, and limited
 }
 
 }  // namespace
