@@ -265,15 +265,15 @@ void finalize_corners(const KernelPair& kc, const double* hm, const double* gm, 
   }
 }
 
-// out[i] = {a[i], b[i], c[i], d[i]}.
-typedef long long Index4 __attribute__((vector_size(32)));
+// out[i] = {a[i], b[i], c[i], d[i]}. __builtin_shufflevector (constant indices: 0-3 pick from the first vector, 4-7
+// from the second) exists in gcc >= 12 and clang; the values are only moved, never computed.
 inline __attribute__((always_inline)) void transpose4(Lane4 a, Lane4 b, Lane4 c, Lane4 d, Lane4 out[4]) {
-  const Lane4 t0 = __builtin_shuffle(a, b, Index4{0, 4, 2, 6}), t1 = __builtin_shuffle(a, b, Index4{1, 5, 3, 7});
-  const Lane4 t2 = __builtin_shuffle(c, d, Index4{0, 4, 2, 6}), t3 = __builtin_shuffle(c, d, Index4{1, 5, 3, 7});
-  out[0] = __builtin_shuffle(t0, t2, Index4{0, 1, 4, 5});
-  out[1] = __builtin_shuffle(t1, t3, Index4{0, 1, 4, 5});
-  out[2] = __builtin_shuffle(t0, t2, Index4{2, 3, 6, 7});
-  out[3] = __builtin_shuffle(t1, t3, Index4{2, 3, 6, 7});
+  const Lane4 t0 = __builtin_shufflevector(a, b, 0, 4, 2, 6), t1 = __builtin_shufflevector(a, b, 1, 5, 3, 7);
+  const Lane4 t2 = __builtin_shufflevector(c, d, 0, 4, 2, 6), t3 = __builtin_shufflevector(c, d, 1, 5, 3, 7);
+  out[0] = __builtin_shufflevector(t0, t2, 0, 1, 4, 5);
+  out[1] = __builtin_shufflevector(t1, t3, 0, 1, 4, 5);
+  out[2] = __builtin_shufflevector(t0, t2, 2, 3, 6, 7);
+  out[3] = __builtin_shufflevector(t1, t3, 2, 3, 6, 7);
 }
 
 // Four elements at once, one per lane: no shuffles while integrating, one 4 x 4 transpose per group of four moments

@@ -88,7 +88,7 @@ class Params {
  public:
   Params(const Kind& kind, const MeshRecipe& r) : kind_(kind), r_(r) {
     for (const auto& [name, values] : r.params) {
-      if (std::find_if(kind.params.begin(), kind.params.end(), [&](const char* p) { return name == p; }) ==
+      if (std::find_if(kind.params.begin(), kind.params.end(), [&name = name](const char* p) { return name == p; }) ==
           kind.params.end()) {
         std::string expected;
         for (const char* p : kind.params) expected += (expected.empty() ? "" : ", ") + std::string(p);

@@ -5,9 +5,6 @@
 # -DORGANBEM_FUZZ=ON with clang (CC=clang-14 CXX=clang++-14): also organbem_fuzz_TARGET, linked with libFuzzer;
 #   the library is built with -fsanitize=fuzzer-no-link,address,undefined (top-level CMakeLists.txt).
 #   `cmake --build build-fuzz --target organbem_fuzz_all`, then .ci/fuzz.sh build-fuzz SECONDS runs each one.
-if(CMAKE_CXX_COMPILER_ID STREQUAL "Clang" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 16)
-  include(clang14_workarounds.cmake)
-endif()
 
 set(ORGANBEM_FUZZ_TARGETS scene mesh_obj mesh_stl mesh_ply mesh_off mesh_gltf mesh_glb cache cache_payload)
 add_library(organbem_fuzz_replay_main OBJECT replay_main.cpp)
