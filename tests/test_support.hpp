@@ -48,6 +48,62 @@ simulation: {dt: 0.002, substeps: 1, duration: 0.3, gravity: [0, 0, -9.81]}
 output: {every: 10, vtk: true, snapshots: [0.05]}
 )";
 
+/// Two closed boxes crossing like a plus sign, merged in one OBJ (16 vertices, 24 triangles, 2 outward shells, no
+/// vertex inside the other box): 6 x 2 x 2 cm along x with z in [0, 2] cm, 2 x 6 x 1 cm along y with z in [0.5, 1.5] cm.
+/// check_mesh finds 20 crossing triangle pairs, the first 4/12.
+inline const char* const kCrossedBoxesObj =
+    "v -0.03 -0.01 0\n"
+    "v 0.03 -0.01 0\n"
+    "v -0.03 0.01 0\n"
+    "v 0.03 0.01 0\n"
+    "v -0.03 -0.01 0.02\n"
+    "v 0.03 -0.01 0.02\n"
+    "v -0.03 0.01 0.02\n"
+    "v 0.03 0.01 0.02\n"
+    "v -0.01 -0.03 0.005\n"
+    "v 0.01 -0.03 0.005\n"
+    "v -0.01 0.03 0.005\n"
+    "v 0.01 0.03 0.005\n"
+    "v -0.01 -0.03 0.015\n"
+    "v 0.01 -0.03 0.015\n"
+    "v -0.01 0.03 0.015\n"
+    "v 0.01 0.03 0.015\n"
+    "f 1 3 4\n"
+    "f 1 4 2\n"
+    "f 5 6 8\n"
+    "f 5 8 7\n"
+    "f 1 2 6\n"
+    "f 1 6 5\n"
+    "f 3 7 8\n"
+    "f 3 8 4\n"
+    "f 1 5 7\n"
+    "f 1 7 3\n"
+    "f 2 4 8\n"
+    "f 2 8 6\n"
+    "f 9 11 12\n"
+    "f 9 12 10\n"
+    "f 13 14 16\n"
+    "f 13 16 15\n"
+    "f 9 10 14\n"
+    "f 9 14 13\n"
+    "f 11 15 16\n"
+    "f 11 16 12\n"
+    "f 9 13 15\n"
+    "f 9 15 11\n"
+    "f 10 12 16\n"
+    "f 10 16 14\n";
+
+/// Static scene on kCrossedBoxesObj as "crossed.obj": both bottoms fixed (z <= 6 mm), a push on the top (z = 2 cm).
+inline const char* const kCrossedBoxesScene = R"(organ:
+  mesh: crossed.obj
+  material: {shear_modulus: 1.0e4, poisson_ratio: 0.45}
+  fixed: [{box: {min: [-1, -1, -1], max: [1, 1, 0.006]}}]
+loads:
+  - name: push
+    traction: [0, 0, -100]
+    region: {box: {min: [-1, -1, 0.019], max: [1, 1, 0.021]}}
+)";
+
 /// `text` with the first occurrence of `from` replaced by `to`; a missing `from` fails the test (text unchanged).
 inline std::string replaced(std::string text, const std::string& from, const std::string& to) {
   const std::size_t at = text.find(from);

@@ -14,7 +14,13 @@ namespace organbem {
 /// vertex's exact position, are left out and reported in `warnings`); first-occurrence order for STL and glTF.
 /// `scale` multiplies the coordinates (0.001 for a mm file). Throws Error starting with "<path>: " if the file cannot
 /// be read or the mesh is not a valid closed surface after repair_orientation; `warnings` (optional) receives what
-/// was repaired and check_mesh's warnings (e.g. self-intersecting triangle pairs).
+/// was repaired and check_mesh's warnings.
+///
+/// A surface that crosses itself (check_mesh's self_intersecting_pairs > 0) is an Error unless
+/// `allow_self_intersection` (a scene's `organ.allow_self_intersection: true`): "<path>: the surface intersects
+/// itself: 5 pairs of triangles cross, e.g. triangle 811 (vertices 400 (x, y, z), ...) crosses triangle 1951 (...);
+/// repair the mesh (organbem check-mesh lists the pairs) or set organ.allow_self_intersection: true to solve it
+/// anyway". Allowed, the pairs are a warning ("5 pairs of triangles intersect each other (811/1951, ...)").
 ///
 /// Hostile files give an Error quickly, with memory bounded by a small multiple of the file size:
 /// - only regular files are read ("<path>: file not found", "<path>: is a directory, not a mesh file",
@@ -31,7 +37,7 @@ namespace organbem {
 /// TriangulateProcess did), triangles with two corners at one position are dropped; PLY/OFF faces with fewer than
 /// 3 corners are left out and reported in `warnings`.
 SurfaceMesh load_mesh(const std::filesystem::path& file, double scale = 1.0,
-                      std::vector<std::string>* warnings = nullptr);
+                      std::vector<std::string>* warnings = nullptr, bool allow_self_intersection = false);
 
 /// Reads and welds a mesh without validating it (for check-mesh); throws Error if the file cannot be read (the same
 /// file checks and messages as load_mesh).

@@ -80,13 +80,16 @@ const char* const kRunHelp =
     "to the executable (../scenes, ../../scenes, ../share/organbem/scenes).\n";
 
 const char* const kCheckMeshHelp =
-    "usage: organbem check-mesh FILE [--scale S]\n"
+    "usage: organbem check-mesh FILE [--scale S] [--allow-self-intersection]\n"
     "\n"
     "Reads a mesh (OBJ, STL, PLY, OFF, glTF; vertices welded) without repairing it, prints the verdict\n"
     "(OK / INVALID), every error and warning, and statistics. Exit code 0 if the mesh is usable, else 1.\n"
+    "Triangles that cross each other are an error, as for `solve` and `run`, unless allowed (the scene's\n"
+    "`organ.allow_self_intersection: true`, here --allow-self-intersection): then a warning.\n"
     "\n"
     "options:\n"
-    "  --scale S   multiply coordinates by S (e.g. 0.001 for a file in millimetres)\n";
+    "  --scale S                  multiply coordinates by S (e.g. 0.001 for a file in millimetres)\n"
+    "  --allow-self-intersection  accept crossing triangles (as organ.allow_self_intersection: true)\n";
 
 std::string fmt(const char* format, double value) {
   char buffer[64];
@@ -337,13 +340,16 @@ int cmd_run(const std::vector<std::string>& args, const char* argv0) {
 int cmd_check_mesh(const std::vector<std::string>& args) {
   std::string file;
   double scale = 1.0;
+  bool allow_self_intersection = false;
   for (std::size_t i = 0; i < args.size(); ++i) {
     const std::string& arg = args[i];
     if (is_help(arg)) {
       std::cout << kCheckMeshHelp;
       return kOk;
     }
-    if (option_is(arg, "--scale")) {
+    if (arg == "--allow-self-intersection") {
+      allow_self_intersection = true;
+    } else if (option_is(arg, "--scale")) {
       scale = parse_number("check-mesh", "--scale", option_value("check-mesh", args, i, "--scale"));
       if (!(scale > 0.0)) throw UsageError{"check-mesh", "--scale must be > 0"};
     } else if (!arg.empty() && arg[0] == '-') {
@@ -357,11 +363,24 @@ int cmd_check_mesh(const std::vector<std::string>& args) {
   if (file.empty()) throw UsageError{"check-mesh", "missing FILE"};
   const organbem::SurfaceMesh mesh = organbem::read_mesh_raw(file, scale);
   const organbem::MeshCheck c = organbem::check_mesh(mesh);
+  // check_mesh tolerates crossing triangles; solve and run refuse them unless the scene allows them.
+  const bool refused = c.self_intersecting_pairs > 0 && !allow_self_intersection;
+  const bool usable = c.ok() && !refused;
   const auto yes = [](bool b) { return b ? "yes" : "no"; };
   std::cout << "mesh: " << file << "\n";
-  std::cout << "verdict: " << (c.ok() ? "OK" : "INVALID") << "\n";
+  std::cout << "verdict: " << (usable ? "OK" : "INVALID") << "\n";
   for (const std::string& e : c.errors) std::cout << "error: " << e << "\n";
-  for (const std::string& w : c.warnings) std::cout << "warning: " << w << "\n";
+  for (const std::string& w : c.warnings) {
+    // check_mesh's self-intersection warning ("5 pairs of triangles intersect each other (811/1951, ...)").
+    const bool crossing = w.find(" of triangles intersect each other (") != std::string::npos;
+    if (refused && crossing) {
+      std::cout << "error: " << w << ", e.g. " << organbem::self_intersection_example(mesh, c)
+                << "; solve and run refuse a self-intersecting mesh unless the scene sets "
+                   "organ.allow_self_intersection: true (here: --allow-self-intersection)\n";
+    } else {
+      std::cout << "warning: " << w << (crossing ? " (allowed by --allow-self-intersection)" : "") << "\n";
+    }
+  }
   std::cout << "vertices: " << c.vertices << "\n"
             << "triangles: " << c.triangles << "\n"
             << "shells: " << c.shells << "\n"
@@ -374,7 +393,7 @@ int cmd_check_mesh(const std::vector<std::string>& args) {
             << "worst aspect ratio: " << fmt("%.4g", c.worst_aspect_ratio) << "\n"
             << "smallest angle: " << fmt("%.4g", c.smallest_angle_deg) << " deg\n"
             << "self-intersecting pairs: " << c.self_intersecting_pairs << "\n";
-  return c.ok() ? kOk : kFailed;
+  return usable ? kOk : kFailed;
 }
 
 // --- mesh ------------------------------------------------------------------------------------------------------

@@ -456,6 +456,7 @@ MeshCheck check_mesh(const SurfaceMesh& mesh) {
 
   const std::vector<std::pair<int, int>> pairs = find_self_intersections(mesh, t.valid);
   r.self_intersecting_pairs = static_cast<int>(pairs.size());
+  r.self_intersections = pairs;
   if (!pairs.empty()) {
     std::string list;
     for (size_t k = 0; k < pairs.size() && k < 10; ++k)
@@ -465,6 +466,21 @@ MeshCheck check_mesh(const SurfaceMesh& mesh) {
                          " of triangles intersect each other (" + list + ")");
   }
   return r;
+}
+
+std::string self_intersection_example(const SurfaceMesh& mesh, const MeshCheck& check) {
+  if (check.self_intersections.empty()) return "";
+  const auto triangle = [&mesh](int f) {
+    std::string text = "triangle " + std::to_string(f) + " (vertices ";
+    for (int c = 0; c < 3; ++c) {
+      const int i = mesh.triangles(f, c);
+      text += (c ? ", " : "") + std::to_string(i) + " (" + fmt(mesh.vertices(i, 0)) + ", " + fmt(mesh.vertices(i, 1)) +
+              ", " + fmt(mesh.vertices(i, 2)) + ")";
+    }
+    return text + ")";
+  };
+  const auto& [f, g] = check.self_intersections.front();
+  return triangle(f) + " crosses " + triangle(g);
 }
 
 SurfaceMesh repair_orientation(const SurfaceMesh& mesh, std::vector<std::string>* repairs) {

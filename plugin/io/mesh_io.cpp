@@ -251,7 +251,8 @@ SurfaceMesh read_impl(const std::filesystem::path& file, double scale, ReadInfo*
 
 SurfaceMesh read_mesh_raw(const std::filesystem::path& file, double scale) { return read_impl(file, scale, nullptr); }
 
-SurfaceMesh load_mesh(const std::filesystem::path& file, double scale, std::vector<std::string>* warnings) {
+SurfaceMesh load_mesh(const std::filesystem::path& file, double scale, std::vector<std::string>* warnings,
+                      bool allow_self_intersection) {
   ReadInfo info;
   const SurfaceMesh raw = read_impl(file, scale, &info);
   std::vector<std::string> notes;
@@ -267,6 +268,14 @@ SurfaceMesh load_mesh(const std::filesystem::path& file, double scale, std::vect
     std::string msg = file.string() + ": not a valid closed surface: ";
     for (size_t i = 0; i < check.errors.size(); ++i) msg += (i ? "; " : "") + check.errors[i];
     throw Error(msg);
+  }
+  if (check.self_intersecting_pairs > 0 && !allow_self_intersection) {
+    const int n = check.self_intersecting_pairs;
+    throw Error(file.string() + ": the surface intersects itself: " + std::to_string(n) +
+                (n == 1 ? " pair of triangles crosses" : " pairs of triangles cross") + ", e.g. " +
+                self_intersection_example(mesh, check) +
+                "; repair the mesh (organbem check-mesh lists the pairs) or set organ.allow_self_intersection: true "
+                "to solve it anyway");
   }
   notes.insert(notes.end(), check.warnings.begin(), check.warnings.end());
   if (warnings) warnings->insert(warnings->end(), notes.begin(), notes.end());

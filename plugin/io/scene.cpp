@@ -353,9 +353,11 @@ class Parser {
   // --- organ ----------------------------------------------------------------------------------------------------
   void parse_organ(const Entry& organ) {
     const YAML::Node& node = organ.value;
-    const Fields f = fields(node, "organ", {"mesh", "mesh_scale", "material", "fixed", "displaced", "loadable"});
+    const Fields f = fields(node, "organ", {"mesh", "mesh_scale", "material", "fixed", "displaced", "loadable",
+                                            "allow_self_intersection"});
     const Entry& mesh = require(f, "mesh", node, "organ");
-    parse_mesh(mesh.value, f.count("mesh_scale") ? &f.at("mesh_scale").value : nullptr);
+    parse_mesh(mesh.value, f.count("mesh_scale") ? &f.at("mesh_scale").value : nullptr,
+               f.count("allow_self_intersection") ? &f.at("allow_self_intersection").value : nullptr);
     parse_material(require(f, "material", node, "organ").value);
 
     OrganModelSpec& spec = scene_.spec;
@@ -396,17 +398,20 @@ class Parser {
     }
   }
 
-  void parse_mesh(const YAML::Node& node, const YAML::Node* scale_node) {
+  /// `organ.mesh` with its options `mesh_scale` and `allow_self_intersection` (null when absent).
+  void parse_mesh(const YAML::Node& node, const YAML::Node* scale_node, const YAML::Node* allow_node) {
     double scale = 1.0;
     if (scale_node != nullptr) {
       scale = number(*scale_node, "organ.mesh_scale");
       if (!(scale > 0.0)) fail(scale_node->Mark(), "organ.mesh_scale", "must be > 0, got " + describe(*scale_node));
     }
+    const bool allow_self_intersection =
+        allow_node != nullptr && boolean(*allow_node, "organ.allow_self_intersection");
     if (node.IsScalar() && !node.IsNull()) {
       const fs::path file = resolve(node.Scalar());
       scene_.mesh_source = file.string();
       try {
-        scene_.spec.mesh = load_mesh(file, scale, &scene_.warnings);
+        scene_.spec.mesh = load_mesh(file, scale, &scene_.warnings, allow_self_intersection);
       } catch (const Error& e) {
         fail(node.Mark(), "organ.mesh", e.what());
       }
@@ -425,6 +430,10 @@ class Parser {
       if (scale_node != nullptr) {
         fail(scale_node->Mark(), "organ.mesh_scale",
              "only applies to a mesh file (generator lengths are in metres)");
+      }
+      if (allow_node != nullptr) {
+        fail(allow_node->Mark(), "organ.allow_self_intersection",
+             "only applies to a mesh file (generated meshes do not intersect themselves)");
       }
       MeshRecipe recipe;
       bool has_kind = false;

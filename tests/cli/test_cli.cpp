@@ -108,6 +108,44 @@ TEST_F(Cli, CheckMeshRejectsAnOpenMesh) {
   EXPECT_TRUE(contains(out_, "error: ")) << out_;
 }
 
+// Issue 11, class 8: crossing triangles are an error for check-mesh, solve and run unless allowed.
+TEST_F(Cli, SelfIntersectingMeshIsAnErrorUnlessAllowed) {
+  write("crossed.obj", organbem::testing_support::kCrossedBoxesObj);
+  const std::string example =
+      "triangle 4 (vertices 0 (-0.03, -0.01, 0), 1 (0.03, -0.01, 0), 5 (0.03, -0.01, 0.02)) crosses triangle 12 "
+      "(vertices 8 (-0.01, -0.03, 0.005), 10 (-0.01, 0.03, 0.005), 11 (0.01, 0.03, 0.005))";
+  const std::string pairs =
+      "20 pairs of triangles intersect each other (4/12, 4/13, 4/21, 4/22, 4/23, 5/14, 5/15, 5/20, 5/21, 5/23, ...)";
+  EXPECT_EQ(run("check-mesh crossed.obj"), 1) << out_ << err_;
+  EXPECT_TRUE(contains(out_, "verdict: INVALID\n")) << out_;
+  EXPECT_TRUE(contains(out_, "\nerror: " + pairs + ", e.g. " + example +
+                                 "; solve and run refuse a self-intersecting mesh unless the scene sets "
+                                 "organ.allow_self_intersection: true (here: --allow-self-intersection)\n"))
+      << out_;
+  EXPECT_TRUE(contains(out_, "self-intersecting pairs: 20\n")) << out_;
+  EXPECT_EQ(run("check-mesh crossed.obj --allow-self-intersection"), 0) << out_ << err_;
+  EXPECT_TRUE(contains(out_, "verdict: OK\n")) << out_;
+  EXPECT_TRUE(contains(out_, "\nwarning: " + pairs + " (allowed by --allow-self-intersection)\n")) << out_;
+  EXPECT_FALSE(contains(out_, "error: ")) << out_;
+
+  const std::string refused = "scene.yaml:2:9: organ.mesh: crossed.obj: the surface intersects itself: 20 pairs of "
+                              "triangles cross, e.g. " + example +
+                              "; repair the mesh (organbem check-mesh lists the pairs) or set "
+                              "organ.allow_self_intersection: true to solve it anyway\n";
+  write("scene.yaml", organbem::testing_support::kCrossedBoxesScene);
+  EXPECT_EQ(run("solve scene.yaml --out results"), 1) << out_ << err_;
+  EXPECT_EQ(err_, refused);
+  EXPECT_FALSE(fs::exists(dir_ / "results"));
+  EXPECT_EQ(run("run scene.yaml --out results"), 1) << out_ << err_;
+  EXPECT_EQ(err_, refused);
+
+  write("scene.yaml", replaced(organbem::testing_support::kCrossedBoxesScene, "  material:",
+                               "  allow_self_intersection: true\n  material:"));
+  ASSERT_EQ(run("solve scene.yaml --out results"), 0) << out_ << err_;
+  EXPECT_EQ(err_, "warning: " + pairs + "\n");
+  EXPECT_TRUE(contains(read_text(dir_ / "results" / "summary.json"), pairs)) << read_text(dir_ / "results" / "summary.json");
+}
+
 TEST_F(Cli, SolveWritesResults) {
   write("scene.yaml", kTinyScene);
   ASSERT_EQ(run("solve scene.yaml --out results"), 0) << out_ << err_;

@@ -192,9 +192,34 @@ TEST(MeshCheck, InterpenetratingSpheresAreReportedAsWarning) {
   const SurfaceMesh b = generate_mesh({"icosphere", {{"frequency", {4}}, {"center", {1.2, 0.1, 0.05}}}});
   const MeshCheck c = check_mesh(merged(a, b));
   EXPECT_GT(c.self_intersecting_pairs, 10);
-  EXPECT_TRUE(c.ok());  // tolerated, but warned about
+  EXPECT_TRUE(c.ok());  // tolerated, but warned about (load_mesh refuses it unless allowed)
   ASSERT_EQ(c.warnings.size(), 1u);
   EXPECT_NE(c.warnings[0].find("pairs of triangles intersect each other"), std::string::npos);
+  ASSERT_EQ(static_cast<int>(c.self_intersections.size()), c.self_intersecting_pairs);
+  EXPECT_TRUE(std::is_sorted(c.self_intersections.begin(), c.self_intersections.end()));
+  const auto [f, g] = c.self_intersections.front();
+  EXPECT_LT(f, g);
+  const std::string example = self_intersection_example(merged(a, b), c);
+  EXPECT_EQ(example.rfind("triangle " + std::to_string(f) + " (vertices ", 0), 0u) << example;
+  EXPECT_NE(example.find(") crosses triangle " + std::to_string(g) + " (vertices "), std::string::npos) << example;
+}
+
+TEST(MeshCheck, SelfIntersectionExampleNamesTrianglesAndVertices) {
+  // A tetrahedron and a small triangle-pierced copy: one pair crosses (tri 0 of the second shell vs tri 3).
+  SurfaceMesh m;
+  m.vertices.resize(8, 3);
+  m.vertices << 0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1,  //
+      0.2, 0.2, -0.5, 0.3, 0.2, -0.5, 0.2, 0.3, -0.5, 0.2, 0.2, 0.5;
+  m.triangles.resize(8, 3);
+  m.triangles << 0, 2, 1, 0, 1, 3, 0, 3, 2, 1, 2, 3, 4, 6, 5, 4, 5, 7, 4, 7, 6, 5, 6, 7;
+  const MeshCheck c = check_mesh(m);
+  ASSERT_GT(c.self_intersecting_pairs, 0);
+  EXPECT_EQ(self_intersection_example(m, c).rfind("triangle 0 (vertices 0 (0, 0, 0), 2 (0, 1, 0), 1 (1, 0, 0)) crosses "
+                                                  "triangle ",
+                                                  0),
+            0u)
+      << self_intersection_example(m, c);
+  EXPECT_EQ(self_intersection_example(m, MeshCheck{}), "");
 }
 
 TEST(MeshCheck, EmptyMesh) {

@@ -21,6 +21,7 @@
 #include "organbem/mesh_check.hpp"
 #include "organbem/mesh_generate.hpp"
 #include "organbem/mesh_io.hpp"
+#include "../test_support.hpp"
 
 namespace organbem {
 namespace {
@@ -296,6 +297,38 @@ TEST_F(MeshIo, LoadRejectsOpenMeshWithPathInMessage) {
   }
 }
 
+TEST_F(MeshIo, SelfIntersectingMeshIsAnErrorUnlessAllowed) {
+  const fs::path p = write("crossed.obj", testing_support::kCrossedBoxesObj);
+  try {
+    load_mesh(p);
+    FAIL() << "no error";
+  } catch (const Error& e) {
+    EXPECT_EQ(std::string(e.what()),
+              p.string() +
+                  ": the surface intersects itself: 20 pairs of triangles cross, e.g. triangle 4 (vertices 0 (-0.03, "
+                  "-0.01, 0), 1 (0.03, -0.01, 0), 5 (0.03, -0.01, 0.02)) crosses triangle 12 (vertices 8 (-0.01, "
+                  "-0.03, 0.005), 10 (-0.01, 0.03, 0.005), 11 (0.01, 0.03, 0.005)); repair the mesh (organbem "
+                  "check-mesh lists the pairs) or set organ.allow_self_intersection: true to solve it anyway");
+  }
+  // The coordinates in the message are the scaled ones.
+  try {
+    load_mesh(p, 1000.0);
+    FAIL() << "no error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find(", e.g. triangle 4 (vertices 0 (-30, -10, 0), 1 (30, -10, 0), 5 (30, -10, "
+                                         "20)) crosses triangle 12"),
+              std::string::npos)
+        << e.what();
+  }
+  std::vector<std::string> warnings;
+  const SurfaceMesh m = load_mesh(p, 1.0, &warnings, /*allow_self_intersection=*/true);
+  EXPECT_EQ(m.vertices.rows(), 16);
+  EXPECT_EQ(m.triangles.rows(), 24);
+  ASSERT_EQ(warnings.size(), 1u);
+  EXPECT_EQ(warnings[0], "20 pairs of triangles intersect each other (4/12, 4/13, 4/21, 4/22, 4/23, 5/14, 5/15, 5/20, "
+                         "5/21, 5/23, ...)");
+}
+
 TEST_F(MeshIo, ErrorTexts) {
   const fs::path missing = dir_ / "missing.obj";
   try {
@@ -352,9 +385,20 @@ TEST_F(MeshIo, SharedLiverMeshes) {
   const fs::path smooth = fs::path(ORGANBEM_SHARED_DIR) / "meshes" / "liver-smooth.obj";
   const fs::path coarse = fs::path(ORGANBEM_SHARED_DIR) / "meshes" / "liver.obj";
   if (!fs::exists(smooth) || !fs::exists(coarse)) GTEST_SKIP() << "no shared meshes";
+  // Its five crossing pairs make it an error unless allowed (issue 11, class 8).
+  try {
+    load_mesh(smooth, 0.01);
+    ADD_FAILURE() << "no error";
+  } catch (const Error& e) {
+    EXPECT_EQ(std::string(e.what()).rfind(smooth.string() + ": the surface intersects itself: 5 pairs of triangles "
+                                          "cross, e.g. triangle 811 (vertices ",
+                                          0),
+              0u)
+        << e.what();
+  }
   std::vector<std::string> warnings;
   const auto t0 = std::chrono::steady_clock::now();
-  const SurfaceMesh m = load_mesh(smooth, 0.01, &warnings);
+  const SurfaceMesh m = load_mesh(smooth, 0.01, &warnings, /*allow_self_intersection=*/true);
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   EXPECT_LT(seconds, 2.0);
   ASSERT_EQ(m.vertices.rows(), 2194);

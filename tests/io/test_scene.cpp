@@ -203,7 +203,7 @@ loads:
 TEST_F(SceneTest, UnknownKey) {
   EXPECT_EQ(error_of(replaced(kScene, "  material:", "  materials:")),
             "DIR/scene.yaml:3:3: organ.materials: unknown key (expected one of: mesh, mesh_scale, material, fixed, "
-            "displaced, loadable)");
+            "displaced, loadable, allow_self_intersection)");
   EXPECT_EQ(error_of(replaced(kScene, "traction: [0, 0, -1000]", "tractions: [0, 0, -1000]")),
             "DIR/scene.yaml:7:5: loads[0].tractions: unknown key (expected one of: name, traction, pressure, region)");
   EXPECT_EQ(error_of(replaced(kScene, "{box: {min: [-1", "{cube: {min: [-1")),
@@ -334,6 +334,34 @@ TEST_F(SceneTest, MeshErrorsArePrefixedWithTheField) {
   EXPECT_NE(missing.find("missing.stl"), std::string::npos) << missing;
   EXPECT_EQ(error_of(replaced(kScene, "  material:", "  mesh_scale: 0.001\n  material:")),
             "DIR/scene.yaml:3:15: organ.mesh_scale: only applies to a mesh file (generator lengths are in metres)");
+}
+
+// Issue 11, class 8: a mesh file whose triangles cross each other is refused (naming the file, the count and one
+// pair with its vertices) unless organ.allow_self_intersection: true, which solves it with a warning.
+TEST_F(SceneTest, SelfIntersectingMeshIsAnErrorUnlessAllowed) {
+  write("crossed.obj", testing_support::kCrossedBoxesObj);
+  const std::string scene = testing_support::kCrossedBoxesScene;
+  EXPECT_EQ(error_of(scene),
+            "DIR/scene.yaml:2:9: organ.mesh: DIR/crossed.obj: the surface intersects itself: 20 pairs of triangles "
+            "cross, e.g. triangle 4 (vertices 0 (-0.03, -0.01, 0), 1 (0.03, -0.01, 0), 5 (0.03, -0.01, 0.02)) crosses "
+            "triangle 12 (vertices 8 (-0.01, -0.03, 0.005), 10 (-0.01, 0.03, 0.005), 11 (0.01, 0.03, 0.005)); repair "
+            "the mesh (organbem check-mesh lists the pairs) or set organ.allow_self_intersection: true to solve it "
+            "anyway");
+  EXPECT_EQ(error_of(replaced(scene, "  material:", "  allow_self_intersection: false\n  material:")),
+            error_of(scene));  // false is the default
+
+  const Scene allowed = parse(replaced(scene, "  material:", "  allow_self_intersection: true\n  material:"));
+  EXPECT_EQ(allowed.spec.mesh.vertices.rows(), 16);
+  EXPECT_EQ(allowed.spec.mesh.triangles.rows(), 24);
+  ASSERT_EQ(allowed.warnings.size(), 1u);
+  EXPECT_EQ(allowed.warnings[0], "20 pairs of triangles intersect each other (4/12, 4/13, 4/21, 4/22, 4/23, 5/14, "
+                                 "5/15, 5/20, 5/21, 5/23, ...)");
+
+  EXPECT_EQ(error_of(replaced(scene, "  material:", "  allow_self_intersection: sometimes\n  material:")),
+            "DIR/scene.yaml:3:28: organ.allow_self_intersection: expected true or false, got 'sometimes'");
+  EXPECT_EQ(error_of(replaced(kScene, "  material:", "  allow_self_intersection: true\n  material:")),
+            "DIR/scene.yaml:3:28: organ.allow_self_intersection: only applies to a mesh file (generated meshes do "
+            "not intersect themselves)");
 }
 
 TEST_F(SceneTest, YamlSyntaxErrorHasALocation) {
