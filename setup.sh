@@ -45,5 +45,10 @@ fi
 
 [ "$build" -eq 1 ] || exit 0
 
+# ccache (CMakeLists.txt uses it when present) hashes the compiler command line, whose paths are absolute: with
+# base_dir they count relative to this folder, and without hash_dir the working directory of a -g build is left out,
+# so a clone in another folder reuses the cache. Kept when the caller sets them.
+export CCACHE_BASEDIR="${CCACHE_BASEDIR:-$PWD}" CCACHE_NOHASHDIR="${CCACHE_NOHASHDIR:-1}"
+
 cmake -S . -B build -DCMAKE_BUILD_TYPE=Release
 cmake --build build -j"$(nproc)"
