@@ -11,6 +11,11 @@
 ///   point). The frictionless gap is w_v = normal . (u_v - target): w_v < 0 is penetration. The frictionless contact
 ///   conditions are p_v >= 0, w_v >= 0, p_v w_v = 0 (Signorini), so a vertex outside the tool at rest may be passed
 ///   as a candidate too: its normal . target < 0 is its gap.
+/// - Coulomb friction (kCoulomb): the tangential traction tau = t_v - p_v normal stays in the cone |tau| <= mu p_v;
+///   the vertex sticks to its anchor (tangential part of `target`) while |tau| < mu p_v and slides with
+///   tau = -mu p_v s / |s| otherwise, s being the slip: the tangential part of u_v - target (the vertex's motion
+///   relative to the tool point it stuck to). The state is history-dependent: the caller moves each anchor by
+///   ContactSolution::slip after a step (Kikuchi & Oden 1988, chapter 10; Alart & Curnier 1991).
 #include <vector>
 
 #include <Eigen/Core>
@@ -23,6 +28,7 @@ namespace organbem {
 enum class ContactKind {
   kFrictionless,  ///< Only the normal component is prescribed; tangential traction is zero; released if it would pull.
   kStick,         ///< The full 3-D displacement is prescribed (stick contact and grasped tissue).
+  kCoulomb,       ///< Normal as kFrictionless; tangential Coulomb friction with coefficient `mu` about the stick anchor.
 };
 
 /// How an instrument's contact constrains the organ (BulletOrgan, scene files).
@@ -44,6 +50,9 @@ struct ContactConstraint {
                                                       ///< frictionless: only normal . target is used.
   Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();  ///< Unit tool-surface normal at the contact, pointing into the
                                                       ///< organ (normalised by the solver; unused for kStick).
+  double mu = 0.0;  ///< kCoulomb: friction coefficient (-, finite, >= 0; else the constraint is dropped); kCoulomb's
+                    ///< `target` is the stick anchor: its normal part is the gap as for kFrictionless, its tangential
+                    ///< part the displacement the vertex has if it sticks. Unused for the other kinds.
 };
 
 /// Result of a contact solve.
@@ -55,6 +64,12 @@ struct ContactSolution {
   bool converged = true;                              ///< False if the iteration cap was hit (counted as a warning).
   int dropped = 0;            ///< Constraints dropped before the solve (invalid, fixed, not loadable, duplicate vertex).
   bool regularized = false;   ///< True if the small system was singular to working precision and was regularised.
+  std::vector<char> sliding;  ///< Per constraint: 1 for an active kCoulomb constraint on the friction cone that slides
+                              ///< (|tau| = mu p, slip != 0), 0 otherwise (sticking, other kinds, released, dropped).
+  Eigen::Matrix<double, Eigen::Dynamic, 3> slip;  ///< Per constraint: the slip s (m, world frame, normal to `normal`)
+                                                  ///< of a sliding kCoulomb vertex, the tangential part of u - target;
+                                                  ///< zero otherwise. Anchor update for the next step: target += slip
+                                                  ///< (the tangential anchor follows the vertex; history dependence).
 };
 
 /// Solves for the nodal tractions that meet the constraints: O(k^3 + n k) for k constraints, never a full re-solve.
@@ -67,6 +82,11 @@ struct ContactSolution {
 /// Frictionless constraints are unilateral: block principal pivoting (Judice & Pires 1994) with Murty's single-pivot
 /// rule as the finite fallback picks the active set; at most `max_iterations` small solves, then `converged` = false
 /// and the last (finite) iterate is returned. kStick constraints are always active.
+/// With at least one valid kCoulomb constraint the whole set is solved instead as the nonlinear complementarity
+/// problem of Coulomb friction on the same capacitance (compliance) blocks by a semi-smooth Newton method on the
+/// Alart-Curnier equations (3 unknowns per kCoulomb vertex) with a backtracking line search: converged when the
+/// residual is below 1e-10 relative to the largest traction; at most `max_iterations` Newton steps (each one small LU), then
+/// `converged` = false with the last finite iterate. kCoulomb with an invalid `mu` (negative or not finite) is dropped.
 ContactSolution solve_contact(const OrganModel& model, const std::vector<ContactConstraint>& constraints,
                               int max_iterations = 50);
 

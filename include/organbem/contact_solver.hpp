@@ -30,7 +30,7 @@ namespace organbem {
 struct ContactSolverStats {
   long solves = 0;                 ///< solve() calls.
   long reused = 0;                 ///< solve() calls answered by the previous one (identical constraints and base).
-  long active_set_iterations = 0;  ///< Active-set (block principal pivoting) iterations, all solves together.
+  long active_set_iterations = 0;  ///< Active-set iterations (Newton steps for kCoulomb sets), all solves together.
   long factorizations = 0;         ///< Small LU factorisations from scratch (new reference sets).
   long bordered_solves = 0;        ///< Active-set solves answered through the reference factor.
   long refinement_iterations = 0;  ///< Iterative-refinement sweeps, all solves together.
@@ -45,7 +45,9 @@ class ContactSolver {
   /// Solves the constraints on top of `base` (scaled unknowns, n entries) exactly as solve_contact(model,
   /// constraints, base, max_iterations) does (same candidates, dropped constraints, active set; tractions equal to
   /// round-off), reusing what the previous calls left. `x` of the result is filled only when `response` is true
-  /// (else it is empty). Never throws.
+  /// (else it is empty). A set with a valid kCoulomb constraint is handed to solve_contact as it is (no cache, warm
+  /// start or factor kept; stiffness() and haptic_snapshot() are then empty until the next solve without one).
+  /// Never throws.
   ContactSolution solve(const OrganModel& model, const std::vector<ContactConstraint>& constraints,
                         const Eigen::VectorXd& base, int max_iterations = 50, bool response = true);
 

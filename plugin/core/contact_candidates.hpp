@@ -15,8 +15,10 @@ struct Candidate {
   int constraint = -1;  ///< Index into the caller's constraints.
   int vertex = -1;      ///< Mesh vertex.
   int free_index = -1;  ///< Displacement block of the vertex.
-  bool stick = false;   ///< kStick (3 unknowns) or frictionless (1 unknown, t = p n).
-  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();  ///< Unit normal (frictionless only).
+  bool stick = false;   ///< kStick (3 unknowns) or frictionless / kCoulomb (1 unknown, t = p n, in these offsets).
+  bool coulomb = false; ///< kCoulomb (solved by solve_friction, 3 unknowns there).
+  double mu = 0.0;      ///< Friction coefficient (kCoulomb only, finite, >= 0).
+  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();  ///< Unit normal (frictionless and kCoulomb).
   Eigen::Vector3d target = Eigen::Vector3d::Zero();   ///< Prescribed displacement (m).
   int offset = 0;       ///< First reduced unknown.
 };
@@ -27,6 +29,29 @@ bool loadable_free_vertex(const OrganModel& model, int v);
 /// Valid constraints, one per vertex (kStick first, then the lowest index), sorted by vertex (= memory order of rows);
 /// offsets filled (3 per kStick, 1 per frictionless).
 std::vector<Candidate> select_candidates(const OrganModel& model, const std::vector<ContactConstraint>& constraints);
+
+/// h (3k by 3, resized): physical compliance (m/Pa) of every candidate i (rows 3i..3i+2) per unit hat traction at
+/// candidate j, the sum of j's load nodes' basis columns times L / G.
+void gather_compliance(const OrganModel& model, const std::vector<Candidate>& cand, int j,
+                       Eigen::Matrix<double, Eigen::Dynamic, 3>& h);
+
+/// Solves S z = r by LU (S consumed), with a relative 1e-10 Tikhonov shift (regularized = true) when S is singular
+/// to working precision; false if no finite solution came out (z is then zero).
+bool solve_small(Eigen::MatrixXd& s, const Eigen::VectorXd& r, Eigen::VectorXd& z, bool& regularized);
+
+/// The Coulomb-friction solve of the candidates `cand` (select_candidates of `constraints`, at least one kCoulomb) on
+/// top of `base` (n entries): fills sol.active, traction, sliding, slip, iterations, converged, regularized and x
+/// (base plus the response to the tractions); sol's per-constraint arrays sized by the caller. Never throws.
+void solve_friction(const OrganModel& model, const std::vector<ContactConstraint>& constraints,
+                    const std::vector<Candidate>& cand, const Eigen::VectorXd& base, int max_iterations,
+                    ContactSolution& sol);
+
+/// True if some candidate is kCoulomb.
+inline bool any_coulomb(const std::vector<Candidate>& cand) {
+  for (const Candidate& c : cand)
+    if (c.coulomb) return true;
+  return false;
+}
 
 /// r (m entries, sized by the caller): what the contact tractions must add at each candidate, target - L base
 /// (kStick: 3 components; frictionless: along the normal). Returns the largest component (0 if not finite).

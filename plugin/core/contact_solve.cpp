@@ -42,6 +42,11 @@ std::vector<Candidate> select_candidates(const OrganModel& model, const std::vec
     cand.vertex = c.vertex;
     cand.free_index = model.layout.free_index[c.vertex];
     cand.stick = c.kind == ContactKind::kStick;
+    cand.coulomb = c.kind == ContactKind::kCoulomb;
+    if (cand.coulomb) {
+      if (!(c.mu >= 0.0) || !std::isfinite(c.mu)) continue;
+      cand.mu = c.mu;
+    }
     cand.target = c.target;
     if (!cand.stick) {
       const double len = c.normal.norm();
@@ -66,13 +71,6 @@ std::vector<Candidate> select_candidates(const OrganModel& model, const std::vec
   }
   return out;
 }
-
-}  // namespace detail
-
-using detail::Candidate;
-using detail::select_candidates;
-
-namespace {
 
 // Solves S z = r with LAPACK's LU (OpenBLAS, the model's own dense LU; faster than Eigen's for m > ~100), regularising
 // a matrix that is singular to working precision.
@@ -111,7 +109,34 @@ bool solve_small(Eigen::MatrixXd& s, const Eigen::VectorXd& r, Eigen::VectorXd& 
   return z.allFinite();
 }
 
-}  // namespace
+
+void gather_compliance(const OrganModel& model, const std::vector<Candidate>& cand, int j,
+                       Eigen::Matrix<double, Eigen::Dynamic, 3>& h) {
+  const DeformationBasis& basis = model.basis;
+  const int k = static_cast<int>(cand.size());
+  h.setZero(3 * k, 3);
+  const int v = cand[j].vertex;
+  for (int q = basis.vertex_node_offset[v]; q < basis.vertex_node_offset[v + 1]; ++q) {
+    const int node = basis.vertex_nodes[q];
+    for (int d = 0; d < 3; ++d) {
+      const double* col = basis.columns.col(basis.node_column[node] + d).data();
+      double* hd = h.col(d).data();
+      for (int i = 0; i < k; ++i) {
+        const double* src = col + 3 * cand[i].free_index;
+        hd[3 * i] += src[0];
+        hd[3 * i + 1] += src[1];
+        hd[3 * i + 2] += src[2];
+      }
+    }
+  }
+  h *= model.length_scale / model.traction_scale;
+}
+
+}  // namespace detail
+
+using detail::Candidate;
+using detail::solve_small;
+using detail::select_candidates;
 
 ContactSolution solve_contact(const OrganModel& model, const std::vector<ContactConstraint>& constraints,
                               int max_iterations) {
@@ -125,6 +150,8 @@ ContactSolution solve_contact(const OrganModel& model, const std::vector<Contact
   ContactSolution sol;
   sol.active.assign(nc, 0);
   sol.traction.setZero(nc, 3);
+  sol.sliding.assign(nc, 0);
+  sol.slip.setZero(nc, 3);
   if (base.size() != n) {
     sol.x = model.basis.prescribed_response;
     sol.dropped = nc;
@@ -136,6 +163,10 @@ ContactSolution solve_contact(const OrganModel& model, const std::vector<Contact
   const int k = static_cast<int>(cand.size());
   sol.dropped = nc - k;
   if (k == 0) return sol;
+  if (detail::any_coulomb(cand)) {
+    detail::solve_friction(model, constraints, cand, base, max_iterations, sol);
+    return sol;
+  }
 
   const DeformationBasis& basis = model.basis;
   const double L = model.length_scale, G = model.traction_scale;
@@ -155,24 +186,8 @@ ContactSolution solve_contact(const OrganModel& model, const std::vector<Contact
   Eigen::VectorXd r(m);
   std::vector<char> have(k, 0);
   Eigen::Matrix<double, Eigen::Dynamic, 3> h(3 * k, 3);
-  const double lg = L / G;
   auto gather = [&](int j) {
-    h.setZero();
-    const int v = cand[j].vertex;
-    for (int q = basis.vertex_node_offset[v]; q < basis.vertex_node_offset[v + 1]; ++q) {
-      const int node = basis.vertex_nodes[q];
-      for (int d = 0; d < 3; ++d) {
-        const double* col = basis.columns.col(basis.node_column[node] + d).data();
-        double* hd = h.col(d).data();
-        for (int i = 0; i < k; ++i) {
-          const double* src = col + 3 * cand[i].free_index;
-          hd[3 * i] += src[0];
-          hd[3 * i + 1] += src[1];
-          hd[3 * i + 2] += src[2];
-        }
-      }
-    }
-    h *= lg;
+    detail::gather_compliance(model, cand, j, h);
     const int o = cand[j].offset;
     for (int i = 0; i < k; ++i) {
       const int oi = cand[i].offset;

@@ -36,7 +36,8 @@ bool same_constraints(const std::vector<ContactConstraint>& a, const std::vector
   for (size_t i = 0; i < a.size(); ++i) {
     const ContactConstraint& x = a[i];
     const ContactConstraint& y = b[i];
-    if (x.vertex != y.vertex || x.tool != y.tool || x.kind != y.kind || x.target != y.target || x.normal != y.normal)
+    if (x.vertex != y.vertex || x.tool != y.tool || x.kind != y.kind || x.target != y.target || x.normal != y.normal ||
+        (x.kind == ContactKind::kCoulomb && x.mu != y.mu))
       return false;
   }
   return true;
@@ -604,6 +605,8 @@ ContactSolution ContactSolver::solve(const OrganModel& model, const std::vector<
   ContactSolution sol;
   sol.active.assign(nc, 0);
   sol.traction.setZero(nc, 3);
+  sol.sliding.assign(nc, 0);
+  sol.slip.setZero(nc, 3);
   auto finish = [&](ContactSolution&& out) {
     last_constraints_ = constraints;
     last_base_ = base;
@@ -628,6 +631,16 @@ ContactSolution ContactSolver::solve(const OrganModel& model, const std::vector<
     for (int v : warm_vertices_) was_active_[v] = -1;
     warm_vertices_.clear();
     return finish(std::move(sol));
+  }
+  if (detail::any_coulomb(cand)) {
+    // Coulomb friction: the reference solve (Newton on the Alart-Curnier equations) for now; no warm start, no
+    // factor kept (stiffness and haptic snapshots are empty after it).
+    last_set_.clear();
+    for (int v : warm_vertices_) was_active_[v] = -1;
+    warm_vertices_.clear();
+    ContactSolution ref = solve_contact(model, constraints, base, max_iterations);
+    stats_.active_set_iterations += ref.iterations;
+    return finish(std::move(ref));
   }
   // Compliance cache: drop the vertices that stopped being candidates once they dominate it.
   if (slots_ > 2 * k + 64) {

@@ -17,6 +17,7 @@
 #include "organbem/contact_solve.hpp"
 #include "organbem/mesh_generate.hpp"
 #include "organbem/mesh_io.hpp"
+#include "graded_block.hpp"
 
 #include <filesystem>
 
@@ -34,45 +35,7 @@ double env_or(const char* name, double fallback) {
   return v ? std::atof(v) : fallback;
 }
 
-// Monotone map of [-half, half] (or [0, depth] for z) that keeps `core` cells of size h0 around the point and grows
-// the cells geometrically beyond; applied to a uniform box grid it gives a conforming graded mesh.
-std::vector<double> core_graded_nodes(double length, int cells, int core, double h0) {
-  // Cells: `core` of h0, then cells - core growing by a ratio q with h0 (q + q^2 + ...) = length - core h0.
-  const int rest = cells - core;
-  const double need = length - core * h0;
-  double lo = 1.0, hi = 10.0;
-  for (int it = 0; it < 200; ++it) {
-    const double q = 0.5 * (lo + hi);
-    double s = 0.0, c = h0;
-    for (int i = 0; i < rest; ++i) s += (c *= q);
-    (s > need ? hi : lo) = q;
-  }
-  std::vector<double> x(cells + 1, 0.0);
-  double c = h0;
-  for (int i = 1; i <= cells; ++i) {
-    if (i > core) c *= lo;
-    x[i] = x[i - 1] + c;
-  }
-  x[cells] = length;
-  return x;
-}
-
-struct HertzMesh {
-  SurfaceMesh mesh;
-  std::string description;
-};
-
-// Replaces each coordinate equal to from[i] by to[i] (vertices of a tensor grid sit exactly on its node values).
-void remap_axis(SurfaceMesh& m, int axis, const std::vector<double>& to) {
-  std::vector<double> from(m.vertices.col(axis).data(), m.vertices.col(axis).data() + m.vertices.rows());
-  std::sort(from.begin(), from.end());
-  from.erase(std::unique(from.begin(), from.end()), from.end());
-  ASSERT_EQ(from.size(), to.size());
-  for (Eigen::Index v = 0; v < m.vertices.rows(); ++v) {
-    const size_t i = std::lower_bound(from.begin(), from.end(), m.vertices(v, axis)) - from.begin();
-    m.vertices(v, axis) = to[i];
-  }
-}
+using HertzMesh = testing_support::GradedBlock;
 
 // Box 0.2 x 0.2 x 0.1 m from the box generator (z graded toward the top); its x and y grid lines are then moved so
 // that the top centre has square cells of h0 over `core` cells each side and the cells grow geometrically to the
@@ -86,26 +49,7 @@ HertzMesh hertz_mesh() {
   const double h0 = env_or("HERTZ_H0", 0.4e-3);                  // their size (m)
   const int nz = static_cast<int>(env_or("HERTZ_NZ", 4));
   constexpr double gz = 8.0;  // z grading toward the top (the generator's; its x, y grading is overwritten)
-  HertzMesh out;
-  out.mesh = generate_mesh({"box",
-                            {{"size", {kWidth, kWidth, kDepth}},
-                             {"divisions", {2.0 * half, 2.0 * half, double(nz)}},
-                             {"grade_toward", {0, 0, kDepth}},
-                             {"grading", {gz}}}});
-  const std::vector<double> right = core_graded_nodes(kWidth / 2, half, core, h0);
-  std::vector<double> to;
-  for (int i = half; i > 0; --i) to.push_back(-right[i]);
-  for (int i = 0; i <= half; ++i) to.push_back(right[i]);
-  remap_axis(out.mesh, 0, to);
-  remap_axis(out.mesh, 1, to);
-  char buf[300];
-  std::snprintf(buf, sizeof(buf),
-                "box generator %dx%dx%d (grading %g toward the top centre), x and y grid lines moved to %d square "
-                "cells of %.2f mm across the centre growing by %.2f per cell to the sides",
-                2 * half, 2 * half, nz, gz, 2 * core, h0 * 1e3,
-                (right[core + 2] - right[core + 1]) / (right[core + 1] - right[core]));
-  out.description = buf;
-  return out;
+  return testing_support::graded_block(kWidth, kDepth, half, core, h0, nz, gz);
 }
 
 double hertz_force(double d) {
