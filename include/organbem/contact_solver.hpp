@@ -45,9 +45,11 @@ class ContactSolver {
   /// Solves the constraints on top of `base` (scaled unknowns, n entries) exactly as solve_contact(model,
   /// constraints, base, max_iterations) does (same candidates, dropped constraints, active set; tractions equal to
   /// round-off), reusing what the previous calls left. `x` of the result is filled only when `response` is true
-  /// (else it is empty). A set with a valid kCoulomb constraint is handed to solve_contact as it is (no cache, warm
-  /// start or factor kept; stiffness() and haptic_snapshot() are then empty until the next solve without one).
-  /// Never throws.
+  /// (else it is empty). A set with a valid kCoulomb constraint is solved by solve_contact's Newton method, warm-
+  /// started from the previous Coulomb solve's tractions at the same vertices (then equal to solve_contact within
+  /// its 1e-10 tolerance, not to round-off; the cold solve_contact if the warm start does not converge); no
+  /// compliance cache or factor is kept for it: stiffness() and haptic_snapshot() are empty until the next solve
+  /// without one. Never throws.
   ContactSolution solve(const OrganModel& model, const std::vector<ContactConstraint>& constraints,
                         const Eigen::VectorXd& base, int max_iterations = 50, bool response = true);
 
@@ -148,6 +150,8 @@ class ContactSolver {
   std::vector<int> warm_vertices_;
   std::vector<Entry> last_set_;
   Eigen::MatrixXd last_s_;
+  std::vector<Eigen::Vector3d> friction_warm_;  // per vertex: traction (Pa) of the last Coulomb solve, else zero
+  std::vector<int> friction_warm_vertices_;     // the vertices with a nonzero entry there
   ContactSolverStats stats_;
 };
 

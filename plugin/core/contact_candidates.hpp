@@ -40,11 +40,14 @@ void gather_compliance(const OrganModel& model, const std::vector<Candidate>& ca
 bool solve_small(Eigen::MatrixXd& s, const Eigen::VectorXd& r, Eigen::VectorXd& z, bool& regularized);
 
 /// The Coulomb-friction solve of the candidates `cand` (select_candidates of `constraints`, at least one kCoulomb) on
-/// top of `base` (n entries): fills sol.active, traction, sliding, slip, iterations, converged, regularized and x
-/// (base plus the response to the tractions); sol's per-constraint arrays sized by the caller. Never throws.
+/// top of `base` (n entries): fills sol.active, traction, sliding, slip, iterations, converged, regularized and, when
+/// `response`, x (base plus the response to the tractions); sol's per-constraint arrays sized by the caller. `warm`
+/// (optional, one world traction (Pa) per candidate) is the Newton method's first iterate instead of zero tractions.
+/// Never throws.
 void solve_friction(const OrganModel& model, const std::vector<ContactConstraint>& constraints,
                     const std::vector<Candidate>& cand, const Eigen::VectorXd& base, int max_iterations,
-                    ContactSolution& sol);
+                    ContactSolution& sol, const Eigen::Matrix<double, Eigen::Dynamic, 3>* warm = nullptr,
+                    bool response = true);
 
 /// True if some candidate is kCoulomb.
 inline bool any_coulomb(const std::vector<Candidate>& cand) {

@@ -202,12 +202,20 @@ bool identity_row(const Piece& pc, int c) {
 
 void solve_friction(const OrganModel& model, const std::vector<ContactConstraint>& constraints,
                     const std::vector<Candidate>& cand, const Eigen::VectorXd& base, int max_iterations,
-                    ContactSolution& sol) {
+                    ContactSolution& sol, const Eigen::Matrix<double, Eigen::Dynamic, 3>* warm, bool response) {
   (void)constraints;
   FrictionProblem pb(model, cand, base);
   const int k = pb.size();
   const int cap = std::max(1, max_iterations);
   Eigen::VectorXd y = Eigen::VectorXd::Zero(3 * k), g, dy(3 * k), dg, yt, gt;
+  if (warm && warm->rows() == k && warm->allFinite())
+    for (int i = 0; i < k; ++i) {
+      const Eigen::Vector3d t = warm->row(i).transpose();
+      if (t.isZero(0.0)) continue;
+      Eigen::Vector3d yl = pb.frame(i).transpose() * t;
+      pb.gather(i);
+      y.segment<3>(3 * i) = yl;
+    }
   pb.gap(y, g);
   std::vector<Piece> pieces;
   double fmax = 0.0;
@@ -297,7 +305,7 @@ void solve_friction(const OrganModel& model, const std::vector<ContactConstraint
   // Output: world tractions of the contact vertices (open ones exactly zero, frictionless ones exactly normal).
   const DeformationBasis& basis = model.basis;
   const double s = 1.0 / model.traction_scale;
-  sol.x = base;
+  if (response) sol.x = base;
   for (int i = 0; i < k; ++i) {
     const Piece& pc = pieces[i];
     if (pc.state == kOpen) continue;
@@ -312,6 +320,7 @@ void solve_friction(const OrganModel& model, const std::vector<ContactConstraint
       sol.sliding[ci] = 1;
       sol.slip.row(ci) = (r.rightCols<2>() * g.segment<2>(3 * i + 1)).transpose();
     }
+    if (!response) continue;
     const int v = cand[i].vertex;
     for (int q = basis.vertex_node_offset[v]; q < basis.vertex_node_offset[v + 1]; ++q) {
       const int c0 = basis.node_column[basis.vertex_nodes[q]];

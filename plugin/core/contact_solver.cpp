@@ -633,14 +633,36 @@ ContactSolution ContactSolver::solve(const OrganModel& model, const std::vector<
     return finish(std::move(sol));
   }
   if (detail::any_coulomb(cand)) {
-    // Coulomb friction: the reference solve (Newton on the Alart-Curnier equations) for now; no warm start, no
-    // factor kept (stiffness and haptic snapshots are empty after it).
+    // Coulomb friction: the reference's Newton method (Alart-Curnier), warm-started from the last Coulomb solve's
+    // tractions at the same vertices (the cold reference solve_contact if that does not converge); no compliance
+    // cache or factor kept (stiffness and haptic snapshots are empty after it).
     last_set_.clear();
     for (int v : warm_vertices_) was_active_[v] = -1;
     warm_vertices_.clear();
-    ContactSolution ref = solve_contact(model, constraints, base, max_iterations);
-    stats_.active_set_iterations += ref.iterations;
-    return finish(std::move(ref));
+    Eigen::Matrix<double, Eigen::Dynamic, 3> warm = Eigen::Matrix<double, Eigen::Dynamic, 3>::Zero(k, 3);
+    bool any_warm = false;
+    for (int i = 0; i < k; ++i)
+      if (cand[i].vertex < static_cast<int>(friction_warm_.size())) {
+        warm.row(i) = friction_warm_[cand[i].vertex].transpose();
+        any_warm = any_warm || !friction_warm_[cand[i].vertex].isZero(0.0);
+      }
+    ContactSolution out = sol;
+    if (any_warm) detail::solve_friction(model, constraints, cand, base, max_iterations, out, &warm, response);
+    if (!any_warm || !out.converged) {
+      const int warm_steps = any_warm ? out.iterations : 0;
+      out = solve_contact(model, constraints, base, max_iterations);
+      stats_.active_set_iterations += warm_steps;
+    }
+    stats_.active_set_iterations += out.iterations;
+    for (int v : friction_warm_vertices_) friction_warm_[v].setZero();
+    friction_warm_vertices_.clear();
+    friction_warm_.resize(model.layout.vertex_count, Eigen::Vector3d::Zero());
+    for (int i = 0; i < nc; ++i)
+      if (out.active[i]) {
+        friction_warm_[constraints[i].vertex] = out.traction.row(i).transpose();
+        friction_warm_vertices_.push_back(constraints[i].vertex);
+      }
+    return finish(std::move(out));
   }
   // Compliance cache: drop the vertices that stopped being candidates once they dominate it.
   if (slots_ > 2 * k + 64) {

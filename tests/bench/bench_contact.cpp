@@ -13,6 +13,9 @@
 //   BM_ContactStep/<k>            the incremental solve (ContactSolver)
 //   BM_ContactStepReference/<k>   today's from-scratch solve_contact (refactors every active-set iteration, and
 //                                 always computes the full-surface response)
+//   BM_ContactStepCoulomb/<k>     the same steps with Coulomb friction (mu = 0.3, kCoulomb): stick anchors carried
+//                                 from step to step (moved with the tool, then by the slip); ContactSolver hands
+//                                 the set to solve_contact (Newton on the Alart-Curnier equations), tractions only
 //   BM_SurfaceUpdate/<k>          the full-surface response of the step's tractions (basis columns x tractions)
 //   BM_BasisRead/<k>              reading the same columns once (the memory-bandwidth bound of BM_SurfaceUpdate)
 //   BM_HapticForce/<k>            one haptic force query from the step's snapshot (haptic_probe.hpp)
@@ -131,6 +134,59 @@ void contact_step(benchmark::State& state, Mode mode) {
 }
 
 void BM_ContactStep(benchmark::State& state) { contact_step(state, Mode::kIncremental); }
+
+void BM_ContactStepCoulomb(benchmark::State& state) {
+  ContactCase& c = contact_case();
+  const OrganModel& m = *c.model;
+  const int k = static_cast<int>(state.range(0));
+  ContactSolver solver;
+  std::vector<Eigen::Vector3d> anchor(m.layout.vertex_count, Eigen::Vector3d::Zero());
+  std::vector<char> touching(m.layout.vertex_count, 0);
+  const Eigen::VectorXd hat = vertex_hat_areas(m.spec.mesh);
+  std::vector<double> times;
+  double active = 0.0, sliding = 0.0, newton = 0.0;
+  long i = 0, unconverged = 0;
+  Pose last = tool_pose(k, i);
+  for (auto _ : state) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const Pose pose = tool_pose(k, i++);
+    const Eigen::Vector3d move = pose.translation() - last.translation();
+    last = pose;
+    std::vector<ContactConstraint> cons = constraints_at(c, pose);
+    for (ContactConstraint& q : cons) {
+      q.kind = ContactKind::kCoulomb;
+      q.mu = 0.3;
+      Eigen::Vector3d& a = anchor[q.vertex];
+      if (touching[q.vertex]) a += move;  // stuck to the tool: the anchor moves with it
+      else a.setZero();                   // first touch: stuck where it is (at rest in this benchmark)
+      q.target += a - a.dot(q.normal) * q.normal;
+    }
+    const ContactSolution s = solver.solve(m, cons, m.basis.prescribed_response, 50, false);
+    std::fill(touching.begin(), touching.end(), 0);
+    for (size_t j = 0; j < cons.size(); ++j) {
+      if (!s.active[j]) continue;
+      touching[cons[j].vertex] = 1;
+      Eigen::Vector3d& a = anchor[cons[j].vertex];
+      a = cons[j].target - cons[j].target.dot(cons[j].normal) * cons[j].normal + s.slip.row(j).transpose();
+    }
+    Eigen::Vector3d f = tool_force(cons, s, 0, hat);
+    benchmark::DoNotOptimize(f);
+    times.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    for (size_t j = 0; j < cons.size(); ++j) {
+      active += s.active[j];
+      sliding += s.sliding[j];
+    }
+    newton += s.iterations;
+    unconverged += !s.converged;
+  }
+  const double n = static_cast<double>(times.size());
+  state.counters["median_us"] = 1e6 * percentile(times, 0.5);
+  state.counters["p99_us"] = 1e6 * percentile(times, 0.99);
+  state.counters["active"] = active / n;
+  state.counters["sliding"] = sliding / n;
+  state.counters["newton_per_step"] = newton / n;
+  state.counters["unconverged"] = static_cast<double>(unconverged);
+}
 void BM_ContactStepReference(benchmark::State& state) { contact_step(state, Mode::kReference); }
 
 // Full-surface response of one step's tractions, and the bound: reading the same basis columns once.
@@ -218,5 +274,6 @@ void BM_HapticForce(benchmark::State& state) {
 BENCHMARK(BM_HapticForce)->Arg(20)->Arg(250)->Arg(1000)->Unit(benchmark::kMicrosecond)->Iterations(20000);
 BENCHMARK(BM_ContactStep)->Arg(20)->Arg(100)->Arg(250)->Arg(1000)->Unit(benchmark::kMicrosecond)->Iterations(500);
 BENCHMARK(BM_ContactStepReference)->Arg(20)->Arg(100)->Arg(250)->Arg(1000)->Unit(benchmark::kMicrosecond)->Iterations(100);
+BENCHMARK(BM_ContactStepCoulomb)->Arg(20)->Arg(100)->Arg(250)->Unit(benchmark::kMicrosecond)->Iterations(100);
 BENCHMARK(BM_SurfaceUpdate)->Arg(20)->Arg(250)->Arg(1000)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_BasisRead)->Arg(20)->Arg(250)->Arg(1000)->Unit(benchmark::kMicrosecond);

@@ -255,7 +255,7 @@ TEST(Friction, RandomSetsMeetCoulombsLawAndContactSolverAgrees) {
     const ContactSolution g = solver.solve(m, c, m.basis.prescribed_response);
     EXPECT_EQ(g.active, s.active);
     EXPECT_EQ(g.sliding, s.sliding);
-    EXPECT_LE(max_abs(g.traction - s.traction), 1e-12 * max_abs(s.traction));
+    EXPECT_LE(max_abs(g.traction - s.traction), 1e-9 * max_abs(s.traction));  // warm start: Newton tolerance
     for (size_t i = 0; i < c.size(); ++i) {
       if (c[i].kind != ContactKind::kCoulomb) continue;
       if (!s.active[i]) ++released;
@@ -305,6 +305,99 @@ TEST(Friction, InvalidCoefficientsAreDroppedAndNothingThrows) {
   std::printf("  capped solve: %d Newton steps, converged %d\n", capped.iterations, int(capped.converged));
   EXPECT_TRUE(capped.traction.allFinite());
   EXPECT_TRUE(capped.x.allFinite());
+}
+
+// A flat probe pressed 1 mm at constant depth and dragged sideways in 60 steps of 0.05 mm (Coulomb's law with the
+// anchors carried from step to step: moved with the tool, then by the slip, as a caller does; a released vertex
+// re-anchors where it is). Physics: once every contact slides (gross slip, after about delta* = mu (2 - nu) d /
+// (2 (1 - nu)) for a paraboloid, similar here) the elastic state tends to a steady one in which every vertex slips by
+// the tool's step, so the tangential force tends to mu times the normal force (Amontons-Coulomb; the slip directions
+// align with the drag as the mesh's asymmetric diagonals' transverse part relaxes); the work of the friction tractions on
+// the slip is never positive (tau . s = -mu p |s|: dissipation, Kikuchi & Oden section 10.2), and in steady sliding
+// the tool's work per step is all dissipated; Newton's third law: the force on the tool is the support's reaction on
+// the organ (the organ is in equilibrium), within the BEM's equilibrium residual as for the other kinds.
+TEST(Friction, DraggedProbeSlidesAtMuAndDissipates) {
+  const OrganModel& m = box_model();
+  const Eigen::VectorXd hat = vertex_hat_areas(m.spec.mesh);
+  const double mu = 0.4, depth = 1e-3, step = 5e-5;
+  const Eigen::Vector3d n(0, 0, -1);
+  Constraints c;
+  for (int v : top_square(m, 0.013)) c.push_back({v, 0, ContactKind::kCoulomb, Eigen::Vector3d(0, 0, -depth), n, mu});
+  ContactSolver solver;
+  double worst_dissipation = -1.0, dissipated = 0.0, ratio_at_gross = 0.0, ratio = 0.0, balance = 0.0;
+  int first_gross = -1;
+  long cold_steps = 0;
+  ContactSolution s;
+  for (int i = 0; i <= 60; ++i) {
+    if (i > 0)
+      for (auto& ci : c) ci.target.x() += step;  // the tool moves: its stuck points move with it
+    s = solve_contact(m, c);
+    ASSERT_TRUE(s.converged) << i;
+    {  // ContactSolver, warm-started from the previous step, gives the same answer within the Newton tolerance
+      const ContactSolution g = solver.solve(m, c, m.basis.prescribed_response, 50, false);
+      EXPECT_EQ(g.sliding, s.sliding) << i;
+      EXPECT_LE(max_abs(g.traction - s.traction), 1e-9 * max_abs(s.traction)) << i;
+      cold_steps += s.iterations;
+    }
+    const Eigen::Vector3d f = tool_force(c, s, 0, hat);  // on the tool
+    // Friction work on the slip (J): sum A_v / 3 tau . s; the tool's work on the organ this step: -f . step.
+    double work = 0.0, slip_scale = 0.0;
+    int active = 0, sliding = 0;
+    for (size_t j = 0; j < c.size(); ++j) {
+      if (!s.active[j]) continue;
+      ++active;
+      sliding += s.sliding[j];
+      const Eigen::Vector3d t = s.traction.row(j).transpose(), slip = s.slip.row(j).transpose();
+      work += hat[c[j].vertex] * (t - t.dot(n) * n).dot(slip);
+      slip_scale += hat[c[j].vertex] * (t - t.dot(n) * n).norm() * slip.norm();
+    }
+    if (slip_scale > 0.0) worst_dissipation = std::max(worst_dissipation, work / slip_scale);
+    EXPECT_LE(work, 0.0) << "friction must dissipate, step " << i;
+    dissipated -= work;
+    ratio = std::abs(f.x()) / f.z();
+    if (sliding == active && first_gross < 0) {
+      first_gross = i;
+      ratio_at_gross = ratio;
+    }
+    if (sliding == active) balance = -f.x() * step / -work - 1.0;  // (tool work - dissipation) / dissipation
+    if (i % 10 == 0)
+      std::printf("  step %2d: x %.2f mm, F = (%+.5f, %+.5f, %+.5f) N, |Fx|/Fz %.6f, %2d/%2d sliding, friction work "
+                  "%+.3e J, %d Newton steps\n", i, i * step * 1e3, f.x(), f.y(), f.z(), ratio, sliding, active, work,
+                  s.iterations);
+    ASSERT_LE(ratio, mu * (1.0 + 1e-9)) << "the cone bounds the force";
+    // Anchors: sliding vertices follow by their slip; released ones re-anchor where they are.
+    for (size_t j = 0; j < c.size(); ++j) {
+      if (s.active[j]) {
+        c[j].target += s.slip.row(j).transpose();
+      } else {
+        c[j].target.head<2>() = disp(m, s.x, c[j].vertex).head<2>();
+      }
+    }
+  }
+  std::printf("  gross slip from step %d (%.2f mm): |Fx|/Fz / mu - 1 = %.2e there, %.2e at the end; tool work / "
+              "dissipation - 1 at the end %.2e; largest tau . s / (|tau| |s|) %.12f; %.3e J dissipated\n", first_gross,
+              first_gross * step * 1e3, ratio_at_gross / mu - 1.0, ratio / mu - 1.0, balance, worst_dissipation,
+              dissipated);
+  std::printf("  Newton steps over the drag: %ld from scratch, %ld warm-started (ContactSolver)\n", cold_steps,
+              solver.stats().active_set_iterations);
+  EXPECT_LT(solver.stats().active_set_iterations, cold_steps);
+  EXPECT_GT(first_gross, 1);   // partial slip first: the probe drags the surface before it slides
+  EXPECT_LE(first_gross, 30);  // and then slides
+  EXPECT_LE(std::abs(ratio / mu - 1.0), 1e-6);  // -> mu
+  EXPECT_LT(std::abs(ratio / mu - 1.0), 0.1 * std::abs(ratio_at_gross / mu - 1.0));
+  EXPECT_LE(std::abs(balance), 1e-4);  // steady: the tool's work is all dissipated
+  EXPECT_LE(worst_dissipation, -1.0 + 1e-9);  // tau exactly opposes the slip at every sliding vertex
+  // Third law and equilibrium at the last (sliding) step: the force on the tool equals the support reaction.
+  Eigen::Vector3d force, torque;
+  tool_reaction(m, c, s, 0, Eigen::Vector3d(0, 0, 0.05), force, torque);
+  // tool_reaction uses the constraints only for vertex and tool: the anchors moved above do not change it.
+  EXPECT_LE((force - tool_force(c, s, 0, hat)).norm(), 1e-12 * force.norm());
+  const StaticSolution e = expand_solution(m, s.x, SurfaceLoad{});
+  const double rel = (force - e.reaction_force).norm() / force.norm();
+  std::printf("  tool force (%.6e, %.6e, %.6e) N, support reaction (%.6e, %.6e, %.6e) N, relative difference %.2e\n",
+              force.x(), force.y(), force.z(), e.reaction_force.x(), e.reaction_force.y(), e.reaction_force.z(), rel);
+  EXPECT_LT(rel, 0.01);
+  EXPECT_GT(std::abs(force.x()), 0.3 * force.z());  // the tangential part is there
 }
 
 // ---------------------------------------------------------------------------------------------------------------
