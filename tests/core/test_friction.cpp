@@ -402,7 +402,8 @@ TEST(Friction, DraggedProbeSlidesAtMuAndDissipates) {
 
 // ---------------------------------------------------------------------------------------------------------------
 // Cattaneo-Mindlin partial slip (Johnson 1985, section 7.2). Rigid sphere R = 10 mm on a 200 x 200 x 100 mm block
-// (G 10 kPa, nu 0.45, bottom fixed), small-strain half-space setting of the theory: the gap of the paraboloid
+// (G 10 kPa, nu 0.45, bottom fixed; 0.5 mm cells over 8 mm, 1234 vertices: a 3 s build; CM_* variables override
+// the mesh for studies only), small-strain half-space setting of the theory: the gap of the paraboloid
 // r^2 / (2 R) - d and the normal -z everywhere. Normal loading first (frictionless: the theory's uncoupled normal
 // problem), then the sphere moves tangentially by delta with the anchors at the loaded state. With P / a = 4/3 E* d
 // (Hertz) the closed form is, per unit delta* = mu (2 - nu) d / (2 (1 - nu)) (the displacement at which gross slip
@@ -420,11 +421,11 @@ struct SphereBlock {
 const SphereBlock& sphere_block() {
   static const SphereBlock sb = [] {
     SphereBlock out;
-    const int half = static_cast<int>(env_or("CM_HALF", 12));
+    const int half = static_cast<int>(env_or("CM_HALF", 11));
     const int core = static_cast<int>(env_or("CM_CORE", 8));
     out.h0 = env_or("CM_H0", 0.5e-3);
-    const int nz = static_cast<int>(env_or("CM_NZ", 4));
-    const double r_load = env_or("CM_RLOAD", 4.5e-3);
+    const int nz = static_cast<int>(env_or("CM_NZ", 3));
+    const double r_load = env_or("CM_RLOAD", 4.0e-3);
     const testing_support::GradedBlock gb = testing_support::graded_block(kWidth, kDepth, half, core, out.h0, nz, 8.0);
     OrganModelSpec spec;
     spec.mesh = gb.mesh;
@@ -533,7 +534,7 @@ TEST(Friction, CattaneoMindlinPartialSlipOfASphereMatchesTheClosedForm) {
   }
   std::printf("  worst relative error below gross slip: Q / (mu P) %.3f, compliance %.3f; c - c_closed: %.3f a\n",
               worst_q, worst_compliance, worst_c);
-  // Bounds (why): the same mesh's normal force is 3.3 % above Hertz (0.5 mm cells, a / h0 = 5.7; the Hertz test's
+  // Bounds (why): the same mesh's normal force is 3.5 % above Hertz (0.5 mm cells, a / h0 = 5.7; the Hertz test's
   // bound is 5 %), and the tangential problem on it is as accurate, so Q / (mu P) and delta / Q within 6 %; the
   // stick-zone radius from the stick vertices' tributary area is quantised by the cells, |c_eq - c| <= h0 / 2 + the
   // error of a (together 0.1 a); the banded check above is exact up to one cell h0 either side.
