@@ -31,7 +31,7 @@ namespace organbem {
 struct ContactSolverStats {
   long solves = 0;                 ///< solve() calls.
   long reused = 0;                 ///< solve() calls answered by the previous one (identical constraints and base).
-  long active_set_iterations = 0;  ///< Active-set (block principal pivoting) iterations, all solves together.
+  long active_set_iterations = 0;  ///< Active-set iterations (Newton steps for kCoulomb sets), all solves together.
   long factorizations = 0;         ///< Small LU factorisations from scratch (new reference sets).
   long bordered_solves = 0;        ///< Active-set solves answered through the reference factor.
   long refinement_iterations = 0;  ///< Iterative-refinement sweeps, all solves together.
@@ -46,7 +46,11 @@ class ContactSolver {
   /// Solves the constraints on top of `base` (scaled unknowns, n entries) exactly as solve_contact(model,
   /// constraints, base, max_iterations) does (same candidates, dropped constraints, active set; tractions equal to
   /// round-off), reusing what the previous calls left. `x` of the result is filled only when `response` is true
-  /// (else it is empty). Never throws.
+  /// (else it is empty). A set with a valid kCoulomb constraint is solved by solve_contact's Newton method, warm-
+  /// started from the previous Coulomb solve's tractions at the same vertices (then equal to solve_contact within
+  /// its 1e-10 tolerance, not to round-off; the cold solve_contact if the warm start does not converge); no
+  /// compliance cache or factor is kept for it: stiffness() and haptic_snapshot() are empty until the next solve
+  /// without one. Never throws.
   ContactSolution solve(const OrganModel& model, const std::vector<ContactConstraint>& constraints,
                         const Eigen::VectorXd& base, int max_iterations = 50, bool response = true);
 
@@ -147,6 +151,8 @@ class ContactSolver {
   std::vector<int> warm_vertices_;
   std::vector<Entry> last_set_;
   Eigen::MatrixXd last_s_;
+  std::vector<Eigen::Vector3d> friction_warm_;  // per vertex: traction (Pa) of the last Coulomb solve, else zero
+  std::vector<int> friction_warm_vertices_;     // the vertices with a nonzero entry there
   ContactSolverStats stats_;
 };
 
