@@ -145,6 +145,9 @@ class BulletOrgan {
   void set_pose(int i, const Pose& pose);
   /// Release event: the grasped vertices of instrument i are let go (next substep). Throws Error for a bad index.
   void release(int i);
+  /// Friction coefficient of a kCoulomb instrument (-, finite, >= 0; the body's getFriction() when added); throws
+  /// Error for a bad index, another contact kind or a bad value. Takes effect at the next substep.
+  void set_friction(int i, double mu);
 
   /// Makes instrument i keep a haptic snapshot (haptic_probe.hpp) after every substep: six extra solves with the
   /// substep's factor, O(k^2) each; only for the instruments enabled. Throws Error for a bad index.

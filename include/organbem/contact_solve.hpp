@@ -36,9 +36,11 @@ enum class InstrumentContact {
   kFrictionless,  ///< Normal constraint only, released when it would pull.
   kStick,         ///< Penetrating vertices stick to the tool point they hit until their traction would pull.
   kGrasp,         ///< Frictionless, plus grasp / release events: grasped vertices follow the tool whatever the traction.
+  kCoulomb,       ///< Coulomb friction with the instrument's coefficient: vertices stick to the tool point they touched
+                  ///< and slide (their anchor moving with the slip) when the tangential traction reaches mu p.
 };
 
-/// "frictionless", "stick" or "grasp".
+/// "frictionless", "stick", "grasp" or "coulomb".
 const char* instrument_contact_name(InstrumentContact contact);
 
 /// One displacement constraint at a free, loadable vertex.

@@ -31,7 +31,8 @@ struct InstrumentSpec {
   Eigen::Vector3d linear_factor = Eigen::Vector3d::Ones();   ///< Dynamic: Bullet's linear factor per world axis (0 locks
                                                              ///< it: a probe guided along z is [0, 0, 1]).
   Eigen::Vector3d angular_factor = Eigen::Vector3d::Ones();  ///< Dynamic: Bullet's angular factor (0 = no rotation).
-  InstrumentContact contact = InstrumentContact::kFrictionless;  ///< frictionless, stick or grasp.
+  InstrumentContact contact = InstrumentContact::kFrictionless;  ///< frictionless, stick, grasp or coulomb.
+  double mu = 0.0;  ///< contact: {coulomb: {mu: ...}}: the friction coefficient (-, finite, >= 0).
   std::optional<Region> jaws;                            ///< grasp: what the jaws hold, in the tool frame (m); empty =
                                                          ///< the vertices within the grasp margin of the tool.
   InstrumentScript script;                               ///< Keyframes (poses and events).

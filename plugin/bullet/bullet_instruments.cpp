@@ -1,4 +1,5 @@
 // BulletOrgan's instruments: adding them, poses, grasp and release, accessors, and the constraints of their contacts.
+#include <algorithm>
 #include <map>
 #include <string>
 #include <utility>
@@ -36,6 +37,7 @@ int BulletOrgan::add(btRigidBody* body, const ToolShape& shape, InstrumentContac
     if (in->body == body) throw Error("bullet_organ.instrument.body: this body is already an instrument");
   auto in = std::make_unique<Instrument>(body, shape, contact);
   in->dynamic = !body->isStaticOrKinematicObject() && body->getInvMass() > 0;
+  if (contact == InstrumentContact::kCoulomb) in->mu = std::max(0.0, double(body->getFriction()));
   if (in->dynamic) body->setActivationState(DISABLE_DEACTIVATION);
   in->organ_position = from_bt(body->getWorldTransform().getOrigin());
   instruments_.push_back(std::move(in));
@@ -108,6 +110,16 @@ int BulletOrgan::grasp(int i) {
   return n;
 }
 
+void BulletOrgan::set_friction(int i, double mu) {
+  check_index(i);
+  Instrument& in = *instruments_[i];
+  if (in.contact != InstrumentContact::kCoulomb)
+    throw Error("bullet_organ.friction: instrument " + std::to_string(i) + " is not a coulomb instrument");
+  if (!(mu >= 0.0) || !std::isfinite(mu))
+    throw Error("bullet_organ.friction: must be finite and >= 0, got " + error_number(mu));
+  in.mu = mu;
+}
+
 void BulletOrgan::release(int i) {
   check_index(i);
   Instrument& in = *instruments_[i];
@@ -155,23 +167,38 @@ std::vector<ContactConstraint> BulletOrgan::build_constraints(
     const Instrument& in = *instruments_[t];
     const Pose& pose = poses[t];
     if (t < out_of_range_.size() && out_of_range_[t]) continue;  // counted by pre_tick: no contact this substep
+    const bool coulomb = in.contact == InstrumentContact::kCoulomb;
     for (const auto& [v, a] : in.anchors) {
+      if (coulomb && !a.grasped) continue;  // with the query below: normal gap from it, tangential target from the anchor
       ContactConstraint c;
       c.vertex = v;
       c.tool = static_cast<int>(t);
-      c.kind = ContactKind::kStick;
+      c.kind = coulomb && !a.grasped ? ContactKind::kCoulomb : ContactKind::kStick;
+      c.mu = in.mu;
       c.target = pose * a.point - rest.row(v).transpose();
       c.normal = pose.linear() * a.normal;
       out.push_back(c);
     }
     for (const VertexContact& vc : collider_.find_contacts(in.geometry, pose, options_.contact_margin)) {
-      if (vc.distance > options_.contact_margin || in.anchors.count(vc.vertex) || !loadable(model, vc.vertex)) continue;
+      const auto anchor = in.anchors.find(vc.vertex);
+      const bool anchored = anchor != in.anchors.end();
+      if (vc.distance > options_.contact_margin || (anchored && (!coulomb || anchor->second.grasped)) ||
+          !loadable(model, vc.vertex))
+        continue;
       ContactConstraint c;
       c.vertex = vc.vertex;
       c.tool = static_cast<int>(t);
       // rest + u is inside by -distance along the normal: rest + (u - distance n) is the tool-surface point.
       c.target = u.row(vc.vertex).transpose() - vc.distance * vc.normal;
       c.normal = vc.normal;
+      if (coulomb) {  // sticks where it touched: a new contact where the vertex is now, else at its anchor
+        c.kind = ContactKind::kCoulomb;
+        c.mu = in.mu;
+        if (anchored) {
+          const Eigen::Vector3d at = pose * anchor->second.point - rest.row(vc.vertex).transpose();
+          c.target = at + c.normal * c.normal.dot(c.target - at);
+        }
+      }
       if (in.contact == InstrumentContact::kStick && vc.distance < 0.0) {
         c.kind = ContactKind::kStick;
         if (new_anchors) (*new_anchors)[t].emplace_back(vc.vertex, vc.normal);

@@ -328,6 +328,27 @@ void BulletOrgan::pre_tick(double h) {
     if (!active || (i < size_t(state_.contact.traction.rows()) && state_.contact.traction.row(i).dot(n) < 0.0))
       in.anchors.erase(a);
   }
+  // Coulomb instruments: every active vertex is anchored at the tool point it reached (its target moved by the slip
+  // when it slides: the history of Coulomb friction); a released one is let go.
+  for (size_t i = 0; i < state_.solved_contacts.size(); ++i) {
+    const ContactConstraint& c = state_.solved_contacts[i];
+    if (c.kind != ContactKind::kCoulomb || c.tool < 0 || c.tool >= int(nt)) continue;
+    Instrument& in = *instruments_[c.tool];
+    const bool active = i < state_.contact.active.size() && state_.contact.active[i];
+    if (!active) {
+      in.anchors.erase(c.vertex);
+      continue;
+    }
+    Eigen::Vector3d slip = Eigen::Vector3d::Zero();
+    if (i < size_t(state_.contact.slip.rows())) slip = state_.contact.slip.row(static_cast<Eigen::Index>(i)).transpose();
+    if (!slip.allFinite()) slip.setZero();
+    const Pose inv = poses[c.tool].inverse(Eigen::Isometry);
+    Instrument::Anchor a;
+    a.point = inv * (model.spec.mesh.vertices.row(c.vertex).transpose() + c.target + slip +
+                     state_.restoring_displacement.row(c.vertex).transpose());
+    a.normal = inv.linear() * c.normal.normalized();
+    in.anchors[c.vertex] = a;
+  }
   // Anchors whose vertex the step dropped (e.g. a vertex both tools claimed) are let go too.
   for (auto& inp : instruments_)
     for (auto it = inp->anchors.begin(); it != inp->anchors.end();) {

@@ -32,6 +32,7 @@ struct BulletOrgan::Instrument {
   ToolGeometry geometry;
   InstrumentContact contact = InstrumentContact::kFrictionless;
   bool dynamic = false;
+  double mu = 0.0;  // kCoulomb: friction coefficient
 
   struct Anchor {
     Eigen::Vector3d point;   // tool-local point the vertex follows (m)

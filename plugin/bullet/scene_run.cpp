@@ -269,6 +269,7 @@ SceneRunResult run_scene(const Scene& scene, const fs::path& out_dir, const RunO
   for (int i = 0; i < tools; ++i) {
     const InstrumentSpec& inst = scene.instruments[static_cast<std::size_t>(i)];
     organ.add_instrument(bodies[static_cast<std::size_t>(i)].get(), inst.shape, inst.contact);
+    if (inst.contact == InstrumentContact::kCoulomb) organ.set_friction(i, inst.mu);
     if (inst.motion == InstrumentMotion::kKinematic) organ.set_pose(i, inst.script.pose(0.0));
   }
   const OrganState& state = organ.state();

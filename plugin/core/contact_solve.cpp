@@ -347,6 +347,7 @@ const char* instrument_contact_name(InstrumentContact contact) {
     case InstrumentContact::kFrictionless: return "frictionless";
     case InstrumentContact::kStick: return "stick";
     case InstrumentContact::kGrasp: return "grasp";
+    case InstrumentContact::kCoulomb: return "coulomb";
   }
   return "frictionless";
 }

@@ -22,7 +22,8 @@ bool valid_constraint(const OrganModel& model, const ContactConstraint& c) {
   const auto& off = model.basis.vertex_node_offset;
   if (static_cast<int>(off.size()) != nv + 1 || off[c.vertex + 1] <= off[c.vertex]) return false;  // not loadable
   if (!c.target.allFinite()) return false;
-  if (c.kind == ContactKind::kFrictionless) {
+  if (c.kind == ContactKind::kCoulomb && !(c.mu >= 0.0 && std::isfinite(c.mu))) return false;
+  if (c.kind == ContactKind::kFrictionless || c.kind == ContactKind::kCoulomb) {
     const double len = c.normal.norm();
     if (!(len > 0.0) || !std::isfinite(len)) return false;
   }

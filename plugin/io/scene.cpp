@@ -882,8 +882,16 @@ class Parser {
           inst.contact = InstrumentContact::kStick;
         } else if (kind == "grasp") {
           inst.contact = InstrumentContact::kGrasp;
+        } else if (c.IsMap() && c.size() == 1 && c["coulomb"]) {
+          const std::string fp = cp + ".coulomb";
+          const Fields cf = fields(c["coulomb"], fp, {"mu"});
+          const YAML::Node& m = require(cf, "mu", c["coulomb"], fp).value;
+          inst.contact = InstrumentContact::kCoulomb;
+          inst.mu = number(m, fp + ".mu");
+          if (!(inst.mu >= 0.0) || !std::isfinite(inst.mu))
+            fail(m.Mark(), fp + ".mu", "must be finite and >= 0, got " + describe(m));
         } else {
-          fail(c.Mark(), cp, "expected frictionless, stick or grasp, got " + describe(c));
+          fail(c.Mark(), cp, "expected frictionless, stick, grasp or {coulomb: {mu: MU}}, got " + describe(c));
         }
       }
       if (f.count("jaws")) {

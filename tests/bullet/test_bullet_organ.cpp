@@ -497,5 +497,41 @@ TEST(BulletOrgan, NearMasslessToolOnAStiffOrganIsNotThrownAway) {
   EXPECT_GT(organ.stats().warnings.energy_injection, 0);  // the coupling cannot resolve it: said so, and limited
 }
 
+// Coulomb contact (issue 10): a kinematic sphere pressed 2 mm into a block (top face loadable, 6.25 mm grid: about
+// ten contact vertices) and dragged sideways at constant depth drags the surface, then slides: once every contact
+// vertex slides, the tangential force is mu times the normal force (Coulomb's law summed over the vertices, the
+// tilt of the sphere's normals cancelling by symmetry); mu = 0 gives the frictionless force.
+TEST(BulletOrgan, CoulombProbeDraggedSidewaysSlidesWithTangentialForceMuTimesNormal) {
+  static const std::shared_ptr<const OrganModel> block =
+      build_organ_model(top_loadable_box_spec({0.1, 0.1, 0.04}, {16, 16, 3}, 1.0e4, 0.45));
+  auto drag = [](InstrumentContact kind, double mu, std::vector<Vector3d>* forces) {
+    World w;
+    const double r = 0.03, depth = 0.002, top = 0.04;
+    btRigidBody* probe = w.sphere(r, 0.0, {0.0, 0.0, top + r});
+    BulletOrgan organ(&w.world, block);
+    organ.add_instrument(probe, kind);
+    if (kind == InstrumentContact::kCoulomb) organ.set_friction(0, mu);
+    for (int s = 0; s <= 80; ++s) {
+      const double x = s <= 20 ? 0.0 : 2.5e-4 * (s - 20);  // press for 20 steps, then drag 15 mm
+      const double z = top + r - depth * std::min(1.0, s / 20.0);
+      organ.set_pose(0, make_pose(Vector3d(x, 0.0, z)));
+      w.world.stepSimulation(btScalar(1.0 / 240.0), 0);
+      forces->push_back(organ.force(0));
+    }
+    return organ.state().warnings.contact_not_converged;
+  };
+  std::vector<Vector3d> fr, f0, fc;
+  EXPECT_EQ(drag(InstrumentContact::kFrictionless, 0.0, &fr), 0);
+  EXPECT_EQ(drag(InstrumentContact::kCoulomb, 0.0, &f0), 0);
+  EXPECT_EQ(drag(InstrumentContact::kCoulomb, 0.3, &fc), 0);
+  for (size_t s = 0; s < fr.size(); ++s) EXPECT_LE((f0[s] - fr[s]).norm(), 1e-9 * fr[s].norm() + 1e-15) << s;
+  const Vector3d end = fc.back();
+  ASSERT_GT(end.z(), 0.0);
+  // The organ resists the drag: the force on the tool points against the motion (-x), at mu of the normal force.
+  EXPECT_LT(end.x(), 0.0);
+  EXPECT_NEAR(-end.x() / end.z(), 0.3, 0.3 * 0.05) << end.transpose();
+  EXPECT_LT(std::abs(fr.back().x()), 0.1 * std::abs(end.x()));  // frictionless: hardly any drag
+}
+
 }  // namespace
 }  // namespace organbem

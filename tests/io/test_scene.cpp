@@ -701,7 +701,12 @@ TEST_F(SceneTest, InstrumentErrors) {
   EXPECT_EQ(error_of(replaced(k, "motion: kinematic", "motion: {dynamic: {mass: -1}}")),
             "DIR/scene.yaml:8:30: instruments[0].motion.dynamic.mass: must be > 0 kg, got '-1'");
   EXPECT_EQ(error_of(replaced(k, "contact: frictionless", "contact: sticky")),
-            "DIR/scene.yaml:9:14: instruments[0].contact: expected frictionless, stick or grasp, got 'sticky'");
+            "DIR/scene.yaml:9:14: instruments[0].contact: expected frictionless, stick, grasp or {coulomb: {mu: MU}}, "
+            "got 'sticky'");
+  EXPECT_EQ(error_of(replaced(k, "contact: frictionless", "contact: {coulomb: {mu: -0.1}}")),
+            "DIR/scene.yaml:9:29: instruments[0].contact.coulomb.mu: must be finite and >= 0, got '-0.1'");
+  EXPECT_EQ(error_of(replaced(k, "contact: frictionless", "contact: {coulomb: {}}")),
+            "DIR/scene.yaml:9:24: instruments[0].contact.coulomb.mu: required field is missing");
   EXPECT_EQ(error_of(replaced(k, "contact: frictionless", "contact: frictionless\n    jaws: {sphere: {center: [0, 0, 0], "
                                                           "radius: 0.01}}")),
             "DIR/scene.yaml:10:11: instruments[0].jaws: jaws are for grasp instruments (this one's contact is "
