@@ -63,6 +63,14 @@ struct OrganModel {
 /// well-posed models measure 5e-6 .. 2e-3, under-constrained ones 3e-11 .. 3e-8).
 std::shared_ptr<const OrganModel> build_organ_model(const OrganModelSpec& spec);
 
+/// True if vertex v can carry a contact traction: in range, free (not fixed) and with at least one load node in the
+/// basis (the loadable region). Never throws.
+bool vertex_loadable(const OrganModel& model, int v);
+
+/// Per triangle (#F): 1 if a corner is loadable (vertex_loadable), the part of the surface tools can reach and move.
+/// Never throws.
+std::vector<char> reachable_triangles(const OrganModel& model);
+
 /// 64-bit hash of everything the model depends on (mesh, material, bc, loads, loadable set, options, format version).
 std::uint64_t organ_model_key(const OrganModelSpec& spec);
 

@@ -42,15 +42,10 @@ std::shared_ptr<const OrganModel> require_model(std::shared_ptr<const OrganModel
 
 // The triangles with a loadable corner: only their vertices can carry a contact, so the collider covers (and refits)
 // just them: a scene pays for the surface its tools can reach.
-std::vector<char> reachable_triangles(const OrganModel& model) {
-  const Triangles& tri = model.spec.mesh.triangles;
-  std::vector<char> covered(static_cast<size_t>(tri.rows()), 0);
-  bool any = false;
-  for (Eigen::Index f = 0; f < tri.rows(); ++f) {
-    for (int k = 0; k < 3; ++k) covered[f] |= loadable(model, tri(f, k)) ? 1 : 0;
-    any |= covered[f] != 0;
-  }
-  if (!any) covered.assign(covered.size(), 1);  // nothing loadable: keep the whole surface (no contact can form)
+std::vector<char> collider_triangles(const OrganModel& model) {
+  std::vector<char> covered = reachable_triangles(model);
+  if (std::none_of(covered.begin(), covered.end(), [](char c) { return c != 0; }))
+    covered.assign(covered.size(), 1);  // nothing loadable: keep the whole surface (no contact can form)
   return covered;
 }
 
@@ -95,7 +90,7 @@ BulletOrgan::BulletOrgan(btDiscreteDynamicsWorld* world, std::shared_ptr<const O
       model_(require_model(std::move(model))),
       options_(options),
       state_(make_organ_state(*model_, options.state)),
-      collider_(model_->spec.mesh, reachable_triangles(*model_)) {
+      collider_(model_->spec.mesh, collider_triangles(*model_)) {
   const double L = model_->length_scale;
   auto nonneg = [](double v, const char* field, const char* unit) {
     if (!std::isfinite(v) || v < 0.0) throw Error(std::string(field) + ": must be finite and >= 0 (" + unit + "), got " + error_number(v));

@@ -17,12 +17,8 @@ inline btVector3 to_bt(const Eigen::Vector3d& v) {
 }
 inline Eigen::Vector3d from_bt(const btVector3& v) { return {double(v.x()), double(v.y()), double(v.z())}; }
 
-/// True if vertex v can carry a contact traction (free and in the basis's loadable region).
-inline bool loadable(const OrganModel& model, int v) {
-  if (v < 0 || v >= model.layout.vertex_count || model.layout.free_index[v] < 0) return false;
-  const auto& off = model.basis.vertex_node_offset;
-  return static_cast<int>(off.size()) == model.layout.vertex_count + 1 && off[v + 1] > off[v];
-}
+/// True if vertex v can carry a contact traction (vertex_loadable).
+inline bool loadable(const OrganModel& model, int v) { return vertex_loadable(model, v); }
 
 }  // namespace detail
 

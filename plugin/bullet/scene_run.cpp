@@ -306,9 +306,8 @@ SceneRunResult run_scene(const Scene& scene, const fs::path& out_dir, const RunO
   std::vector<int> sampled;
   {
     std::vector<int> loadable;
-    const auto& off = model->basis.vertex_node_offset;
     for (int v = 0; v < static_cast<int>(nv); ++v)
-      if (static_cast<Eigen::Index>(off.size()) == nv + 1 && off[v + 1] > off[v]) loadable.push_back(v);
+      if (vertex_loadable(*model, v)) loadable.push_back(v);
     const std::size_t n = std::min<std::size_t>(6, loadable.size());
     for (std::size_t i = 0; i < n; ++i) sampled.push_back(loadable[(2 * i + 1) * loadable.size() / (2 * n)]);
   }

@@ -22,13 +22,7 @@ namespace organbem {
 
 namespace detail {
 
-bool loadable_free_vertex(const OrganModel& model, int v) {
-  if (v < 0 || v >= model.layout.vertex_count) return false;
-  if (model.layout.free_index[v] < 0) return false;
-  const auto& off = model.basis.vertex_node_offset;
-  if (static_cast<int>(off.size()) != model.layout.vertex_count + 1) return false;
-  return off[v + 1] > off[v];
-}
+bool loadable_free_vertex(const OrganModel& model, int v) { return vertex_loadable(model, v); }
 
 // Valid constraints, one per vertex (kStick first, then the lowest index), sorted by vertex (= memory order of rows).
 std::vector<Candidate> select_candidates(const OrganModel& model, const std::vector<ContactConstraint>& constraints) {

@@ -315,6 +315,20 @@ void apply_basis(const DeformationBasis& basis, double traction_scale, const Bas
   for (size_t j = 0; j < load.columns.size(); ++j) x.noalias() += (load.values[j] * s) * basis.columns.col(load.columns[j]);
 }
 
+bool vertex_loadable(const OrganModel& model, int v) {
+  if (v < 0 || v >= model.layout.vertex_count || model.layout.free_index[v] < 0) return false;
+  const auto& off = model.basis.vertex_node_offset;
+  return static_cast<int>(off.size()) == model.layout.vertex_count + 1 && off[v + 1] > off[v];
+}
+
+std::vector<char> reachable_triangles(const OrganModel& model) {
+  const Triangles& tri = model.spec.mesh.triangles;
+  std::vector<char> reach(static_cast<size_t>(tri.rows()), 0);
+  for (Eigen::Index f = 0; f < tri.rows(); ++f)
+    for (int k = 0; k < 3; ++k) reach[f] |= vertex_loadable(model, tri(f, k)) ? 1 : 0;
+  return reach;
+}
+
 std::uint64_t organ_model_key(const OrganModelSpec& spec) {
   Hasher h;
   h.pod(kFormatVersion);

@@ -16,11 +16,7 @@ namespace organbem {
 namespace {
 
 bool valid_constraint(const OrganModel& model, const ContactConstraint& c) {
-  const int nv = model.layout.vertex_count;
-  if (c.vertex < 0 || c.vertex >= nv || c.tool < 0) return false;
-  if (model.layout.free_index[c.vertex] < 0) return false;  // fixed
-  const auto& off = model.basis.vertex_node_offset;
-  if (static_cast<int>(off.size()) != nv + 1 || off[c.vertex + 1] <= off[c.vertex]) return false;  // not loadable
+  if (c.tool < 0 || !vertex_loadable(model, c.vertex)) return false;  // out of range, fixed or not loadable
   if (!c.target.allFinite()) return false;
   if (c.kind == ContactKind::kCoulomb && !(c.mu >= 0.0 && std::isfinite(c.mu))) return false;
   if (c.kind == ContactKind::kFrictionless || c.kind == ContactKind::kCoulomb) {
@@ -180,12 +176,9 @@ OrganState make_organ_state(const OrganModel& model, const OrganStateOptions& op
   if (options.surface_interval > 0.0) {  // the reachable region: vertices of triangles with a loadable corner
     std::vector<char> in(nv, 0);
     const Triangles& tri = model.spec.mesh.triangles;
-    const auto& off = model.basis.vertex_node_offset;
-    auto loadable = [&](int v) {
-      return model.layout.free_index[v] >= 0 && static_cast<int>(off.size()) == nv + 1 && off[v + 1] > off[v];
-    };
+    const std::vector<char> reach = reachable_triangles(model);
     for (Eigen::Index f = 0; f < tri.rows(); ++f)
-      if (loadable(tri(f, 0)) || loadable(tri(f, 1)) || loadable(tri(f, 2)))
+      if (reach[f])
         for (int k = 0; k < 3; ++k) in[tri(f, k)] = 1;
     for (int v = 0; v < nv; ++v) (in[v] ? s.region_vertices : s.far_vertices).push_back(v);
     s.region_rows = unknown_rows(model, s.region_vertices);
