@@ -248,7 +248,30 @@ void BulletOrgan::pre_tick(double h) {
         f[i] = size_t(dyn[i]) < ctx.force.size() ? ctx.force[dyn[i]] : Eigen::Vector3d::Zero();
     };
     auto stiffness = [&](std::vector<Eigen::Matrix3d>& k) {  // from the factor of the last evaluation
-      for (size_t i = 0; i < dyn.size(); ++i) k[i] = step_stiffness(state_, dyn[i]);
+      std::vector<char> friction(nt, 0);
+      for (const ContactConstraint& c : ctx.contacts)
+        if (c.kind == ContactKind::kCoulomb && c.tool >= 0 && c.tool < int(nt)) friction[c.tool] = 1;
+      for (size_t i = 0; i < dyn.size(); ++i) {
+        const int t = dyn[i];
+        if (!friction[t]) {
+          k[i] = step_stiffness(state_, t);
+          continue;
+        }
+        // Coulomb contact: the friction solve has no factor to differentiate, so -dF/dy by forward differences of
+        // the evaluation (3 more contact solves; eps far below the penetration, far above the solve's 1e-10).
+        const Eigen::Vector3d y = poses[t].translation();
+        const Eigen::Vector3d f0 = size_t(t) < ctx.force.size() ? ctx.force[t] : Eigen::Vector3d::Zero();
+        const double eps = 1e-7 * model.length_scale;
+        for (int a = 0; a < 3; ++a) {
+          poses[t].translation() = y + eps * Eigen::Vector3d::Unit(a);
+          query();
+          evaluate_step(model, state_, ctx);
+          const Eigen::Vector3d fa = size_t(t) < ctx.force.size() ? ctx.force[t] : Eigen::Vector3d::Zero();
+          k[i].col(a) = -(fa - f0) / eps;
+        }
+        poses[t].translation() = y;
+        if (!k[i].allFinite()) k[i].setZero();
+      }
     };
     cr = solve_implicit_coupling(bodies, co, forces, stiffness);
     if (!cr.converged) ++stats_.newton_not_converged;

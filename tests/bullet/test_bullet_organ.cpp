@@ -533,5 +533,38 @@ TEST(BulletOrgan, CoulombProbeDraggedSidewaysSlidesWithTangentialForceMuTimesNor
   EXPECT_LT(std::abs(fr.back().x()), 0.1 * std::abs(end.x()));  // frictionless: hardly any drag
 }
 
+// A dynamic Coulomb probe (mu 0.5) resting in the cup of four top vertices comes to rest carrying its weight, as the
+// frictionless one does (RestingDynamicProbeSweep), over light and heavy probes on soft and stiff organs.
+TEST(BulletOrgan, RestingDynamicCoulombProbeCarriesItsWeight) {
+  const double r = 0.03;
+  for (double G : {1e4, 1e6}) {
+    for (double m : {1e-2, 1.0}) {
+      World w;
+      btRigidBody* probe = w.sphere(r, m, {kCell / 2, kCell / 2, cup_height(r)});
+      BulletOrgan organ(&w.world, box_model(G));
+      probe->setAngularFactor(0);  // rotation is coupled explicitly: friction torques would rock it (issue 10 §3)
+      organ.add_instrument(probe, InstrumentContact::kCoulomb);
+      organ.set_friction(0, 0.5);
+      double vmax_last = 0, fz = 0;
+      bool finite = true;
+      for (int f = 0; f < 180; ++f) {
+        w.world.stepSimulation(btScalar(1.0 / 60.0), 4, btScalar(1.0 / 240.0));
+        const double v = v3(probe->getLinearVelocity()).norm();
+        fz = organ.force(0).z();
+        finite = finite && std::isfinite(v) && organ.force(0).allFinite();
+        if (f >= 150) vmax_last = std::max(vmax_last, v);
+      }
+      const double mg = m * 9.81f;
+      std::printf("coulomb rest G=%-7.0e m=%-6.0e: |Fz-mg|/mg=%.2e, max|v| last 0.5 s=%.2e m/s, newton %.2f/substep, "
+                  "not converged %ld, energy_injection %ld\n", G, m, std::abs(fz - mg) / mg, vmax_last,
+                  double(organ.stats().newton_iterations) / organ.stats().substeps, organ.stats().newton_not_converged,
+                  organ.stats().warnings.energy_injection);
+      EXPECT_TRUE(finite);
+      EXPECT_LE(std::abs(fz - mg) / mg, 1e-2) << "G " << G << " m " << m;
+      EXPECT_LE(vmax_last, 1e-4) << "G " << G << " m " << m;
+    }
+  }
+}
+
 }  // namespace
 }  // namespace organbem
