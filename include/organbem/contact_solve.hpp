@@ -57,6 +57,12 @@ struct ContactConstraint {
                     ///< part the displacement the vertex has if it sticks. Unused for the other kinds.
 };
 
+/// One constraint per vertex, in first-seen order: the first on a vertex wins, except that a kStick one replaces a
+/// non-stick one (one vertex carries one nodal traction). Vertices must lie in [0, vertex_count); `duplicates`
+/// (optional) is increased by the number left out. Never throws.
+std::vector<ContactConstraint> unique_constraints(const std::vector<ContactConstraint>& constraints, int vertex_count,
+                                                  long* duplicates = nullptr);
+
 /// Result of a contact solve.
 struct ContactSolution {
   Eigen::VectorXd x;                                  ///< Scaled unknowns (model layout), prescribed response included.

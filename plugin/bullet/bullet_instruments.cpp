@@ -207,18 +207,7 @@ std::vector<ContactConstraint> BulletOrgan::build_constraints(
     }
   }
   // One constraint per vertex (two tools on one vertex): the first wins, a stick one over frictionless ones.
-  std::vector<ContactConstraint> unique;
-  unique.reserve(out.size());
-  std::map<int, size_t> slot;
-  for (const ContactConstraint& c : out) {
-    auto [it, inserted] = slot.try_emplace(c.vertex, unique.size());
-    if (inserted) {
-      unique.push_back(c);
-    } else if (c.kind == ContactKind::kStick && unique[it->second].kind != ContactKind::kStick) {
-      unique[it->second] = c;
-    }
-  }
-  return unique;
+  return unique_constraints(out, model.layout.vertex_count);
 }
 
 }  // namespace organbem

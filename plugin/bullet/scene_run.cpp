@@ -19,6 +19,7 @@
 #include "organbem/bullet_shapes.hpp"
 #include "organbem/contact_detection.hpp"
 #include "organbem/error.hpp"
+#include "organbem/hash.hpp"
 #include "organbem/organ_model.hpp"
 #include "organbem/result_io.hpp"
 #include "organbem/subprocess.hpp"
@@ -164,28 +165,10 @@ void json_timing(std::ostream& o, const char* name, const PhaseTiming& t, bool l
 
 }  // namespace
 
-namespace {
-constexpr std::uint64_t kFnvOffset = 1469598103934665603ull;
-
-void fnv_bytes(std::uint64_t& h, const double* data, std::size_t count) {
-  const auto* c = reinterpret_cast<const unsigned char*>(data);
-  for (std::size_t i = 0; i < sizeof(double) * count; ++i) {
-    h ^= c[i];
-    h *= 1099511628211ull;
-  }
-}
-
-std::string hex16(std::uint64_t h) {
-  char buf[17];
-  std::snprintf(buf, sizeof(buf), "%016llx", static_cast<unsigned long long>(h));
-  return buf;
-}
-}  // namespace
-
 std::string displacement_hash(const Vertices& displacement) {
-  std::uint64_t h = kFnvOffset;
-  fnv_bytes(h, displacement.data(), static_cast<std::size_t>(displacement.size()));
-  return hex16(h);
+  Fnv1a h;
+  h.doubles(displacement.data(), static_cast<std::size_t>(displacement.size()));
+  return h.hex();
 }
 
 SceneRunResult run_scene(const Scene& scene, const fs::path& out_dir, const RunOptions& options) {
@@ -330,7 +313,7 @@ SceneRunResult run_scene(const Scene& scene, const fs::path& out_dir, const RunO
   int last_percent = -1;
 
   double now = 0.0;  // exact multiple of sub_dt (no accumulated rounding)
-  std::uint64_t trajectory = kFnvOffset;  // every output frame's displacement and tool forces
+  Fnv1a trajectory;  // every output frame's displacement and tool forces
   const auto output_frame = [&](long k) {
     organ.state();  // the whole surface (with simulation.surface_interval > 0 its far part may lag until read)
     const double t = now;
@@ -363,10 +346,10 @@ SceneRunResult run_scene(const Scene& scene, const fs::path& out_dir, const RunO
       poses << t << ',' << scene.instruments[static_cast<std::size_t>(i)].name << ',' << x.x() << ',' << x.y() << ','
             << x.z() << ',' << q.w() << ',' << q.x() << ',' << q.y() << ',' << q.z() << '\n';
     }
-    fnv_bytes(trajectory, state.displacement.data(), static_cast<std::size_t>(state.displacement.size()));
+    trajectory.doubles(state.displacement.data(), static_cast<std::size_t>(state.displacement.size()));
     for (int i = 0; i < tools; ++i) {
       const Eigen::Vector3d f = organ.force(i);
-      fnv_bytes(trajectory, f.data(), 3);
+      trajectory.doubles(f.data(), 3);
     }
     for (const int v : sampled) {
       samples << t << ',' << v << ',' << state.displacement(v, 0) << ',' << state.displacement(v, 1) << ','
@@ -504,7 +487,7 @@ SceneRunResult run_scene(const Scene& scene, const fs::path& out_dir, const RunO
 
   result.events = state.events;
   result.final_max_displacement = max_norm(state.displacement);
-  result.hash = hex16(trajectory);
+  result.hash = trajectory.hex();
   result.final_hash = displacement_hash(state.displacement);
   result.collision = timing_of(t_collision);
   result.coupling = timing_of(t_coupling);

@@ -336,6 +336,27 @@ Vertices vertex_displacement(const OrganModel& model, const Eigen::VectorXd& x) 
   return u;
 }
 
+std::vector<ContactConstraint> unique_constraints(const std::vector<ContactConstraint>& constraints, int vertex_count,
+                                                  long* duplicates) {
+  std::vector<ContactConstraint> out;
+  out.reserve(constraints.size());
+  std::vector<int> slot;  // per vertex: index into out, or -1 (allocated lazily)
+  for (const ContactConstraint& c : constraints) {
+    if (c.vertex < 0 || c.vertex >= vertex_count) continue;
+    if (slot.empty()) slot.assign(static_cast<size_t>(vertex_count), -1);
+    int& s = slot[static_cast<size_t>(c.vertex)];
+    if (s < 0) {
+      s = static_cast<int>(out.size());
+      out.push_back(c);
+    } else {
+      if (duplicates) ++*duplicates;
+      if (c.kind == ContactKind::kStick && out[static_cast<size_t>(s)].kind != ContactKind::kStick)
+        out[static_cast<size_t>(s)] = c;
+    }
+  }
+  return out;
+}
+
 const char* instrument_contact_name(InstrumentContact contact) {
   switch (contact) {
     case InstrumentContact::kFrictionless: return "frictionless";

@@ -19,6 +19,7 @@
 #include "bem_assembly.hpp"
 #include "mesh_topology.hpp"
 #include "organbem/error.hpp"
+#include "organbem/hash.hpp"
 #include "organbem/support_check.hpp"
 
 namespace organbem {
@@ -260,17 +261,7 @@ void check_finite(const StaticSolution& s, const SurfaceLoad& load) {
 
 // ---- hashing and cache IO ---------------------------------------------------------------------
 
-struct Hasher {
-  std::uint64_t h = 1469598103934665603ull;
-  void bytes(const void* p, size_t n) {
-    const auto* c = static_cast<const unsigned char*>(p);
-    for (size_t i = 0; i < n; ++i) {
-      h ^= c[i];
-      h *= 1099511628211ull;
-    }
-  }
-  template <class T>
-  void pod(const T& v) { bytes(&v, sizeof(v)); }
+struct Hasher : Fnv1a {
   template <class M>
   void matrix(const M& m) {
     pod(static_cast<std::int64_t>(m.rows()));

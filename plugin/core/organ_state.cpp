@@ -29,25 +29,13 @@ bool valid_constraint(const OrganModel& model, const ContactConstraint& c) {
 /// The valid constraints, first one per vertex kept (a kStick one wins over frictionless ones, as in solve_contact).
 std::vector<ContactConstraint> valid_constraints(const OrganModel& model, const std::vector<ContactConstraint>& in,
                                                  long& dropped) {
-  std::vector<ContactConstraint> out;
-  out.reserve(in.size());
-  std::vector<int> slot;  // per vertex: index into out, or -1 (allocated lazily)
+  std::vector<ContactConstraint> valid;
+  valid.reserve(in.size());
   for (const ContactConstraint& c : in) {
-    if (!valid_constraint(model, c)) {
-      ++dropped;
-      continue;
-    }
-    if (slot.empty()) slot.assign(model.layout.vertex_count, -1);
-    int& s = slot[c.vertex];
-    if (s < 0) {
-      s = static_cast<int>(out.size());
-      out.push_back(c);
-    } else {
-      ++dropped;
-      if (c.kind == ContactKind::kStick && out[s].kind != ContactKind::kStick) out[s] = c;
-    }
+    if (valid_constraint(model, c)) valid.push_back(c);
+    else ++dropped;
   }
-  return out;
+  return unique_constraints(valid, model.layout.vertex_count, &dropped);
 }
 
 double max_row_norm(const Vertices& m) { return m.rows() ? m.rowwise().norm().maxCoeff() : 0.0; }

@@ -12,6 +12,7 @@
 #include <system_error>
 
 #include "organbem/error.hpp"
+#include "organbem/hash.hpp"
 
 namespace organbem {
 namespace fs = std::filesystem;
@@ -53,19 +54,10 @@ void write_vec3(std::ostream& out, const Eigen::Vector3d& v) {
 }  // namespace
 
 std::string solution_hash(const StaticSolution& solution) {
-  std::uint64_t h = 1469598103934665603ull;
-  auto add = [&h](const double* p, Eigen::Index n) {
-    const auto* c = reinterpret_cast<const unsigned char*>(p);
-    for (std::size_t i = 0; i < sizeof(double) * static_cast<std::size_t>(n); ++i) {
-      h ^= c[i];
-      h *= 1099511628211ull;
-    }
-  };
-  add(solution.displacement.data(), solution.displacement.size());
-  add(solution.traction.data(), solution.traction.size());
-  char buf[17];
-  std::snprintf(buf, sizeof(buf), "%016llx", static_cast<unsigned long long>(h));
-  return buf;
+  Fnv1a h;
+  h.doubles(solution.displacement.data(), static_cast<std::size_t>(solution.displacement.size()));
+  h.doubles(solution.traction.data(), static_cast<std::size_t>(solution.traction.size()));
+  return h.hex();
 }
 
 std::string json_number(double value) {
