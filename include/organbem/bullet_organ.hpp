@@ -197,6 +197,8 @@ class BulletOrgan {
   void post_integrate();
 
  private:
+  /// Haptic snapshot of Coulomb instrument `tool` at `pose` after a commit (finite differences; never throws).
+  HapticSnapshot coulomb_haptic_snapshot(int tool, const Pose& pose);
   struct Instrument;
   class Action;
 
@@ -217,6 +219,7 @@ class BulletOrgan {
   std::vector<char> out_of_range_;  // per instrument, this substep: pose not finite or far away (no contact)
   Eigen::Vector3d centre_ = Eigen::Vector3d::Zero();  // rest bounding-box centre (m)
   double range_ = 0.0;                                 // 100 rest bounding-box diagonals (m)
+  ContactSolver haptic_solver_;  // Coulomb haptic snapshots by finite differences (keeps state_.solver's warm start)
   mutable OrganState state_;  // mutable: state() completes the far part of the surface on read
   OrganCollider collider_;
   std::vector<std::unique_ptr<Instrument>> instruments_;

@@ -9,6 +9,8 @@
 /// z = z0 + Z [dy; dtheta] with Z = S^-1 dr from the step's factor (6 solves per step, for enabled tools only).
 /// Frictionless pressures are clamped at zero (a contact that would pull lets go), so the force is continuous in the
 /// pose, equals the step's force at the step's pose, and never pulls the tool into the organ.
+/// Coulomb contacts (mu >= 0): 3 traction components, projected onto the friction cone and released when they would
+/// pull; their Z comes from finite differences of the friction solve (BulletOrgan).
 /// Accuracy: first order in the motion since the step. The normals are frozen, so the curvature term of a curved tool
 /// (the normal turning under the tangential displacement) is left to the next step: on a 50 mm sphere 2.5 mm deep,
 /// 10 um from the step's pose, the answer is 20x closer to a full step than the step's force is (tests/bullet/
@@ -24,6 +26,8 @@ namespace organbem {
 /// One active contact of the snapshot's tool.
 struct HapticContact {
   bool stick = false;                                 ///< kStick (3 traction components) or frictionless.
+  double mu = -1.0;  ///< >= 0: a Coulomb contact (3 components), its traction projected onto the cone |t_t| <= mu p
+                     ///< about `normal` and zero when p <= 0 (it lets go, never pulls); < 0: not Coulomb.
   Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();  ///< Unit normal into the organ (frictionless).
   Eigen::Vector3d point = Eigen::Vector3d::Zero();    ///< Contact point on the tool surface at the step (world, m).
   double weight = 0.0;                                ///< Hat-function area A_v / 3 (m^2).

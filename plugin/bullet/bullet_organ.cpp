@@ -157,6 +157,64 @@ const OrganState& BulletOrgan::state() const {
   return state_;
 }
 
+HapticSnapshot BulletOrgan::coulomb_haptic_snapshot(int tool, const Pose& pose) {
+  // The friction solve has no factor: d traction / d [dy; dtheta] by forward differences, with a solver of its own
+  // (state_.solver's warm start, hence the physics, stays as it is). A rigid tool motion moves every constraint target
+  // of the tool rigidly (the Coulomb anchor and the gap together; a frictionless gap along its normal). 7 solves.
+  const OrganModel& model = *model_;
+  const std::vector<ContactConstraint>& sc = state_.solved_contacts;
+  const ContactSolution& sol = state_.contact;
+  const Eigen::VectorXd& hat = state_.solver.hat_areas();
+  const Eigen::Vector3d centre = pose.translation();
+  HapticSnapshot snap;
+  snap.pose = pose;
+  snap.force = size_t(tool) < state_.tool_force.size() ? state_.tool_force[tool] : Eigen::Vector3d::Zero();
+  std::vector<Eigen::Vector3d> point(sc.size());
+  for (size_t c = 0; c < sc.size(); ++c)
+    point[c] = model.spec.mesh.vertices.row(sc[c].vertex).transpose() + sc[c].target +
+               state_.restoring_displacement.row(sc[c].vertex).transpose();
+  const double eps_y = 1e-6 * model.length_scale, eps_r = 1e-6;
+  auto solve_shifted = [&](const Eigen::Matrix<double, 6, 1>& twist) {
+    std::vector<ContactConstraint> moved = sc;
+    for (size_t c = 0; c < moved.size(); ++c) {
+      if (moved[c].tool != tool) continue;
+      const Eigen::Vector3d d = twist.head<3>() + twist.tail<3>().cross(point[c] - centre);
+      moved[c].target += moved[c].kind == ContactKind::kFrictionless ? Eigen::Vector3d(moved[c].normal.normalized() *
+                                                                                         moved[c].normal.normalized().dot(d))
+                                                                      : d;
+    }
+    return haptic_solver_.solve(model, moved, model.basis.prescribed_response, state_.options.max_contact_iterations,
+                                false);
+  };
+  const ContactSolution base = solve_shifted(Eigen::Matrix<double, 6, 1>::Zero());
+  std::vector<ContactSolution> shifted;
+  for (int k = 0; k < 6; ++k) {
+    Eigen::Matrix<double, 6, 1> twist = Eigen::Matrix<double, 6, 1>::Zero();
+    twist[k] = k < 3 ? eps_y : eps_r;
+    shifted.push_back(solve_shifted(twist));
+  }
+  for (size_t c = 0; c < sc.size(); ++c) {
+    if (sc[c].tool != tool || c >= sol.active.size() || !sol.active[c] || sc[c].vertex >= hat.size()) continue;
+    HapticContact h;
+    h.stick = sc[c].kind == ContactKind::kStick;
+    h.mu = sc[c].kind == ContactKind::kCoulomb ? sc[c].mu : -1.0;
+    h.normal = sc[c].normal.normalized();
+    h.point = point[c];
+    h.weight = hat[sc[c].vertex];
+    h.traction = sol.traction.row(static_cast<Eigen::Index>(c)).transpose();
+    bool ok = c < size_t(base.traction.rows());
+    for (int k = 0; k < 6 && ok; ++k) {
+      ok = c < size_t(shifted[k].traction.rows());
+      if (ok)
+        h.dtraction.col(k) = (shifted[k].traction.row(static_cast<Eigen::Index>(c)) -
+                              base.traction.row(static_cast<Eigen::Index>(c))).transpose() / (k < 3 ? eps_y : eps_r);
+    }
+    if (!ok || !h.dtraction.allFinite()) h.dtraction.setZero();
+    snap.contacts.push_back(h);
+  }
+  return snap;
+}
+
 void BulletOrgan::pre_tick(double h) {
   if (!(h > 0.0) || !std::isfinite(h)) return;
   ++stats_.substeps;
@@ -299,7 +357,12 @@ void BulletOrgan::pre_tick(double h) {
     auto snap = std::make_shared<HapticSnapshot>();
     snap->pose = poses[t];
     const std::vector<ContactConstraint>& sc = state_.solved_contacts;
-    if (!sc.empty() && state_.contact.active.size() == sc.size()) {
+    const bool coulomb = std::any_of(sc.begin(), sc.end(), [&](const ContactConstraint& c) {
+      return c.tool == int(t) && c.kind == ContactKind::kCoulomb;
+    });
+    if (coulomb && state_.contact.active.size() == sc.size()) {
+      *snap = coulomb_haptic_snapshot(static_cast<int>(t), poses[t]);
+    } else if (!sc.empty() && state_.contact.active.size() == sc.size()) {
       Eigen::MatrixX3d points(static_cast<Eigen::Index>(sc.size()), 3);
       for (size_t c = 0; c < sc.size(); ++c)  // the tool-surface point: rest + total target
         points.row(static_cast<Eigen::Index>(c)) = model.spec.mesh.vertices.row(sc[c].vertex) + sc[c].target.transpose() +

@@ -639,7 +639,19 @@ Eigen::Vector3d haptic_force(const HapticSnapshot& snap, const Pose& pose, Eigen
     Eigen::Vector3d t = h.traction;
     if (!at_step) {
       t += h.dtraction * twist;
-      if (!h.stick) t = std::max(0.0, t.dot(h.normal)) * h.normal;  // a frictionless contact lets go, never pulls
+      if (h.mu >= 0.0) {  // Coulomb: no pull, tangential part inside the cone
+        const double p = t.dot(h.normal);
+        if (p <= 0.0) {
+          t.setZero();
+        } else {
+          Eigen::Vector3d tau = t - p * h.normal;
+          const double n = tau.norm();
+          if (n > h.mu * p) tau *= h.mu * p / n;
+          t = p * h.normal + tau;
+        }
+      } else if (!h.stick) {
+        t = std::max(0.0, t.dot(h.normal)) * h.normal;  // a frictionless contact lets go, never pulls
+      }
     }
     const Eigen::Vector3d f = -h.weight * t;
     force += f;

@@ -41,14 +41,15 @@ struct HapticWorld {
   btSphereShape shape{0.05f};
   std::unique_ptr<btRigidBody> probe;
   std::unique_ptr<BulletOrgan> organ;
-  HapticWorld() {
+  explicit HapticWorld(InstrumentContact contact = InstrumentContact::kFrictionless, double mu = 0.0) {
     btRigidBody::btRigidBodyConstructionInfo info(0, nullptr, &shape);
     probe = std::make_unique<btRigidBody>(info);
     probe->setCollisionFlags(probe->getCollisionFlags() | btCollisionObject::CF_KINEMATIC_OBJECT);
     probe->setActivationState(DISABLE_DEACTIVATION);
     world.addRigidBody(probe.get());
     organ = std::make_unique<BulletOrgan>(&world, fine_box());
-    organ->add_instrument(probe.get());
+    organ->add_instrument(probe.get(), contact);
+    if (contact == InstrumentContact::kCoulomb) organ->set_friction(0, mu);
     organ->enable_haptics(0);
   }
   ~HapticWorld() {
@@ -157,6 +158,44 @@ TEST(Haptics, QueriesFromAnotherThreadWhileTheWorldSteps) {
   EXPECT_GT(queries.load(), 300);
   EXPECT_GT(peak, 1e-3);
   std::printf("  %ld haptic queries during 300 world steps\n", queries.load());
+}
+
+// Coulomb probe (mu 0.4): pressed 2.5 mm, then dragged 0.2 mm sideways so the contact holds tangential traction. The
+// snapshot (finite differences of the friction solve) gives the step's force at the step's pose, a first-order
+// answer nearby (more than ten times closer to a full step than the last force), the friction cone, and no pull.
+TEST(Haptics, CoulombProbeSnapshotIsTheLinearResponseOfTheFrictionSolve) {
+  HapticWorld w(InstrumentContact::kCoulomb, 0.4);
+  w.step_at(0.0, 0.0, 2.5e-3);
+  w.step_at(2e-4, 0.0, 2.5e-3);
+  const Vector3d f0 = w.organ->force(0);
+  ASSERT_GT(f0.z(), 1e-3);
+  ASSERT_LT(f0.x(), -1e-4);  // the dragged tissue pulls back on the probe
+  const Pose p0 = HapticWorld::pose(2e-4, 0.0, 2.5e-3);
+  EXPECT_LE((w.organ->haptic_force(0, p0) - f0).norm(), 1e-9 * f0.norm());
+  for (double d : {10e-6, 2e-6}) {
+    HapticWorld full(InstrumentContact::kCoulomb, 0.4);
+    full.step_at(0.0, 0.0, 2.5e-3);
+    full.step_at(2e-4 + d, 0.0, 2.5e-3 + 0.5 * d);
+    const Vector3d exact = full.organ->force(0);
+    const Vector3d linear = w.organ->haptic_force(0, HapticWorld::pose(2e-4 + d, 0.0, 2.5e-3 + 0.5 * d));
+    const double err = (linear - exact).norm(), err_frozen = (f0 - exact).norm();
+    std::printf("  coulomb, motion %.0e m: |haptic - full step| = %.3e N, |last force - full step| = %.3e N\n", d, err,
+                err_frozen);
+    EXPECT_LT(err, 0.1 * err_frozen) << d;
+  }
+  const HapticSnapshot& snap = *w.organ->haptic_snapshot(0);
+  ASSERT_FALSE(snap.contacts.empty());
+  // Lifting lowers the force and nothing pulls (the frozen active set makes it a bound far away, as frictionless).
+  double previous = f0.z();
+  for (double depth : {2.0e-3, 1.0e-3, 0.0, -1e-3}) {
+    const Vector3d q = haptic_force(snap, HapticWorld::pose(2e-4, 0.0, depth));
+    EXPECT_GE(q.z(), 0.0) << depth;
+    EXPECT_LT(q.z(), previous) << depth;
+    previous = q.z();
+  }
+  // Dragged much farther than the linear range: the friction cone caps the tangential force at mu times the normal.
+  const Vector3d far = haptic_force(snap, HapticWorld::pose(5e-3, 0.0, 2.5e-3));
+  EXPECT_LE(std::abs(far.x()), 0.4 * far.z() * 1.25 + 1e-12);
 }
 
 }  // namespace
