@@ -96,6 +96,8 @@ struct BulletOrganWarnings {
                                ///< contact strain energy released; the excess was taken off the applied force.
   long tool_out_of_range = 0;  ///< An instrument's pose was not finite or more than 100 organ diagonals from the
                                ///< organ's centre: it got no contact that substep.
+  long bad_substeps = 0;       ///< Pre-tick calls with a substep not finite or <= 0: skipped (the organ unchanged).
+  long nonfinite_forces = 0;   ///< An instrument's force or torque was not finite: zeroed, not applied.
 };
 
 /// Counters of the coupling (for tests and reports).

@@ -103,7 +103,7 @@ class ContactSolver {
   void build_system(const std::vector<Entry>& rows, const std::vector<Entry>& cols, Eigen::MatrixXd& s);
   bool factor_reference(const std::vector<Entry>& set);
   bool setup_preconditioner(const std::vector<Entry>& set);
-  void apply_preconditioner(const Eigen::VectorXd& b, Eigen::VectorXd& y) const;
+  bool apply_preconditioner(const Eigen::VectorXd& b, Eigen::VectorXd& y) const;  // false: a solve failed
   // Solves (S_set + shift I) z = r for the entries `set` (columns of r); false if not finite.
   bool solve_set(const std::vector<Entry>& set, const Eigen::MatrixXd& r, Eigen::MatrixXd& z);
 

@@ -17,8 +17,24 @@ struct DenseLu {
 /// Factors `a` (consumed), or A given as its transpose when `transposed`; throws Error if it is exactly singular.
 DenseLu dense_lu_factor(Eigen::MatrixXd&& a, bool transposed = false);
 
-/// Solves A X = B in place for all columns of `b` (n by m), A being the matrix given to dense_lu_factor.
+/// Solves A X = B in place for all columns of `b` (n by m), A being the matrix given to dense_lu_factor; throws Error
+/// on a row-count mismatch or a LAPACK failure.
 void dense_lu_solve(const DenseLu& lu, Eigen::MatrixXd& b);
+
+/// Outcome of the non-throwing variants below (for step loops, where nothing throws).
+enum class LuStatus {
+  kOk,            ///< Done.
+  kNotSquare,     ///< The matrix is not square.
+  kSingular,      ///< Exactly singular (a zero pivot).
+  kSizeMismatch,  ///< The right-hand side has the wrong number of rows.
+  kFailed,        ///< LAPACK reported an invalid argument or a failure.
+};
+
+/// As dense_lu_factor without throwing: kOk with `out` set, or why not (`out` then unspecified).
+LuStatus dense_lu_try_factor(Eigen::MatrixXd&& a, DenseLu& out, bool transposed = false);
+
+/// As dense_lu_solve without throwing: kOk, or why not (`b` then unspecified).
+LuStatus dense_lu_try_solve(const DenseLu& lu, Eigen::MatrixXd& b);
 
 }  // namespace organbem
 

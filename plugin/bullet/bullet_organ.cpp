@@ -216,7 +216,10 @@ HapticSnapshot BulletOrgan::coulomb_haptic_snapshot(int tool, const Pose& pose) 
 }
 
 void BulletOrgan::pre_tick(double h) {
-  if (!(h > 0.0) || !std::isfinite(h)) return;
+  if (!(h > 0.0) || !std::isfinite(h)) {
+    ++stats_.warnings.bad_substeps;
+    return;
+  }
   ++stats_.substeps;
   const OrganModel& model = *model_;
   const size_t nt = instruments_.size();
@@ -383,6 +386,7 @@ void BulletOrgan::pre_tick(double h) {
     in.force = t < state_.tool_force.size() ? state_.tool_force[t] : Eigen::Vector3d::Zero();
     in.torque = t < state_.tool_torque.size() ? state_.tool_torque[t] : Eigen::Vector3d::Zero();
     if (!in.force.allFinite() || !in.torque.allFinite()) {
+      ++stats_.warnings.nonfinite_forces;
       in.force.setZero();
       in.torque.setZero();
     }

@@ -535,7 +535,9 @@ SceneRunResult run_scene(const Scene& scene, const fs::path& out_dir, const RunO
     << ", \"shadow_resyncs\": " << organ.stats().shadow_resyncs
     << ", \"tunnelling\": " << organ.stats().warnings.tunnelling
     << ", \"energy_injection\": " << organ.stats().warnings.energy_injection
-    << ", \"tool_out_of_range\": " << organ.stats().warnings.tool_out_of_range << "},\n  \"messages\": [";
+    << ", \"tool_out_of_range\": " << organ.stats().warnings.tool_out_of_range
+    << ", \"bad_substeps\": " << organ.stats().warnings.bad_substeps
+    << ", \"nonfinite_forces\": " << organ.stats().warnings.nonfinite_forces << "},\n  \"messages\": [";
   for (std::size_t i = 0; i < result.warnings.size(); ++i) o << (i ? ", " : "") << json_quote(result.warnings[i]);
   o << "],\n  \"instruments\": [";
   for (int i = 0; i < tools; ++i) {

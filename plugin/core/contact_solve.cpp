@@ -72,30 +72,21 @@ bool solve_small(Eigen::MatrixXd& s, const Eigen::VectorXd& r, Eigen::VectorXd& 
   z = r;
   if (s.rows() == 0) return true;
   DenseLu lu;
-  bool ok = false;
-  try {
-    lu = dense_lu_factor(Eigen::MatrixXd(s));
-    ok = lu.rcond > 1e-13;
-  } catch (const Error&) {  // exactly singular: regularise below
-  }
-  if (!ok) {
+  const bool ok = dense_lu_try_factor(Eigen::MatrixXd(s), lu) == LuStatus::kOk && lu.rcond > 1e-13;
+  if (!ok) {  // singular to working precision: regularise
     // Coincident or otherwise dependent constraints: a tiny Tikhonov shift (relative 1e-10 of the largest diagonal
     // compliance) picks one of the many tractions that meet them; the displacement error it causes is ~1e-10 relative.
     double d = s.diagonal().cwiseAbs().maxCoeff();
     if (!(d > 0.0) || !std::isfinite(d)) d = 1.0;
     s.diagonal().array() += 1e-10 * d;
     regularized = true;
-    try {
-      lu = dense_lu_factor(Eigen::MatrixXd(s));
-    } catch (const Error&) {
+    if (dense_lu_try_factor(Eigen::MatrixXd(s), lu) != LuStatus::kOk) {
       z.setZero();
       return false;
     }
   }
   Eigen::MatrixXd b = r;
-  try {
-    dense_lu_solve(lu, b);
-  } catch (const Error&) {
+  if (dense_lu_try_solve(lu, b) != LuStatus::kOk) {
     z.setZero();
     return false;
   }

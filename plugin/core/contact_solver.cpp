@@ -304,21 +304,13 @@ bool ContactSolver::factor_reference(const std::vector<Entry>& set) {
   ++stats_.factorizations;
   bool ok = false;
   shift_ = 0.0;
-  try {
-    ref_lu_ = dense_lu_factor(Eigen::MatrixXd(s));
-    ok = ref_lu_.rcond > 1e-13;
-  } catch (const Error&) {
-  }
+  ok = dense_lu_try_factor(Eigen::MatrixXd(s), ref_lu_) == LuStatus::kOk && ref_lu_.rcond > 1e-13;
   if (!ok) {  // as solve_contact: a tiny Tikhonov shift for dependent constraints (coincident vertices)
     double d = s.rows() ? s.diagonal().cwiseAbs().maxCoeff() : 1.0;
     if (!(d > 0.0) || !std::isfinite(d)) d = 1.0;
     shift_ = 1e-10 * d;
     s.diagonal().array() += shift_;
-    try {
-      ref_lu_ = dense_lu_factor(std::move(s));
-    } catch (const Error&) {
-      return false;
-    }
+    if (dense_lu_try_factor(std::move(s), ref_lu_) != LuStatus::kOk) return false;
   }
   ref_ = set;
   stale_ = false;
@@ -375,11 +367,7 @@ bool ContactSolver::setup_preconditioner(const std::vector<Entry>& set) {
       build_system(ref_, one, x.s_re);
       build_system(one, ref_, x.s_er);
       x.w = x.s_re;
-      try {
-        dense_lu_solve(ref_lu_, x.w);
-      } catch (const Error&) {
-        return false;
-      }
+      if (dense_lu_try_solve(ref_lu_, x.w) != LuStatus::kOk) return false;
       ext_.push_back(std::move(x));
       found = static_cast<int>(ext_.size()) - 1;
     }
@@ -407,11 +395,7 @@ bool ContactSolver::setup_preconditioner(const std::vector<Entry>& set) {
     build_system(ext_set, ext_set, see);
     see.diagonal().array() += shift_;
     see.noalias() -= pre_s_er_ * pre_w_;
-    try {
-      pre_schur_ = dense_lu_factor(std::move(see));
-    } catch (const Error&) {
-      return false;
-    }
+    if (dense_lu_try_factor(std::move(see), pre_schur_) != LuStatus::kOk) return false;
     if (!(pre_schur_.rcond > 1e-13)) return false;
   }
   // Left-out reference unknowns: columns of B^-1 at them (F^-1 columns cached while the reference lives).
@@ -422,17 +406,13 @@ bool ContactSolver::setup_preconditioner(const std::vector<Entry>& set) {
     if (inv_col_[d].size() == 0) {
       Eigen::MatrixXd e = Eigen::MatrixXd::Zero(m_ref, 1);
       e(d, 0) = 1.0;
-      try {
-        dense_lu_solve(ref_lu_, e);
-      } catch (const Error&) {
-        return false;
-      }
+      if (dense_lu_try_solve(ref_lu_, e) != LuStatus::kOk) return false;
       inv_col_[d] = e.col(0);
     }
     const Eigen::VectorXd& x0 = inv_col_[d];
     if (m_ext > 0) {
       Eigen::MatrixXd xe = -(pre_s_er_ * x0);
-      dense_lu_solve(pre_schur_, xe);
+      if (dense_lu_try_solve(pre_schur_, xe) != LuStatus::kOk) return false;
       pre_c_.col(k).head(m_ref) = x0 - pre_w_ * xe.col(0);
       pre_c_.col(k).tail(m_ext) = xe.col(0);
     } else {
@@ -443,11 +423,7 @@ bool ContactSolver::setup_preconditioner(const std::vector<Entry>& set) {
     Eigen::MatrixXd cdd(md, md);
     for (int a = 0; a < md; ++a)
       for (int b = 0; b < md; ++b) cdd(a, b) = pre_c_(pre_left_[a], b);
-    try {
-      pre_cdd_ = dense_lu_factor(std::move(cdd));
-    } catch (const Error&) {
-      return false;
-    }
+    if (dense_lu_try_factor(std::move(cdd), pre_cdd_) != LuStatus::kOk) return false;
     if (!(pre_cdd_.rcond > 1e-13)) return false;
   }
   if (m_ext > 0 || md > 0) ++stats_.bordered_solves;
@@ -456,16 +432,16 @@ bool ContactSolver::setup_preconditioner(const std::vector<Entry>& set) {
   return true;
 }
 
-void ContactSolver::apply_preconditioner(const Eigen::VectorXd& b, Eigen::VectorXd& y) const {
+bool ContactSolver::apply_preconditioner(const Eigen::VectorXd& b, Eigen::VectorXd& y) const {
   const int m_ref = static_cast<int>(ref_lu_.lu.rows());
   const int m_ext = pre_size_ - m_ref;
   Eigen::MatrixXd ext = Eigen::MatrixXd::Zero(pre_size_, 1);
   for (int u = 0; u < static_cast<int>(pre_map_.size()); ++u) ext(pre_map_[u], 0) = b[u];
   Eigen::MatrixXd yr = ext.topRows(m_ref);
-  dense_lu_solve(ref_lu_, yr);
+  if (dense_lu_try_solve(ref_lu_, yr) != LuStatus::kOk) return false;
   if (m_ext > 0) {
     Eigen::MatrixXd ye = ext.bottomRows(m_ext) - pre_s_er_ * yr;
-    dense_lu_solve(pre_schur_, ye);
+    if (dense_lu_try_solve(pre_schur_, ye) != LuStatus::kOk) return false;
     ext.topRows(m_ref) = yr - pre_w_ * ye;
     ext.bottomRows(m_ext) = ye;
   } else {
@@ -475,11 +451,12 @@ void ContactSolver::apply_preconditioner(const Eigen::VectorXd& b, Eigen::Vector
   if (md > 0) {
     Eigen::MatrixXd mu(md, 1);
     for (int k = 0; k < md; ++k) mu(k, 0) = -ext(pre_left_[k], 0);
-    dense_lu_solve(pre_cdd_, mu);
+    if (dense_lu_try_solve(pre_cdd_, mu) != LuStatus::kOk) return false;
     ext.col(0).noalias() += pre_c_ * mu.col(0);
   }
   y.resize(static_cast<Eigen::Index>(pre_map_.size()));
   for (int u = 0; u < static_cast<int>(pre_map_.size()); ++u) y[u] = ext(pre_map_[u], 0);
+  return true;
 }
 
 bool ContactSolver::solve_set(const std::vector<Entry>& set, const Eigen::MatrixXd& r, Eigen::MatrixXd& z) {
@@ -515,8 +492,8 @@ bool ContactSolver::solve_set(const std::vector<Entry>& set, const Eigen::Matrix
       const Eigen::VectorXd rc = r.col(c);
       const double tol = kResidualTol * std::max(rc.cwiseAbs().maxCoeff(), std::numeric_limits<double>::min());
       Eigen::VectorXd zc, dz;
-      apply_preconditioner(rc, zc);
       converged = false;
+      if (!apply_preconditioner(rc, zc)) break;
       double last = std::numeric_limits<double>::infinity();
       for (int it = 0; it <= kMaxRefinement; ++it) {
         const Eigen::VectorXd res = rc - *sp * zc;
@@ -531,7 +508,7 @@ bool ContactSolver::solve_set(const std::vector<Entry>& set, const Eigen::Matrix
         last = norm;
         ++sweeps;
         ++stats_.refinement_iterations;
-        apply_preconditioner(res, dz);
+        if (!apply_preconditioner(res, dz)) break;
         zc += dz;
       }
       if (converged) z.col(c) = zc;

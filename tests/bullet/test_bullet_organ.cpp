@@ -472,6 +472,10 @@ TEST(BulletOrgan, FarOrNonFinitePoseIsCountedAsOutOfRange) {
   EXPECT_TRUE(organ.force(0).allFinite());
   EXPECT_TRUE(organ.state().displacement.allFinite());
   EXPECT_EQ(organ.state().warnings.constraints_dropped, 0);
+  organ.pre_tick(std::numeric_limits<double>::quiet_NaN());  // a bad substep is skipped and counted
+  organ.pre_tick(-1.0);
+  EXPECT_EQ(organ.stats().warnings.bad_substeps, 2);
+  EXPECT_EQ(organ.stats().warnings.nonfinite_forces, 0);
 }
 
 // A 1e-15 kg sphere dropped 2 mm onto a 1 GPa organ (the "thrown 1.5e6 m"): it stays at the organ, every output
