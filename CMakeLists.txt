@@ -48,10 +48,11 @@ find_package(OpenMP REQUIRED COMPONENTS CXX)
 find_package(OpenBLAS CONFIG REQUIRED)
 find_package(assimp REQUIRED)
 find_package(yaml-cpp REQUIRED)
+find_package(OpenMesh CONFIG REQUIRED)  # Debian libopenmesh-dev: imported targets OpenMeshCore, OpenMeshTools
 
 # --- core numerics: Eigen (+ OpenBLAS LAPACK for the dense LU) only -----------------------------
 file(GLOB ORGANBEM_CORE_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/plugin/core/*.cpp)
-# --- scene and mesh IO: assimp, yaml-cpp ---------------------------------------------------------
+# --- scene and mesh IO: assimp, yaml-cpp; mesh preparation (plugin/io/mesh_prepare.cpp): OpenMesh ---------------------------------------------------------
 file(GLOB ORGANBEM_IO_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/plugin/io/*.cpp)
 
 add_library(organbem SHARED ${ORGANBEM_CORE_SOURCES} ${ORGANBEM_IO_SOURCES})
@@ -60,7 +61,7 @@ target_include_directories(organbem PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(organbem PUBLIC Eigen3::Eigen
-  PRIVATE OpenMP::OpenMP_CXX ${OpenBLAS_LIBRARIES} assimp::assimp yaml-cpp)
+  PRIVATE OpenMP::OpenMP_CXX ${OpenBLAS_LIBRARIES} assimp::assimp yaml-cpp OpenMeshCore OpenMeshTools)
 target_compile_options(organbem PRIVATE -Wall -Wextra)
 # The quadrature kernels never read errno: without it sqrt is one instruction (no library call / branch per point).
 set_source_files_properties(${PROJECT_SOURCE_DIR}/plugin/core/bem_integrals.cpp PROPERTIES COMPILE_OPTIONS -fno-math-errno)

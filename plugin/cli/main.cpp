@@ -1,4 +1,4 @@
-/// @file The `organbem` command line: solve, run, check-mesh, mesh, report.
+/// @file The `organbem` command line: solve, run, check-mesh, prepare-mesh, mesh, report.
 #include <charconv>
 #include <cmath>
 #include <cstdio>
@@ -15,6 +15,7 @@
 #include "organbem/mesh_check.hpp"
 #include "organbem/mesh_generate.hpp"
 #include "organbem/mesh_io.hpp"
+#include "organbem/mesh_prepare.hpp"
 #include "organbem/organ_model.hpp"
 #include "organbem/result_io.hpp"
 #include "organbem/scene.hpp"
@@ -45,6 +46,7 @@ const char* const kMainHelp =
     "  solve SCENE [--out DIR] [--basis]   solve the static load cases of a scene, write results\n"
     "  run [SCENE] [--out DIR]             run a scene with instruments (default: the demo kidney_palpation.yaml)\n"
     "  check-mesh FILE [--scale S]         validate a surface mesh and print its statistics\n"
+    "  prepare-mesh IN --out OUT [--target-vertices N]  repair and decimate a mesh for the BEM\n"
     "  mesh KIND [--PARAM V,...] --out FILE  generate a mesh (organbem mesh --help lists the kinds)\n"
     "  report ...                          report on results (organbem report --help)\n"
     "\n"
@@ -90,6 +92,33 @@ const char* const kCheckMeshHelp =
     "options:\n"
     "  --scale S                  multiply coordinates by S (e.g. 0.001 for a file in millimetres)\n"
     "  --allow-self-intersection  accept crossing triangles (as organ.allow_self_intersection: true)\n";
+
+const char* const kPrepareMeshHelp =
+    "usage: organbem prepare-mesh IN --out OUT [--scale S] [--target-vertices N] [--hausdorff H]\n"
+    "                             [--weld-tolerance R] [--largest-shell]\n"
+    "\n"
+    "Reads IN (anything check-mesh reads), repairs what is safe, decimates it and writes OUT (OBJ, STL,\n"
+    "PLY or OFF by extension). Repairs, each counted in the printout: vertices closer than R times the\n"
+    "bounding-box diagonal are welded; triangles with a repeated corner or zero area, and repeated\n"
+    "triangles, are dropped; vertices where several fans of triangles meet are split; every shell is\n"
+    "oriented consistently and outward (cavities inward); with --largest-shell only the shell with the\n"
+    "largest area is kept. Refused (exit 1, the message names the edge or triangle and its vertices):\n"
+    "non-manifold edges, open surfaces (holes are not closed yet), non-orientable shells, a result that\n"
+    "crosses itself. Decimation (OpenMesh: quadric error, Hausdorff bound, no normal flips over 60 deg,\n"
+    "no new slivers) stops at N vertices or where the bound stops it.\n"
+    "Quality printed for the input and the output: vertices, triangles, minimum angle, worst aspect\n"
+    "ratio (longest edge / shortest altitude), area and volume with their change; the Hausdorff\n"
+    "distance is sampled: the repaired input's vertices to the output surface, and the output's\n"
+    "vertices and triangle centroids to the repaired input surface (exact point-triangle distances).\n"
+    "\n"
+    "options:\n"
+    "  --out OUT              the prepared mesh (required)\n"
+    "  --scale S              multiply coordinates by S first (0.001 for a file in millimetres)\n"
+    "  --target-vertices N    decimate to N >= 4 vertices (default: no decimation)\n"
+    "  --hausdorff H          bound (m, after --scale) on the distance of removed vertices to the\n"
+    "                         decimated surface (default 1 % of the bounding-box diagonal)\n"
+    "  --weld-tolerance R     weld distance relative to the bounding-box diagonal (default 1e-9; 0: none)\n"
+    "  --largest-shell        keep only the largest shell (by area)\n";
 
 std::string fmt(const char* format, double value) {
   char buffer[64];
@@ -396,6 +425,118 @@ int cmd_check_mesh(const std::vector<std::string>& args) {
   return usable ? kOk : kFailed;
 }
 
+// --- prepare-mesh ----------------------------------------------------------------------------------------------
+
+int parse_count(const std::string& command, const std::string& option, const std::string& text, int min) {
+  int value = 0;
+  const char* begin = text.data();
+  const char* end = begin + text.size();
+  const auto result = std::from_chars(begin, end, value);
+  if (begin == end || result.ec != std::errc() || result.ptr != end)
+    throw UsageError{command, option + ": expected a whole number, got '" + text + "'"};
+  if (value < min) throw UsageError{command, option + " must be at least " + std::to_string(min) + " (got " + text + ")"};
+  return value;
+}
+
+std::string percent_change(double before, double after) {
+  if (!(std::abs(before) > 0)) return "n/a";
+  return fmt("%+.3g", 100.0 * (after - before) / std::abs(before)) + " %";
+}
+
+int cmd_prepare_mesh(const std::vector<std::string>& args) {
+  const std::string c = "prepare-mesh";
+  std::string in, out;
+  double scale = 1.0;
+  organbem::PrepareOptions o;
+  for (std::size_t i = 0; i < args.size(); ++i) {
+    const std::string& arg = args[i];
+    if (is_help(arg)) {
+      std::cout << kPrepareMeshHelp;
+      return kOk;
+    }
+  }
+  for (std::size_t i = 0; i < args.size(); ++i) {
+    const std::string& arg = args[i];
+    if (arg == "--largest-shell") {
+      o.largest_shell = true;
+    } else if (option_is(arg, "--out")) {
+      out = option_value(c, args, i, "--out");
+    } else if (option_is(arg, "--scale")) {
+      scale = parse_number(c, "--scale", option_value(c, args, i, "--scale"));
+      if (!(scale > 0.0)) throw UsageError{c, "--scale must be > 0"};
+    } else if (option_is(arg, "--target-vertices")) {
+      o.target_vertices = parse_count(c, "--target-vertices", option_value(c, args, i, "--target-vertices"), 4);
+    } else if (option_is(arg, "--hausdorff")) {
+      o.hausdorff = parse_number(c, "--hausdorff", option_value(c, args, i, "--hausdorff"));
+      if (!(o.hausdorff > 0.0)) throw UsageError{c, "--hausdorff must be > 0"};
+    } else if (option_is(arg, "--weld-tolerance")) {
+      o.weld_tolerance = parse_number(c, "--weld-tolerance", option_value(c, args, i, "--weld-tolerance"));
+      if (!(o.weld_tolerance >= 0.0 && o.weld_tolerance <= 0.01))
+        throw UsageError{c, "--weld-tolerance must be between 0 and 0.01"};
+    } else if (!arg.empty() && arg[0] == '-') {
+      throw UsageError{c, "unknown option '" + arg + "'"};
+    } else if (in.empty()) {
+      in = arg;
+    } else {
+      throw UsageError{c, "unexpected argument '" + arg + "' (one input mesh)"};
+    }
+  }
+  if (in.empty()) throw UsageError{c, "missing IN"};
+  if (out.empty()) throw UsageError{c, "missing --out OUT"};
+  const organbem::SurfaceMesh mesh = organbem::read_mesh_raw(in, scale);
+  organbem::PreparedMesh p;
+  try {
+    p = organbem::prepare_mesh(mesh, o);
+  } catch (const Error& e) {
+    throw Error(in + ": " + e.what());
+  }
+  organbem::save_mesh(p.mesh, out);
+  const organbem::PrepareReport& r = p.report;
+  std::cout << "mesh: " << in << (scale != 1.0 ? " (scale " + fmt("%g", scale) + ")" : std::string()) << "\n"
+            << "read: " << r.input.vertices << " vertices, " << r.input.triangles
+            << " triangles (corners at the same position merged on reading)\n"
+            << "weld: merged " << r.welded_vertices << " vertices within " << fmt("%.3g", r.weld_distance) << " m ("
+            << fmt("%g", o.weld_tolerance) << " of the bounding-box diagonal " << fmt("%.4g", r.diagonal) << " m)\n"
+            << "dropped: " << r.degenerate_triangles << " degenerate triangles (repeated corner or zero area), "
+            << r.duplicate_triangles << " duplicate triangles, " << r.unused_vertices << " unused vertices\n"
+            << "split: " << r.split_vertices << " non-manifold vertices\n"
+            << "orientation: flipped " << r.flipped_triangles << " triangles\n";
+  for (const std::string& line : r.repairs) std::cout << "repair: " << line << "\n";
+  std::cout << "shells: " << r.shells;
+  if (r.dropped_shells > 0)
+    std::cout << ", kept the largest, dropped " << r.dropped_shells << " (" << r.dropped_shell_triangles << " triangles)";
+  std::cout << "\n";
+  if (r.target_vertices > 0) {
+    std::cout << "decimate: " << r.repaired.vertices << " -> " << r.output.vertices << " vertices (target "
+              << r.target_vertices << ", Hausdorff bound " << fmt("%.3g", r.hausdorff_bound) << " m)";
+    if (!r.target_reached) std::cout << "; stopped above the target: the bounds allow no further collapse (raise --hausdorff)";
+    std::cout << "\n";
+  } else {
+    std::cout << "decimate: none (no --target-vertices)\n";
+  }
+  const auto row = [](const char* name, const std::string& a, const std::string& b) {
+    char buf[160];
+    std::snprintf(buf, sizeof buf, "  %-20s %14s %14s\n", name, a.c_str(), b.c_str());
+    return std::string(buf);
+  };
+  std::cout << "quality:\n" << row("", "input", "output")
+            << row("vertices", std::to_string(r.input.vertices), std::to_string(r.output.vertices))
+            << row("triangles", std::to_string(r.input.triangles), std::to_string(r.output.triangles))
+            << row("min angle (deg)", fmt("%.4g", r.input.min_angle_deg), fmt("%.4g", r.output.min_angle_deg))
+            << row("worst aspect ratio", fmt("%.4g", r.input.worst_aspect_ratio), fmt("%.4g", r.output.worst_aspect_ratio))
+            << row("area (m^2)", fmt("%.6g", r.input.area), fmt("%.6g", r.output.area))
+            << row("volume (m^3)", fmt("%.6g", r.input.volume), fmt("%.6g", r.output.volume));
+  std::cout << "area change: " << percent_change(r.repaired.area, r.output.area)
+            << ", volume change: " << percent_change(r.repaired.volume, r.output.volume) << " (output against the repaired input)\n"
+            << "hausdorff (sampled): " << fmt("%.4g", r.hausdorff) << " m (repaired input vertices to the output surface "
+            << fmt("%.4g", r.hausdorff_repaired_to_output) << " m; output vertices and triangle centroids to the input surface "
+            << fmt("%.4g", r.hausdorff_output_to_repaired) << " m)\n"
+            << "time: repair " << fmt("%.3f", r.repair_seconds) << " s, decimate " << fmt("%.3f", r.decimate_seconds)
+            << " s, measure " << fmt("%.3f", r.measure_seconds) << " s\n"
+            << "wrote " << out << "\n";
+  return kOk;
+}
+
 // --- mesh ------------------------------------------------------------------------------------------------------
 
 int mesh_help() {
@@ -473,6 +614,7 @@ int dispatch(int argc, char** argv) {
   if (command == "solve") return cmd_solve(args);
   if (command == "run") return cmd_run(args, argv[0]);
   if (command == "check-mesh") return cmd_check_mesh(args);
+  if (command == "prepare-mesh") return cmd_prepare_mesh(args);
   if (command == "mesh") return cmd_mesh(args);
   if (command == "report") return organbem::cli::report_command(args);
   throw UsageError{"", "unknown command '" + command + "'"};

@@ -1,7 +1,7 @@
 # Benchmarks (Google Benchmark); built with the project, run by hand, not a ctest test:
-#   ./build/tests/bench/organbem_bench [--benchmark_filter=BasisUpdate]
+#   ./build/tests/bench/organbem_bench [--benchmark_filter=BasisUpdate]  (PrepareMesh: prepare-mesh, 500k triangles)
 find_package(benchmark REQUIRED)
-add_executable(organbem_bench bench_bem.cpp bench_contact.cpp)
+add_executable(organbem_bench bench_bem.cpp bench_contact.cpp bench_mesh_prepare.cpp)
 target_link_libraries(organbem_bench PRIVATE organbem benchmark::benchmark OpenMP::OpenMP_CXX ${OpenBLAS_LIBRARIES})  # dgemm
 # Hertz indentation, OrganBEM against Bullet's deformable FEM (btDeformableMultiBodyDynamicsWorld, linear tets):
 #   ./build/tests/bench/organbem_bench_fem [--benchmark_min_time=2]  (about 4 min; prints a side-by-side table)

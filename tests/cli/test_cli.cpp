@@ -56,7 +56,7 @@ TEST_F(Cli, HelpTexts) {
   EXPECT_EQ(run("--help"), 0);
   EXPECT_TRUE(contains(out_, "solve SCENE")) << out_;
   EXPECT_TRUE(contains(out_, "check-mesh FILE")) << out_;
-  for (const char* command : {"solve", "run", "check-mesh", "mesh"}) {
+  for (const char* command : {"solve", "run", "check-mesh", "prepare-mesh", "mesh"}) {
     EXPECT_EQ(run(std::string(command) + " --help"), 0) << command;
     EXPECT_TRUE(contains(out_, std::string("usage: organbem ") + command)) << out_;
   }
@@ -374,6 +374,49 @@ TEST_F(Cli, ShippedPalpationDemoVisitsTheThreeStates) {
   EXPECT_TRUE(fs::exists(out / "frames.pvd"));
   EXPECT_TRUE(contains(read_text(out / "summary.json"),
                        "\"states_visited\": [\"rest\", \"deforming\", \"restoring\", \"rest\"]"));
+}
+
+// Issue 12 section 1: prepare-mesh. An STL is a triangle soup: its corners are welded on reading.
+TEST_F(Cli, PrepareMeshWeldsAnStlSoupAndDecimatesIt) {
+  ASSERT_EQ(run("mesh icosphere --radius 0.05 --frequency 16 --out ico.stl"), 0) << err_;  // 2562 V, 5120 F
+  ASSERT_EQ(run("prepare-mesh ico.stl --out small.obj --target-vertices 500"), 0) << out_ << err_;
+  EXPECT_TRUE(contains(out_, "read: 2562 vertices, 5120 triangles")) << out_;
+  EXPECT_TRUE(contains(out_, "\nshells: 1\n")) << out_;
+  EXPECT_TRUE(contains(out_, "\ndecimate: 2562 -> 500 vertices (target 500, Hausdorff bound 0.00173 m)\n")) << out_;
+  EXPECT_TRUE(contains(out_, "\n  min angle (deg) ")) << out_;
+  EXPECT_TRUE(contains(out_, "\nhausdorff (sampled): ")) << out_;
+  EXPECT_TRUE(contains(out_, "\nwrote small.obj\n")) << out_;
+  EXPECT_EQ(err_, "");
+  EXPECT_EQ(run("check-mesh small.obj"), 0) << out_;
+  EXPECT_TRUE(contains(out_, "\nvertices: 500\n")) << out_;
+  EXPECT_EQ(run("prepare-mesh ico.stl --out same.off --scale 1000"), 0) << out_ << err_;
+  EXPECT_TRUE(contains(out_, "decimate: none (no --target-vertices)\n")) << out_;
+}
+
+TEST_F(Cli, PrepareMeshCommandLineAndRefusals) {
+  EXPECT_EQ(run("prepare-mesh --help"), 0);
+  EXPECT_TRUE(contains(out_, "usage: organbem prepare-mesh IN --out OUT")) << out_;
+  EXPECT_EQ(run("prepare-mesh a.obj --out b.obj --target-vertices abc"), 2);
+  EXPECT_EQ(err_, "organbem prepare-mesh: --target-vertices: expected a whole number, got 'abc' (see organbem "
+                  "prepare-mesh --help)\n");
+  EXPECT_EQ(run("prepare-mesh a.obj --out b.obj --target-vertices 3"), 2);
+  EXPECT_EQ(err_, "organbem prepare-mesh: --target-vertices must be at least 4 (got 3) (see organbem prepare-mesh "
+                  "--help)\n");
+  EXPECT_EQ(run("prepare-mesh a.obj --out b.obj --target-vertices"), 2);
+  EXPECT_EQ(run("prepare-mesh a.obj"), 2);
+  EXPECT_EQ(err_, "organbem prepare-mesh: missing --out OUT (see organbem prepare-mesh --help)\n");
+  EXPECT_EQ(run("prepare-mesh a.obj --out b.obj --hausdorff -1"), 2);
+  EXPECT_EQ(run("prepare-mesh a.obj --out b.obj --fast"), 2);
+  EXPECT_EQ(run("prepare-mesh missing.obj --out b.obj"), 1);
+  EXPECT_EQ(err_, "missing.obj: file not found\n");
+  // Two tetrahedra sharing the edge 1-4: refused, nothing written.
+  write("nm.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nv -1 0 0\nv 0 -1 0\n"
+                  "f 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\nf 1 6 5\nf 1 5 4\nf 1 4 6\nf 5 6 4\n");
+  EXPECT_EQ(run("prepare-mesh nm.obj --out b.obj"), 1);
+  EXPECT_EQ(err_, "nm.obj: cannot prepare the mesh: 1 non-manifold edge (more than two triangles at one edge), e.g. "
+                  "edge between vertices 0 (0, 0, 0) and 3 (0, 0, 1) is shared by 4 triangles (1, 2, 5, 6); a "
+                  "non-manifold edge is not repaired: separate the surfaces in the modelling tool\n");
+  EXPECT_FALSE(fs::exists(dir_ / "b.obj"));
 }
 
 }  // namespace

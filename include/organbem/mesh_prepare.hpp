@@ -1,0 +1,81 @@
+#pragma once
+/// @file Preparing a user's organ mesh for the BEM (`organbem prepare-mesh`): safe repairs, then decimation.
+#include <string>
+#include <vector>
+
+#include "organbem/surface_mesh.hpp"
+
+namespace organbem {
+
+/// What prepare_mesh does; lengths in metres (the mesh's units after any --scale).
+struct PrepareOptions {
+  double weld_tolerance = 1e-9;          ///< Vertices closer than this times the bounding-box diagonal are merged (0: none).
+  bool largest_shell = false;            ///< Keep only the shell with the largest area (else every shell is kept).
+  int target_vertices = 0;               ///< Decimate to this many vertices (0: no decimation).
+  double hausdorff = 0.0;                ///< Decimation bound (m) on the distance of removed vertices; <= 0: 1 % of the diagonal.
+  double max_normal_deviation_deg = 60;  ///< A collapse may not turn a triangle's normal by more than this (degrees).
+  double max_aspect_ratio = 5.0;         ///< A collapse may not make a triangle worse than this unless it improves the ring.
+};
+
+/// Size and shape of one surface (statistics over its triangles).
+struct MeshQuality {
+  int vertices = 0;                 ///< #V.
+  int triangles = 0;                ///< #F.
+  double area = 0.0;                ///< Total area (m^2).
+  double volume = 0.0;              ///< Enclosed signed volume (m^3).
+  double min_angle_deg = 0.0;       ///< Smallest triangle angle (degrees).
+  double worst_aspect_ratio = 0.0;  ///< Largest longest-edge / shortest-altitude ratio (as check_mesh).
+};
+
+/// What prepare_mesh repaired and measured. Vertex/triangle counts; lengths in m.
+struct PrepareReport {
+  MeshQuality input;                   ///< The mesh as given (after reading), before any repair.
+  MeshQuality repaired;                ///< After the repairs, before decimation (the reference for hausdorff).
+  MeshQuality output;                  ///< The result.
+  double diagonal = 0.0;               ///< Bounding-box diagonal of the input (m).
+  double weld_distance = 0.0;          ///< Absolute weld tolerance used (m).
+  int welded_vertices = 0;             ///< Vertices merged into an earlier one within weld_distance.
+  int unused_vertices = 0;             ///< Vertices no triangle uses, left out.
+  int degenerate_triangles = 0;        ///< Triangles dropped for a repeated corner (after welding) or zero area.
+  int duplicate_triangles = 0;         ///< Triangles dropped for repeating another's three vertices.
+  int split_vertices = 0;              ///< Non-manifold vertices (several fans of triangles) split into one per fan.
+  int flipped_triangles = 0;           ///< Triangles whose orientation was reversed (consistent and outward).
+  int shells = 0;                      ///< Shells (edge-connected triangle sets) after the repairs.
+  int dropped_shells = 0;              ///< Shells left out by largest_shell.
+  int dropped_shell_triangles = 0;     ///< Their triangles.
+  std::vector<std::string> repairs;    ///< The orientation repairs in words (repair_orientation's lines).
+  double hausdorff_bound = 0.0;        ///< Bound given to the decimation (m); 0 if there was none.
+  int target_vertices = 0;             ///< The requested target (0: none).
+  bool target_reached = true;          ///< False if the bounds stopped the decimation above the target.
+  double hausdorff = 0.0;              ///< max(hausdorff_repaired_to_output, hausdorff_output_to_repaired) (m).
+  double hausdorff_repaired_to_output = 0.0;  ///< Largest distance of a repaired-mesh vertex to the output surface (m).
+  double hausdorff_output_to_repaired = 0.0;  ///< Largest distance of an output vertex or triangle centroid to the repaired surface (m).
+  double repair_seconds = 0.0;         ///< Wall time of the repairs (s).
+  double decimate_seconds = 0.0;       ///< Wall time of the decimation (s).
+  double measure_seconds = 0.0;        ///< Wall time of the quality and Hausdorff measurement (s).
+};
+
+/// The prepared surface and what was done to it.
+struct PreparedMesh {
+  SurfaceMesh mesh;      ///< Closed, consistently outward, edge- and vertex-manifold; vertices renumbered.
+  PrepareReport report;  ///< Counts and quality.
+};
+
+/// Area, volume, smallest angle and worst aspect ratio of `mesh` (degenerate triangles count as angle 0 and
+/// aspect ratio infinity); never throws.
+MeshQuality mesh_quality(const SurfaceMesh& mesh);
+
+/// Largest distance (m) from the points of `from` (its vertices, and its triangle centroids if `centroids`) to the
+/// surface of `to` (exact point-triangle distances, bounding-volume tree); 0 if `from` is empty; never throws.
+double sampled_distance(const SurfaceMesh& from, const SurfaceMesh& to, bool centroids);
+
+/// Welds, drops degenerate and duplicate triangles, splits non-manifold vertices, orients every shell consistently
+/// and outward, optionally keeps the largest shell, then decimates (OpenMesh: quadric priority, Hausdorff bound,
+/// normal-flip and aspect-ratio guards) to options.target_vertices and measures the result. Throws Error, message
+/// starting "cannot prepare the mesh: ", for what it does not repair: a non-manifold edge ("edge between vertices 3
+/// (x, y, z) and 7 (x, y, z) is shared by 3 triangles (2, 5, 9)"), an open surface (boundary edges: holes are not
+/// closed yet), a non-orientable shell, no triangle left, bad options, or an output that crosses itself. Vertex and
+/// triangle numbers in messages are those of `input`.
+PreparedMesh prepare_mesh(const SurfaceMesh& input, const PrepareOptions& options);
+
+}  // namespace organbem

@@ -1,0 +1,604 @@
+// Preparing a user's mesh for the BEM: weld, drop degenerate/duplicate triangles, split non-manifold vertices,
+// orient (repair_orientation), keep the largest shell, decimate with OpenMesh, measure (mesh_prepare.hpp).
+// OpenMesh stays in this file: the core (plugin/core) never includes it.
+#include "organbem/mesh_prepare.hpp"
+
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <limits>
+#include <numeric>
+#include <string>
+#include <tuple>
+#include <unordered_map>
+#include <utility>
+#include <vector>
+
+#include <Eigen/Geometry>
+#include <unsupported/Eigen/BVH>
+
+#include <OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh>
+#include <OpenMesh/Tools/Decimater/DecimaterT.hh>
+#include <OpenMesh/Tools/Decimater/ModAspectRatioT.hh>
+#include <OpenMesh/Tools/Decimater/ModHausdorffT.hh>
+#include <OpenMesh/Tools/Decimater/ModNormalFlippingT.hh>
+#include <OpenMesh/Tools/Decimater/ModQuadricT.hh>
+
+#include "organbem/error.hpp"
+#include "organbem/mesh_check.hpp"
+
+namespace organbem {
+namespace {
+
+using Vec3 = Eigen::Vector3d;
+using Clock = std::chrono::steady_clock;
+constexpr double kPi = 3.14159265358979323846;
+const std::string kRefuse = "cannot prepare the mesh: ";
+
+double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+std::string num(double v) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.6g", v);
+  return b;
+}
+
+/// A working triangle list: corners plus the input triangle each came from; positions plus the input vertex each
+/// came from (for messages in the caller's numbering).
+struct Work {
+  std::vector<Vec3> points;
+  std::vector<int> point_origin;
+  std::vector<std::array<int, 3>> tris;
+  std::vector<int> tri_origin;
+};
+
+std::string vertex_text(const Work& w, int v) {
+  const Vec3& p = w.points[v];
+  return std::to_string(w.point_origin[v]) + " (" + num(p.x()) + ", " + num(p.y()) + ", " + num(p.z()) + ")";
+}
+
+// ---- weld --------------------------------------------------------------------------------------------------------
+
+struct CellKey {
+  std::int64_t x, y, z;
+  bool operator==(const CellKey& o) const { return x == o.x && y == o.y && z == o.z; }
+};
+struct CellHash {
+  std::size_t operator()(const CellKey& k) const {
+    std::uint64_t h = static_cast<std::uint64_t>(k.x) * 0x9E3779B97F4A7C15ull;
+    h ^= static_cast<std::uint64_t>(k.y) * 0xC2B2AE3D27D4EB4Full + (h << 6) + (h >> 2);
+    h ^= static_cast<std::uint64_t>(k.z) * 0x165667B19E3779F9ull + (h << 6) + (h >> 2);
+    return static_cast<std::size_t>(h);
+  }
+};
+
+/// Merges each vertex into the first earlier kept vertex within `tol` (no chaining); returns the map old -> kept.
+std::vector<int> weld_map(const std::vector<Vec3>& p, const Vec3& lo, double tol, int* merged) {
+  const int n = static_cast<int>(p.size());
+  std::vector<int> map(n);
+  std::iota(map.begin(), map.end(), 0);
+  *merged = 0;
+  if (!(tol > 0)) return map;
+  std::unordered_map<CellKey, std::vector<int>, CellHash> grid;
+  grid.reserve(static_cast<std::size_t>(n));
+  const double tol2 = tol * tol;
+  for (int i = 0; i < n; ++i) {
+    const Vec3 q = (p[i] - lo) / tol;
+    const CellKey c{static_cast<std::int64_t>(std::floor(q.x())), static_cast<std::int64_t>(std::floor(q.y())),
+                    static_cast<std::int64_t>(std::floor(q.z()))};
+    int found = -1;
+    for (int dz = -1; dz <= 1 && found < 0; ++dz)
+      for (int dy = -1; dy <= 1 && found < 0; ++dy)
+        for (int dx = -1; dx <= 1 && found < 0; ++dx) {
+          auto it = grid.find(CellKey{c.x + dx, c.y + dy, c.z + dz});
+          if (it == grid.end()) continue;
+          for (int k : it->second)
+            if ((p[k] - p[i]).squaredNorm() <= tol2 && (found < 0 || k < found)) found = k;
+        }
+    if (found >= 0) {
+      map[i] = found;
+      ++*merged;
+    } else {
+      grid[c].push_back(i);
+    }
+  }
+  return map;
+}
+
+// ---- edges -------------------------------------------------------------------------------------------------------
+
+struct EdgeUse {
+  int a, b, tri;  // a < b
+  bool forward;   // the triangle traverses a -> b
+  bool operator<(const EdgeUse& o) const { return std::tie(a, b, tri) < std::tie(o.a, o.b, o.tri); }
+};
+
+std::vector<EdgeUse> edge_uses(const Work& w) {
+  std::vector<EdgeUse> uses;
+  uses.reserve(3 * w.tris.size());
+  for (int f = 0; f < static_cast<int>(w.tris.size()); ++f)
+    for (int c = 0; c < 3; ++c) {
+      const int u = w.tris[f][c], v = w.tris[f][(c + 1) % 3];
+      uses.push_back({std::min(u, v), std::max(u, v), f, u < v});
+    }
+  std::sort(uses.begin(), uses.end());
+  return uses;
+}
+
+int find_root(std::vector<int>& parent, int x) {
+  while (parent[x] != x) x = parent[x] = parent[parent[x]];
+  return x;
+}
+
+/// Refuses non-manifold edges (more than two triangles), naming the first and counting all.
+void refuse_non_manifold_edges(const Work& w, const std::vector<EdgeUse>& uses) {
+  int count = 0;
+  std::string first;
+  for (std::size_t i = 0; i < uses.size();) {
+    std::size_t j = i + 1;
+    while (j < uses.size() && uses[j].a == uses[i].a && uses[j].b == uses[i].b) ++j;
+    if (j - i > 2) {
+      if (count++ == 0) {
+        std::string list;
+        for (std::size_t k = i; k < j && k < i + 6; ++k) list += (k > i ? ", " : "") + std::to_string(w.tri_origin[uses[k].tri]);
+        if (j - i > 6) list += ", ...";
+        first = "edge between vertices " + vertex_text(w, uses[i].a) + " and " + vertex_text(w, uses[i].b) +
+                " is shared by " + std::to_string(j - i) + " triangles (" + list + ")";
+      }
+    }
+    i = j;
+  }
+  if (count > 0)
+    throw Error(kRefuse + std::to_string(count) + (count == 1 ? " non-manifold edge" : " non-manifold edges") +
+                " (more than two triangles at one edge), e.g. " + first +
+                "; a non-manifold edge is not repaired: separate the surfaces in the modelling tool");
+}
+
+/// Refuses boundary edges (open surface), counting the holes (connected boundary loops).
+void refuse_boundary(const Work& w, const std::vector<EdgeUse>& uses) {
+  std::vector<std::pair<int, int>> boundary;
+  int first_tri = -1;
+  for (std::size_t i = 0; i < uses.size();) {
+    std::size_t j = i + 1;
+    while (j < uses.size() && uses[j].a == uses[i].a && uses[j].b == uses[i].b) ++j;
+    if (j - i == 1) {
+      if (boundary.empty()) first_tri = uses[i].tri;
+      boundary.push_back({uses[i].a, uses[i].b});
+    }
+    i = j;
+  }
+  if (boundary.empty()) return;
+  std::vector<int> parent(w.points.size());
+  std::iota(parent.begin(), parent.end(), 0);
+  for (const auto& [a, b] : boundary) {
+    const int ra = find_root(parent, a), rb = find_root(parent, b);
+    if (ra != rb) parent[std::max(ra, rb)] = std::min(ra, rb);
+  }
+  std::vector<int> roots;
+  for (const auto& e : boundary) roots.push_back(find_root(parent, e.first));
+  std::sort(roots.begin(), roots.end());
+  const long holes = std::unique(roots.begin(), roots.end()) - roots.begin();
+  const std::size_t n = boundary.size();
+  throw Error(kRefuse + "the surface is open: " + std::to_string(n) + (n == 1 ? " boundary edge" : " boundary edges") +
+              " (used by one triangle only) in " + std::to_string(holes) + (holes == 1 ? " hole" : " holes") +
+              ", e.g. edge between vertices " + vertex_text(w, boundary[0].first) + " and " +
+              vertex_text(w, boundary[0].second) + " of triangle " + std::to_string(w.tri_origin[first_tri]) +
+              "; closing holes is not implemented yet: close the surface in the modelling tool");
+}
+
+/// Splits each vertex whose triangles form several fans (edge-connected around it) into one vertex per fan.
+int split_non_manifold_vertices(Work& w, std::vector<std::string>* repairs) {
+  const int nv = static_cast<int>(w.points.size());
+  std::vector<int> offset(nv + 1, 0);
+  for (const auto& t : w.tris)
+    for (int v : t) ++offset[v + 1];
+  for (int v = 0; v < nv; ++v) offset[v + 1] += offset[v];
+  std::vector<int> inc(offset.back());
+  std::vector<int> fill(offset.begin(), offset.end() - 1);
+  for (int f = 0; f < static_cast<int>(w.tris.size()); ++f)
+    for (int v : w.tris[f]) inc[fill[v]++] = f;
+  int split = 0;
+  std::string first;
+  for (int v = 0; v < nv; ++v) {
+    const int b = offset[v], d = offset[v + 1] - b;
+    if (d < 2) continue;
+    std::vector<std::pair<int, int>> spokes;  // (other vertex, local triangle)
+    for (int k = 0; k < d; ++k)
+      for (int u : w.tris[inc[b + k]])
+        if (u != v) spokes.push_back({u, k});
+    std::sort(spokes.begin(), spokes.end());
+    std::vector<int> parent(d);
+    std::iota(parent.begin(), parent.end(), 0);
+    for (std::size_t i = 1; i < spokes.size(); ++i)
+      if (spokes[i].first == spokes[i - 1].first) {
+        const int r1 = find_root(parent, spokes[i].second), r2 = find_root(parent, spokes[i - 1].second);
+        if (r1 != r2) parent[std::max(r1, r2)] = std::min(r1, r2);
+      }
+    std::vector<int> copy_of_root(d, -1);
+    copy_of_root[find_root(parent, 0)] = v;
+    bool was_split = false;
+    for (int k = 0; k < d; ++k) {
+      const int r = find_root(parent, k);
+      if (copy_of_root[r] < 0) {
+        copy_of_root[r] = static_cast<int>(w.points.size());
+        w.points.push_back(w.points[v]);
+        w.point_origin.push_back(w.point_origin[v]);
+        was_split = true;
+      }
+      if (copy_of_root[r] != v)
+        for (int& c : w.tris[inc[b + k]])
+          if (c == v) c = copy_of_root[r];
+    }
+    if (was_split && split++ == 0) first = vertex_text(w, v);
+  }
+  if (split > 0 && repairs)
+    repairs->push_back("split " + std::to_string(split) + (split == 1 ? " non-manifold vertex" : " non-manifold vertices") +
+                       " (several fans of triangles meeting at one point) into one vertex per fan, e.g. vertex " + first);
+  return split;
+}
+
+SurfaceMesh to_surface(const Work& w) {
+  SurfaceMesh m;
+  m.vertices.resize(static_cast<Eigen::Index>(w.points.size()), 3);
+  for (std::size_t i = 0; i < w.points.size(); ++i) m.vertices.row(static_cast<Eigen::Index>(i)) = w.points[i].transpose();
+  m.triangles.resize(static_cast<Eigen::Index>(w.tris.size()), 3);
+  for (std::size_t f = 0; f < w.tris.size(); ++f)
+    for (int c = 0; c < 3; ++c) m.triangles(static_cast<Eigen::Index>(f), c) = w.tris[f][c];
+  return m;
+}
+
+/// Leaves out the vertices no triangle uses; returns how many.
+int compact(Work& w) {
+  std::vector<int> index(w.points.size(), -1);
+  Work out;
+  for (auto& t : w.tris)
+    for (int& c : t) {
+      if (index[c] < 0) {
+        index[c] = static_cast<int>(out.points.size());
+        out.points.push_back(w.points[c]);
+        out.point_origin.push_back(w.point_origin[c]);
+      }
+      c = index[c];
+    }
+  const int dropped = static_cast<int>(w.points.size() - out.points.size());
+  w.points = std::move(out.points);
+  w.point_origin = std::move(out.point_origin);
+  return dropped;
+}
+
+// ---- distances ---------------------------------------------------------------------------------------------------
+
+/// Squared distance from p to triangle (a, b, c) (Ericson, Real-Time Collision Detection 5.1.5).
+double point_triangle_sq(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c) {
+  const Vec3 ab = b - a, ac = c - a, ap = p - a;
+  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
+  if (d1 <= 0 && d2 <= 0) return ap.squaredNorm();
+  const Vec3 bp = p - b;
+  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
+  if (d3 >= 0 && d4 <= d3) return bp.squaredNorm();
+  const double vc = d1 * d4 - d3 * d2;
+  if (vc <= 0 && d1 >= 0 && d3 <= 0) return (p - (a + ab * (d1 / (d1 - d3)))).squaredNorm();
+  const Vec3 cp = p - c;
+  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
+  if (d6 >= 0 && d5 <= d6) return cp.squaredNorm();
+  const double vb = d5 * d2 - d1 * d6;
+  if (vb <= 0 && d2 >= 0 && d6 <= 0) return (p - (a + ac * (d2 / (d2 - d6)))).squaredNorm();
+  const double va = d3 * d6 - d5 * d4;
+  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0)
+    return (p - (b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6))))).squaredNorm();
+  const double den = va + vb + vc;
+  if (!(std::abs(den) > 0)) return std::min({ap.squaredNorm(), bp.squaredNorm(), cp.squaredNorm()});
+  const double v = vb / den, w = vc / den;
+  return (p - (a + ab * v + ac * w)).squaredNorm();
+}
+
+using Tree = Eigen::KdBVH<double, 3, int>;
+
+struct NearestTriangle {
+  using Scalar = double;
+  const SurfaceMesh& mesh;
+  Vec3 p;
+  double minimumOnVolume(const Eigen::AlignedBox3d& box) const { return box.squaredExteriorDistance(p); }
+  double minimumOnObject(int f) const {
+    return point_triangle_sq(p, mesh.vertices.row(mesh.triangles(f, 0)).transpose(),
+                             mesh.vertices.row(mesh.triangles(f, 1)).transpose(),
+                             mesh.vertices.row(mesh.triangles(f, 2)).transpose());
+  }
+};
+
+// ---- decimation (OpenMesh) ---------------------------------------------------------------------------------------
+
+struct OmTraits : public OpenMesh::DefaultTraits {
+  using Point = OpenMesh::Vec3d;
+  using Normal = OpenMesh::Vec3d;
+};
+using OmMesh = OpenMesh::TriMesh_ArrayKernelT<OmTraits>;
+
+/// Decimates `mesh` (closed, manifold, oriented) to `target` vertices or as far as the guards allow.
+SurfaceMesh decimate(const SurfaceMesh& mesh, int target, double hausdorff, const PrepareOptions& o) {
+  OmMesh om;
+  om.request_vertex_status();
+  om.request_edge_status();
+  om.request_face_status();
+  om.request_face_normals();
+  std::vector<OmMesh::VertexHandle> vh(static_cast<std::size_t>(mesh.vertices.rows()));
+  for (Eigen::Index i = 0; i < mesh.vertices.rows(); ++i)
+    vh[i] = om.add_vertex(OmMesh::Point(mesh.vertices(i, 0), mesh.vertices(i, 1), mesh.vertices(i, 2)));
+  for (Eigen::Index f = 0; f < mesh.triangles.rows(); ++f) {
+    const auto fh = om.add_face(vh[mesh.triangles(f, 0)], vh[mesh.triangles(f, 1)], vh[mesh.triangles(f, 2)]);
+    if (!fh.is_valid())
+      throw Error(kRefuse + "the halfedge mesh refused triangle " + std::to_string(f) +
+                  " of the repaired surface (complex vertex or edge)");
+  }
+  om.update_face_normals();
+
+  using Decimater = OpenMesh::Decimater::DecimaterT<OmMesh>;
+  Decimater dec(om);
+  OpenMesh::Decimater::ModQuadricT<OmMesh>::Handle quadric;
+  OpenMesh::Decimater::ModHausdorffT<OmMesh>::Handle hausdorff_mod;
+  OpenMesh::Decimater::ModNormalFlippingT<OmMesh>::Handle flipping;
+  OpenMesh::Decimater::ModAspectRatioT<OmMesh>::Handle aspect;
+  // Binary modules are asked in the order added, stopping at the first veto: the cheap guards before the
+  // Hausdorff bound (which measures every removed vertex under the new one-ring).
+  dec.add(quadric);
+  dec.module(quadric).unset_max_err();  // the priority
+  dec.add(flipping);
+  dec.module(flipping).set_max_normal_deviation(o.max_normal_deviation_deg);
+  dec.add(aspect);
+  dec.module(aspect).set_aspect_ratio(static_cast<float>(o.max_aspect_ratio));
+  if (hausdorff > 0) {
+    dec.add(hausdorff_mod);
+    dec.module(hausdorff_mod).set_tolerance(hausdorff);
+  }
+  if (!dec.initialize()) throw Error(kRefuse + "the decimater did not initialise");
+  dec.decimate_to(static_cast<std::size_t>(target));
+  om.garbage_collection();
+
+  SurfaceMesh out;
+  out.vertices.resize(static_cast<Eigen::Index>(om.n_vertices()), 3);
+  for (const auto v : om.vertices()) {
+    const auto& p = om.point(v);
+    out.vertices.row(v.idx()) << p[0], p[1], p[2];
+  }
+  out.triangles.resize(static_cast<Eigen::Index>(om.n_faces()), 3);
+  for (const auto f : om.faces()) {
+    int c = 0;
+    for (const auto v : om.fv_range(f)) out.triangles(f.idx(), c++) = v.idx();
+  }
+  return out;
+}
+
+}  // namespace
+
+MeshQuality mesh_quality(const SurfaceMesh& mesh) {
+  MeshQuality q;
+  q.vertices = static_cast<int>(mesh.vertices.rows());
+  q.triangles = static_cast<int>(mesh.triangles.rows());
+  if (q.triangles == 0) return q;
+  q.min_angle_deg = 180.0;
+  const Vec3 ref = mesh.vertices.rows() > 0 ? Vec3(mesh.vertices.row(0).transpose()) : Vec3::Zero();
+  for (Eigen::Index f = 0; f < mesh.triangles.rows(); ++f) {
+    Vec3 p[3];
+    for (int c = 0; c < 3; ++c) p[c] = mesh.vertices.row(mesh.triangles(f, c)).transpose();
+    const double twice_area = (p[1] - p[0]).cross(p[2] - p[0]).norm();
+    q.area += 0.5 * twice_area;
+    q.volume += (p[0] - ref).dot((p[1] - ref).cross(p[2] - ref)) / 6.0;
+    double lmax2 = 0.0;
+    for (int c = 0; c < 3; ++c) {
+      const Vec3 e1 = p[(c + 1) % 3] - p[c], e2 = p[(c + 2) % 3] - p[c];
+      lmax2 = std::max(lmax2, e1.squaredNorm());
+      const double ang = std::atan2(e1.cross(e2).norm(), e1.dot(e2)) * 180.0 / kPi;
+      q.min_angle_deg = std::min(q.min_angle_deg, ang);
+    }
+    q.worst_aspect_ratio = std::max(q.worst_aspect_ratio, twice_area > 0 ? lmax2 / twice_area
+                                                                          : std::numeric_limits<double>::infinity());
+  }
+  return q;
+}
+
+double sampled_distance(const SurfaceMesh& from, const SurfaceMesh& to, bool centroids) {
+  const int nf = static_cast<int>(to.triangles.rows());
+  const int nv = static_cast<int>(from.vertices.rows());
+  const int nc = centroids ? static_cast<int>(from.triangles.rows()) : 0;
+  if (nv + nc == 0 || nf == 0) return 0.0;
+  std::vector<int> ids(nf);
+  std::iota(ids.begin(), ids.end(), 0);
+  std::vector<Eigen::AlignedBox3d> boxes(nf);
+  for (int f = 0; f < nf; ++f)
+    for (int c = 0; c < 3; ++c) boxes[f].extend(Vec3(to.vertices.row(to.triangles(f, c)).transpose()));
+  const Tree tree(ids.begin(), ids.end(), boxes.begin(), boxes.end());
+  double worst2 = 0.0;
+#pragma omp parallel for schedule(dynamic, 256) reduction(max : worst2)
+  for (int i = 0; i < nv + nc; ++i) {
+    Vec3 p;
+    if (i < nv) {
+      p = from.vertices.row(i).transpose();
+    } else {
+      const int f = i - nv;
+      p = (from.vertices.row(from.triangles(f, 0)) + from.vertices.row(from.triangles(f, 1)) +
+           from.vertices.row(from.triangles(f, 2))).transpose() / 3.0;
+    }
+    NearestTriangle nearest{to, p};
+    worst2 = std::max(worst2, Eigen::BVMinimize(tree, nearest));
+  }
+  return std::sqrt(worst2);
+}
+
+PreparedMesh prepare_mesh(const SurfaceMesh& input, const PrepareOptions& o) {
+  const auto t0 = Clock::now();
+  PreparedMesh result;
+  PrepareReport& r = result.report;
+  if (!(o.weld_tolerance >= 0 && o.weld_tolerance <= 0.01))
+    throw Error(kRefuse + "the weld tolerance must be between 0 and 0.01 of the diagonal (got " + num(o.weld_tolerance) + ")");
+  if (o.target_vertices != 0 && o.target_vertices < 4)
+    throw Error(kRefuse + "the target vertex count must be at least 4 (got " + std::to_string(o.target_vertices) + ")");
+  if (!std::isfinite(o.hausdorff)) throw Error(kRefuse + "the Hausdorff bound must be finite");
+  r.input = mesh_quality(input);
+  r.target_vertices = o.target_vertices;
+  const int nv = static_cast<int>(input.vertices.rows()), nf = static_cast<int>(input.triangles.rows());
+  if (nf == 0) throw Error(kRefuse + "the mesh has no triangles");
+
+  Work w;
+  w.points.resize(nv);
+  w.point_origin.resize(nv);
+  Eigen::AlignedBox3d box;
+  for (int i = 0; i < nv; ++i) {
+    w.points[i] = input.vertices.row(i).transpose();
+    w.point_origin[i] = i;
+  }
+  for (int f = 0; f < nf; ++f)
+    for (int c = 0; c < 3; ++c) {
+      const int i = input.triangles(f, c);
+      if (i < 0 || i >= nv)
+        throw Error(kRefuse + "triangle " + std::to_string(f) + " has vertex index " + std::to_string(i) +
+                    " out of range (the mesh has " + std::to_string(nv) + " vertices)");
+      if (!w.points[i].allFinite())
+        throw Error(kRefuse + "vertex " + std::to_string(i) + " of triangle " + std::to_string(f) +
+                    " has a non-finite coordinate");
+      box.extend(w.points[i]);
+    }
+  r.diagonal = box.diagonal().norm();
+  r.weld_distance = o.weld_tolerance * r.diagonal;
+
+  // 1. Weld, 2. drop degenerate and duplicate triangles.
+  const std::vector<int> map = weld_map(w.points, box.min(), r.weld_distance, &r.welded_vertices);
+  std::vector<std::array<int, 4>> keys;  // sorted corners + triangle, for duplicates
+  for (int f = 0; f < nf; ++f) {
+    std::array<int, 3> t{map[input.triangles(f, 0)], map[input.triangles(f, 1)], map[input.triangles(f, 2)]};
+    if (t[0] == t[1] || t[1] == t[2] || t[0] == t[2]) {
+      ++r.degenerate_triangles;
+      continue;
+    }
+    const Vec3 &p0 = w.points[t[0]], &p1 = w.points[t[1]], &p2 = w.points[t[2]];
+    const double twice_area = (p1 - p0).cross(p2 - p0).norm();
+    const double lmax2 = std::max({(p1 - p0).squaredNorm(), (p2 - p1).squaredNorm(), (p0 - p2).squaredNorm()});
+    if (!(twice_area > 1e-12 * lmax2)) {  // check_mesh's zero-area criterion
+      ++r.degenerate_triangles;
+      continue;
+    }
+    std::array<int, 3> s = t;
+    std::sort(s.begin(), s.end());
+    keys.push_back({s[0], s[1], s[2], static_cast<int>(w.tris.size())});
+    w.tris.push_back(t);
+    w.tri_origin.push_back(f);
+  }
+  std::sort(keys.begin(), keys.end());
+  std::vector<char> keep(w.tris.size(), 1);
+  for (std::size_t i = 1; i < keys.size(); ++i)
+    if (keys[i][0] == keys[i - 1][0] && keys[i][1] == keys[i - 1][1] && keys[i][2] == keys[i - 1][2]) {
+      keep[keys[i][3]] = 0;
+      ++r.duplicate_triangles;
+    }
+  if (r.duplicate_triangles > 0) {
+    Work k;
+    for (std::size_t f = 0; f < w.tris.size(); ++f)
+      if (keep[f]) k.tris.push_back(w.tris[f]), k.tri_origin.push_back(w.tri_origin[f]);
+    w.tris = std::move(k.tris);
+    w.tri_origin = std::move(k.tri_origin);
+  }
+  if (w.tris.empty()) throw Error(kRefuse + "no triangle is left after dropping the degenerate ones");
+  r.unused_vertices = compact(w) - r.welded_vertices;
+
+  // 3. Refuse non-manifold edges, split non-manifold vertices, refuse holes.
+  refuse_non_manifold_edges(w, edge_uses(w));
+  r.split_vertices = split_non_manifold_vertices(w, &r.repairs);
+  std::vector<EdgeUse> uses = edge_uses(w);
+  refuse_boundary(w, uses);
+
+  // 4. Orientation: consistent per shell and outward (repair_orientation), then verified.
+  {
+    SurfaceMesh m = to_surface(w);
+    const SurfaceMesh oriented = repair_orientation(m, &r.repairs);
+    for (std::size_t f = 0; f < w.tris.size(); ++f) {
+      const auto fi = static_cast<Eigen::Index>(f);
+      if (oriented.triangles.row(fi) != m.triangles.row(fi)) ++r.flipped_triangles;
+      for (int c = 0; c < 3; ++c) w.tris[f][c] = oriented.triangles(fi, c);
+    }
+  }
+  uses = edge_uses(w);
+  for (std::size_t i = 0; i + 1 < uses.size(); i += 2)
+    if (uses[i].forward == uses[i + 1].forward)
+      throw Error(kRefuse + "a shell is not orientable (like a Moebius strip): triangles " +
+                  std::to_string(w.tri_origin[uses[i].tri]) + " and " + std::to_string(w.tri_origin[uses[i + 1].tri]) +
+                  " traverse the edge between vertices " + vertex_text(w, uses[i].a) + " and " +
+                  vertex_text(w, uses[i].b) + " in the same direction after re-orienting");
+
+  // 5. Shells; the largest by area on request.
+  const int ntri = static_cast<int>(w.tris.size());
+  std::vector<int> parent(ntri);
+  std::iota(parent.begin(), parent.end(), 0);
+  for (std::size_t i = 0; i + 1 < uses.size(); i += 2) {
+    const int r1 = find_root(parent, uses[i].tri), r2 = find_root(parent, uses[i + 1].tri);
+    if (r1 != r2) parent[std::max(r1, r2)] = std::min(r1, r2);
+  }
+  std::vector<double> root_area(ntri, 0.0);
+  for (int f = 0; f < ntri; ++f) {
+    const Vec3 &p0 = w.points[w.tris[f][0]], &p1 = w.points[w.tris[f][1]], &p2 = w.points[w.tris[f][2]];
+    root_area[find_root(parent, f)] += 0.5 * (p1 - p0).cross(p2 - p0).norm();
+  }
+  int best = -1;
+  for (int f = 0; f < ntri; ++f)
+    if (parent[f] == f) {
+      ++r.shells;
+      if (best < 0 || root_area[f] > root_area[best]) best = f;
+    }
+  if (o.largest_shell && r.shells > 1) {
+    Work k;
+    for (int f = 0; f < ntri; ++f) {
+      if (find_root(parent, f) == best) {
+        k.tris.push_back(w.tris[f]);
+        k.tri_origin.push_back(w.tri_origin[f]);
+      } else {
+        ++r.dropped_shell_triangles;
+      }
+    }
+    r.dropped_shells = r.shells - 1;
+    w.tris = std::move(k.tris);
+    w.tri_origin = std::move(k.tri_origin);
+    compact(w);
+  }
+  const SurfaceMesh repaired = to_surface(w);
+  r.repair_seconds = seconds_since(t0);
+
+  // 6. Decimation.
+  const auto t1 = Clock::now();
+  r.hausdorff_bound = o.target_vertices > 0 ? (o.hausdorff > 0 ? o.hausdorff : 0.01 * r.diagonal) : 0.0;
+  if (o.target_vertices > 0 && o.target_vertices < repaired.vertices.rows()) {
+    result.mesh = decimate(repaired, o.target_vertices, r.hausdorff_bound, o);
+    r.target_reached = result.mesh.vertices.rows() <= o.target_vertices;
+  } else {
+    result.mesh = repaired;
+  }
+  r.decimate_seconds = seconds_since(t1);
+
+  // 7. Verdict and quality of the result.
+  const auto t2 = Clock::now();
+  const MeshCheck check = check_mesh(result.mesh);
+  if (!check.ok()) {
+    std::string msg = kRefuse + "the result is not a valid closed surface: ";
+    for (std::size_t i = 0; i < check.errors.size(); ++i) msg += (i ? "; " : "") + check.errors[i];
+    throw Error(msg);
+  }
+  if (check.self_intersecting_pairs > 0) {
+    const bool decimated = result.mesh.vertices.rows() < repaired.vertices.rows();
+    throw Error(kRefuse + "the " + (decimated ? "decimated" : "repaired") + " surface intersects itself: " +
+                std::to_string(check.self_intersecting_pairs) + " pairs of triangles cross, e.g. (output numbering) " +
+                self_intersection_example(result.mesh, check) +
+                (decimated ? "; a smaller --hausdorff or a larger --target-vertices may avoid it"
+                           : "; repair the crossing in the modelling tool (organbem check-mesh lists the pairs)"));
+  }
+  r.repaired = mesh_quality(repaired);
+  r.output = mesh_quality(result.mesh);
+  if (result.mesh.vertices.rows() < repaired.vertices.rows() || result.mesh.triangles.rows() != repaired.triangles.rows()) {
+    r.hausdorff_repaired_to_output = sampled_distance(repaired, result.mesh, false);
+    r.hausdorff_output_to_repaired = sampled_distance(result.mesh, repaired, true);
+  }
+  r.hausdorff = std::max(r.hausdorff_repaired_to_output, r.hausdorff_output_to_repaired);
+  r.measure_seconds = seconds_since(t2);
+  return result;
+}
+
+}  // namespace organbem
