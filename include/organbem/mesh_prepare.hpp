@@ -15,6 +15,7 @@ struct PrepareOptions {
   double hausdorff = 0.0;                ///< Decimation bound (m) on the distance of removed vertices; <= 0: 1 % of the diagonal.
   double max_normal_deviation_deg = 60;  ///< A collapse may not turn a triangle's normal by more than this (degrees).
   double max_aspect_ratio = 5.0;         ///< A collapse may not make a triangle worse than this unless it improves the ring.
+  int remesh_iterations = 5;             ///< Isotropic remeshing passes after decimation (0: none; only with a target).
 };
 
 /// Size and shape of one surface (statistics over its triangles).
@@ -47,11 +48,17 @@ struct PrepareReport {
   double hausdorff_bound = 0.0;        ///< Bound given to the decimation (m); 0 if there was none.
   int target_vertices = 0;             ///< The requested target (0: none).
   bool target_reached = true;          ///< False if the bounds stopped the decimation above the target.
+  int decimated_vertices = 0;          ///< Vertices after the decimation, before remeshing.
   double hausdorff = 0.0;              ///< max(hausdorff_repaired_to_output, hausdorff_output_to_repaired) (m).
   double hausdorff_repaired_to_output = 0.0;  ///< Largest distance of a repaired-mesh vertex to the output surface (m).
   double hausdorff_output_to_repaired = 0.0;  ///< Largest distance of an output vertex or triangle centroid to the repaired surface (m).
   double repair_seconds = 0.0;         ///< Wall time of the repairs (s).
   double decimate_seconds = 0.0;       ///< Wall time of the decimation (s).
+  double edge_length = 0.0;            ///< Target edge length of the isotropic remeshing (m); 0 if none.
+  bool remeshed = false;               ///< True if the remeshed surface was kept (valid, within the Hausdorff bound).
+  bool remesh_valid = false;           ///< The remeshed surface passed check_mesh without crossing itself.
+  double remesh_hausdorff = 0.0;       ///< Sampled Hausdorff distance of the remeshed surface (m), kept or not.
+  double remesh_seconds = 0.0;         ///< Wall time of the remeshing and its check (s).
   double measure_seconds = 0.0;        ///< Wall time of the quality and Hausdorff measurement (s).
 };
 
@@ -71,7 +78,9 @@ double sampled_distance(const SurfaceMesh& from, const SurfaceMesh& to, bool cen
 
 /// Welds, drops degenerate and duplicate triangles, splits non-manifold vertices, orients every shell consistently
 /// and outward, optionally keeps the largest shell, then decimates (OpenMesh: quadric priority, Hausdorff bound,
-/// normal-flip and aspect-ratio guards) to options.target_vertices and measures the result. Throws Error, message
+/// normal-flip and aspect-ratio guards) to options.target_vertices, remeshes isotropically (edge length from the
+/// target: split / collapse / flip / tangential smoothing, projected onto the repaired surface; creases over 40
+/// degrees kept; the remeshed surface replaces the decimated one only if valid and within the Hausdorff bound) and measures it. Throws Error, message
 /// starting "cannot prepare the mesh: ", for what it does not repair: a non-manifold edge ("edge between vertices 3
 /// (x, y, z) and 7 (x, y, z) is shared by 3 triangles (2, 5, 9)"), an open surface (boundary edges: holes are not
 /// closed yet), a non-orientable shell, no triangle left, bad options, or an output that crosses itself. Vertex and

@@ -95,7 +95,7 @@ const char* const kCheckMeshHelp =
 
 const char* const kPrepareMeshHelp =
     "usage: organbem prepare-mesh IN --out OUT [--scale S] [--target-vertices N] [--hausdorff H]\n"
-    "                             [--weld-tolerance R] [--largest-shell]\n"
+    "                             [--remesh-iterations K] [--weld-tolerance R] [--largest-shell]\n"
     "\n"
     "Reads IN (anything check-mesh reads), repairs what is safe, decimates it and writes OUT (OBJ, STL,\n"
     "PLY or OFF by extension). Repairs, each counted in the printout: vertices closer than R times the\n"
@@ -105,7 +105,9 @@ const char* const kPrepareMeshHelp =
     "largest area is kept. Refused (exit 1, the message names the edge or triangle and its vertices):\n"
     "non-manifold edges, open surfaces (holes are not closed yet), non-orientable shells, a result that\n"
     "crosses itself. Decimation (OpenMesh: quadric error, Hausdorff bound, no normal flips over 60 deg,\n"
-    "no new slivers) stops at N vertices or where the bound stops it.\n"
+    "no new slivers) stops at N vertices or where the bound stops it. Then K passes of isotropic\n"
+    "remeshing (edge length for about N vertices: split long edges, collapse short ones, flip towards\n"
+    "valence 6, tangential smoothing; every moved vertex projected back onto the repaired input).\n"
     "Quality printed for the input and the output: vertices, triangles, minimum angle, worst aspect\n"
     "ratio (longest edge / shortest altitude), area and volume with their change; the Hausdorff\n"
     "distance is sampled: the repaired input's vertices to the output surface, and the output's\n"
@@ -117,6 +119,7 @@ const char* const kPrepareMeshHelp =
     "  --target-vertices N    decimate to N >= 4 vertices (default: no decimation)\n"
     "  --hausdorff H          bound (m, after --scale) on the distance of removed vertices to the\n"
     "                         decimated surface (default 1 % of the bounding-box diagonal)\n"
+    "  --remesh-iterations K  isotropic remeshing passes after the decimation (default 5; 0: none)\n"
     "  --weld-tolerance R     weld distance relative to the bounding-box diagonal (default 1e-9; 0: none)\n"
     "  --largest-shell        keep only the largest shell (by area)\n";
 
@@ -469,6 +472,9 @@ int cmd_prepare_mesh(const std::vector<std::string>& args) {
     } else if (option_is(arg, "--hausdorff")) {
       o.hausdorff = parse_number(c, "--hausdorff", option_value(c, args, i, "--hausdorff"));
       if (!(o.hausdorff > 0.0)) throw UsageError{c, "--hausdorff must be > 0"};
+    } else if (option_is(arg, "--remesh-iterations")) {
+      o.remesh_iterations = parse_count(c, "--remesh-iterations", option_value(c, args, i, "--remesh-iterations"), 0);
+      if (o.remesh_iterations > 100) throw UsageError{c, "--remesh-iterations must be at most 100"};
     } else if (option_is(arg, "--weld-tolerance")) {
       o.weld_tolerance = parse_number(c, "--weld-tolerance", option_value(c, args, i, "--weld-tolerance"));
       if (!(o.weld_tolerance >= 0.0 && o.weld_tolerance <= 0.01))
@@ -507,10 +513,18 @@ int cmd_prepare_mesh(const std::vector<std::string>& args) {
     std::cout << ", kept the largest, dropped " << r.dropped_shells << " (" << r.dropped_shell_triangles << " triangles)";
   std::cout << "\n";
   if (r.target_vertices > 0) {
-    std::cout << "decimate: " << r.repaired.vertices << " -> " << r.output.vertices << " vertices (target "
+    std::cout << "decimate: " << r.repaired.vertices << " -> " << r.decimated_vertices << " vertices (target "
               << r.target_vertices << ", Hausdorff bound " << fmt("%.3g", r.hausdorff_bound) << " m)";
     if (!r.target_reached) std::cout << "; stopped above the target: the bounds allow no further collapse (raise --hausdorff)";
     std::cout << "\n";
+    if (r.edge_length > 0)
+      std::cout << "remesh: " << o.remesh_iterations << " isotropic passes to edge length " << fmt("%.4g", r.edge_length)
+                << " m: " << (r.remeshed ? std::to_string(r.output.vertices) + " vertices"
+                                         : !r.remesh_valid ? std::string("not kept: the remeshed surface is not valid (check-mesh); the "
+                                                                         "decimated mesh is written")
+                                         : "not kept: its Hausdorff distance " + fmt("%.4g", r.remesh_hausdorff) +
+                                               " m exceeds the bound (sharp creases?); the decimated mesh is written")
+                << "\n";
   } else {
     std::cout << "decimate: none (no --target-vertices)\n";
   }
@@ -531,7 +545,7 @@ int cmd_prepare_mesh(const std::vector<std::string>& args) {
             << "hausdorff (sampled): " << fmt("%.4g", r.hausdorff) << " m (repaired input vertices to the output surface "
             << fmt("%.4g", r.hausdorff_repaired_to_output) << " m; output vertices and triangle centroids to the input surface "
             << fmt("%.4g", r.hausdorff_output_to_repaired) << " m)\n"
-            << "time: repair " << fmt("%.3f", r.repair_seconds) << " s, decimate " << fmt("%.3f", r.decimate_seconds)
+            << "time: repair " << fmt("%.3f", r.repair_seconds) << " s, decimate " << fmt("%.3f", r.decimate_seconds) << " s, remesh " << fmt("%.3f", r.remesh_seconds)
             << " s, measure " << fmt("%.3f", r.measure_seconds) << " s\n"
             << "wrote " << out << "\n";
   return kOk;

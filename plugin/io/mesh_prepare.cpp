@@ -271,42 +271,74 @@ int compact(Work& w) {
 
 // ---- distances ---------------------------------------------------------------------------------------------------
 
-/// Squared distance from p to triangle (a, b, c) (Ericson, Real-Time Collision Detection 5.1.5).
-double point_triangle_sq(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c) {
+/// Closest point to p on triangle (a, b, c) (Ericson, Real-Time Collision Detection 5.1.5).
+Vec3 closest_on_triangle(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c) {
   const Vec3 ab = b - a, ac = c - a, ap = p - a;
   const double d1 = ab.dot(ap), d2 = ac.dot(ap);
-  if (d1 <= 0 && d2 <= 0) return ap.squaredNorm();
+  if (d1 <= 0 && d2 <= 0) return a;
   const Vec3 bp = p - b;
   const double d3 = ab.dot(bp), d4 = ac.dot(bp);
-  if (d3 >= 0 && d4 <= d3) return bp.squaredNorm();
+  if (d3 >= 0 && d4 <= d3) return b;
   const double vc = d1 * d4 - d3 * d2;
-  if (vc <= 0 && d1 >= 0 && d3 <= 0) return (p - (a + ab * (d1 / (d1 - d3)))).squaredNorm();
+  if (vc <= 0 && d1 >= 0 && d3 <= 0) return a + ab * (d1 / (d1 - d3));
   const Vec3 cp = p - c;
   const double d5 = ab.dot(cp), d6 = ac.dot(cp);
-  if (d6 >= 0 && d5 <= d6) return cp.squaredNorm();
+  if (d6 >= 0 && d5 <= d6) return c;
   const double vb = d5 * d2 - d1 * d6;
-  if (vb <= 0 && d2 >= 0 && d6 <= 0) return (p - (a + ac * (d2 / (d2 - d6)))).squaredNorm();
+  if (vb <= 0 && d2 >= 0 && d6 <= 0) return a + ac * (d2 / (d2 - d6));
   const double va = d3 * d6 - d5 * d4;
-  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0)
-    return (p - (b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6))))).squaredNorm();
+  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) return b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)));
   const double den = va + vb + vc;
-  if (!(std::abs(den) > 0)) return std::min({ap.squaredNorm(), bp.squaredNorm(), cp.squaredNorm()});
-  const double v = vb / den, w = vc / den;
-  return (p - (a + ab * v + ac * w)).squaredNorm();
+  if (!(std::abs(den) > 0)) {  // degenerate: the nearest corner
+    const double da = ap.squaredNorm(), db = bp.squaredNorm(), dc = cp.squaredNorm();
+    return da <= db && da <= dc ? a : (db <= dc ? b : c);
+  }
+  return a + ab * (vb / den) + ac * (vc / den);
 }
 
 using Tree = Eigen::KdBVH<double, 3, int>;
 
+/// Branch-and-bound query of Eigen's BVH: the squared distance to the nearest triangle, and that nearest point.
 struct NearestTriangle {
   using Scalar = double;
   const SurfaceMesh& mesh;
   Vec3 p;
+  double best = std::numeric_limits<double>::infinity();
+  Vec3 nearest = Vec3::Zero();
   double minimumOnVolume(const Eigen::AlignedBox3d& box) const { return box.squaredExteriorDistance(p); }
-  double minimumOnObject(int f) const {
-    return point_triangle_sq(p, mesh.vertices.row(mesh.triangles(f, 0)).transpose(),
-                             mesh.vertices.row(mesh.triangles(f, 1)).transpose(),
-                             mesh.vertices.row(mesh.triangles(f, 2)).transpose());
+  double minimumOnObject(int f) {
+    const Vec3 q = closest_on_triangle(p, mesh.vertices.row(mesh.triangles(f, 0)).transpose(),
+                                       mesh.vertices.row(mesh.triangles(f, 1)).transpose(),
+                                       mesh.vertices.row(mesh.triangles(f, 2)).transpose());
+    const double d = (q - p).squaredNorm();
+    if (d < best) best = d, nearest = q;
+    return d;
   }
+};
+
+/// A surface with its triangle tree, for distances and closest points.
+class SurfaceTree {
+ public:
+  explicit SurfaceTree(const SurfaceMesh& mesh) : mesh_(mesh) {
+    const int nf = static_cast<int>(mesh.triangles.rows());
+    std::vector<int> ids(nf);
+    std::iota(ids.begin(), ids.end(), 0);
+    std::vector<Eigen::AlignedBox3d> boxes(nf);
+    for (int f = 0; f < nf; ++f)
+      for (int c = 0; c < 3; ++c) boxes[f].extend(Vec3(mesh.vertices.row(mesh.triangles(f, c)).transpose()));
+    tree_.init(ids.begin(), ids.end(), boxes.begin(), boxes.end());
+  }
+  /// Squared distance of p to the surface and the nearest point.
+  double nearest(const Vec3& p, Vec3* q) const {
+    NearestTriangle n{mesh_, p};
+    const double d = Eigen::BVMinimize(tree_, n);
+    if (q) *q = n.nearest;
+    return d;
+  }
+
+ private:
+  const SurfaceMesh& mesh_;
+  Tree tree_;
 };
 
 // ---- decimation (OpenMesh) ---------------------------------------------------------------------------------------
@@ -317,13 +349,13 @@ struct OmTraits : public OpenMesh::DefaultTraits {
 };
 using OmMesh = OpenMesh::TriMesh_ArrayKernelT<OmTraits>;
 
-/// Decimates `mesh` (closed, manifold, oriented) to `target` vertices or as far as the guards allow.
-SurfaceMesh decimate(const SurfaceMesh& mesh, int target, double hausdorff, const PrepareOptions& o) {
+OmMesh to_openmesh(const SurfaceMesh& mesh) {
   OmMesh om;
   om.request_vertex_status();
   om.request_edge_status();
   om.request_face_status();
   om.request_face_normals();
+  om.request_vertex_normals();
   std::vector<OmMesh::VertexHandle> vh(static_cast<std::size_t>(mesh.vertices.rows()));
   for (Eigen::Index i = 0; i < mesh.vertices.rows(); ++i)
     vh[i] = om.add_vertex(OmMesh::Point(mesh.vertices(i, 0), mesh.vertices(i, 1), mesh.vertices(i, 2)));
@@ -334,7 +366,27 @@ SurfaceMesh decimate(const SurfaceMesh& mesh, int target, double hausdorff, cons
                   " of the repaired surface (complex vertex or edge)");
   }
   om.update_face_normals();
+  return om;
+}
 
+SurfaceMesh from_openmesh(OmMesh& om) {
+  om.garbage_collection();
+  SurfaceMesh out;
+  out.vertices.resize(static_cast<Eigen::Index>(om.n_vertices()), 3);
+  for (const auto v : om.vertices()) {
+    const auto& p = om.point(v);
+    out.vertices.row(v.idx()) << p[0], p[1], p[2];
+  }
+  out.triangles.resize(static_cast<Eigen::Index>(om.n_faces()), 3);
+  for (const auto f : om.faces()) {
+    int c = 0;
+    for (const auto v : om.fv_range(f)) out.triangles(f.idx(), c++) = v.idx();
+  }
+  return out;
+}
+
+/// Decimates `om` (closed, manifold, oriented) to `target` vertices or as far as the vetoes allow.
+void decimate(OmMesh& om, int target, double hausdorff, const PrepareOptions& o) {
   using Decimater = OpenMesh::Decimater::DecimaterT<OmMesh>;
   Decimater dec(om);
   OpenMesh::Decimater::ModQuadricT<OmMesh>::Handle quadric;
@@ -356,19 +408,156 @@ SurfaceMesh decimate(const SurfaceMesh& mesh, int target, double hausdorff, cons
   if (!dec.initialize()) throw Error(kRefuse + "the decimater did not initialise");
   dec.decimate_to(static_cast<std::size_t>(target));
   om.garbage_collection();
+}
 
-  SurfaceMesh out;
-  out.vertices.resize(static_cast<Eigen::Index>(om.n_vertices()), 3);
-  for (const auto v : om.vertices()) {
-    const auto& p = om.point(v);
-    out.vertices.row(v.idx()) << p[0], p[1], p[2];
+Vec3 vec(const OmMesh::Point& p) { return Vec3(p[0], p[1], p[2]); }
+OmMesh::Point point(const Vec3& p) { return OmMesh::Point(p.x(), p.y(), p.z()); }
+
+Vec3 face_normal(const Vec3& a, const Vec3& b, const Vec3& c) { return (b - a).cross(c - a); }
+
+/// Smallest angle (radians) of triangle (a, b, c); 0 if degenerate.
+double min_angle(const Vec3& a, const Vec3& b, const Vec3& c) {
+  const Vec3 p[3] = {a, b, c};
+  double m = kPi;
+  for (int k = 0; k < 3; ++k) {
+    const Vec3 e1 = p[(k + 1) % 3] - p[k], e2 = p[(k + 2) % 3] - p[k];
+    m = std::min(m, std::atan2(e1.cross(e2).norm(), e1.dot(e2)));
   }
-  out.triangles.resize(static_cast<Eigen::Index>(om.n_faces()), 3);
-  for (const auto f : om.faces()) {
+  return m;
+}
+
+/// True if moving v to `to` (the corners in `skip` being removed) keeps every other triangle of v within ~60
+/// degrees of its normal and not degenerate.
+bool move_keeps_normals(const OmMesh& om, OmMesh::VertexHandle v, const Vec3& to, OmMesh::FaceHandle skip0,
+                        OmMesh::FaceHandle skip1) {
+  for (const auto f : om.vf_range(v)) {
+    if (f == skip0 || f == skip1) continue;
+    Vec3 p[3], q[3];
     int c = 0;
-    for (const auto v : om.fv_range(f)) out.triangles(f.idx(), c++) = v.idx();
+    for (const auto u : om.fv_range(f)) {
+      p[c] = vec(om.point(u));
+      q[c] = u == v ? to : p[c];
+      ++c;
+    }
+    const Vec3 n0 = face_normal(p[0], p[1], p[2]), n1 = face_normal(q[0], q[1], q[2]);
+    if (!(n1.norm() > 1e-12 * (q[1] - q[0]).squaredNorm()) || n0.dot(n1) < 0.5 * n0.norm() * n1.norm()) return false;
   }
-  return out;
+  return true;
+}
+
+/// True if the triangles at e meet at more than ~40 degrees (a crease or corner the remeshing keeps).
+bool is_feature_edge(const OmMesh& om, OmMesh::EdgeHandle e) {
+  const auto f0 = om.face_handle(om.halfedge_handle(e, 0)), f1 = om.face_handle(om.halfedge_handle(e, 1));
+  if (!f0.is_valid() || !f1.is_valid()) return true;
+  const auto n0 = om.calc_face_normal(f0), n1 = om.calc_face_normal(f1);
+  return (n0 | n1) < 0.766;  // cos 40 degrees
+}
+
+/// Marks (vertex status `feature`) the vertices on feature edges of the decimated mesh: they are never moved or
+/// removed by the remeshing; the midpoint of a split feature edge is one too.
+void mark_feature_vertices(OmMesh& om) {
+  for (const auto e : om.edges()) {
+    if (!is_feature_edge(om, e)) continue;
+    const auto h = om.halfedge_handle(e, 0);
+    om.status(om.from_vertex_handle(h)).set_feature(true);
+    om.status(om.to_vertex_handle(h)).set_feature(true);
+  }
+}
+
+/// Isotropic remeshing (Botsch and Kobbelt 2004): per iteration split edges over 4/3 L, collapse edges under
+/// 4/5 L (not creating edges over 4/3 L or turning triangles), flip edges towards valence 6, tangential smoothing;
+/// every moved vertex is projected back onto the reference surface. Vertices on creases (feature_vertices) stay.
+void remesh(OmMesh& om, double length, int iterations, const SurfaceTree& reference) {
+  const double hi2 = std::pow(4.0 / 3.0 * length, 2), lo2 = std::pow(4.0 / 5.0 * length, 2);
+  const auto project = [&reference](const Vec3& p) {
+    Vec3 q;
+    reference.nearest(p, &q);
+    return q;
+  };
+  mark_feature_vertices(om);
+  const auto feature = [&om](OmMesh::VertexHandle v) { return om.status(v).feature(); };
+  for (int it = 0; it < iterations; ++it) {
+    // Split long edges at their midpoints (projected).
+    const std::size_t ne = om.n_edges();
+    for (std::size_t i = 0; i < ne; ++i) {
+      const OmMesh::EdgeHandle e(static_cast<int>(i));
+      const auto h = om.halfedge_handle(e, 0);
+      const Vec3 a = vec(om.point(om.from_vertex_handle(h))), b = vec(om.point(om.to_vertex_handle(h)));
+      if ((b - a).squaredNorm() <= hi2) continue;
+      const bool crease = feature(om.from_vertex_handle(h)) && feature(om.to_vertex_handle(h)) && is_feature_edge(om, e);
+      const auto v = om.split(e, point(crease ? Vec3(0.5 * (a + b)) : project(0.5 * (a + b))));
+      if (crease) om.status(v).set_feature(true);
+    }
+    // Collapse short edges into their midpoints.
+    for (std::size_t i = 0; i < om.n_edges(); ++i) {
+      const OmMesh::EdgeHandle e(static_cast<int>(i));
+      if (om.status(e).deleted()) continue;
+      const auto h = om.halfedge_handle(e, 0);
+      const auto v0 = om.from_vertex_handle(h), v1 = om.to_vertex_handle(h);
+      const Vec3 a = vec(om.point(v0)), b = vec(om.point(v1));
+      if (feature(v0) || feature(v1)) continue;
+      if ((b - a).squaredNorm() >= lo2 || !om.is_collapse_ok(h)) continue;
+      const Vec3 m = project(0.5 * (a + b));
+      bool ok = true;
+      for (const auto v : {v0, v1})
+        for (const auto w : om.vv_range(v))
+          if (w != v0 && w != v1 && (vec(om.point(w)) - m).squaredNorm() > hi2) ok = false;
+      const auto f0 = om.face_handle(h), f1 = om.face_handle(om.opposite_halfedge_handle(h));
+      if (!ok || !move_keeps_normals(om, v0, m, f0, f1) || !move_keeps_normals(om, v1, m, f0, f1)) continue;
+      om.collapse(h);
+      om.set_point(v1, point(m));
+    }
+    om.garbage_collection();
+    // Flip edges whose flip brings the four valences closer to 6 (not across creases, not folding).
+    for (const auto e : om.edges()) {
+      if (!om.is_flip_ok(e)) continue;
+      const auto h0 = om.halfedge_handle(e, 0), h1 = om.halfedge_handle(e, 1);
+      const auto va = om.to_vertex_handle(h1), vb = om.to_vertex_handle(h0);
+      const auto vc = om.to_vertex_handle(om.next_halfedge_handle(h0)), vd = om.to_vertex_handle(om.next_halfedge_handle(h1));
+      const int a = static_cast<int>(om.valence(va)), b = static_cast<int>(om.valence(vb));
+      const int c = static_cast<int>(om.valence(vc)), d = static_cast<int>(om.valence(vd));
+      const int before = std::abs(a - 6) + std::abs(b - 6) + std::abs(c - 6) + std::abs(d - 6);
+      const int after = std::abs(a - 7) + std::abs(b - 7) + std::abs(c - 5) + std::abs(d - 5);
+      if (after >= before || a <= 3 || b <= 3 || (feature(va) && feature(vb))) continue;
+      const Vec3 pa = vec(om.point(va)), pb = vec(om.point(vb)), pc = vec(om.point(vc)), pd = vec(om.point(vd));
+      const Vec3 n1 = face_normal(pa, pb, pc).normalized(), n2 = face_normal(pb, pa, pd).normalized();
+      if (n1.dot(n2) < 0.8) continue;  // a crease
+      const Vec3 m1 = face_normal(pa, pd, pc), m2 = face_normal(pb, pc, pd);
+      const Vec3 n = (n1 + n2).normalized();
+      if (m1.dot(n) < 0.5 * m1.norm() || m2.dot(n) < 0.5 * m2.norm()) continue;  // the quad is not convex enough
+      // Not into slivers (three corners on a crease line, or a much smaller angle than before).
+      const double old_angle = std::min(min_angle(pa, pb, pc), min_angle(pb, pa, pd));
+      if (std::min(min_angle(pa, pd, pc), min_angle(pb, pc, pd)) < 0.5 * old_angle) continue;
+      om.flip(e);
+    }
+    // Tangential smoothing towards the centroid of the neighbours, then back onto the surface.
+    om.update_face_normals();
+    om.update_vertex_normals();
+    std::vector<char> fixed(om.n_vertices(), 0);
+    for (const auto v : om.vertices()) fixed[v.idx()] = feature(v);
+    std::vector<Vec3> moved(om.n_vertices());
+    for (const auto v : om.vertices()) {
+      if (fixed[v.idx()]) {
+        moved[v.idx()] = vec(om.point(v));
+        continue;
+      }
+      Vec3 q = Vec3::Zero();
+      int k = 0;
+      for (const auto w : om.vv_range(v)) q += vec(om.point(w)), ++k;
+      const Vec3 p = vec(om.point(v)), n = vec(om.normal(v));
+      const Vec3 u = q / std::max(k, 1) - p;
+      moved[v.idx()] = p + 0.5 * (u - n.dot(u) * n);
+    }
+#pragma omp parallel for schedule(dynamic, 64)
+    for (int i = 0; i < static_cast<int>(moved.size()); ++i)
+      if (!fixed[i]) moved[i] = project(moved[i]);
+    for (const auto v : om.vertices()) {
+      // Keep a move only if it turns no triangle of the ring (else the vertex stays).
+      if (!fixed[v.idx()] && move_keeps_normals(om, v, moved[v.idx()], OmMesh::FaceHandle(), OmMesh::FaceHandle()))
+        om.set_point(v, point(moved[v.idx()]));
+    }
+  }
+  om.update_face_normals();
 }
 
 }  // namespace
@@ -400,16 +589,10 @@ MeshQuality mesh_quality(const SurfaceMesh& mesh) {
 }
 
 double sampled_distance(const SurfaceMesh& from, const SurfaceMesh& to, bool centroids) {
-  const int nf = static_cast<int>(to.triangles.rows());
   const int nv = static_cast<int>(from.vertices.rows());
   const int nc = centroids ? static_cast<int>(from.triangles.rows()) : 0;
-  if (nv + nc == 0 || nf == 0) return 0.0;
-  std::vector<int> ids(nf);
-  std::iota(ids.begin(), ids.end(), 0);
-  std::vector<Eigen::AlignedBox3d> boxes(nf);
-  for (int f = 0; f < nf; ++f)
-    for (int c = 0; c < 3; ++c) boxes[f].extend(Vec3(to.vertices.row(to.triangles(f, c)).transpose()));
-  const Tree tree(ids.begin(), ids.end(), boxes.begin(), boxes.end());
+  if (nv + nc == 0 || to.triangles.rows() == 0) return 0.0;
+  const SurfaceTree tree(to);
   double worst2 = 0.0;
 #pragma omp parallel for schedule(dynamic, 256) reduction(max : worst2)
   for (int i = 0; i < nv + nc; ++i) {
@@ -421,8 +604,7 @@ double sampled_distance(const SurfaceMesh& from, const SurfaceMesh& to, bool cen
       p = (from.vertices.row(from.triangles(f, 0)) + from.vertices.row(from.triangles(f, 1)) +
            from.vertices.row(from.triangles(f, 2))).transpose() / 3.0;
     }
-    NearestTriangle nearest{to, p};
-    worst2 = std::max(worst2, Eigen::BVMinimize(tree, nearest));
+    worst2 = std::max(worst2, tree.nearest(p, nullptr));
   }
   return std::sqrt(worst2);
 }
@@ -436,6 +618,8 @@ PreparedMesh prepare_mesh(const SurfaceMesh& input, const PrepareOptions& o) {
   if (o.target_vertices != 0 && o.target_vertices < 4)
     throw Error(kRefuse + "the target vertex count must be at least 4 (got " + std::to_string(o.target_vertices) + ")");
   if (!std::isfinite(o.hausdorff)) throw Error(kRefuse + "the Hausdorff bound must be finite");
+  if (o.remesh_iterations < 0 || o.remesh_iterations > 100)
+    throw Error(kRefuse + "the remeshing passes must be between 0 and 100 (got " + std::to_string(o.remesh_iterations) + ")");
   r.input = mesh_quality(input);
   r.target_vertices = o.target_vertices;
   const int nv = static_cast<int>(input.vertices.rows()), nf = static_cast<int>(input.triangles.rows());
@@ -567,12 +751,34 @@ PreparedMesh prepare_mesh(const SurfaceMesh& input, const PrepareOptions& o) {
   const auto t1 = Clock::now();
   r.hausdorff_bound = o.target_vertices > 0 ? (o.hausdorff > 0 ? o.hausdorff : 0.01 * r.diagonal) : 0.0;
   if (o.target_vertices > 0 && o.target_vertices < repaired.vertices.rows()) {
-    result.mesh = decimate(repaired, o.target_vertices, r.hausdorff_bound, o);
-    r.target_reached = result.mesh.vertices.rows() <= o.target_vertices;
+    OmMesh om = to_openmesh(repaired);
+    decimate(om, o.target_vertices, r.hausdorff_bound, o);
+    r.decimated_vertices = static_cast<int>(om.n_vertices());
+    r.target_reached = r.decimated_vertices <= o.target_vertices;
+    r.decimate_seconds = seconds_since(t1);
+    if (o.remesh_iterations > 0) {
+      const auto t3 = Clock::now();
+      const double area = mesh_quality(from_openmesh(om)).area;
+      // Equilateral triangles, about two per vertex: area = 2 V (sqrt(3) / 4) L^2.
+      r.edge_length = std::sqrt(2.0 * area / (std::sqrt(3.0) * o.target_vertices));
+      const SurfaceTree reference(repaired);
+      OmMesh decimated = om;
+      remesh(om, r.edge_length, o.remesh_iterations, reference);
+      // Kept only within the Hausdorff bound (remeshing rounds creases sharper than the feature angle).
+      const SurfaceMesh remeshed = from_openmesh(om);
+      const MeshCheck remesh_check = check_mesh(remeshed);
+      r.remesh_valid = remesh_check.ok() && remesh_check.self_intersecting_pairs == 0;
+      r.remesh_hausdorff = std::max(sampled_distance(repaired, remeshed, false), sampled_distance(remeshed, repaired, true));
+      r.remeshed = r.remesh_valid && r.remesh_hausdorff <= r.hausdorff_bound;
+      if (!r.remeshed) om = std::move(decimated);
+      r.remesh_seconds = seconds_since(t3);
+    }
+    result.mesh = from_openmesh(om);
   } else {
     result.mesh = repaired;
+    r.decimated_vertices = static_cast<int>(repaired.vertices.rows());
+    r.decimate_seconds = seconds_since(t1);
   }
-  r.decimate_seconds = seconds_since(t1);
 
   // 7. Verdict and quality of the result.
   const auto t2 = Clock::now();
@@ -587,7 +793,7 @@ PreparedMesh prepare_mesh(const SurfaceMesh& input, const PrepareOptions& o) {
     throw Error(kRefuse + "the " + (decimated ? "decimated" : "repaired") + " surface intersects itself: " +
                 std::to_string(check.self_intersecting_pairs) + " pairs of triangles cross, e.g. (output numbering) " +
                 self_intersection_example(result.mesh, check) +
-                (decimated ? "; a smaller --hausdorff or a larger --target-vertices may avoid it"
+                (decimated ? "; a smaller --hausdorff, a larger --target-vertices or --remesh-iterations 0 may avoid it"
                            : "; repair the crossing in the modelling tool (organbem check-mesh lists the pairs)"));
   }
   r.repaired = mesh_quality(repaired);

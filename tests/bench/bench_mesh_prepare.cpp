@@ -36,6 +36,7 @@ void BM_PrepareMesh500kTo3000(benchmark::State& state) {
   state.counters["vertices_out"] = r.output.vertices;
   state.counters["repair_s"] = r.repair_seconds;
   state.counters["decimate_s"] = r.decimate_seconds;
+  state.counters["remesh_s"] = r.remesh_seconds;
   state.counters["measure_s"] = r.measure_seconds;
   state.counters["hausdorff_m"] = r.hausdorff;
   state.counters["hausdorff_bound_m"] = r.hausdorff_bound;

@@ -383,11 +383,15 @@ TEST_F(Cli, PrepareMeshWeldsAnStlSoupAndDecimatesIt) {
   EXPECT_TRUE(contains(out_, "read: 2562 vertices, 5120 triangles")) << out_;
   EXPECT_TRUE(contains(out_, "\nshells: 1\n")) << out_;
   EXPECT_TRUE(contains(out_, "\ndecimate: 2562 -> 500 vertices (target 500, Hausdorff bound 0.00173 m)\n")) << out_;
+  EXPECT_TRUE(contains(out_, "\nremesh: 5 isotropic passes to edge length ")) << out_;
   EXPECT_TRUE(contains(out_, "\n  min angle (deg) ")) << out_;
   EXPECT_TRUE(contains(out_, "\nhausdorff (sampled): ")) << out_;
   EXPECT_TRUE(contains(out_, "\nwrote small.obj\n")) << out_;
   EXPECT_EQ(err_, "");
   EXPECT_EQ(run("check-mesh small.obj"), 0) << out_;
+  EXPECT_EQ(run("prepare-mesh ico.stl --out exact.ply --target-vertices 500 --remesh-iterations 0"), 0) << err_;
+  EXPECT_FALSE(contains(out_, "\nremesh: ")) << out_;
+  EXPECT_EQ(run("check-mesh exact.ply"), 0) << out_;
   EXPECT_TRUE(contains(out_, "\nvertices: 500\n")) << out_;
   EXPECT_EQ(run("prepare-mesh ico.stl --out same.off --scale 1000"), 0) << out_ << err_;
   EXPECT_TRUE(contains(out_, "decimate: none (no --target-vertices)\n")) << out_;
@@ -407,6 +411,7 @@ TEST_F(Cli, PrepareMeshCommandLineAndRefusals) {
   EXPECT_EQ(err_, "organbem prepare-mesh: missing --out OUT (see organbem prepare-mesh --help)\n");
   EXPECT_EQ(run("prepare-mesh a.obj --out b.obj --hausdorff -1"), 2);
   EXPECT_EQ(run("prepare-mesh a.obj --out b.obj --fast"), 2);
+  EXPECT_EQ(run("prepare-mesh a.obj --out b.obj --remesh-iterations -1"), 2);
   EXPECT_EQ(run("prepare-mesh missing.obj --out b.obj"), 1);
   EXPECT_EQ(err_, "missing.obj: file not found\n");
   // Two tetrahedra sharing the edge 1-4: refused, nothing written.

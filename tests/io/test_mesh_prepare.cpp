@@ -90,37 +90,70 @@ TEST(PrepareMesh, WeldsATriangleSoupBackToAClosedOutwardMesh) {
 TEST(PrepareMesh, DecimatesASphereWithinTheHausdorffBoundAndOnePercentOfItsVolume) {
   const SurfaceMesh sphere = icosphere(0.05, 32);  // 10242 V, 20480 F
   ASSERT_EQ(sphere.triangles.rows(), 20480);
+  const double diagonal = 0.1 * std::sqrt(3.0);
+  for (const int passes : {0, 5}) {
+    SCOPED_TRACE(passes);
+    PrepareOptions o;
+    o.target_vertices = 1000;
+    o.remesh_iterations = passes;
+    const PreparedMesh p = prepare_mesh(sphere, o);
+    const PrepareReport& r = p.report;
+    EXPECT_EQ(r.decimated_vertices, 1000);
+    EXPECT_TRUE(r.target_reached);
+    EXPECT_EQ(r.remeshed, passes > 0);
+    if (passes == 0) {
+      EXPECT_EQ(p.mesh.vertices.rows(), 1000);
+    } else {  // the edge length for about 1000 vertices
+      EXPECT_NEAR(static_cast<double>(p.mesh.vertices.rows()), 1000.0, 50.0);
+      EXPECT_NEAR(r.edge_length, std::sqrt(2 * r.input.area / (std::sqrt(3.0) * 1000)), 2e-3 * r.edge_length);
+    }
+    EXPECT_NEAR(r.diagonal, diagonal, 1e-3 * diagonal);
+    EXPECT_NEAR(r.hausdorff_bound, 0.01 * r.diagonal, 1e-15);
+    EXPECT_GT(r.hausdorff, 0.0);
+    EXPECT_LE(r.hausdorff, r.hausdorff_bound);
+    const double volume_change = (r.output.volume - r.input.volume) / r.input.volume;
+    const double area_change = (r.output.area - r.input.area) / r.input.area;
+    EXPECT_LT(std::abs(volume_change), 0.01);
+    const MeshCheck c = check_mesh(p.mesh);
+    EXPECT_TRUE(c.ok() && c.closed && c.outward && c.self_intersecting_pairs == 0);
+    EXPECT_NEAR(r.output.min_angle_deg, c.smallest_angle_deg, 1e-9);
+    EXPECT_NEAR(r.output.worst_aspect_ratio, c.worst_aspect_ratio, 1e-9);
+    EXPECT_GT(r.output.min_angle_deg, passes > 0 ? 25.0 : 10.0);
+    std::printf("sphere 20480 F -> %d V (%d remeshing passes): hausdorff %.4g m (bound %.4g m; in->out %.4g, out->in "
+                "%.4g), volume %+.3f %%, area %+.3f %%, min angle %.2f deg, worst aspect %.3g, decimation %.3f s, "
+                "remeshing %.3f s\n",
+                r.output.vertices, passes, r.hausdorff, r.hausdorff_bound, r.hausdorff_repaired_to_output,
+                r.hausdorff_output_to_repaired, 100 * volume_change, 100 * area_change, r.output.min_angle_deg,
+                r.output.worst_aspect_ratio, r.decimate_seconds, r.remesh_seconds);
+  }
+
+  // A tight bound stops the decimation above the target; the remeshing (coarser) exceeds it and is not kept.
   PrepareOptions o;
   o.target_vertices = 1000;
-  const PreparedMesh p = prepare_mesh(sphere, o);
-  const PrepareReport& r = p.report;
-  EXPECT_EQ(p.mesh.vertices.rows(), 1000);
-  EXPECT_TRUE(r.target_reached);
-  const double diagonal = 0.1 * std::sqrt(3.0);
-  EXPECT_NEAR(r.diagonal, diagonal, 1e-3 * diagonal);
-  EXPECT_NEAR(r.hausdorff_bound, 0.01 * r.diagonal, 1e-15);
-  EXPECT_GT(r.hausdorff, 0.0);
-  EXPECT_LE(r.hausdorff, r.hausdorff_bound);
-  const double volume_change = (r.output.volume - r.input.volume) / r.input.volume;
-  const double area_change = (r.output.area - r.input.area) / r.input.area;
-  EXPECT_LT(std::abs(volume_change), 0.01);
-  const MeshCheck c = check_mesh(p.mesh);
-  EXPECT_TRUE(c.ok() && c.closed && c.outward && c.self_intersecting_pairs == 0);
-  EXPECT_NEAR(r.output.min_angle_deg, c.smallest_angle_deg, 1e-9);
-  EXPECT_NEAR(r.output.worst_aspect_ratio, c.worst_aspect_ratio, 1e-9);
-  EXPECT_GT(r.output.min_angle_deg, 10.0);
-  std::printf("sphere 20480 F -> %d V: hausdorff %.4g m (bound %.4g m; in->out %.4g, out->in %.4g), volume %+.3f %%, "
-              "area %+.3f %%, min angle %.2f deg, worst aspect %.3g, decimation %.3f s\n",
-              r.output.vertices, r.hausdorff, r.hausdorff_bound, r.hausdorff_repaired_to_output,
-              r.hausdorff_output_to_repaired, 100 * volume_change, 100 * area_change, r.output.min_angle_deg,
-              r.output.worst_aspect_ratio, r.decimate_seconds);
-
-  // A tight bound stops the decimation above the target and is kept.
   o.hausdorff = 1e-5;
   const PreparedMesh tight = prepare_mesh(sphere, o);
   EXPECT_FALSE(tight.report.target_reached);
+  EXPECT_FALSE(tight.report.remeshed);
+  EXPECT_TRUE(tight.report.remesh_valid);
+  EXPECT_GT(tight.report.remesh_hausdorff, 1e-5);
   EXPECT_GT(tight.mesh.vertices.rows(), 1000);
+  EXPECT_EQ(tight.mesh.vertices.rows(), tight.report.decimated_vertices);
   EXPECT_LE(tight.report.hausdorff_repaired_to_output, 1e-5);
+}
+
+TEST(PrepareMesh, RemeshingKeepsTheCreasesOfABox) {
+  MeshRecipe box;
+  box.kind = "box";
+  box.params["size"] = {0.1, 0.1, 0.1};
+  box.params["divisions"] = {20, 20, 20};
+  PrepareOptions o;
+  o.target_vertices = 500;
+  const PreparedMesh p = prepare_mesh(generate_mesh(box), o);
+  EXPECT_TRUE(p.report.remeshed);
+  EXPECT_LT(p.report.hausdorff, 1e-9);  // corners and edges stay, faces stay flat
+  EXPECT_NEAR(p.report.output.volume, 1e-3, 1e-12);
+  EXPECT_TRUE(check_mesh(p.mesh).ok());
+  EXPECT_GT(p.report.output.min_angle_deg, 10.0);
 }
 
 TEST(PrepareMesh, SampledDistanceOfASphereToItsScaledCopy) {
