@@ -10,12 +10,16 @@ namespace organbem {
 /// What prepare_mesh does; lengths in metres (the mesh's units after any --scale).
 struct PrepareOptions {
   double weld_tolerance = 1e-9;          ///< Vertices closer than this times the bounding-box diagonal are merged (0: none).
+  int max_hole_edges = 20;               ///< Holes with at most this many boundary edges are closed; larger ones refused.
   bool largest_shell = false;            ///< Keep only the shell with the largest area (else every shell is kept).
   int target_vertices = 0;               ///< Decimate to this many vertices (0: no decimation).
+  double edge_length = 0.0;              ///< Instead of target_vertices: remesh to this edge length (m), decimating first
+                                         ///< to the vertex count it gives (area / (sqrt(3)/2 L^2)); 0: none.
   double hausdorff = 0.0;                ///< Decimation bound (m) on the distance of removed vertices; <= 0: 1 % of the diagonal.
   double max_normal_deviation_deg = 60;  ///< A collapse may not turn a triangle's normal by more than this (degrees).
   double max_aspect_ratio = 5.0;         ///< A collapse may not make a triangle worse than this unless it improves the ring.
-  int remesh_iterations = 5;             ///< Isotropic remeshing passes after decimation (0: none; only with a target).
+  int remesh_iterations = 5;             ///< Isotropic remeshing passes after decimation (0: none; only with a target,
+                                         ///< also when the input has fewer vertices than the target: it refines).
 };
 
 /// Size and shape of one surface (statistics over its triangles).
@@ -41,12 +45,14 @@ struct PrepareReport {
   int duplicate_triangles = 0;         ///< Triangles dropped for repeating another's three vertices.
   int split_vertices = 0;              ///< Non-manifold vertices (several fans of triangles) split into one per fan.
   int flipped_triangles = 0;           ///< Triangles whose orientation was reversed (consistent and outward).
+  int filled_holes = 0;                ///< Holes closed (at most PrepareOptions::max_hole_edges boundary edges each).
+  int hole_triangles = 0;              ///< Triangles added to close them (a fan around each hole's centroid).
   int shells = 0;                      ///< Shells (edge-connected triangle sets) after the repairs.
   int dropped_shells = 0;              ///< Shells left out by largest_shell.
   int dropped_shell_triangles = 0;     ///< Their triangles.
   std::vector<std::string> repairs;    ///< The orientation repairs in words (repair_orientation's lines).
   double hausdorff_bound = 0.0;        ///< Bound given to the decimation (m); 0 if there was none.
-  int target_vertices = 0;             ///< The requested target (0: none).
+  int target_vertices = 0;             ///< The target (given, or from edge_length; 0: none).
   bool target_reached = true;          ///< False if the bounds stopped the decimation above the target.
   int decimated_vertices = 0;          ///< Vertices after the decimation, before remeshing.
   double hausdorff = 0.0;              ///< max(hausdorff_repaired_to_output, hausdorff_output_to_repaired) (m).
@@ -76,14 +82,14 @@ MeshQuality mesh_quality(const SurfaceMesh& mesh);
 /// surface of `to` (exact point-triangle distances, bounding-volume tree); 0 if `from` is empty; never throws.
 double sampled_distance(const SurfaceMesh& from, const SurfaceMesh& to, bool centroids);
 
-/// Welds, drops degenerate and duplicate triangles, splits non-manifold vertices, orients every shell consistently
-/// and outward, optionally keeps the largest shell, then decimates (OpenMesh: quadric priority, Hausdorff bound,
+/// Welds, drops degenerate and duplicate triangles, splits non-manifold vertices, closes small holes, orients every
+/// shell consistently and outward, optionally keeps the largest shell, then decimates (OpenMesh: quadric priority, Hausdorff bound,
 /// normal-flip and aspect-ratio guards) to options.target_vertices, remeshes isotropically (edge length from the
 /// target: split / collapse / flip / tangential smoothing, projected onto the repaired surface; creases over 40
 /// degrees kept; the remeshed surface replaces the decimated one only if valid and within the Hausdorff bound) and measures it. Throws Error, message
 /// starting "cannot prepare the mesh: ", for what it does not repair: a non-manifold edge ("edge between vertices 3
-/// (x, y, z) and 7 (x, y, z) is shared by 3 triangles (2, 5, 9)"), an open surface (boundary edges: holes are not
-/// closed yet), a non-orientable shell, no triangle left, bad options, or an output that crosses itself. Vertex and
+/// (x, y, z) and 7 (x, y, z) is shared by 3 triangles (2, 5, 9)"), a hole larger than max_hole_edges or whose
+/// boundary touches itself, a non-orientable shell, no triangle left, bad options, or an output that crosses itself. Vertex and
 /// triangle numbers in messages are those of `input`.
 PreparedMesh prepare_mesh(const SurfaceMesh& input, const PrepareOptions& options);
 

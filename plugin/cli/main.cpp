@@ -94,20 +94,24 @@ const char* const kCheckMeshHelp =
     "  --allow-self-intersection  accept crossing triangles (as organ.allow_self_intersection: true)\n";
 
 const char* const kPrepareMeshHelp =
-    "usage: organbem prepare-mesh IN --out OUT [--scale S] [--target-vertices N] [--hausdorff H]\n"
-    "                             [--remesh-iterations K] [--weld-tolerance R] [--largest-shell]\n"
+    "usage: organbem prepare-mesh IN --out OUT [--scale S] [--target-vertices N | --edge-length L]\n"
+    "                             [--hausdorff H]\n"
+    "                             [--remesh-iterations K] [--weld-tolerance R] [--max-hole-edges M]\n"
+    "                             [--largest-shell]\n"
     "\n"
     "Reads IN (anything check-mesh reads), repairs what is safe, decimates it and writes OUT (OBJ, STL,\n"
     "PLY or OFF by extension). Repairs, each counted in the printout: vertices closer than R times the\n"
     "bounding-box diagonal are welded; triangles with a repeated corner or zero area, and repeated\n"
-    "triangles, are dropped; vertices where several fans of triangles meet are split; every shell is\n"
-    "oriented consistently and outward (cavities inward); with --largest-shell only the shell with the\n"
-    "largest area is kept. Refused (exit 1, the message names the edge or triangle and its vertices):\n"
-    "non-manifold edges, open surfaces (holes are not closed yet), non-orientable shells, a result that\n"
-    "crosses itself. Decimation (OpenMesh: quadric error, Hausdorff bound, no normal flips over 60 deg,\n"
-    "no new slivers) stops at N vertices or where the bound stops it. Then K passes of isotropic\n"
-    "remeshing (edge length for about N vertices: split long edges, collapse short ones, flip towards\n"
-    "valence 6, tangential smoothing; every moved vertex projected back onto the repaired input).\n"
+    "triangles, are dropped; vertices where several fans of triangles meet are split; holes of at most\n"
+    "M boundary edges are closed (a fan around the hole's centroid); every shell is oriented\n"
+    "consistently and outward (cavities inward); with --largest-shell only the shell with the largest\n"
+    "area is kept. Refused (exit 1, the message names the edge or triangle and its vertices):\n"
+    "non-manifold edges, larger holes, non-orientable shells, a result that crosses itself.\n"
+    "Decimation (OpenMesh: quadric error, Hausdorff bound, no normal flips over 60 deg, no new\n"
+    "slivers) stops at N vertices or where the bound stops it. Then K passes of isotropic remeshing\n"
+    "(edge length for about N vertices: split long edges, collapse short ones, flip towards valence 6,\n"
+    "tangential smoothing; every moved vertex projected back onto the repaired input; creases over\n"
+    "40 deg kept), written only if valid and within the Hausdorff bound (else the decimated mesh).\n"
     "Quality printed for the input and the output: vertices, triangles, minimum angle, worst aspect\n"
     "ratio (longest edge / shortest altitude), area and volume with their change; the Hausdorff\n"
     "distance is sampled: the repaired input's vertices to the output surface, and the output's\n"
@@ -116,11 +120,14 @@ const char* const kPrepareMeshHelp =
     "options:\n"
     "  --out OUT              the prepared mesh (required)\n"
     "  --scale S              multiply coordinates by S first (0.001 for a file in millimetres)\n"
-    "  --target-vertices N    decimate to N >= 4 vertices (default: no decimation)\n"
+    "  --target-vertices N    decimate to N >= 4 vertices, remesh to about N (default: neither)\n"
+    "  --edge-length L        instead of N: the edge length (m, after --scale) of the remeshing; the\n"
+    "                         decimation goes to the vertex count it gives (area / (sqrt(3)/2 L^2))\n"
     "  --hausdorff H          bound (m, after --scale) on the distance of removed vertices to the\n"
     "                         decimated surface (default 1 % of the bounding-box diagonal)\n"
     "  --remesh-iterations K  isotropic remeshing passes after the decimation (default 5; 0: none)\n"
     "  --weld-tolerance R     weld distance relative to the bounding-box diagonal (default 1e-9; 0: none)\n"
+    "  --max-hole-edges M     close holes of at most M boundary edges (default 20; 0: refuse every hole)\n"
     "  --largest-shell        keep only the largest shell (by area)\n";
 
 std::string fmt(const char* format, double value) {
@@ -469,9 +476,14 @@ int cmd_prepare_mesh(const std::vector<std::string>& args) {
       if (!(scale > 0.0)) throw UsageError{c, "--scale must be > 0"};
     } else if (option_is(arg, "--target-vertices")) {
       o.target_vertices = parse_count(c, "--target-vertices", option_value(c, args, i, "--target-vertices"), 4);
+    } else if (option_is(arg, "--edge-length")) {
+      o.edge_length = parse_number(c, "--edge-length", option_value(c, args, i, "--edge-length"));
+      if (!(o.edge_length > 0.0)) throw UsageError{c, "--edge-length must be > 0"};
     } else if (option_is(arg, "--hausdorff")) {
       o.hausdorff = parse_number(c, "--hausdorff", option_value(c, args, i, "--hausdorff"));
       if (!(o.hausdorff > 0.0)) throw UsageError{c, "--hausdorff must be > 0"};
+    } else if (option_is(arg, "--max-hole-edges")) {
+      o.max_hole_edges = parse_count(c, "--max-hole-edges", option_value(c, args, i, "--max-hole-edges"), 0);
     } else if (option_is(arg, "--remesh-iterations")) {
       o.remesh_iterations = parse_count(c, "--remesh-iterations", option_value(c, args, i, "--remesh-iterations"), 0);
       if (o.remesh_iterations > 100) throw UsageError{c, "--remesh-iterations must be at most 100"};
@@ -489,6 +501,7 @@ int cmd_prepare_mesh(const std::vector<std::string>& args) {
   }
   if (in.empty()) throw UsageError{c, "missing IN"};
   if (out.empty()) throw UsageError{c, "missing --out OUT"};
+  if (o.target_vertices > 0 && o.edge_length > 0) throw UsageError{c, "give --target-vertices or --edge-length, not both"};
   const organbem::SurfaceMesh mesh = organbem::read_mesh_raw(in, scale);
   organbem::PreparedMesh p;
   try {
@@ -506,6 +519,7 @@ int cmd_prepare_mesh(const std::vector<std::string>& args) {
             << "dropped: " << r.degenerate_triangles << " degenerate triangles (repeated corner or zero area), "
             << r.duplicate_triangles << " duplicate triangles, " << r.unused_vertices << " unused vertices\n"
             << "split: " << r.split_vertices << " non-manifold vertices\n"
+            << "holes: closed " << r.filled_holes << " (" << r.hole_triangles << " triangles added)\n"
             << "orientation: flipped " << r.flipped_triangles << " triangles\n";
   for (const std::string& line : r.repairs) std::cout << "repair: " << line << "\n";
   std::cout << "shells: " << r.shells;
@@ -526,7 +540,7 @@ int cmd_prepare_mesh(const std::vector<std::string>& args) {
                                                " m exceeds the bound (sharp creases?); the decimated mesh is written")
                 << "\n";
   } else {
-    std::cout << "decimate: none (no --target-vertices)\n";
+    std::cout << "decimate: none (no --target-vertices or --edge-length)\n";
   }
   const auto row = [](const char* name, const std::string& a, const std::string& b) {
     char buf[160];

@@ -57,7 +57,8 @@ struct Work {
 
 std::string vertex_text(const Work& w, int v) {
   const Vec3& p = w.points[v];
-  return std::to_string(w.point_origin[v]) + " (" + num(p.x()) + ", " + num(p.y()) + ", " + num(p.z()) + ")";
+  return (w.point_origin[v] >= 0 ? std::to_string(w.point_origin[v]) : std::string("(added in a hole)")) + " (" +
+         num(p.x()) + ", " + num(p.y()) + ", " + num(p.z()) + ")";
 }
 
 // ---- weld --------------------------------------------------------------------------------------------------------
@@ -157,36 +158,85 @@ void refuse_non_manifold_edges(const Work& w, const std::vector<EdgeUse>& uses) 
                 "; a non-manifold edge is not repaired: separate the surfaces in the modelling tool");
 }
 
-/// Refuses boundary edges (open surface), counting the holes (connected boundary loops).
-void refuse_boundary(const Work& w, const std::vector<EdgeUse>& uses) {
-  std::vector<std::pair<int, int>> boundary;
-  int first_tri = -1;
+/// Closes every hole (loop of boundary edges, each taken in the direction its triangle traverses it) of at most
+/// `max_edges` edges: a triangle for 3 edges, else a fan around the loop's centroid; the triangles traverse the
+/// boundary the other way (consistent with an oriented surface). Refuses larger holes and boundaries that touch
+/// themselves at a vertex. Returns the number of holes closed; `added` receives the triangles added.
+int fill_holes(Work& w, const std::vector<EdgeUse>& uses, int max_edges, int* added) {
+  std::unordered_map<int, std::pair<int, int>> next;  // from -> (to, triangle)
+  std::vector<std::pair<int, int>> starts;
   for (std::size_t i = 0; i < uses.size();) {
     std::size_t j = i + 1;
     while (j < uses.size() && uses[j].a == uses[i].a && uses[j].b == uses[i].b) ++j;
     if (j - i == 1) {
-      if (boundary.empty()) first_tri = uses[i].tri;
-      boundary.push_back({uses[i].a, uses[i].b});
+      const int from = uses[i].forward ? uses[i].a : uses[i].b, to = uses[i].forward ? uses[i].b : uses[i].a;
+      if (!next.emplace(from, std::make_pair(to, uses[i].tri)).second)
+        throw Error(kRefuse + "the boundary of a hole touches itself at vertex " + vertex_text(w, from) +
+                    " (two boundary edges leave it); such a hole is not closed: close it in the modelling tool");
+      starts.push_back({from, uses[i].tri});
     }
     i = j;
   }
-  if (boundary.empty()) return;
-  std::vector<int> parent(w.points.size());
+  *added = 0;
+  int holes = 0;
+  if (starts.empty()) return 0;
+  // Triangles per shell: a hole is closed only in a piece with at least as many triangles as hole edges
+  // (not a lone triangle of an unwelded soup, not a strip).
+  std::vector<int> parent(w.tris.size());
   std::iota(parent.begin(), parent.end(), 0);
-  for (const auto& [a, b] : boundary) {
-    const int ra = find_root(parent, a), rb = find_root(parent, b);
-    if (ra != rb) parent[std::max(ra, rb)] = std::min(ra, rb);
+  for (std::size_t i = 0; i + 1 < uses.size(); ++i)
+    if (uses[i].a == uses[i + 1].a && uses[i].b == uses[i + 1].b) {
+      const int r1 = find_root(parent, uses[i].tri), r2 = find_root(parent, uses[i + 1].tri);
+      if (r1 != r2) parent[std::max(r1, r2)] = std::min(r1, r2);
+    }
+  std::vector<int> shell_size(w.tris.size(), 0);
+  for (std::size_t f = 0; f < w.tris.size(); ++f) ++shell_size[find_root(parent, static_cast<int>(f))];
+  std::unordered_map<int, char> done;
+  for (const auto& [start, start_tri] : starts) {
+    if (done.count(start)) continue;
+    std::vector<int> loop;
+    for (int v = start; !done.count(v);) {
+      done[v] = 1;
+      loop.push_back(v);
+      const auto it = next.find(v);
+      if (it == next.end()) break;  // not closed: cannot happen on an edge-manifold surface
+      v = it->second.first;
+    }
+    const int n = static_cast<int>(loop.size());
+    if (n > max_edges) {
+      const int a = loop[0], b = loop[1 % n];
+      throw Error(kRefuse + "the surface has a hole of " + std::to_string(n) + " boundary edges, more than the " +
+                  std::to_string(max_edges) + " closed automatically (--max-hole-edges), e.g. edge between vertices " +
+                  vertex_text(w, a) + " and " + vertex_text(w, b) + " of triangle " +
+                  std::to_string(w.tri_origin[start_tri]) + "; close it in the modelling tool or raise the limit");
+    }
+    if (n < 3) continue;
+    const int piece = shell_size[find_root(parent, start_tri)];
+    if (n > piece)
+      throw Error(kRefuse + "the surface is open: the hole of " + std::to_string(n) +
+                  " boundary edges at the edge between vertices " + vertex_text(w, loop[0]) + " and " +
+                  vertex_text(w, loop[1]) + " of triangle " + std::to_string(w.tri_origin[start_tri]) +
+                  " bounds a piece of only " + std::to_string(piece) + (piece == 1 ? " triangle" : " triangles") +
+                  ", not a surface with a small hole (an unwelded triangle soup? raise --weld-tolerance)");
+    ++holes;
+    if (n == 3) {
+      w.tris.push_back({loop[2], loop[1], loop[0]});
+      w.tri_origin.push_back(-1);
+      ++*added;
+      continue;
+    }
+    Vec3 c = Vec3::Zero();
+    for (int v : loop) c += w.points[v];
+    const int vc = static_cast<int>(w.points.size());
+    w.points.push_back(c / n);
+    w.point_origin.push_back(-1);
+    for (int k = 0; k < n; ++k) {
+      w.tris.push_back({vc, loop[(k + 1) % n], loop[k]});
+      w.tri_origin.push_back(-1);
+      ++*added;
+    }
   }
-  std::vector<int> roots;
-  for (const auto& e : boundary) roots.push_back(find_root(parent, e.first));
-  std::sort(roots.begin(), roots.end());
-  const long holes = std::unique(roots.begin(), roots.end()) - roots.begin();
-  const std::size_t n = boundary.size();
-  throw Error(kRefuse + "the surface is open: " + std::to_string(n) + (n == 1 ? " boundary edge" : " boundary edges") +
-              " (used by one triangle only) in " + std::to_string(holes) + (holes == 1 ? " hole" : " holes") +
-              ", e.g. edge between vertices " + vertex_text(w, boundary[0].first) + " and " +
-              vertex_text(w, boundary[0].second) + " of triangle " + std::to_string(w.tri_origin[first_tri]) +
-              "; closing holes is not implemented yet: close the surface in the modelling tool");
+  return holes;
 }
 
 /// Splits each vertex whose triangles form several fans (edge-connected around it) into one vertex per fan.
@@ -618,10 +668,14 @@ PreparedMesh prepare_mesh(const SurfaceMesh& input, const PrepareOptions& o) {
   if (o.target_vertices != 0 && o.target_vertices < 4)
     throw Error(kRefuse + "the target vertex count must be at least 4 (got " + std::to_string(o.target_vertices) + ")");
   if (!std::isfinite(o.hausdorff)) throw Error(kRefuse + "the Hausdorff bound must be finite");
+  if (!(std::isfinite(o.edge_length) && o.edge_length >= 0))
+    throw Error(kRefuse + "the edge length must be >= 0 (got " + num(o.edge_length) + ")");
+  if (o.edge_length > 0 && o.target_vertices > 0)
+    throw Error(kRefuse + "give a target vertex count or an edge length, not both");
+  if (o.max_hole_edges < 0) throw Error(kRefuse + "the hole size limit must be >= 0 (got " + std::to_string(o.max_hole_edges) + ")");
   if (o.remesh_iterations < 0 || o.remesh_iterations > 100)
     throw Error(kRefuse + "the remeshing passes must be between 0 and 100 (got " + std::to_string(o.remesh_iterations) + ")");
   r.input = mesh_quality(input);
-  r.target_vertices = o.target_vertices;
   const int nv = static_cast<int>(input.vertices.rows()), nf = static_cast<int>(input.triangles.rows());
   if (nf == 0) throw Error(kRefuse + "the mesh has no triangles");
 
@@ -689,18 +743,29 @@ PreparedMesh prepare_mesh(const SurfaceMesh& input, const PrepareOptions& o) {
   // 3. Refuse non-manifold edges, split non-manifold vertices, refuse holes.
   refuse_non_manifold_edges(w, edge_uses(w));
   r.split_vertices = split_non_manifold_vertices(w, &r.repairs);
-  std::vector<EdgeUse> uses = edge_uses(w);
-  refuse_boundary(w, uses);
 
-  // 4. Orientation: consistent per shell and outward (repair_orientation), then verified.
-  {
-    SurfaceMesh m = to_surface(w);
-    const SurfaceMesh oriented = repair_orientation(m, &r.repairs);
-    for (std::size_t f = 0; f < w.tris.size(); ++f) {
-      const auto fi = static_cast<Eigen::Index>(f);
-      if (oriented.triangles.row(fi) != m.triangles.row(fi)) ++r.flipped_triangles;
-      for (int c = 0; c < 3; ++c) w.tris[f][c] = oriented.triangles(fi, c);
-    }
+  // 4. Orientation consistent per shell (repair_orientation), small holes closed, then outward (again
+  // repair_orientation: the global flips need closed shells), then verified.
+  const std::size_t original_triangles = w.tris.size();
+  const std::vector<std::array<int, 3>> before = w.tris;
+  const auto orient = [&w, &r]() {
+    const SurfaceMesh oriented = repair_orientation(to_surface(w), &r.repairs);
+    for (std::size_t f = 0; f < w.tris.size(); ++f)
+      for (int c = 0; c < 3; ++c) w.tris[f][c] = oriented.triangles(static_cast<Eigen::Index>(f), c);
+  };
+  orient();
+  std::vector<EdgeUse> uses = edge_uses(w);
+  r.filled_holes = fill_holes(w, uses, o.max_hole_edges, &r.hole_triangles);
+  if (r.filled_holes > 0) {
+    orient();
+    r.repairs.push_back("closed " + std::to_string(r.filled_holes) + (r.filled_holes == 1 ? " hole" : " holes") +
+                        " with " + std::to_string(r.hole_triangles) + " triangles");
+  }
+  for (std::size_t f = 0; f < original_triangles; ++f) {
+    std::array<int, 3> a = before[f], b = w.tris[f];
+    std::rotate(a.begin(), std::min_element(a.begin(), a.end()), a.end());
+    std::rotate(b.begin(), std::min_element(b.begin(), b.end()), b.end());
+    if (a != b) ++r.flipped_triangles;
   }
   uses = edge_uses(w);
   for (std::size_t i = 0; i + 1 < uses.size(); i += 2)
@@ -747,24 +812,35 @@ PreparedMesh prepare_mesh(const SurfaceMesh& input, const PrepareOptions& o) {
   const SurfaceMesh repaired = to_surface(w);
   r.repair_seconds = seconds_since(t0);
 
-  // 6. Decimation.
+  // 6. Decimation to the target (given, or from the edge length), then isotropic remeshing.
   const auto t1 = Clock::now();
-  r.hausdorff_bound = o.target_vertices > 0 ? (o.hausdorff > 0 ? o.hausdorff : 0.01 * r.diagonal) : 0.0;
-  if (o.target_vertices > 0 && o.target_vertices < repaired.vertices.rows()) {
+  const double equilateral = std::sqrt(3.0) / 2.0;  // area = 2 V (sqrt(3) / 4) L^2: about two triangles per vertex
+  int target = o.target_vertices;
+  if (o.edge_length > 0) {
+    const double n = mesh_quality(repaired).area / (equilateral * o.edge_length * o.edge_length);
+    if (!(n >= 4 && n <= 1e8))
+      throw Error(kRefuse + "the edge length " + num(o.edge_length) + " m gives " + num(n) +
+                  " vertices for the surface's area; expected 4 to 1e8");
+    target = static_cast<int>(std::lround(n));
+  }
+  r.target_vertices = target;
+  r.hausdorff_bound = target > 0 ? (o.hausdorff > 0 ? o.hausdorff : 0.01 * r.diagonal) : 0.0;
+  const bool decimating = target > 0 && target < repaired.vertices.rows();
+  const bool remeshing = target > 0 && o.remesh_iterations > 0;
+  if (decimating || remeshing) {
     OmMesh om = to_openmesh(repaired);
-    decimate(om, o.target_vertices, r.hausdorff_bound, o);
+    if (decimating) decimate(om, target, r.hausdorff_bound, o);
     r.decimated_vertices = static_cast<int>(om.n_vertices());
-    r.target_reached = r.decimated_vertices <= o.target_vertices;
+    r.target_reached = r.decimated_vertices <= target;
     r.decimate_seconds = seconds_since(t1);
-    if (o.remesh_iterations > 0) {
+    if (remeshing) {
       const auto t3 = Clock::now();
-      const double area = mesh_quality(from_openmesh(om)).area;
-      // Equilateral triangles, about two per vertex: area = 2 V (sqrt(3) / 4) L^2.
-      r.edge_length = std::sqrt(2.0 * area / (std::sqrt(3.0) * o.target_vertices));
+      r.edge_length = o.edge_length > 0 ? o.edge_length
+                                        : std::sqrt(mesh_quality(from_openmesh(om)).area / (equilateral * target));
       const SurfaceTree reference(repaired);
       OmMesh decimated = om;
       remesh(om, r.edge_length, o.remesh_iterations, reference);
-      // Kept only within the Hausdorff bound (remeshing rounds creases sharper than the feature angle).
+      // Kept only if valid and within the Hausdorff bound (remeshing rounds creases sharper than the feature angle).
       const SurfaceMesh remeshed = from_openmesh(om);
       const MeshCheck remesh_check = check_mesh(remeshed);
       r.remesh_valid = remesh_check.ok() && remesh_check.self_intersecting_pairs == 0;
@@ -789,7 +865,7 @@ PreparedMesh prepare_mesh(const SurfaceMesh& input, const PrepareOptions& o) {
     throw Error(msg);
   }
   if (check.self_intersecting_pairs > 0) {
-    const bool decimated = result.mesh.vertices.rows() < repaired.vertices.rows();
+    const bool decimated = result.mesh.vertices.rows() != repaired.vertices.rows() || result.mesh.vertices != repaired.vertices;
     throw Error(kRefuse + "the " + (decimated ? "decimated" : "repaired") + " surface intersects itself: " +
                 std::to_string(check.self_intersecting_pairs) + " pairs of triangles cross, e.g. (output numbering) " +
                 self_intersection_example(result.mesh, check) +
@@ -798,7 +874,8 @@ PreparedMesh prepare_mesh(const SurfaceMesh& input, const PrepareOptions& o) {
   }
   r.repaired = mesh_quality(repaired);
   r.output = mesh_quality(result.mesh);
-  if (result.mesh.vertices.rows() < repaired.vertices.rows() || result.mesh.triangles.rows() != repaired.triangles.rows()) {
+  if (result.mesh.vertices.rows() != repaired.vertices.rows() || result.mesh.triangles.rows() != repaired.triangles.rows() ||
+      result.mesh.vertices != repaired.vertices) {
     r.hausdorff_repaired_to_output = sampled_distance(repaired, result.mesh, false);
     r.hausdorff_output_to_repaired = sampled_distance(result.mesh, repaired, true);
   }

@@ -394,7 +394,7 @@ TEST_F(Cli, PrepareMeshWeldsAnStlSoupAndDecimatesIt) {
   EXPECT_EQ(run("check-mesh exact.ply"), 0) << out_;
   EXPECT_TRUE(contains(out_, "\nvertices: 500\n")) << out_;
   EXPECT_EQ(run("prepare-mesh ico.stl --out same.off --scale 1000"), 0) << out_ << err_;
-  EXPECT_TRUE(contains(out_, "decimate: none (no --target-vertices)\n")) << out_;
+  EXPECT_TRUE(contains(out_, "decimate: none (no --target-vertices or --edge-length)\n")) << out_;
 }
 
 TEST_F(Cli, PrepareMeshCommandLineAndRefusals) {
@@ -412,6 +412,10 @@ TEST_F(Cli, PrepareMeshCommandLineAndRefusals) {
   EXPECT_EQ(run("prepare-mesh a.obj --out b.obj --hausdorff -1"), 2);
   EXPECT_EQ(run("prepare-mesh a.obj --out b.obj --fast"), 2);
   EXPECT_EQ(run("prepare-mesh a.obj --out b.obj --remesh-iterations -1"), 2);
+  EXPECT_EQ(run("prepare-mesh a.obj --out b.obj --edge-length 0"), 2);
+  EXPECT_EQ(run("prepare-mesh a.obj --out b.obj --edge-length 0.01 --target-vertices 100"), 2);
+  EXPECT_EQ(err_, "organbem prepare-mesh: give --target-vertices or --edge-length, not both (see organbem prepare-mesh "
+                  "--help)\n");
   EXPECT_EQ(run("prepare-mesh missing.obj --out b.obj"), 1);
   EXPECT_EQ(err_, "missing.obj: file not found\n");
   // Two tetrahedra sharing the edge 1-4: refused, nothing written.
@@ -422,6 +426,14 @@ TEST_F(Cli, PrepareMeshCommandLineAndRefusals) {
                   "edge between vertices 0 (0, 0, 0) and 3 (0, 0, 1) is shared by 4 triangles (1, 2, 5, 6); a "
                   "non-manifold edge is not repaired: separate the surfaces in the modelling tool\n");
   EXPECT_FALSE(fs::exists(dir_ / "b.obj"));
+  // A tetrahedron with one face missing: closed (the hole has 3 edges); refused with --max-hole-edges 0.
+  write("open.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 2 3 4\n");
+  EXPECT_EQ(run("prepare-mesh open.obj --out closed.obj"), 0) << err_;
+  EXPECT_TRUE(contains(out_, "\nholes: closed 1 (1 triangles added)\n")) << out_;
+  EXPECT_EQ(run("check-mesh closed.obj"), 0) << out_;
+  EXPECT_EQ(run("prepare-mesh open.obj --out closed.obj --max-hole-edges 0"), 1);
+  EXPECT_EQ(err_.rfind("open.obj: cannot prepare the mesh: the surface has a hole of 3 boundary edges, more than the 0 "
+                       "closed automatically (--max-hole-edges), e.g. edge between vertices ", 0), 0u) << err_;
 }
 
 }  // namespace

@@ -83,8 +83,11 @@ TEST(PrepareMesh, WeldsATriangleSoupBackToAClosedOutwardMesh) {
   // Without welding the soup is open: refused.
   PrepareOptions no_weld;
   no_weld.weld_tolerance = 0;
-  EXPECT_NE(refusal(soup(sphere, 1e-12, 0), no_weld).find("cannot prepare the mesh: the surface is open: "),
-            std::string::npos);
+  const std::string e = refusal(soup(sphere, 1e-12, 0), no_weld);
+  EXPECT_EQ(e.rfind("cannot prepare the mesh: the surface is open: the hole of 3 boundary edges at the edge between "
+                    "vertices 0 (", 0), 0u) << e;
+  EXPECT_NE(e.find(" of triangle 0 bounds a piece of only 1 triangle, not a surface with a small hole (an unwelded "
+                   "triangle soup? raise --weld-tolerance)"), std::string::npos) << e;
 }
 
 TEST(PrepareMesh, DecimatesASphereWithinTheHausdorffBoundAndOnePercentOfItsVolume) {
@@ -139,6 +142,25 @@ TEST(PrepareMesh, DecimatesASphereWithinTheHausdorffBoundAndOnePercentOfItsVolum
   EXPECT_GT(tight.mesh.vertices.rows(), 1000);
   EXPECT_EQ(tight.mesh.vertices.rows(), tight.report.decimated_vertices);
   EXPECT_LE(tight.report.hausdorff_repaired_to_output, 1e-5);
+}
+
+TEST(PrepareMesh, AnEdgeLengthRefinesACoarseSphere) {
+  const SurfaceMesh sphere = icosphere(0.05, 8);  // 642 V, edges about 1.2 cm
+  PrepareOptions o;
+  o.edge_length = 0.004;
+  const PreparedMesh p = prepare_mesh(sphere, o);
+  const PrepareReport& r = p.report;
+  const double expected = r.input.area / (std::sqrt(3.0) / 2 * 0.004 * 0.004);  // about 2270
+  EXPECT_EQ(r.target_vertices, static_cast<int>(std::lround(expected)));
+  EXPECT_EQ(r.decimated_vertices, 642);  // nothing to decimate
+  EXPECT_EQ(r.edge_length, 0.004);
+  EXPECT_TRUE(r.remeshed);
+  EXPECT_NEAR(static_cast<double>(p.mesh.vertices.rows()), expected, 0.1 * expected);
+  EXPECT_GT(r.output.min_angle_deg, 25.0);
+  EXPECT_LE(r.hausdorff, r.hausdorff_bound);
+  EXPECT_TRUE(check_mesh(p.mesh).ok());
+  o.target_vertices = 100;
+  EXPECT_EQ(refusal(sphere, o), "cannot prepare the mesh: give a target vertex count or an edge length, not both");
 }
 
 TEST(PrepareMesh, RemeshingKeepsTheCreasesOfABox) {
@@ -214,17 +236,41 @@ TEST(PrepareMesh, SplitsAVertexWhereTwoShellsTouchAndKeepsTheLargestOnRequest) {
   EXPECT_NEAR(q.report.output.volume, 1.0 / 6.0, 1e-12);
 }
 
-TEST(PrepareMesh, RefusesAHoleAndFlipsAnInwardSphere) {
-  SurfaceMesh open = icosphere(1.0, 4);
-  open.triangles.conservativeResize(open.triangles.rows() - 1, 3);
-  const std::string e = refusal(open);
-  EXPECT_EQ(e.rfind("cannot prepare the mesh: the surface is open: 3 boundary edges (used by one triangle only) in "
-                    "1 hole, e.g. edge between vertices ", 0), 0u) << e;
-  EXPECT_NE(e.find("; closing holes is not implemented yet: close the surface in the modelling tool"), std::string::npos);
+TEST(PrepareMesh, ClosesSmallHolesRefusesLargeOnesAndFlipsAnInwardSphere) {
+  const SurfaceMesh sphere = icosphere(1.0, 4);  // 162 V, 320 F
+  SurfaceMesh one = sphere;                      // one triangle missing: a hole of 3 edges
+  one.triangles.conservativeResize(one.triangles.rows() - 1, 3);
+  PreparedMesh p = prepare_mesh(one, PrepareOptions{});
+  EXPECT_EQ(p.report.filled_holes, 1);
+  EXPECT_EQ(p.report.hole_triangles, 1);
+  EXPECT_EQ(p.mesh.triangles.rows(), 320);
+  EXPECT_TRUE(check_mesh(p.mesh).ok());
 
-  SurfaceMesh inward = icosphere(1.0, 4);
+  // The 6 triangles around vertex 0 (a hole of 6 edges): closed by a fan of 6 around the centroid.
+  SurfaceMesh cap;
+  cap.vertices = sphere.vertices;
+  std::vector<int> kept;
+  for (int f = 0; f < sphere.triangles.rows(); ++f)
+    if ((sphere.triangles.row(f).array() != 0).all()) kept.push_back(f);
+  cap.triangles.resize(static_cast<Eigen::Index>(kept.size()), 3);
+  for (std::size_t k = 0; k < kept.size(); ++k) cap.triangles.row(static_cast<Eigen::Index>(k)) = sphere.triangles.row(kept[k]);
+  ASSERT_EQ(cap.triangles.rows(), 315);  // vertex 0 of the icosahedron has valence 5
+  p = prepare_mesh(cap, PrepareOptions{});
+  EXPECT_EQ(p.report.filled_holes, 1);
+  EXPECT_EQ(p.report.hole_triangles, 5);
+  EXPECT_EQ(p.report.unused_vertices, 1);
+  EXPECT_EQ(p.mesh.vertices.rows(), 162);
+  EXPECT_TRUE(check_mesh(p.mesh).ok() && check_mesh(p.mesh).outward);
+  PrepareOptions none;
+  none.max_hole_edges = 4;
+  const std::string e = refusal(cap, none);
+  EXPECT_EQ(e.rfind("cannot prepare the mesh: the surface has a hole of 5 boundary edges, more than the 4 closed "
+                    "automatically (--max-hole-edges), e.g. edge between vertices ", 0), 0u) << e;
+  EXPECT_NE(e.find("; close it in the modelling tool or raise the limit"), std::string::npos) << e;
+
+  SurfaceMesh inward = sphere;
   inward.triangles.col(1).swap(inward.triangles.col(2));
-  const PreparedMesh p = prepare_mesh(inward, PrepareOptions{});
+  p = prepare_mesh(inward, PrepareOptions{});
   EXPECT_EQ(p.report.flipped_triangles, 320);
   EXPECT_GT(p.report.output.volume, 0.0);
   EXPECT_LT(p.report.input.volume, 0.0);
