@@ -18,6 +18,7 @@ struct PrepareOptions {
   double hausdorff = 0.0;                ///< Decimation bound (m) on the distance of removed vertices; <= 0: 1 % of the diagonal.
   double max_normal_deviation_deg = 60;  ///< A collapse may not turn a triangle's normal by more than this (degrees).
   double max_aspect_ratio = 5.0;         ///< A collapse may not make a triangle worse than this unless it improves the ring.
+  double feature_angle_deg = 40;         ///< Remeshing keeps vertices on edges whose triangles' normals differ more (degrees).
   int remesh_iterations = 5;             ///< Isotropic remeshing passes after decimation (0: none; only with a target,
                                          ///< also when the input has fewer vertices than the target: it refines).
 };
@@ -85,8 +86,8 @@ double sampled_distance(const SurfaceMesh& from, const SurfaceMesh& to, bool cen
 /// Welds, drops degenerate and duplicate triangles, splits non-manifold vertices, closes small holes, orients every
 /// shell consistently and outward, optionally keeps the largest shell, then decimates (OpenMesh: quadric priority, Hausdorff bound,
 /// normal-flip and aspect-ratio guards) to options.target_vertices, remeshes isotropically (edge length from the
-/// target: split / collapse / flip / tangential smoothing, projected onto the repaired surface; creases over 40
-/// degrees kept; the remeshed surface replaces the decimated one only if valid and within the Hausdorff bound) and measures it. Throws Error, message
+/// target: split / collapse / flip / tangential smoothing, projected onto the repaired surface; creases over
+/// feature_angle_deg kept; the remeshed surface replaces the decimated one only if valid and within the Hausdorff bound) and measures it. Throws Error, message
 /// starting "cannot prepare the mesh: ", for what it does not repair: a non-manifold edge ("edge between vertices 3
 /// (x, y, z) and 7 (x, y, z) is shared by 3 triangles (2, 5, 9)"), a hole larger than max_hole_edges or whose
 /// boundary touches itself, a non-orientable shell, no triangle left, bad options, or an output that crosses itself. Vertex and

@@ -97,7 +97,7 @@ const char* const kPrepareMeshHelp =
     "usage: organbem prepare-mesh IN --out OUT [--scale S] [--target-vertices N | --edge-length L]\n"
     "                             [--hausdorff H]\n"
     "                             [--remesh-iterations K] [--weld-tolerance R] [--max-hole-edges M]\n"
-    "                             [--largest-shell]\n"
+    "                             [--feature-angle A] [--largest-shell]\n"
     "\n"
     "Reads IN (anything check-mesh reads), repairs what is safe, decimates it and writes OUT (OBJ, STL,\n"
     "PLY or OFF by extension). Repairs, each counted in the printout: vertices closer than R times the\n"
@@ -111,7 +111,7 @@ const char* const kPrepareMeshHelp =
     "slivers) stops at N vertices or where the bound stops it. Then K passes of isotropic remeshing\n"
     "(edge length for about N vertices: split long edges, collapse short ones, flip towards valence 6,\n"
     "tangential smoothing; every moved vertex projected back onto the repaired input; creases over\n"
-    "40 deg kept), written only if valid and within the Hausdorff bound (else the decimated mesh).\n"
+    "A deg kept), written only if valid and within the Hausdorff bound (else the decimated mesh).\n"
     "Quality printed for the input and the output: vertices, triangles, minimum angle, worst aspect\n"
     "ratio (longest edge / shortest altitude), area and volume with their change; the Hausdorff\n"
     "distance is sampled: the repaired input's vertices to the output surface, and the output's\n"
@@ -126,6 +126,8 @@ const char* const kPrepareMeshHelp =
     "  --hausdorff H          bound (m, after --scale) on the distance of removed vertices to the\n"
     "                         decimated surface (default 1 % of the bounding-box diagonal)\n"
     "  --remesh-iterations K  isotropic remeshing passes after the decimation (default 5; 0: none)\n"
+    "  --feature-angle A      the remeshing keeps vertices on creases sharper than A degrees (default 40;\n"
+    "                         larger: better angles, rounder creases)\n"
     "  --weld-tolerance R     weld distance relative to the bounding-box diagonal (default 1e-9; 0: none)\n"
     "  --max-hole-edges M     close holes of at most M boundary edges (default 20; 0: refuse every hole)\n"
     "  --largest-shell        keep only the largest shell (by area)\n";
@@ -482,6 +484,10 @@ int cmd_prepare_mesh(const std::vector<std::string>& args) {
     } else if (option_is(arg, "--hausdorff")) {
       o.hausdorff = parse_number(c, "--hausdorff", option_value(c, args, i, "--hausdorff"));
       if (!(o.hausdorff > 0.0)) throw UsageError{c, "--hausdorff must be > 0"};
+    } else if (option_is(arg, "--feature-angle")) {
+      o.feature_angle_deg = parse_number(c, "--feature-angle", option_value(c, args, i, "--feature-angle"));
+      if (!(o.feature_angle_deg > 0 && o.feature_angle_deg <= 180))
+        throw UsageError{c, "--feature-angle must be in (0, 180] degrees"};
     } else if (option_is(arg, "--max-hole-edges")) {
       o.max_hole_edges = parse_count(c, "--max-hole-edges", option_value(c, args, i, "--max-hole-edges"), 0);
     } else if (option_is(arg, "--remesh-iterations")) {

@@ -495,19 +495,19 @@ bool move_keeps_normals(const OmMesh& om, OmMesh::VertexHandle v, const Vec3& to
   return true;
 }
 
-/// True if the triangles at e meet at more than ~40 degrees (a crease or corner the remeshing keeps).
-bool is_feature_edge(const OmMesh& om, OmMesh::EdgeHandle e) {
+/// True if the normals of the triangles at e differ by more than the feature angle (cos_feature: its cosine).
+bool is_feature_edge(const OmMesh& om, OmMesh::EdgeHandle e, double cos_feature) {
   const auto f0 = om.face_handle(om.halfedge_handle(e, 0)), f1 = om.face_handle(om.halfedge_handle(e, 1));
   if (!f0.is_valid() || !f1.is_valid()) return true;
   const auto n0 = om.calc_face_normal(f0), n1 = om.calc_face_normal(f1);
-  return (n0 | n1) < 0.766;  // cos 40 degrees
+  return (n0 | n1) < cos_feature;
 }
 
 /// Marks (vertex status `feature`) the vertices on feature edges of the decimated mesh: they are never moved or
 /// removed by the remeshing; the midpoint of a split feature edge is one too.
-void mark_feature_vertices(OmMesh& om) {
+void mark_feature_vertices(OmMesh& om, double cos_feature) {
   for (const auto e : om.edges()) {
-    if (!is_feature_edge(om, e)) continue;
+    if (!is_feature_edge(om, e, cos_feature)) continue;
     const auto h = om.halfedge_handle(e, 0);
     om.status(om.from_vertex_handle(h)).set_feature(true);
     om.status(om.to_vertex_handle(h)).set_feature(true);
@@ -516,27 +516,34 @@ void mark_feature_vertices(OmMesh& om) {
 
 /// Isotropic remeshing (Botsch and Kobbelt 2004): per iteration split edges over 4/3 L, collapse edges under
 /// 4/5 L (not creating edges over 4/3 L or turning triangles), flip edges towards valence 6, tangential smoothing;
-/// every moved vertex is projected back onto the reference surface. Vertices on creases (feature_vertices) stay.
-void remesh(OmMesh& om, double length, int iterations, const SurfaceTree& reference) {
+/// every moved vertex is projected back onto the reference surface. Vertices on creases (mark_feature_vertices)
+/// stay.
+void remesh(OmMesh& om, double length, int iterations, double feature_angle_deg, const SurfaceTree& reference) {
+  const double cos_feature = std::cos(feature_angle_deg * kPi / 180.0);
   const double hi2 = std::pow(4.0 / 3.0 * length, 2), lo2 = std::pow(4.0 / 5.0 * length, 2);
   const auto project = [&reference](const Vec3& p) {
     Vec3 q;
     reference.nearest(p, &q);
     return q;
   };
-  mark_feature_vertices(om);
+  mark_feature_vertices(om, cos_feature);
   const auto feature = [&om](OmMesh::VertexHandle v) { return om.status(v).feature(); };
   for (int it = 0; it < iterations; ++it) {
-    // Split long edges at their midpoints (projected).
+    // Split long edges at their midpoints (projected), until none is left (a few rounds refine a coarse input).
+    for (int round = 0; round < 12; ++round) {
     const std::size_t ne = om.n_edges();
+    bool any = false;
     for (std::size_t i = 0; i < ne; ++i) {
       const OmMesh::EdgeHandle e(static_cast<int>(i));
       const auto h = om.halfedge_handle(e, 0);
       const Vec3 a = vec(om.point(om.from_vertex_handle(h))), b = vec(om.point(om.to_vertex_handle(h)));
       if ((b - a).squaredNorm() <= hi2) continue;
-      const bool crease = feature(om.from_vertex_handle(h)) && feature(om.to_vertex_handle(h)) && is_feature_edge(om, e);
+      const bool crease = feature(om.from_vertex_handle(h)) && feature(om.to_vertex_handle(h)) && is_feature_edge(om, e, cos_feature);
       const auto v = om.split(e, point(crease ? Vec3(0.5 * (a + b)) : project(0.5 * (a + b))));
       if (crease) om.status(v).set_feature(true);
+      any = true;
+    }
+    if (!any) break;
     }
     // Collapse short edges into their midpoints.
     for (std::size_t i = 0; i < om.n_edges(); ++i) {
@@ -673,6 +680,8 @@ PreparedMesh prepare_mesh(const SurfaceMesh& input, const PrepareOptions& o) {
   if (o.edge_length > 0 && o.target_vertices > 0)
     throw Error(kRefuse + "give a target vertex count or an edge length, not both");
   if (o.max_hole_edges < 0) throw Error(kRefuse + "the hole size limit must be >= 0 (got " + std::to_string(o.max_hole_edges) + ")");
+  if (!(o.feature_angle_deg > 0 && o.feature_angle_deg <= 180))
+    throw Error(kRefuse + "the feature angle must be in (0, 180] degrees (got " + num(o.feature_angle_deg) + ")");
   if (o.remesh_iterations < 0 || o.remesh_iterations > 100)
     throw Error(kRefuse + "the remeshing passes must be between 0 and 100 (got " + std::to_string(o.remesh_iterations) + ")");
   r.input = mesh_quality(input);
@@ -768,12 +777,17 @@ PreparedMesh prepare_mesh(const SurfaceMesh& input, const PrepareOptions& o) {
     if (a != b) ++r.flipped_triangles;
   }
   uses = edge_uses(w);
-  for (std::size_t i = 0; i + 1 < uses.size(); i += 2)
+  for (std::size_t i = 0; i < uses.size(); i += 2) {
+    if (i + 1 >= uses.size() || uses[i + 1].a != uses[i].a || uses[i + 1].b != uses[i].b ||
+        (i + 2 < uses.size() && uses[i + 2].a == uses[i].a && uses[i + 2].b == uses[i].b))
+      throw Error(kRefuse + "the surface is still open or non-manifold after closing holes, at the edge between "
+                  "vertices " + vertex_text(w, uses[i].a) + " and " + vertex_text(w, uses[i].b));
     if (uses[i].forward == uses[i + 1].forward)
       throw Error(kRefuse + "a shell is not orientable (like a Moebius strip): triangles " +
                   std::to_string(w.tri_origin[uses[i].tri]) + " and " + std::to_string(w.tri_origin[uses[i + 1].tri]) +
                   " traverse the edge between vertices " + vertex_text(w, uses[i].a) + " and " +
                   vertex_text(w, uses[i].b) + " in the same direction after re-orienting");
+  }
 
   // 5. Shells; the largest by area on request.
   const int ntri = static_cast<int>(w.tris.size());
@@ -839,7 +853,7 @@ PreparedMesh prepare_mesh(const SurfaceMesh& input, const PrepareOptions& o) {
                                         : std::sqrt(mesh_quality(from_openmesh(om)).area / (equilateral * target));
       const SurfaceTree reference(repaired);
       OmMesh decimated = om;
-      remesh(om, r.edge_length, o.remesh_iterations, reference);
+      remesh(om, r.edge_length, o.remesh_iterations, o.feature_angle_deg, reference);
       // Kept only if valid and within the Hausdorff bound (remeshing rounds creases sharper than the feature angle).
       const SurfaceMesh remeshed = from_openmesh(om);
       const MeshCheck remesh_check = check_mesh(remeshed);
@@ -866,9 +880,16 @@ PreparedMesh prepare_mesh(const SurfaceMesh& input, const PrepareOptions& o) {
   }
   if (check.self_intersecting_pairs > 0) {
     const bool decimated = result.mesh.vertices.rows() != repaired.vertices.rows() || result.mesh.vertices != repaired.vertices;
+    // Not decimated: the pair in the input's numbering where both triangles are the input's.
+    std::string example = "(output numbering) " + self_intersection_example(result.mesh, check);
+    const auto [f, g] = check.self_intersections.front();
+    if (!decimated && w.tri_origin[f] >= 0 && w.tri_origin[g] >= 0) {
+      MeshCheck mapped;
+      mapped.self_intersections = {{w.tri_origin[f], w.tri_origin[g]}};
+      example = self_intersection_example(input, mapped);
+    }
     throw Error(kRefuse + "the " + (decimated ? "decimated" : "repaired") + " surface intersects itself: " +
-                std::to_string(check.self_intersecting_pairs) + " pairs of triangles cross, e.g. (output numbering) " +
-                self_intersection_example(result.mesh, check) +
+                std::to_string(check.self_intersecting_pairs) + " pairs of triangles cross, e.g. " + example +
                 (decimated ? "; a smaller --hausdorff, a larger --target-vertices or --remesh-iterations 0 may avoid it"
                            : "; repair the crossing in the modelling tool (organbem check-mesh lists the pairs)"));
   }

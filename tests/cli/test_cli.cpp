@@ -413,6 +413,8 @@ TEST_F(Cli, PrepareMeshCommandLineAndRefusals) {
   EXPECT_EQ(run("prepare-mesh a.obj --out b.obj --fast"), 2);
   EXPECT_EQ(run("prepare-mesh a.obj --out b.obj --remesh-iterations -1"), 2);
   EXPECT_EQ(run("prepare-mesh a.obj --out b.obj --edge-length 0"), 2);
+  EXPECT_EQ(run("prepare-mesh a.obj --out b.obj --feature-angle 0"), 2);
+  EXPECT_EQ(run("prepare-mesh a.obj --out b.obj --max-hole-edges x"), 2);
   EXPECT_EQ(run("prepare-mesh a.obj --out b.obj --edge-length 0.01 --target-vertices 100"), 2);
   EXPECT_EQ(err_, "organbem prepare-mesh: give --target-vertices or --edge-length, not both (see organbem prepare-mesh "
                   "--help)\n");
