@@ -1,0 +1,171 @@
+// A visual mesh bound to the physics surface (include/organbem/visual_mapping.hpp).
+#include "organbem/visual_mapping.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <string>
+#include <unordered_map>
+
+#include <Eigen/Geometry>
+
+#include "organbem/error.hpp"
+
+namespace organbem {
+
+namespace {
+
+// Orthonormal frame of a triangle: e1 along edge 0-1, n the face normal, e2 = n x e1 (columns).
+Eigen::Matrix3d triangle_frame(const Eigen::Vector3d& a, const Eigen::Vector3d& b, const Eigen::Vector3d& c) {
+  const Eigen::Vector3d e1 = (b - a).normalized();
+  const Eigen::Vector3d n = (b - a).cross(c - a).normalized();
+  Eigen::Matrix3d f;
+  f.col(0) = e1;
+  f.col(1) = n.cross(e1);
+  f.col(2) = n;
+  return f;
+}
+
+// Closest point of triangle abc to p as barycentric weights (Ericson, Real-Time Collision Detection, 5.1.5).
+Eigen::Vector3d closest_weights(const Eigen::Vector3d& p, const Eigen::Vector3d& a, const Eigen::Vector3d& b,
+                                const Eigen::Vector3d& c) {
+  const Eigen::Vector3d ab = b - a, ac = c - a, ap = p - a;
+  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
+  if (d1 <= 0 && d2 <= 0) return {1, 0, 0};
+  const Eigen::Vector3d bp = p - b;
+  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
+  if (d3 >= 0 && d4 <= d3) return {0, 1, 0};
+  const double vc = d1 * d4 - d3 * d2;
+  if (vc <= 0 && d1 >= 0 && d3 <= 0) {
+    const double v = d1 / (d1 - d3);
+    return {1 - v, v, 0};
+  }
+  const Eigen::Vector3d cp = p - c;
+  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
+  if (d6 >= 0 && d5 <= d6) return {0, 0, 1};
+  const double vb = d5 * d2 - d1 * d6;
+  if (vb <= 0 && d2 >= 0 && d6 <= 0) {
+    const double w = d2 / (d2 - d6);
+    return {1 - w, 0, w};
+  }
+  const double va = d3 * d6 - d5 * d4;
+  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) {
+    const double w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
+    return {0, 1 - w, w};
+  }
+  const double denom = 1.0 / (va + vb + vc);
+  const double v = vb * denom, w = vc * denom;
+  return {1 - v - w, v, w};
+}
+
+}  // namespace
+
+VisualMapping bind_visual(const SurfaceMesh& physics, const Vertices& visual) {
+  const Vertices& x = physics.vertices;
+  const Triangles& tri = physics.triangles;
+  if (tri.rows() == 0) throw Error("visual_mapping: the physics mesh has no triangles");
+  if (!x.allFinite()) throw Error("visual_mapping: the physics mesh has non-finite vertices");
+  if (tri.minCoeff() < 0 || tri.maxCoeff() >= x.rows())
+    throw Error("visual_mapping: a physics triangle has a vertex index out of range");
+  for (Eigen::Index v = 0; v < visual.rows(); ++v)
+    if (!visual.row(v).allFinite())
+      throw Error("visual_mapping: visual vertex " + std::to_string(v) + " is not finite");
+  const Eigen::Index nf = tri.rows();
+  double edge = 0.0;
+  for (Eigen::Index f = 0; f < nf; ++f) {
+    const Eigen::Vector3d a = x.row(tri(f, 0)), b = x.row(tri(f, 1)), c = x.row(tri(f, 2));
+    if (!((b - a).cross(c - a).norm() > 0.0))
+      throw Error("visual_mapping: physics triangle " + std::to_string(f) + " has zero area");
+    edge += (b - a).norm() + (c - b).norm() + (a - c).norm();
+  }
+  // Uniform grid of the triangles' bounding boxes, cells about two mean edges wide.
+  const double h = std::max(2.0 * edge / (3.0 * static_cast<double>(nf)), 1e-300);
+  const Eigen::Vector3d lo = x.colwise().minCoeff().transpose();
+  auto cell_of = [&](const Eigen::Vector3d& p) -> Eigen::Vector3i {
+    return ((p - lo) / h).array().floor().cast<int>();
+  };
+  auto key = [](const Eigen::Vector3i& c) {
+    return (static_cast<std::int64_t>(c.x()) * 73856093) ^ (static_cast<std::int64_t>(c.y()) * 19349663) ^
+           (static_cast<std::int64_t>(c.z()) * 83492791);
+  };
+  std::unordered_map<std::int64_t, std::vector<int>> grid;
+  Eigen::Vector3i cmin = Eigen::Vector3i::Constant(std::numeric_limits<int>::max());
+  Eigen::Vector3i cmax = Eigen::Vector3i::Constant(std::numeric_limits<int>::min());
+  for (Eigen::Index f = 0; f < nf; ++f) {
+    Eigen::Vector3d bl = x.row(tri(f, 0)), bh = bl;
+    for (int k = 1; k < 3; ++k) {
+      bl = bl.cwiseMin(x.row(tri(f, k)).transpose());
+      bh = bh.cwiseMax(x.row(tri(f, k)).transpose());
+    }
+    const Eigen::Vector3i a = cell_of(bl), b = cell_of(bh);
+    cmin = cmin.cwiseMin(a);
+    cmax = cmax.cwiseMax(b);
+    for (int i = a.x(); i <= b.x(); ++i)
+      for (int j = a.y(); j <= b.y(); ++j)
+        for (int k = a.z(); k <= b.z(); ++k) grid[key({i, j, k})].push_back(static_cast<int>(f));
+  }
+  VisualMapping m;
+  m.bindings.resize(static_cast<size_t>(visual.rows()));
+  std::vector<int> seen(static_cast<size_t>(nf), -1);
+  for (Eigen::Index v = 0; v < visual.rows(); ++v) {
+    const Eigen::Vector3d p = visual.row(v).transpose();
+    const Eigen::Vector3i c = cell_of(p);
+    double best = std::numeric_limits<double>::infinity();
+    VisualBinding bind;
+    // Shells of cells around p's cell: stop once the nearest possible point of the next shell is farther than the best.
+    const int reach = (cmax - cmin).cwiseAbs().maxCoeff() + (c - cmin).cwiseAbs().maxCoeff() +
+                      (c - cmax).cwiseAbs().maxCoeff() + 1;
+    for (int r = 0; r <= reach; ++r) {
+      if (std::isfinite(best) && (r - 1) * h > best) break;
+      for (int i = -r; i <= r; ++i)
+        for (int j = -r; j <= r; ++j)
+          for (int k = -r; k <= r; ++k) {
+            if (std::max({std::abs(i), std::abs(j), std::abs(k)}) != r) continue;
+            const auto it = grid.find(key({c.x() + i, c.y() + j, c.z() + k}));
+            if (it == grid.end()) continue;
+            for (int f : it->second) {
+              if (seen[f] == v) continue;
+              seen[f] = static_cast<int>(v);
+              const Eigen::Vector3d a = x.row(tri(f, 0)), b = x.row(tri(f, 1)), cc = x.row(tri(f, 2));
+              const Eigen::Vector3d w = closest_weights(p, a, b, cc);
+              const double d = (p - (w[0] * a + w[1] * b + w[2] * cc)).norm();
+              if (d < best) {
+                best = d;
+                bind.triangle = f;
+                bind.weights = w;
+              }
+            }
+          }
+    }
+    const int f = bind.triangle;
+    const Eigen::Vector3d a = x.row(tri(f, 0)), b = x.row(tri(f, 1)), cc = x.row(tri(f, 2));
+    const Eigen::Vector3d q = bind.weights[0] * a + bind.weights[1] * b + bind.weights[2] * cc;
+    bind.offset = triangle_frame(a, b, cc).transpose() * (p - q);
+    m.max_offset = std::max(m.max_offset, bind.offset.norm());
+    m.bindings[static_cast<size_t>(v)] = bind;
+  }
+  return m;
+}
+
+Vertices map_visual(const SurfaceMesh& physics, const VisualMapping& mapping, const Vertices& u) {
+  if (u.rows() != physics.vertices.rows())
+    throw Error("visual_mapping: the displacement has " + std::to_string(u.rows()) + " rows, the physics mesh " +
+                std::to_string(physics.vertices.rows()) + " vertices");
+  Vertices out(static_cast<Eigen::Index>(mapping.bindings.size()), 3);
+  for (size_t v = 0; v < mapping.bindings.size(); ++v) {
+    const VisualBinding& b = mapping.bindings[v];
+    if (b.triangle < 0 || b.triangle >= physics.triangles.rows())
+      throw Error("visual_mapping: binding " + std::to_string(v) + " names no triangle of this physics mesh");
+    Eigen::Vector3d corner[3];
+    for (int k = 0; k < 3; ++k) {
+      const int i = physics.triangles(b.triangle, k);
+      corner[k] = (physics.vertices.row(i) + u.row(i)).transpose();
+    }
+    const Eigen::Vector3d q = b.weights[0] * corner[0] + b.weights[1] * corner[1] + b.weights[2] * corner[2];
+    out.row(static_cast<Eigen::Index>(v)) = (q + triangle_frame(corner[0], corner[1], corner[2]) * b.offset).transpose();
+  }
+  return out;
+}
+
+}  // namespace organbem
