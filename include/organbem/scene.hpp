@@ -74,6 +74,8 @@ struct Scene {
   std::filesystem::path file;            ///< Scene file (relative paths resolve against its folder).
   OrganModelSpec spec;                   ///< Mesh, material, boundary conditions, load cases, loadable set, numerics.
   std::string mesh_source;               ///< "generate: KIND" or the mesh file path.
+  std::optional<SurfaceMesh> visual;     ///< `organ.visual: FILE` (scaled by mesh_scale): the rendered surface, bound
+                                         ///< to the physics mesh (visual_mapping.hpp); empty = render the physics mesh.
   std::filesystem::path cache_file;      ///< Basis cache file, empty when caching is off.
   std::vector<std::string> warnings;     ///< Repairs done while loading (e.g. flipped normals).
 

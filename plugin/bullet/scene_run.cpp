@@ -11,6 +11,7 @@
 #include <fstream>
 #include <iostream>
 #include <map>
+#include <optional>
 #include <sstream>
 
 #include <btBulletDynamicsCommon.h>
@@ -20,6 +21,7 @@
 #include "organbem/contact_detection.hpp"
 #include "organbem/error.hpp"
 #include "organbem/hash.hpp"
+#include "organbem/visual_mapping.hpp"
 #include "organbem/organ_model.hpp"
 #include "organbem/result_io.hpp"
 #include "organbem/subprocess.hpp"
@@ -302,6 +304,9 @@ SceneRunResult run_scene(const Scene& scene, const fs::path& out_dir, const RunO
   pvd << "<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"0.1\" byte_order=\"LittleEndian\">\n"
       << "<Collection>\n";
   if (out_spec.vtk) fs::create_directories(out_dir / "frames");
+  // organ.visual: the rendered surface follows the physics one (bound once, written beside each frame as part 1).
+  std::optional<VisualMapping> visual_map;
+  if (scene.visual && out_spec.vtk) visual_map = bind_visual(mesh, scene.visual->vertices);
 
   std::vector<double> t_collision, t_coupling, t_solve, t_update, t_restore;
   bool has_dynamic = false;
@@ -360,6 +365,13 @@ SceneRunResult run_scene(const Scene& scene, const fs::path& out_dir, const RunO
       std::snprintf(name, sizeof(name), "frames/frame_%05ld.vtp", k);
       write_frame_vtp(out_dir / name, mesh, state);
       pvd << "  <DataSet timestep=\"" << num(t) << "\" group=\"\" part=\"0\" file=\"" << name << "\"/>\n";
+      if (visual_map) {
+        OrganState shown;  // the visual surface's displacement; no contact fields
+        shown.displacement = map_visual(mesh, *visual_map, state.displacement) - scene.visual->vertices;
+        std::snprintf(name, sizeof(name), "frames/visual_%05ld.vtp", k);
+        write_frame_vtp(out_dir / name, *scene.visual, shown);
+        pvd << "  <DataSet timestep=\"" << num(t) << "\" group=\"\" part=\"1\" file=\"" << name << "\"/>\n";
+      }
     }
     ++result.frames;
   };

@@ -354,11 +354,21 @@ class Parser {
   void parse_organ(const Entry& organ) {
     const YAML::Node& node = organ.value;
     const Fields f = fields(node, "organ", {"mesh", "mesh_scale", "material", "fixed", "displaced", "loadable",
-                                            "allow_self_intersection"});
+                                            "allow_self_intersection", "visual"});
     const Entry& mesh = require(f, "mesh", node, "organ");
     parse_mesh(mesh.value, f.count("mesh_scale") ? &f.at("mesh_scale").value : nullptr,
                f.count("allow_self_intersection") ? &f.at("allow_self_intersection").value : nullptr);
     parse_material(require(f, "material", node, "organ").value);
+    if (f.count("visual")) {  // a rendered surface only: it may cross itself, it need not be closed
+      const YAML::Node& v = f.at("visual").value;
+      if (!v.IsScalar() || v.IsNull()) fail(v.Mark(), "organ.visual", "expected a mesh file, got " + describe(v));
+      const double scale = f.count("mesh_scale") ? number(f.at("mesh_scale").value, "organ.mesh_scale") : 1.0;
+      try {
+        scene_.visual = load_mesh(resolve(v.Scalar()), scale, &scene_.warnings, true);
+      } catch (const Error& e) {
+        fail(v.Mark(), "organ.visual", e.what());
+      }
+    }
 
     OrganModelSpec& spec = scene_.spec;
     const std::size_t v_count = static_cast<std::size_t>(spec.mesh.vertices.rows());

@@ -15,6 +15,8 @@
 
 #include "organbem/error.hpp"
 #include "organbem/scene.hpp"
+#include "organbem/mesh_io.hpp"
+#include "organbem/mesh_generate.hpp"
 #include "organbem/scene_run.hpp"
 
 namespace organbem {
@@ -354,6 +356,41 @@ TEST_F(SceneRun, ReusedOutputFolderKeepsNothingStale) {
   EXPECT_TRUE(fs::exists(dir_ / "out" / "frames" / "frame_00050.vtp"));
   EXPECT_FALSE(fs::exists(dir_ / "out" / "snapshot_0.050.png"));
   EXPECT_NE(read_text(dir_ / "out" / "summary.json").find("\"duration\": 0.1"), std::string::npos);
+}
+
+// organ.visual: a finer box bound to the physics box is written beside every frame (part 1 of frames.pvd); at rest it
+// is where the file puts it, pressed it moves with the physics surface (its largest displacement within the physics
+// one's, and nonzero), and it costs the run nothing else (same forces).
+TEST_F(SceneRun, VisualMeshFollowsThePhysicsSurfaceInTheFrames) {
+  MeshRecipe fine;
+  fine.kind = "box";
+  fine.params["size"] = {0.1, 0.1, 0.05};
+  fine.params["divisions"] = {12, 12, 6};
+  save_mesh(generate_mesh(fine), dir_ / "fine.obj");
+  RunOptions options;
+  options.progress = false;
+  options.snapshots = false;
+  const std::string with_visual = replaced(kRunScene, "  material: {shear_modulus", "  visual: fine.obj\n  material: {shear_modulus");
+  const Scene sv = scene(with_visual);
+  ASSERT_TRUE(sv.visual.has_value());
+  const SceneRunResult rv = run_scene(sv, dir_ / "visual", options);
+  const SceneRunResult r = run_scene(scene(kRunScene), dir_ / "plain", options);
+  EXPECT_EQ(rv.hash, r.hash);
+  const std::string pvd = read_text(dir_ / "visual" / "frames.pvd");
+  EXPECT_EQ(count_of(pvd, "part=\"1\""), rv.frames);
+  // Largest displacement of a frame file: the "displacement" point data.
+  auto max_u = [](const std::string& vtp) {
+    const size_t a = vtp.find("Name=\"displacement\""), b = vtp.find("</DataArray>", a);
+    std::istringstream in(vtp.substr(vtp.find('\n', a) + 1, b - vtp.find('\n', a) - 1));
+    double x, y, z, m = 0;
+    while (in >> x >> y >> z) m = std::max(m, std::sqrt(x * x + y * y + z * z));
+    return m;
+  };
+  EXPECT_LE(max_u(read_text(dir_ / "visual" / "frames" / "visual_00000.vtp")), 1e-15);  // at rest (round-off)
+  const double pressed_visual = max_u(read_text(dir_ / "visual" / "frames" / "visual_00030.vtp"));
+  const double pressed = max_u(read_text(dir_ / "visual" / "frames" / "frame_00030.vtp"));
+  EXPECT_GT(pressed_visual, 0.1 * pressed);
+  EXPECT_LE(pressed_visual, pressed * (1 + 1e-9));
 }
 
 }  // namespace

@@ -203,7 +203,7 @@ loads:
 TEST_F(SceneTest, UnknownKey) {
   EXPECT_EQ(error_of(replaced(kScene, "  material:", "  materials:")),
             "DIR/scene.yaml:3:3: organ.materials: unknown key (expected one of: mesh, mesh_scale, material, fixed, "
-            "displaced, loadable, allow_self_intersection)");
+            "displaced, loadable, allow_self_intersection, visual)");
   EXPECT_EQ(error_of(replaced(kScene, "traction: [0, 0, -1000]", "tractions: [0, 0, -1000]")),
             "DIR/scene.yaml:7:5: loads[0].tractions: unknown key (expected one of: name, traction, pressure, region)");
   EXPECT_EQ(error_of(replaced(kScene, "{box: {min: [-1", "{cube: {min: [-1")),
