@@ -11,7 +11,6 @@
 namespace organbem {
 
 using detail::from_bt;
-using detail::loadable;
 
 void BulletOrgan::check_index(int i) const {
   if (i < 0 || i >= instrument_count())
@@ -87,7 +86,7 @@ int BulletOrgan::grasp(int i, const Region& jaws) {
   const auto& x = collider_.positions();
   int n = 0;
   for (int v = 0; v < static_cast<int>(x.rows()); ++v) {
-    if (!loadable(*model_, v)) continue;
+    if (!vertex_loadable(*model_, v)) continue;
     const Eigen::Vector3d local = inv * Eigen::Vector3d(x.row(v).transpose());
     if (!region_contains(jaws, local)) continue;
     in.hold(v, local, Eigen::Vector3d::UnitZ());
@@ -103,7 +102,7 @@ int BulletOrgan::grasp(int i) {
   const auto& x = collider_.positions();
   int n = 0;
   for (const VertexContact& c : collider_.find_contacts(in.geometry, pose, options_.grasp_margin)) {
-    if (c.distance > options_.grasp_margin || !loadable(*model_, c.vertex)) continue;
+    if (c.distance > options_.grasp_margin || !vertex_loadable(*model_, c.vertex)) continue;
     in.hold(c.vertex, inv * Eigen::Vector3d(x.row(c.vertex).transpose()), inv.linear() * c.normal);
     ++n;
   }
@@ -183,7 +182,7 @@ std::vector<ContactConstraint> BulletOrgan::build_constraints(
       const auto anchor = in.anchors.find(vc.vertex);
       const bool anchored = anchor != in.anchors.end();
       if (vc.distance > options_.contact_margin || (anchored && (!coulomb || anchor->second.grasped)) ||
-          !loadable(model, vc.vertex))
+          !vertex_loadable(model, vc.vertex))
         continue;
       ContactConstraint c;
       c.vertex = vc.vertex;

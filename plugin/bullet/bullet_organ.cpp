@@ -26,7 +26,6 @@
 namespace organbem {
 
 using detail::from_bt;
-using detail::loadable;
 using detail::to_bt;
 
 namespace {

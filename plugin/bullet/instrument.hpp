@@ -17,9 +17,6 @@ inline btVector3 to_bt(const Eigen::Vector3d& v) {
 }
 inline Eigen::Vector3d from_bt(const btVector3& v) { return {double(v.x()), double(v.y()), double(v.z())}; }
 
-/// True if vertex v can carry a contact traction (vertex_loadable).
-inline bool loadable(const OrganModel& model, int v) { return vertex_loadable(model, v); }
-
 }  // namespace detail
 
 /// One instrument: its body and shape, contact kind, anchors, coupling memory and last outputs.

@@ -23,9 +23,6 @@ struct Candidate {
   int offset = 0;       ///< First reduced unknown.
 };
 
-/// True if v is a free vertex with at least one load node.
-bool loadable_free_vertex(const OrganModel& model, int v);
-
 /// Valid constraints, one per vertex (kStick first, then the lowest index), sorted by vertex (= memory order of rows);
 /// offsets filled (3 per kStick, 1 per frictionless).
 std::vector<Candidate> select_candidates(const OrganModel& model, const std::vector<ContactConstraint>& constraints);

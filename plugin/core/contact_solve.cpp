@@ -22,15 +22,13 @@ namespace organbem {
 
 namespace detail {
 
-bool loadable_free_vertex(const OrganModel& model, int v) { return vertex_loadable(model, v); }
-
 // Valid constraints, one per vertex (kStick first, then the lowest index), sorted by vertex (= memory order of rows).
 std::vector<Candidate> select_candidates(const OrganModel& model, const std::vector<ContactConstraint>& constraints) {
   std::vector<Candidate> all;
   all.reserve(constraints.size());
   for (size_t i = 0; i < constraints.size(); ++i) {
     const ContactConstraint& c = constraints[i];
-    if (!loadable_free_vertex(model, c.vertex) || !c.target.allFinite()) continue;
+    if (!vertex_loadable(model, c.vertex) || !c.target.allFinite()) continue;
     Candidate cand;
     cand.constraint = static_cast<int>(i);
     cand.vertex = c.vertex;

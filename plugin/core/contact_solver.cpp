@@ -83,7 +83,7 @@ std::vector<std::pair<const double*, double>> response_terms(const OrganModel& m
   const size_t nc = constraints.size();
   std::vector<int> order;
   for (size_t i = 0; i < nc; ++i)
-    if (solution.active[i] && detail::loadable_free_vertex(model, constraints[i].vertex)) order.push_back(int(i));
+    if (solution.active[i] && vertex_loadable(model, constraints[i].vertex)) order.push_back(int(i));
   std::stable_sort(order.begin(), order.end(),
                    [&](int a, int b) { return constraints[a].vertex < constraints[b].vertex; });
   const DeformationBasis& basis = model.basis;
