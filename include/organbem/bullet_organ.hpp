@@ -41,9 +41,15 @@
 /// the translation (unconditionally stable, dissipative) with a physical contact damping; the organ is then advanced
 /// once with the contacts at y and its force is applied unchanged (a body's linear factor, e.g. a probe guided along
 /// one axis, enters g and J as Bullet applies it), so the force on the body is exactly minus the
-/// force the tool exerts on the organ. Rotation is explicit (torque at the predicted pose): stable for round tips,
-/// but a light flat tool resting freely on a few stiff contacts rocks (guide it: setAngularFactor(0), or a scene's
-/// angular_factor); cross-coupling between instruments is ignored in J. Single precision: the position used for the organ is a double shadow of Bullet's
+/// force the tool exerts on the organ. Rotation is coupled the same way: a body free in rotation (non-zero angular
+/// factor, finite inertia) solves its substep rotation theta with the translation, I (theta - h w0) / h^2 = T_B +
+/// A T_bem(y, theta_c), theta_c = (1 + tau / h) theta, with the 6 x 6 stiffness -d[F; T]/d[y; theta] of its contacts
+/// (ContactSolver::rigid_motion_stiffness; of the friction solve's tangent for Coulomb contact) in J, and gets the
+/// torque of that evaluation (arms to the tool-surface points), so a flat tool resting freely on a few stiff contacts
+/// comes to rest instead of rocking. Bullet's gyroscopic term is left out of the balance (second order in the angular
+/// velocity). Bodies without rotation take their Newton steps one by one, each with its own 3 x 3 stiffness (the
+/// organ's coupling between instruments left out of J); as soon as one rotates, all take them together with the
+/// coupling between them, and block Gauss-Seidel with the one-body safeguard if that does not converge. Single precision: the position used for the organ is a double shadow of Bullet's
 /// (advanced with the velocity Bullet integrated), resynchronised when Bullet's float position differs from it by
 /// more than shadow_tolerance (the user moved the body): the organ force is then not quantised by float positions.
 #include <memory>
@@ -199,8 +205,11 @@ class BulletOrgan {
   void post_integrate();
 
  private:
-  /// Haptic snapshot of Coulomb instrument `tool` at `pose` after a commit (finite differences; never throws).
-  HapticSnapshot coulomb_haptic_snapshot(int tool, const Pose& pose);
+  /// Haptic snapshot of Coulomb instrument `tool` at `pose` from the contacts given (tool-surface `points`, #c by 3 m)
+  /// and their solution, whose force on the tool is `force` (finite differences; never throws).
+  HapticSnapshot coulomb_haptic_snapshot(int tool, const Pose& pose, const std::vector<ContactConstraint>& sc,
+                                         const ContactSolution& sol, const Eigen::MatrixX3d& points,
+                                         const Eigen::Vector3d& force);
   struct Instrument;
   class Action;
 

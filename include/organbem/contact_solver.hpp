@@ -67,6 +67,16 @@ class ContactSolver {
   HapticSnapshot haptic_snapshot(int tool, const std::vector<ContactConstraint>& constraints,
                                  const ContactSolution& solution, const Eigen::MatrixX3d& points, const Pose& pose);
 
+  /// The 6 T x 6 T rigid-motion stiffness of the tools `tools` (T of them) at the last solve: block (a, b) is
+  /// -d[F_a; T_a]/d[dy_b; dtheta_b] (N/m, N; N, N m/rad), F_a the force of the organ on tools[a] and T_a its torque
+  /// about centres[a], when tool tools[b] moves rigidly about centres[b] (its constraint targets moving with it, as
+  /// haptic_snapshot does, the contact arms turning with the tool): the organ couples the tools through the blocks
+  /// a != b. Points as for haptic_snapshot. 6 T solves with the factor in place; zero when nothing was solved or no
+  /// listed tool had an active constraint. Never throws.
+  Eigen::MatrixXd rigid_motion_stiffness(const std::vector<ContactConstraint>& constraints,
+                                         const ContactSolution& solution, const Eigen::MatrixX3d& points,
+                                         const std::vector<int>& tools, const std::vector<Eigen::Vector3d>& centres);
+
   /// Forgets everything (cache, factor, warm start).
   void reset();
 

@@ -48,4 +48,9 @@ struct HapticSnapshot {
 /// not null), from the snapshot's frozen contact set. O(k); never throws; thread-safe on a const snapshot.
 Eigen::Vector3d haptic_force(const HapticSnapshot& snapshot, const Pose& pose, Eigen::Vector3d* torque = nullptr);
 
+/// The snapshot's 6 x 6 contact stiffness -d[F; T]/d[dy; dtheta] at its pose (N/m, N; N, N m/rad; T about the tool
+/// centre, which moves with the tool): the tangent of haptic_force there with every contact active and inside its
+/// cone, the turning of the contact arms included. Zero for an empty snapshot. O(k); never throws.
+Eigen::Matrix<double, 6, 6> haptic_stiffness(const HapticSnapshot& snapshot);
+
 }  // namespace organbem

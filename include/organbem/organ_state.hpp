@@ -135,6 +135,9 @@ struct StepContext {
   Vertices vr;                              ///< Its velocity (m/s).
   ContactSolution solution;                 ///< Last evaluation: tractions and active set (x empty).
   std::vector<Eigen::Vector3d> force;       ///< Last evaluation: force the organ exerts on each tool (N).
+  std::vector<Eigen::Vector3d> centers;     ///< Input (optional): tool centres (m) about which `torque` is taken.
+  std::vector<Eigen::Vector3d> torque;      ///< Last evaluation: torque (N m) of that force about centers[t], arms
+                                            ///< to the tool-surface points (rest + target); zero beyond centers.
   bool evaluated = false;                   ///< evaluate_step ran on the current contacts.
   double solve_seconds = 0.0;               ///< Time of the last evaluation (s).
 };

@@ -14,6 +14,7 @@
 
 #include <BulletDynamics/Dynamics/btActionInterface.h>
 #include <BulletDynamics/Dynamics/btDiscreteDynamicsWorld.h>
+#include <BulletCollision/CollisionShapes/btCollisionShape.h>
 #include <BulletDynamics/Dynamics/btRigidBody.h>
 #include <LinearMath/btTransformUtil.h>
 
@@ -69,6 +70,35 @@ bool segment_crosses_surface(const Vertices& x, const Triangles& tri, const Eige
     if (v >= 0.0 && u + v <= 1.0 && s >= 0.0 && s <= 1.0) return true;
   }
   return false;
+}
+
+// The tool-surface point of every constraint (#c by 3, m): rest position + target + the restoring part `ur` (the
+// targets are relative to it).
+Eigen::MatrixX3d surface_points(const OrganModel& model, const std::vector<ContactConstraint>& sc, const Vertices& ur) {
+  Eigen::MatrixX3d points(static_cast<Eigen::Index>(sc.size()), 3);
+  for (size_t c = 0; c < sc.size(); ++c) {
+    points.row(static_cast<Eigen::Index>(c)) = model.spec.mesh.vertices.row(sc[c].vertex) + sc[c].target.transpose();
+    if (ur.rows() > sc[c].vertex) points.row(static_cast<Eigen::Index>(c)) += ur.row(sc[c].vertex);
+  }
+  return points;
+}
+
+// The tangent of a Coulomb solution as constraints (for the coupling's stiffness): sticking vertices as kStick,
+// sliding ones as kFrictionless. Forward differences would need a step far below the penetration, which a light tool
+// on a stiff organ does not have; the tangent does not. A sliding vertex keeps only its normal constraint (its
+// tangential traction mu p turning with p is left out: Newton converges linearly there, to the same root).
+std::vector<ContactConstraint> coulomb_tangent(const std::vector<ContactConstraint>& sc, const ContactSolution& sol) {
+  std::vector<ContactConstraint> tangent = sc;
+  for (size_t c = 0; c < tangent.size(); ++c)
+    if (tangent[c].kind == ContactKind::kCoulomb)
+      tangent[c].kind = c < sol.sliding.size() && sol.sliding[c] ? ContactKind::kFrictionless : ContactKind::kStick;
+  return tangent;
+}
+
+// The rotation matrix of a rotation vector (rad).
+Eigen::Matrix3d rotation_of(const Eigen::Vector3d& theta) {
+  const double angle = theta.norm();
+  return angle > 0.0 ? Eigen::AngleAxisd(angle, theta / angle).toRotationMatrix() : Eigen::Matrix3d::Identity();
 }
 
 }  // namespace
@@ -156,22 +186,21 @@ const OrganState& BulletOrgan::state() const {
   return state_;
 }
 
-HapticSnapshot BulletOrgan::coulomb_haptic_snapshot(int tool, const Pose& pose) {
+HapticSnapshot BulletOrgan::coulomb_haptic_snapshot(int tool, const Pose& pose, const std::vector<ContactConstraint>& sc,
+                                                   const ContactSolution& sol, const Eigen::MatrixX3d& points,
+                                                   const Eigen::Vector3d& force) {
   // The friction solve has no factor: d traction / d [dy; dtheta] by forward differences, with a solver of its own
   // (state_.solver's warm start, hence the physics, stays as it is). A rigid tool motion moves every constraint target
   // of the tool rigidly (the Coulomb anchor and the gap together; a frictionless gap along its normal). 7 solves.
   const OrganModel& model = *model_;
-  const std::vector<ContactConstraint>& sc = state_.solved_contacts;
-  const ContactSolution& sol = state_.contact;
   const Eigen::VectorXd& hat = state_.solver.hat_areas();
   const Eigen::Vector3d centre = pose.translation();
   HapticSnapshot snap;
   snap.pose = pose;
-  snap.force = size_t(tool) < state_.tool_force.size() ? state_.tool_force[tool] : Eigen::Vector3d::Zero();
+  snap.force = force;
+  if (points.rows() != static_cast<Eigen::Index>(sc.size())) return snap;
   std::vector<Eigen::Vector3d> point(sc.size());
-  for (size_t c = 0; c < sc.size(); ++c)
-    point[c] = model.spec.mesh.vertices.row(sc[c].vertex).transpose() + sc[c].target +
-               state_.restoring_displacement.row(sc[c].vertex).transpose();
+  for (size_t c = 0; c < sc.size(); ++c) point[c] = points.row(static_cast<Eigen::Index>(c)).transpose();
   const double eps_y = 1e-6 * model.length_scale, eps_r = 1e-6;
   auto solve_shifted = [&](const Eigen::Matrix<double, 6, 1>& twist) {
     std::vector<ContactConstraint> moved = sc;
@@ -228,6 +257,7 @@ void BulletOrgan::pre_tick(double h) {
   std::vector<Pose> poses(nt);
   std::vector<int> dyn;            // instrument of each coupled body
   std::vector<CoupledBody> bodies;
+  std::vector<Eigen::Matrix3d> start_rotation(nt, Eigen::Matrix3d::Identity());  // dynamic: R0 of the substep
   for (size_t t = 0; t < nt; ++t) {
     Instrument& in = *instruments_[t];
     const btTransform& wt = in.body->getWorldTransform();
@@ -260,6 +290,27 @@ void BulletOrgan::pre_tick(double h) {
     d.have_last = in.have_last;
     d.last_force = in.last_force;
     d.last_y = in.last_y;
+    // Free in rotation (some angular factor, finite inertia): the rotation is solved with the translation, from
+    // Bullet's orientation at the start of the substep; else it is the predicted one and the torque explicit.
+    const Eigen::Vector3d af = from_bt(in.body->getAngularFactor());
+    const btMatrix3x3& wi = in.body->getInvInertiaTensorWorld();
+    Eigen::Matrix3d inv_inertia;
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) inv_inertia(r, c) = double(wi[r][c]);
+    if (af.cwiseAbs().maxCoeff() > 0.0 && inv_inertia.allFinite() && inv_inertia.determinant() > 0.0) {
+      d.rotates = true;
+      d.inverse_inertia = inv_inertia;
+      d.w0 = from_bt(in.body->getAngularVelocity());
+      d.torque_b = from_bt(in.body->getTotalTorque());  // already factored by Bullet, as b
+      d.angular_factor = af.asDiagonal();
+      d.last_torque = in.last_torque;
+      btVector3 centre;
+      btScalar radius = 0;
+      in.body->getCollisionShape()->getBoundingSphere(centre, radius);
+      d.radius = double(radius) + double(centre.length());
+      poses[t].linear() = pose_from_bullet(wt).linear();
+    }
+    start_rotation[t] = poses[t].linear();
     dyn.push_back(static_cast<int>(t));
     bodies.push_back(d);
   }
@@ -299,22 +350,55 @@ void BulletOrgan::pre_tick(double h) {
     co.damping_time = options_.damping_time;
     co.max_iterations = options_.max_newton_iterations;
     co.tolerance = options_.newton_tolerance;
-    auto forces = [&](const std::vector<Eigen::Vector3d>& y, std::vector<Eigen::Vector3d>& f) {
-      for (size_t i = 0; i < dyn.size(); ++i) poses[dyn[i]].translation() = y[i];
+    const bool any_rotates = std::any_of(bodies.begin(), bodies.end(), [](const CoupledBody& b) { return b.rotates; });
+    auto forces = [&](const std::vector<Eigen::Vector3d>& y, const std::vector<Eigen::Vector3d>& theta,
+                      std::vector<Eigen::Vector3d>& f, std::vector<Eigen::Vector3d>& torque) {
+      for (size_t i = 0; i < dyn.size(); ++i) {
+        poses[dyn[i]].translation() = y[i];
+        if (bodies[i].rotates) {
+          poses[dyn[i]].linear() = rotation_of(theta[i]) * start_rotation[dyn[i]];
+        }
+      }
       ++stats_.newton_iterations;
       query();
+      if (any_rotates) {  // torques about the centres the bodies turn about
+        ctx.centers.assign(nt, Eigen::Vector3d::Zero());
+        for (size_t t = 0; t < nt; ++t) ctx.centers[t] = poses[t].translation();
+      }
       evaluate_step(model, state_, ctx);
-      for (size_t i = 0; i < dyn.size(); ++i)
+      for (size_t i = 0; i < dyn.size(); ++i) {
         f[i] = size_t(dyn[i]) < ctx.force.size() ? ctx.force[dyn[i]] : Eigen::Vector3d::Zero();
+        torque[i] = size_t(dyn[i]) < ctx.torque.size() ? ctx.torque[dyn[i]] : Eigen::Vector3d::Zero();
+      }
     };
-    auto stiffness = [&](std::vector<Eigen::Matrix3d>& k) {  // from the factor of the last evaluation
+    auto stiffness = [&](Eigen::MatrixXd& k) {  // from the factor of the last evaluation
       std::vector<char> friction(nt, 0);
       for (const ContactConstraint& c : ctx.contacts)
         if (c.kind == ContactKind::kCoulomb && c.tool >= 0 && c.tool < int(nt)) friction[c.tool] = 1;
+      if (any_rotates) {
+        // Every body's 6 x 6 block and the organ's coupling between bodies, from the rigid-motion response of the
+        // evaluation's contacts (factor solves; for Coulomb contact, of its tangent: coulomb_tangent).
+        if (ctx.contacts.empty() || ctx.solution.active.size() != ctx.contacts.size()) return;
+        const Eigen::MatrixX3d points = surface_points(model, ctx.contacts, ctx.ur);
+        std::vector<Eigen::Vector3d> centres(dyn.size());
+        for (size_t i = 0; i < dyn.size(); ++i) centres[i] = poses[dyn[i]].translation();
+        const bool coulomb = std::any_of(friction.begin(), friction.end(), [](char c) { return c != 0; });
+        std::vector<ContactConstraint> tangent;
+        if (coulomb) {
+          tangent = coulomb_tangent(ctx.contacts, ctx.solution);
+          haptic_solver_.solve(model, tangent, model.basis.prescribed_response, state_.options.max_contact_iterations,
+                               false);
+        }
+        const Eigen::MatrixXd kk =
+            coulomb ? haptic_solver_.rigid_motion_stiffness(tangent, ctx.solution, points, dyn, centres)
+                    : state_.solver.rigid_motion_stiffness(ctx.contacts, ctx.solution, points, dyn, centres);
+        if (kk.rows() == k.rows() && kk.cols() == k.cols() && kk.allFinite()) k = kk;
+        return;
+      }
       for (size_t i = 0; i < dyn.size(); ++i) {
         const int t = dyn[i];
         if (!friction[t]) {
-          k[i] = step_stiffness(state_, t);
+          k.block<3, 3>(6 * i, 6 * i) = step_stiffness(state_, t);
           continue;
         }
         // Coulomb contact: the friction solve has no factor to differentiate, so -dF/dy by forward differences of
@@ -322,20 +406,26 @@ void BulletOrgan::pre_tick(double h) {
         const Eigen::Vector3d y = poses[t].translation();
         const Eigen::Vector3d f0 = size_t(t) < ctx.force.size() ? ctx.force[t] : Eigen::Vector3d::Zero();
         const double eps = 1e-7 * model.length_scale;
+        Eigen::Matrix3d ki;
         for (int a = 0; a < 3; ++a) {
           poses[t].translation() = y + eps * Eigen::Vector3d::Unit(a);
           query();
           evaluate_step(model, state_, ctx);
           const Eigen::Vector3d fa = size_t(t) < ctx.force.size() ? ctx.force[t] : Eigen::Vector3d::Zero();
-          k[i].col(a) = -(fa - f0) / eps;
+          ki.col(a) = -(fa - f0) / eps;
         }
         poses[t].translation() = y;
-        if (!k[i].allFinite()) k[i].setZero();
+        k.block<3, 3>(6 * i, 6 * i) = ki.allFinite() ? ki : Eigen::Matrix3d::Zero();
       }
     };
     cr = solve_implicit_coupling(bodies, co, forces, stiffness);
     if (!cr.converged) ++stats_.newton_not_converged;
-    for (size_t i = 0; i < dyn.size(); ++i) poses[dyn[i]].translation() = cr.y[i];
+    for (size_t i = 0; i < dyn.size(); ++i) {
+      poses[dyn[i]].translation() = cr.y[i];
+      if (bodies[i].rotates) {
+        poses[dyn[i]].linear() = rotation_of(cr.theta_c[i]) * start_rotation[dyn[i]];
+      }
+    }
   }
 
   stats_.last.coupling = dyn.empty() ? 0.0 : std::chrono::duration<double>(Clock::now() - t_coupling).count();
@@ -362,14 +452,12 @@ void BulletOrgan::pre_tick(double h) {
     const bool coulomb = std::any_of(sc.begin(), sc.end(), [&](const ContactConstraint& c) {
       return c.tool == int(t) && c.kind == ContactKind::kCoulomb;
     });
-    if (coulomb && state_.contact.active.size() == sc.size()) {
-      *snap = coulomb_haptic_snapshot(static_cast<int>(t), poses[t]);
-    } else if (!sc.empty() && state_.contact.active.size() == sc.size()) {
-      Eigen::MatrixX3d points(static_cast<Eigen::Index>(sc.size()), 3);
-      for (size_t c = 0; c < sc.size(); ++c)  // the tool-surface point: rest + total target
-        points.row(static_cast<Eigen::Index>(c)) = model.spec.mesh.vertices.row(sc[c].vertex) + sc[c].target.transpose() +
-                                                   state_.restoring_displacement.row(sc[c].vertex);
-      *snap = state_.solver.haptic_snapshot(static_cast<int>(t), sc, state_.contact, points, poses[t]);
+    if (!sc.empty() && state_.contact.active.size() == sc.size()) {
+      const Eigen::MatrixX3d points = surface_points(model, sc, state_.restoring_displacement);
+      *snap = coulomb ? coulomb_haptic_snapshot(static_cast<int>(t), poses[t], sc, state_.contact, points,
+                                                t < state_.tool_force.size() ? state_.tool_force[t]
+                                                                             : Eigen::Vector3d::Zero())
+                      : state_.solver.haptic_snapshot(static_cast<int>(t), sc, state_.contact, points, poses[t]);
     }
     snap->time = state_.time;
     std::lock_guard<std::mutex> lock(haptic_mutex_);
@@ -470,7 +558,10 @@ void BulletOrgan::pre_tick(double h) {
 
   for (size_t i = 0; i < dyn.size(); ++i) {
     Instrument& in = *instruments_[dyn[i]];
+    // A rotating body gets the torque its rotation was solved with (the last evaluation's, at the committed pose).
+    if (bodies[i].rotates && i < cr.torque.size() && cr.torque[i].allFinite()) in.torque = cr.torque[i];
     in.applied = in.force;
+    Eigen::Vector3d applied_torque = in.torque;
     // Energy: an elastic contact can give an instrument at most the strain energy it holds (backward Euler on a
     // passive force dissipates: KE1 - KE0 = W_ext + W_contact - m |dv|^2 / 2). Contact work (relative to the restoring
     // motion of the contact vertices) beyond that budget, by more than 1e-3 of the substep's external and kinetic
@@ -495,10 +586,21 @@ void BulletOrgan::pre_tick(double h) {
       }
     }
     const Eigen::Vector3d lf = d.linear_factor * in.force;
-    const double work = lf.dot(dx) - surface_work;
+    double work = lf.dot(dx) - surface_work;
     const double e0 = in.contact_energy, e1 = energy[dyn[i]];
     const Eigen::Vector3d dx0 = h * d.v0 + hh * d.b / d.mass;  // the motion without the contact force
-    const double kinetic = 0.5 * d.mass * d.v0.squaredNorm(), external = std::abs(d.b.dot(dx0));
+    double kinetic = 0.5 * d.mass * d.v0.squaredNorm(), external = std::abs(d.b.dot(dx0));
+    // A rotating body: the same balance in its rotation, dtheta = h w0 + h^2 I^-1 (T_B + A T).
+    const Eigen::Vector3d at = d.angular_factor * in.torque;
+    const Eigen::Vector3d dth0 = h * d.w0 + hh * (d.inverse_inertia * d.torque_b);
+    if (d.rotates) {
+      work += at.dot(dth0 + hh * (d.inverse_inertia * at));
+      Eigen::Matrix3d inertia = Eigen::Matrix3d::Zero();
+      bool invertible = false;
+      d.inverse_inertia.computeInverseWithCheck(inertia, invertible);
+      if (invertible) kinetic += 0.5 * d.w0.dot(inertia * d.w0);
+      external += std::abs(d.torque_b.dot(dth0));
+    }
     // A contact held since the last substep may give back the strain energy it held; one that formed in this substep
     // at most the energy the instrument brought into it (an elastic bounce), never more.
     const double budget = (in.had_contact ? e0 : kinetic + external) + 1e-3 * (external + kinetic) + 1e-300;
@@ -510,8 +612,12 @@ void BulletOrgan::pre_tick(double h) {
       // - S) + alpha^2 h^2 |L F|^2 / m.
       ++stats_.warnings.energy_injection;
       limited = true;
-      const double lin = lf.dot(dx0) - surface_work;
-      const double quad = hh * lf.squaredNorm() / d.mass;
+      double lin = lf.dot(dx0) - surface_work;
+      double quad = hh * lf.squaredNorm() / d.mass;
+      if (d.rotates) {  // the torque scales with the force: its work alpha A T . dtheta0 + alpha^2 h^2 (A T) I^-1 (A T)
+        lin += at.dot(dth0);
+        quad += hh * at.dot(d.inverse_inertia * at);
+      }
       double alpha = 0.0;
       if (quad > 0.0) {
         const double disc = lin * lin + 4.0 * quad * budget;
@@ -519,12 +625,13 @@ void BulletOrgan::pre_tick(double h) {
       }
       if (!(alpha >= 0.0)) alpha = 0.0;
       in.applied = std::min(alpha, 1.0) * in.force;
+      if (d.rotates) applied_torque = std::min(alpha, 1.0) * in.torque;
     }
     // What the organ still holds for this instrument: nothing once limited (the energy not given is dropped).
     in.had_contact = in.active > 0;
     in.contact_energy = limited || !std::isfinite(e1) ? 0.0 : e1;
     in.applied_force_bt = to_bt(in.applied);
-    in.applied_torque_bt = to_bt(in.torque);
+    in.applied_torque_bt = to_bt(applied_torque);
     in.body->applyCentralForce(in.applied_force_bt);
     in.body->applyTorque(in.applied_torque_bt);
     in.pending = true;
@@ -535,6 +642,7 @@ void BulletOrgan::pre_tick(double h) {
     in.have_last = true;
     in.last_force = in.applied;  // the force Bullet got (the contact force unless energy-limited)
     in.last_y = poses[dyn[i]].translation();
+    in.last_torque = applied_torque;
   }
 }
 

@@ -55,6 +55,7 @@ struct BulletOrgan::Instrument {
   bool have_last = false;
   Eigen::Vector3d last_force = Eigen::Vector3d::Zero();  // F_bem at last_y
   Eigen::Vector3d last_y = Eigen::Vector3d::Zero();
+  Eigen::Vector3d last_torque = Eigen::Vector3d::Zero();  // torque applied with last_force (rotating instruments)
   double contact_energy = 0.0;  // organ strain energy of this instrument's contact after the last substep (J)
   bool had_contact = false;     // the last substep ended in contact (its contact_energy may be given back)
 

@@ -604,6 +604,93 @@ HapticSnapshot ContactSolver::haptic_snapshot(int tool, const std::vector<Contac
   return snap;
 }
 
+namespace {
+
+Eigen::Matrix3d cross_matrix(const Eigen::Vector3d& v) {
+  Eigen::Matrix3d c;
+  c << 0, -v.z(), v.y(), v.z(), 0, -v.x(), -v.y(), v.x(), 0;
+  return c;
+}
+
+// Adds one contact's share to d[F; T]/d[q] of its tool (6 x 6 block `d` of the columns of the moving tool): F = -w t,
+// T = arm x F with dF = -w dt, dT = [arm]x dF; the moving tool's own block also gets the turning of the arm,
+// d/dtheta of (dtheta x arm) x F = [F]x [arm]x dtheta.
+template <typename Block>
+void add_contact_stiffness(Block d, const Eigen::Matrix<double, 3, 6>& dtraction, double weight,
+                           const Eigen::Vector3d& traction, const Eigen::Vector3d& arm, bool own) {
+  const Eigen::Matrix<double, 3, 6> df = -weight * dtraction;
+  d.template topRows<3>() += df;
+  d.template bottomRows<3>() += cross_matrix(arm) * df;
+  if (own) d.template bottomRightCorner<3, 3>() += cross_matrix(-weight * traction) * cross_matrix(arm);
+}
+
+}  // namespace
+
+Eigen::Matrix<double, 6, 6> haptic_stiffness(const HapticSnapshot& snap) {
+  Eigen::Matrix<double, 6, 6> d = Eigen::Matrix<double, 6, 6>::Zero();
+  for (const HapticContact& h : snap.contacts)
+    add_contact_stiffness(d.block<6, 6>(0, 0), h.dtraction, h.weight, h.traction, h.point - snap.pose.translation(),
+                          true);
+  return d.allFinite() ? Eigen::Matrix<double, 6, 6>(-d) : Eigen::Matrix<double, 6, 6>::Zero();
+}
+
+Eigen::MatrixXd ContactSolver::rigid_motion_stiffness(const std::vector<ContactConstraint>& constraints,
+                                                      const ContactSolution& solution, const Eigen::MatrixX3d& points,
+                                                      const std::vector<int>& tools,
+                                                      const std::vector<Eigen::Vector3d>& centres) {
+  const int nt = static_cast<int>(tools.size());
+  Eigen::MatrixXd k = Eigen::MatrixXd::Zero(6 * nt, 6 * nt);
+  const size_t nc = constraints.size();
+  if (!have_last_ || last_set_.empty() || !model_ || solution.active.size() != nc || centres.size() != tools.size() ||
+      static_cast<size_t>(solution.traction.rows()) != nc || static_cast<size_t>(points.rows()) != nc)
+    return k;
+  auto slot = [&](int tool) {
+    for (int a = 0; a < nt; ++a)
+      if (tools[a] == tool) return a;
+    return -1;
+  };
+  auto used = [&](const Entry& e) {
+    return e.constraint >= 0 && static_cast<size_t>(e.constraint) < nc && solution.active[e.constraint] &&
+           slot(e.tool) >= 0;
+  };
+  // Right-hand sides: 6 per tool, each moving only that tool's targets (as haptic_snapshot).
+  const int m = static_cast<int>(last_s_.rows());
+  Eigen::MatrixXd dr = Eigen::MatrixXd::Zero(m, 6 * nt);
+  bool any = false;
+  for (const Entry& e : last_set_) {
+    if (!used(e)) continue;
+    any = true;
+    const int a = slot(e.tool);
+    const Eigen::Vector3d arm = points.row(e.constraint).transpose() - centres[a];
+    if (e.stick) {
+      dr.block<3, 3>(e.offset, 6 * a).setIdentity();
+      dr.block<3, 3>(e.offset, 6 * a + 3) = -cross_matrix(arm);
+    } else {
+      dr.block<1, 3>(e.offset, 6 * a) = e.normal.transpose();
+      dr.block<1, 3>(e.offset, 6 * a + 3) = arm.cross(e.normal).transpose();
+    }
+  }
+  if (!any) return k;
+  const std::vector<Entry> set = last_set_;
+  Eigen::MatrixXd dz;
+  if (!solve_set(set, dr, dz)) return k;
+  Eigen::MatrixXd d = Eigen::MatrixXd::Zero(6 * nt, 6 * nt);
+  for (const Entry& e : set) {
+    if (!used(e)) continue;
+    const int a = slot(e.tool);
+    const Eigen::Vector3d arm = points.row(e.constraint).transpose() - centres[a];
+    const Eigen::Vector3d t = solution.traction.row(e.constraint).transpose();
+    for (int b = 0; b < nt; ++b) {
+      const Eigen::Matrix<double, 3, 6> dt =
+          e.stick ? Eigen::Matrix<double, 3, 6>(dz.block(e.offset, 6 * b, 3, 6))
+                  : Eigen::Matrix<double, 3, 6>(e.normal * dz.block(e.offset, 6 * b, 1, 6));
+      add_contact_stiffness(d.block<6, 6>(6 * a, 6 * b), dt, hat_area_[e.vertex], t, arm, a == b);
+    }
+  }
+  if (d.allFinite()) k = -d;
+  return k;
+}
+
 Eigen::Vector3d haptic_force(const HapticSnapshot& snap, const Pose& pose, Eigen::Vector3d* torque) {
   Eigen::Vector3d force = Eigen::Vector3d::Zero(), moment = Eigen::Vector3d::Zero();
   const Eigen::Vector3d dy = pose.translation() - snap.pose.translation();

@@ -205,6 +205,7 @@ void evaluate_step(const OrganModel& model, OrganState& s, StepContext& ctx) {
   for (const ContactConstraint& c : ctx.contacts) tools = std::max(tools, c.tool + 1);
   for (const ContactConstraint& c : s.contacts) tools = std::max(tools, c.tool + 1);
   ctx.force.assign(tools, Eigen::Vector3d::Zero());
+  ctx.torque.assign(tools, Eigen::Vector3d::Zero());
   if (ctx.contacts.empty()) {
     ctx.solution = ContactSolution{};
     ctx.solve_seconds = 0.0;
@@ -215,6 +216,25 @@ void evaluate_step(const OrganModel& model, OrganState& s, StepContext& ctx) {
   for (int t = 0; t < tools; ++t) {
     const Eigen::Vector3d f = tool_force(ctx.contacts, ctx.solution, t, s.solver.hat_areas());
     if (f.allFinite()) ctx.force[t] = f;
+  }
+  if (!ctx.centers.empty()) {  // torques about the given centres, arms to the tool-surface points
+    const Eigen::VectorXd& hat = s.solver.hat_areas();
+    const ContactSolution& sol = ctx.solution;
+    const size_t nc = ctx.contacts.size();
+    if (sol.active.size() == nc && static_cast<size_t>(sol.traction.rows()) == nc) {
+      for (size_t i = 0; i < nc; ++i) {
+        const ContactConstraint& c = ctx.contacts[i];
+        if (!sol.active[i] || c.tool < 0 || c.tool >= tools || size_t(c.tool) >= ctx.centers.size() ||
+            c.vertex >= hat.size())
+          continue;
+        Eigen::Vector3d p = model.spec.mesh.vertices.row(c.vertex).transpose() + c.target;
+        if (ctx.ur.rows() > c.vertex) p += ctx.ur.row(c.vertex).transpose();
+        const Eigen::Vector3d f = -hat[c.vertex] * sol.traction.row(static_cast<Eigen::Index>(i)).transpose();
+        ctx.torque[c.tool] += (p - ctx.centers[c.tool]).cross(f);
+      }
+      for (Eigen::Vector3d& t : ctx.torque)
+        if (!t.allFinite()) t.setZero();
+    }
   }
   ctx.solve_seconds = std::chrono::duration<double>(Clock::now() - t0).count();
 }

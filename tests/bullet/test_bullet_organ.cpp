@@ -340,68 +340,186 @@ TEST(BulletOrgan, RestingDynamicProbeSweep) {
 
 // The whole range of the issue, with a tool that has a small-strain equilibrium everywhere: a flat 15 x 15 cm plate
 // resting on a 30 x 30 x 20 cm block (bottom fixed, 5 cm cells: the plate sits on 3 x 3 top vertices), dropped from
-// 0.5 mm. 1 kg on 1 kPa indents 12 mm here (6 % of the depth); every (m, G) cell comes to rest carrying m g within
-// 1 % and without a growing oscillation at 60 Hz x 4 substeps. The plate is guided (angular factor 0): BulletOrgan
-// couples rotation explicitly, and a free flat tool on a few stiff contacts rocks (see bullet_organ.hpp).
+// 0.5 mm. 1 kg on 1 kPa indents 12 mm here (6 % of the depth).
+std::shared_ptr<const OrganModel> plate_block_model(double shear_modulus) {
+  ModelOptions mo;
+  mo.threads = 2;
+  OrganModelSpec spec = box_patch_spec(2, shear_modulus, 0.45, mo);  // a template: replaced by the large block below
+  spec.mesh = generate_mesh({"box", {{"size", {0.3, 0.3, 0.2}}, {"divisions", {6, 6, 4}}}});
+  const int nv = static_cast<int>(spec.mesh.vertices.rows());
+  spec.bc = BoundaryConditions{};
+  spec.bc.fixed.assign(nv, 0);
+  spec.bc.displacement = Vertices::Zero(nv, 3);
+  spec.loads.clear();
+  spec.loadable.assign(nv, 0);
+  for (int v = 0; v < nv; ++v) {
+    spec.bc.fixed[v] = spec.mesh.vertices(v, 2) <= 1e-9;
+    spec.loadable[v] = spec.mesh.vertices(v, 2) >= 0.2 - 1e-9;
+  }
+  return build_organ_model(spec);
+}
+
+struct PlateRun {
+  double err = 0;           // |Fz - m g| / m g at the end (3 s)
+  double vmax_last = 0;     // max |v| over the last 0.5 s (m/s)
+  double vmax_before = 0;   // the same over the 0.5 s before
+  double wmax_last = 0;     // max |w| over the last 0.5 s (rad/s)
+  double wmax_before = 0;   // the same over the 0.5 s before
+  double tilt = 0;          // angle of the plate's normal from z at the end (rad)
+  bool finite = true;
+  BulletOrganStats stats;
+  long large_displacement = 0;
+};
+
+// The plate of mass m dropped on plate_block_model(G) at 60 Hz x 4 substeps for 3 s: guided (angular factor 0) or
+// free in rotation, with frictionless or Coulomb contact (mu).
+PlateRun drop_plate(const std::shared_ptr<const OrganModel>& model, double G, double m, bool free, double mu) {
+  World w;
+  w.shapes.push_back(std::make_unique<btBoxShape>(btVector3(0.075f, 0.075f, 0.01f)));
+  w.shapes.back()->setMargin(0.001f);
+  btVector3 inertia(0, 0, 0);
+  w.shapes.back()->calculateLocalInertia(btScalar(m), inertia);
+  btRigidBody::btRigidBodyConstructionInfo info(btScalar(m), nullptr, w.shapes.back().get(), inertia);
+  info.m_startWorldTransform.setOrigin(btVector3(0.0f, 0.0f, btScalar(0.2 + 0.01 + 0.0005)));
+  w.bodies.push_back(std::make_unique<btRigidBody>(info));
+  btRigidBody* plate = w.bodies.back().get();
+  if (!free) plate->setAngularFactor(btVector3(0, 0, 0));  // guided
+  w.world.addRigidBody(plate);
+  BulletOrgan organ(&w.world, model);
+  if (mu > 0) {
+    organ.add_instrument(plate, InstrumentContact::kCoulomb);
+    organ.set_friction(0, mu);
+  } else {
+    organ.add_instrument(plate);
+  }
+  const double mg = m * 9.81f;
+  PlateRun r;
+  double fz = 0;
+  for (int f = 0; f < 180; ++f) {
+    w.world.stepSimulation(btScalar(1.0 / 60.0), 4, btScalar(1.0 / 240.0));
+    const double v = v3(plate->getLinearVelocity()).norm(), om = v3(plate->getAngularVelocity()).norm();
+    fz = organ.force(0).z();
+    r.finite = r.finite && std::isfinite(v) && std::isfinite(om) && organ.force(0).allFinite() &&
+               organ.state().displacement.allFinite();
+    if (f >= 150) {
+      r.vmax_last = std::max(r.vmax_last, v);
+      r.wmax_last = std::max(r.wmax_last, om);
+    } else if (f >= 120) {
+      r.vmax_before = std::max(r.vmax_before, v);
+      r.wmax_before = std::max(r.wmax_before, om);
+    }
+  }
+  r.err = std::abs(fz - mg) / mg;
+  const btVector3 up = plate->getWorldTransform().getBasis().getColumn(2);
+  r.tilt = std::asin(std::min(1.0, std::hypot(double(up.x()), double(up.y()))));  // resolves float's 1e-7
+  r.stats = organ.stats();
+  r.large_displacement = organ.state().warnings.large_displacement;
+  const double sink = 0.2105 - organ.organ_side_position(0).z();
+  std::printf("plate %s %s G=%-7.0e m=%-6.0e: |Fz-mg|/mg=%.2e, max|v| last 0.5 s=%.2e m/s, max|w| %.2e rad/s, "
+              "tilt %.2e rad, sink %.3e m, %d contacts, newton %.2f/substep (not converged %ld)\n",
+              free ? "free  " : "guided", mu > 0 ? "coulomb" : "frictionless", G, m, r.err, r.vmax_last, r.wmax_last,
+              r.tilt, sink, organ.contact_vertices(0), double(r.stats.newton_iterations) / r.stats.substeps,
+              r.stats.newton_not_converged);
+  return r;
+}
+
+// Guided (angular factor 0), frictionless: every (m, G) cell comes to rest carrying m g within 1 % and without a
+// growing oscillation.
 TEST(BulletOrgan, DynamicPlateSweepRestsOnEveryMassAndModulus) {
   int failures = 0;
   for (double G : {1e3, 1e4, 1e5, 1e6}) {
-    ModelOptions mo;
-    mo.threads = 2;
-    OrganModelSpec spec = box_patch_spec(2, G, 0.45, mo);  // a template: replaced by the large block below
-    spec.mesh = generate_mesh({"box", {{"size", {0.3, 0.3, 0.2}}, {"divisions", {6, 6, 4}}}});
-    const int nv = static_cast<int>(spec.mesh.vertices.rows());
-    spec.bc = BoundaryConditions{};
-    spec.bc.fixed.assign(nv, 0);
-    spec.bc.displacement = Vertices::Zero(nv, 3);
-    spec.loads.clear();
-    spec.loadable.assign(nv, 0);
-    for (int v = 0; v < nv; ++v) {
-      spec.bc.fixed[v] = spec.mesh.vertices(v, 2) <= 1e-9;
-      spec.loadable[v] = spec.mesh.vertices(v, 2) >= 0.2 - 1e-9;
-    }
-    const auto model = build_organ_model(spec);
+    const auto model = plate_block_model(G);
     for (double m : {1e-3, 1e-2, 1e-1, 1.0}) {
-      World w;
-      w.shapes.push_back(std::make_unique<btBoxShape>(btVector3(0.075f, 0.075f, 0.01f)));
-      w.shapes.back()->setMargin(0.001f);
-      btVector3 inertia(0, 0, 0);
-      w.shapes.back()->calculateLocalInertia(btScalar(m), inertia);
-      btRigidBody::btRigidBodyConstructionInfo info(btScalar(m), nullptr, w.shapes.back().get(), inertia);
-      info.m_startWorldTransform.setOrigin(btVector3(0.0f, 0.0f, btScalar(0.2 + 0.01 + 0.0005)));
-      w.bodies.push_back(std::make_unique<btRigidBody>(info));
-      btRigidBody* plate = w.bodies.back().get();
-      plate->setAngularFactor(btVector3(0, 0, 0));  // guided: BulletOrgan couples rotation explicitly (see below)
-      w.world.addRigidBody(plate);
-      BulletOrgan organ(&w.world, model);
-      organ.add_instrument(plate);
-      const double mg = m * 9.81f;
-      double vmax_last = 0, vmax_before = 0, fz = 0;
-      bool finite = true;
-      for (int f = 0; f < 180; ++f) {
-        w.world.stepSimulation(btScalar(1.0 / 60.0), 4, btScalar(1.0 / 240.0));
-        const double v = v3(plate->getLinearVelocity()).norm();
-        fz = organ.force(0).z();
-        finite = finite && std::isfinite(v) && organ.force(0).allFinite() && organ.state().displacement.allFinite();
-        if (f >= 150) vmax_last = std::max(vmax_last, v);
-        else if (f >= 120) vmax_before = std::max(vmax_before, v);
-      }
-      const double err = std::abs(fz - mg) / mg;
-      const double sink = 0.2105 - organ.organ_side_position(0).z();
-      std::printf("plate G=%-7.0e m=%-6.0e: |Fz-mg|/mg=%.2e, max|v| last 0.5 s=%.2e m/s, sink %.3e m, %d contacts, "
-                  "large-displacement warnings %ld\n",
-                  G, m, err, vmax_last, sink, organ.contact_vertices(0), organ.state().warnings.large_displacement);
-      EXPECT_TRUE(finite) << "G " << G << " m " << m;
-      EXPECT_LE(err, 1e-2) << "G " << G << " m " << m;
-      EXPECT_LE(vmax_last, 1e-4) << "G " << G << " m " << m;
-      EXPECT_LE(vmax_last, vmax_before + 1e-9) << "G " << G << " m " << m;
-      EXPECT_EQ(organ.state().warnings.large_displacement, 0) << "G " << G << " m " << m;
-      EXPECT_EQ(organ.stats().warnings.energy_injection, 0) << "G " << G << " m " << m;
-      EXPECT_EQ(organ.stats().warnings.tunnelling, 0) << "G " << G << " m " << m;
-      failures += !(err <= 1e-2 && vmax_last <= 1e-4 && finite);
+      const PlateRun r = drop_plate(model, G, m, false, 0.0);
+      EXPECT_TRUE(r.finite) << "G " << G << " m " << m;
+      EXPECT_LE(r.err, 1e-2) << "G " << G << " m " << m;
+      EXPECT_LE(r.vmax_last, 1e-4) << "G " << G << " m " << m;
+      EXPECT_LE(r.vmax_last, r.vmax_before + 1e-9) << "G " << G << " m " << m;
+      EXPECT_EQ(r.large_displacement, 0) << "G " << G << " m " << m;
+      EXPECT_EQ(r.stats.warnings.energy_injection, 0) << "G " << G << " m " << m;
+      EXPECT_EQ(r.stats.warnings.tunnelling, 0) << "G " << G << " m " << m;
+      failures += !(r.err <= 1e-2 && r.vmax_last <= 1e-4 && r.finite);
     }
   }
   EXPECT_EQ(failures, 0);
+}
+
+// Free in rotation (issue 10 section 3): rotation coupled implicitly with the 6 x 6 contact stiffness, Coulomb contact
+// with mu = 0.5 (Bullet's default body friction). Every (m, G) cell comes to rest flat, carrying m g within 1e-6,
+// with neither its velocity nor its angular velocity growing (no rocking).
+// Frictionless, a free flat plate on the 5 cm vertex grid is not at rest and cannot be: while it slides on the same
+// 3 x 3 supporting vertices their resultant stays put, so a sideways drift x turns it by m g x and a tilt theta
+// pushes it sideways by m g theta, a divergent mode e^(lambda t) with lambda ~ g sqrt(m / k_theta) (measured 2.1 /s
+// for 100 g on 1 kPa: the note of this change). Friction removes the drift.
+TEST(BulletOrgan, FreePlateSweepRestsFlatOnEveryMassAndModulus) {
+  int failures = 0;
+  for (double G : {1e3, 1e4, 1e5, 1e6}) {
+    const auto model = plate_block_model(G);
+    for (double m : {1e-3, 1e-2, 1e-1, 1.0}) {
+      const PlateRun r = drop_plate(model, G, m, true, 0.5);
+      EXPECT_TRUE(r.finite) << "G " << G << " m " << m;
+      EXPECT_LE(r.err, 1e-6) << "G " << G << " m " << m;
+      EXPECT_LE(r.vmax_last, 1e-4) << "G " << G << " m " << m;
+      EXPECT_LE(r.wmax_last, 1e-4) << "G " << G << " m " << m;
+      EXPECT_LE(r.vmax_last, r.vmax_before + 1e-9) << "G " << G << " m " << m;
+      EXPECT_LE(r.wmax_last, r.wmax_before + 1e-9) << "G " << G << " m " << m;
+      EXPECT_LE(r.tilt, 1e-3) << "G " << G << " m " << m;
+      EXPECT_EQ(r.large_displacement, 0) << "G " << G << " m " << m;
+      EXPECT_EQ(r.stats.warnings.energy_injection, 0) << "G " << G << " m " << m;
+      EXPECT_EQ(r.stats.warnings.tunnelling, 0) << "G " << G << " m " << m;
+      failures += !(r.err <= 1e-6 && r.vmax_last <= 1e-4 && r.wmax_last <= 1e-4 && r.finite);
+    }
+  }
+  EXPECT_EQ(failures, 0);
+}
+
+// Two dynamic probes free in rotation resting at once on the organ, each in the cup of its own cell, one cell apart:
+// the coupling takes their Newton steps together, with the organ's coupling between them (ContactSolver::
+// rigid_motion_stiffness; block Gauss-Seidel with the one-body safeguard if that does not converge). Both come to
+// rest carrying their own weight within 1e-6, neither velocity growing. Not covered, and not yet stable on this
+// coarse 5 cm grid: 100 g on 1 kPa (the probe sinks between its corners) and probes on 1 MPa (a 10 g probe is
+// thrown off even alone, rotation locked or not: the impact case of a light tool on a stiff organ).
+TEST(BulletOrgan, TwoDynamicProbesRestAtOnceCoupledThroughTheOrgan) {
+  // plate_block_model's 5 cm grid: r = 40 mm spheres in the cups of the interior cells (-10..-5 cm, 0..5 cm) and
+  // (5..10 cm, 0..5 cm), 15 cm apart.
+  const double r = 0.04, top = 0.2, half = 0.025;
+  // Placed just touching the four corners of their cells, as in RestingDynamicProbeSweep (a light probe dropped onto
+  // a stiff organ is the impact case, not this one).
+  const double z = top + std::sqrt(r * r - 2.0 * half * half);
+  for (const auto& [G, m] : {std::pair{1e4, 0.1}, std::pair{1e5, 0.1}, std::pair{1e5, 0.02}}) {
+    const auto model = plate_block_model(G);
+    World w;
+    btRigidBody* a = w.sphere(r, m, {-0.075, half, z});
+    btRigidBody* b = w.sphere(r, 0.5 * m, {0.075, half, z});
+    BulletOrgan organ(&w.world, model);
+    organ.add_instrument(a);
+    organ.add_instrument(b);
+    btRigidBody* probes[2] = {a, b};
+    double v_last[2] = {0, 0}, v_before[2] = {0, 0};
+    bool finite = true;
+    for (int f = 0; f < 180; ++f) {
+      w.world.stepSimulation(btScalar(1.0 / 60.0), 4, btScalar(1.0 / 240.0));
+      for (int i = 0; i < 2; ++i) {
+        const double v = v3(probes[i]->getLinearVelocity()).norm() + r * v3(probes[i]->getAngularVelocity()).norm();
+        finite = finite && std::isfinite(v) && organ.force(i).allFinite();
+        if (f >= 150) v_last[i] = std::max(v_last[i], v);
+        else if (f >= 120) v_before[i] = std::max(v_before[i], v);
+      }
+    }
+    EXPECT_TRUE(finite);
+    for (int i = 0; i < 2; ++i) {
+      const double mg = (i == 0 ? m : 0.5 * m) * 9.81f, err = std::abs(organ.force(i).z() - mg) / mg;
+      std::printf("two probes G=%.0e: probe %d m=%.3g kg: |Fz-mg|/mg=%.2e, max|v|+r|w| last 0.5 s %.2e (before %.2e), "
+                  "%d contacts\n",
+                  G, i, mg / 9.81f, err, v_last[i], v_before[i], organ.contact_vertices(i));
+      EXPECT_EQ(organ.contact_vertices(i), 4) << "G " << G << " probe " << i;  // the four corners of its cell
+      EXPECT_LE(err, 1e-6) << "G " << G << " probe " << i;
+      EXPECT_LE(v_last[i], 1e-4) << "G " << G << " probe " << i;
+      EXPECT_LE(v_last[i], v_before[i] + 1e-8) << "G " << G << " probe " << i;  // above round-off at rest
+    }
+    EXPECT_EQ(organ.stats().warnings.energy_injection, 0) << "G " << G;
+    EXPECT_EQ(organ.stats().warnings.tunnelling, 0) << "G " << G;
+  }
 }
 
 // The corner the sweep leaves out: 1 kg on G = 1 kPa has no small-strain equilibrium on this block. The sink is

@@ -11,6 +11,7 @@
 
 #include "organbem/contact_solve.hpp"
 #include "organbem/contact_solver.hpp"
+#include "organbem/haptic_probe.hpp"
 #include "organbem/verification.hpp"
 
 namespace organbem {
@@ -169,6 +170,70 @@ TEST(ContactSolver, StiffnessEqualsFiniteDifferenceOfTheReference) {
     EXPECT_EQ(std::count(lifted.active.begin(), lifted.active.end(), 1), 0);
     EXPECT_EQ(solver.stiffness(0), Eigen::Matrix3d::Zero());
   }
+}
+
+}  // namespace
+}  // namespace organbem
+
+namespace organbem {
+namespace {
+
+// rigid_motion_stiffness: two spheres pressing the box at once. Its diagonal blocks are the haptic snapshot's
+// stiffness of each tool alone; its off-diagonal blocks are the organ's coupling between the tools: the change of one
+// tool's force and torque when the other tool's targets move rigidly, checked by central differences of re-solves
+// (the response is linear in the targets while the active set stays: Golub & Van Loan, as above).
+TEST(ContactSolver, RigidMotionStiffnessCouplesTwoToolsThroughTheOrgan) {
+  const OrganModel& m = box_model();
+  const Eigen::Vector3d c0(-0.02, 0.0, 0.05 + 0.015 - 1.5e-3), c1(0.015, 0.005, 0.05 + 0.012 - 1.2e-3);
+  Constraints cons = sphere_constraints(m, c0, 0.015, 1e-3, 0, 3);
+  const Constraints more = sphere_constraints(m, c1, 0.012, 1e-3, 1);
+  cons.insert(cons.end(), more.begin(), more.end());
+  ContactSolver solver;
+  const ContactSolution sol = solver.solve(m, cons, m.basis.prescribed_response);
+  Eigen::MatrixX3d points(static_cast<Eigen::Index>(cons.size()), 3);
+  for (size_t c = 0; c < cons.size(); ++c)
+    points.row(static_cast<Eigen::Index>(c)) = m.spec.mesh.vertices.row(cons[c].vertex) + cons[c].target.transpose();
+  const std::vector<Eigen::Vector3d> centres = {c0, c1};
+  const Eigen::MatrixXd k = solver.rigid_motion_stiffness(cons, sol, points, {0, 1}, centres);
+  ASSERT_EQ(k.rows(), 12);
+  for (int t = 0; t < 2; ++t) {
+    Pose pose = Pose::Identity();
+    pose.translation() = centres[t];
+    ContactSolver alone;
+    const ContactSolution again = alone.solve(m, cons, m.basis.prescribed_response);
+    const Eigen::Matrix<double, 6, 6> kt = haptic_stiffness(alone.haptic_snapshot(t, cons, again, points, pose));
+    EXPECT_LE((k.block<6, 6>(6 * t, 6 * t) - kt).norm(), 1e-9 * kt.norm()) << "tool " << t;
+  }
+  // Tool 1's wrench about c1 when tool 0's targets move by the twist q about c0.
+  auto wrench1 = [&](const Eigen::Matrix<double, 6, 1>& q) {
+    Constraints moved = cons;
+    for (size_t c = 0; c < moved.size(); ++c) {
+      if (moved[c].tool != 0) continue;
+      const Eigen::Vector3d d = q.head<3>() + q.tail<3>().cross(points.row(c).transpose() - c0);
+      moved[c].target += moved[c].kind == ContactKind::kStick ? d : Eigen::Vector3d(moved[c].normal * moved[c].normal.dot(d));
+    }
+    ContactSolver fresh;
+    const ContactSolution s = fresh.solve(m, moved, m.basis.prescribed_response);
+    EXPECT_EQ(s.active, sol.active);  // the set is kept: the response is linear
+    Eigen::Matrix<double, 6, 1> w = Eigen::Matrix<double, 6, 1>::Zero();
+    for (size_t c = 0; c < moved.size(); ++c) {
+      if (moved[c].tool != 1 || !s.active[c]) continue;
+      const Eigen::Vector3d f = -fresh.hat_areas()[moved[c].vertex] * s.traction.row(c).transpose();
+      w.head<3>() += f;
+      w.tail<3>() += (points.row(c).transpose() - c1).cross(f);
+    }
+    return w;
+  };
+  Eigen::Matrix<double, 6, 6> fd;
+  for (int j = 0; j < 6; ++j) {
+    const double h = j < 3 ? 1e-7 : 1e-5;
+    Eigen::Matrix<double, 6, 1> q = Eigen::Matrix<double, 6, 1>::Zero();
+    q[j] = h;
+    fd.col(j) = -(wrench1(q) - wrench1(-q)) / (2 * h);
+  }
+  const Eigen::Matrix<double, 6, 6> k10 = k.block<6, 6>(6, 0);
+  EXPECT_GT(k10.norm(), (1e-3 * k.block<6, 6>(0, 0).norm()));  // the organ does couple them
+  EXPECT_LE((k10 - fd).norm(), 1e-6 * fd.norm()) << "analytic\n" << k10 << "\ncentral differences\n" << fd;
 }
 
 }  // namespace
