@@ -25,7 +25,16 @@ ScaledGeometry make_scaled_geometry(const SurfaceMesh& mesh, double length_scale
 
 namespace {
 
-// Is collocation point p on triangle t? Returns its barycentric coordinates there.
+// Adds scale * blk (3x3, row-major, rows = equation) to A(row.., col..) stored transposed.
+inline void add_block(Eigen::MatrixXd& at, int row, int col, const double* blk, double scale) {
+  for (int l = 0; l < 3; ++l) {
+    double* column = at.col(row + l).data() + col;
+    for (int k = 0; k < 3; ++k) column[k] += scale * blk[3 * l + k];
+  }
+}
+
+}  // namespace
+
 bool on_element(const CollocationPoint& p, const Triangles& tri, int t, Eigen::Vector3d& bx) {
   if (p.vertex >= 0) {
     for (int k = 0; k < 3; ++k)
@@ -43,15 +52,6 @@ bool on_element(const CollocationPoint& p, const Triangles& tri, int t, Eigen::V
   return false;
 }
 
-// Adds scale * blk (3x3, row-major, rows = equation) to A(row.., col..) stored transposed.
-inline void add_block(Eigen::MatrixXd& at, int row, int col, const double* blk, double scale) {
-  for (int l = 0; l < 3; ++l) {
-    double* column = at.col(row + l).data() + col;
-    for (int k = 0; k < 3; ++k) column[k] += scale * blk[3 * l + k];
-  }
-}
-
-// Collocation point in scaled coordinates (a vertex, or its barycentric point in its triangle).
 Eigen::Vector3d scaled_position(const ScaledGeometry& geo, const CollocationPoint& cp) {
   if (cp.vertex >= 0) return geo.mesh.vertices.row(cp.vertex).transpose();
   Eigen::Vector3d xs = Eigen::Vector3d::Zero();
@@ -63,7 +63,33 @@ Eigen::Vector3d scaled_position(const ScaledGeometry& geo, const CollocationPoin
 // Never more threads than processors (100000 overflowed libgomp's thread stacks); results do not depend on it.
 int thread_count(int threads) { return threads > 0 ? std::min(threads, std::max(1, omp_get_num_procs())) : omp_get_max_threads(); }
 
-}  // namespace
+RuleThresholds make_rule_thresholds(const ScaledGeometry& geo, const IntegrationRules& rules) {
+  RuleThresholds r;
+  r.lump_ratio = rules.options.lump_ratio;
+  r.max_depth = rules.options.max_depth;
+  const size_t nf = geo.elements.size();
+  r.far2.resize(nf);
+  r.near2.resize(nf);
+  for (size_t t = 0; t < nf; ++t) {
+    const double s_far = rules.options.far_ratio * geo.elements[t].size / (1.0 + 1e-9);
+    const double s_near = rules.options.subdivide_ratio * geo.elements[t].size / (1.0 + 1e-9);
+    r.far2[t] = s_far * s_far;
+    r.near2[t] = s_near * s_near;
+  }
+  return r;
+}
+
+ElementRule element_rule(const RuleThresholds& r, const ElementGeometry& e, int t, const Eigen::Vector3d& xs,
+                         bool singular, bool per_element) {
+  if (singular) return ElementRule::singular;
+  if (r.lump_ratio > 0.0 && (xs - e.centroid).norm() >= r.lump_ratio * e.size) return ElementRule::lumped;
+  if (per_element || e.far_points.empty()) return ElementRule::regular;
+  // ratio = |x - c| / size (1 + 1e-9) >= threshold, squared (thresholds precomputed per element).
+  const double d2 = (xs - e.centroid).squaredNorm();
+  if (d2 >= r.far2[t]) return ElementRule::far;
+  if (d2 >= r.near2[t] || r.max_depth == 0) return ElementRule::near;
+  return ElementRule::subdivided;
+}
 
 AssembledSystem assemble_system(const ScaledGeometry& geo, const BemLayout& layout,
                                 const Eigen::Matrix<double, Eigen::Dynamic, 3>& ubar, const IntegrationRules& rules,
@@ -87,10 +113,6 @@ AssembledSystem assemble_system(const ScaledGeometry& geo, const BemLayout& layo
   }
 
   const int nv = static_cast<int>(geo.mesh.vertices.rows());
-  const double lump_ratio = rules.options.lump_ratio;
-  const double far_ratio = rules.options.far_ratio;
-  const double subdivide_ratio = rules.options.subdivide_ratio;
-  const int max_depth = rules.options.max_depth;
   const KernelPair kernels(rules.poisson_ratio);
 
   // G slots of the far field: corners whose g block lands in the same place share one. A traction node is a slot;
@@ -130,13 +152,7 @@ AssembledSystem assemble_system(const ScaledGeometry& geo, const BemLayout& layo
     block_v[j] = tri(t, c);
     block_s[j] = gslot[3 * t + c];
   }
-  std::vector<double> far2(nf), near2(nf);
-  for (int t = 0; t < nf; ++t) {
-    const double s_far = far_ratio * geo.elements[t].size / (1.0 + 1e-9);
-    const double s_near = subdivide_ratio * geo.elements[t].size / (1.0 + 1e-9);
-    far2[t] = s_far * s_far;
-    near2[t] = s_near * s_near;
-  }
+  const RuleThresholds thresholds = make_rule_thresholds(geo, rules);
 
 #pragma omp parallel num_threads(thread_count(threads))
   {
@@ -196,7 +212,8 @@ AssembledSystem assemble_system(const ScaledGeometry& geo, const BemLayout& layo
       for (int t = 0; t < nf; ++t) {
         const ElementGeometry& e = geo.elements[t];
         const bool singular = on_element(cp, tri, t, bx);
-        if (!singular && lump_ratio > 0.0 && (xs - e.centroid).norm() >= lump_ratio * e.size) {
+        const ElementRule rule = element_rule(thresholds, e, t, xs, singular, per_element[t]);
+        if (rule == ElementRule::lumped) {
           // Lumped: the vertex rule (A/3 at each corner), shared by all lumped elements around a vertex.
           const double w = e.area / 3.0;
           for (int c = 0; c < 3; ++c) {
@@ -214,18 +231,16 @@ AssembledSystem assemble_system(const ScaledGeometry& geo, const BemLayout& layo
           }
           continue;
         }
-        if (!singular && !per_element[t] && !e.far_points.empty()) {
+        if (rule == ElementRule::far) {  // far rule: four elements at a time, after this loop
+          far_lanes[t / 4] |= static_cast<unsigned char>(1u << (t % 4));
+          continue;
+        }
+        if (rule == ElementRule::near || rule == ElementRule::subdivided) {
           // Regular elements: the same rules and subdivision as integrate_regular, summed per vertex / slot
           // (finalised once per row below) instead of per element.
-          // ratio = |x - c| / size (1 + 1e-9) >= threshold, squared (thresholds precomputed per element).
-          const double d2 = (xs - e.centroid).squaredNorm();
-          if (d2 >= far2[t]) {  // far rule: four elements at a time, after this loop
-            far_lanes[t / 4] |= static_cast<unsigned char>(1u << (t % 4));
-            continue;
-          }
           const int v[3] = {tri(t, 0), tri(t, 1), tri(t, 2)};
           const int sl[3] = {gslot[3 * t], gslot[3 * t + 1], gslot[3 * t + 2]};
-          if (d2 >= near2[t] || max_depth == 0) {
+          if (rule == ElementRule::near) {
             accumulate_far_points(xs, e, e.near_points, v, sl, far);
           } else {
             accumulate_subdivided_points(xs, e, rules, v, sl, far);

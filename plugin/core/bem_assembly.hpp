@@ -27,6 +27,33 @@ struct ScaledGeometry {
 /// Builds the scaled geometry with the rules mapped onto every element.
 ScaledGeometry make_scaled_geometry(const SurfaceMesh& mesh, double length_scale, const IntegrationRules& rules);
 
+/// Is collocation point p on triangle t? Sets bx to its barycentric coordinates there.
+bool on_element(const CollocationPoint& p, const Triangles& tri, int t, Eigen::Vector3d& bx);
+
+/// Collocation point in scaled coordinates (a vertex, or its barycentric point in its triangle).
+Eigen::Vector3d scaled_position(const ScaledGeometry& geo, const CollocationPoint& cp);
+
+/// OpenMP threads for a requested count (0 = OpenMP's default), never more than processors.
+int thread_count(int threads);
+
+/// How the assembly integrates one element seen from one collocation point.
+enum class ElementRule { singular, lumped, far, near, subdivided, regular };
+
+/// Squared distance thresholds of the far and near rules per element (scaled units), and the lumping settings.
+struct RuleThresholds {
+  std::vector<double> far2;   ///< #F: (far_ratio size)^2.
+  std::vector<double> near2;  ///< #F: (subdivide_ratio size)^2.
+  double lump_ratio = 0.0;    ///< As QuadratureOptions.
+  int max_depth = 0;          ///< As QuadratureOptions.
+};
+
+/// Precomputes the thresholds of every element.
+RuleThresholds make_rule_thresholds(const ScaledGeometry& geo, const IntegrationRules& rules);
+
+/// The rule for element t (e) seen from xs; per_element forces integrate_regular where moments would be summed.
+ElementRule element_rule(const RuleThresholds& r, const ElementGeometry& e, int t, const Eigen::Vector3d& xs,
+                         bool singular, bool per_element);
+
 /// System matrix, basis right-hand sides and the prescribed-displacement right-hand side, stored transposed so
 /// that each collocation row block is contiguous while it is assembled (a row of A spans 3n columns: written in
 /// place it would touch one cache line per column and thrash the cache).
