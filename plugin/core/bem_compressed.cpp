@@ -1,0 +1,142 @@
+#include "bem_compressed.hpp"
+
+#include <chrono>
+#include <string>
+
+#include "bem_blocks.hpp"
+#include "organbem/error.hpp"
+
+namespace organbem {
+
+namespace {
+
+double since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+// y += D x_ext.
+void add_regularisation(const CompressedSystem& s, const Eigen::VectorXd& x_ext, Eigen::VectorXd& y) {
+  const int npts = static_cast<int>(s.reg_offset.size()) - 1;
+  for (int i = 0; i < npts; ++i) {
+    Eigen::Vector3d u = Eigen::Vector3d::Zero();
+    for (int a = s.reg_offset[i]; a < s.reg_offset[i + 1]; ++a) u += s.reg_weight[a] * x_ext.segment<3>(3 * s.reg_column[a]);
+    const Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>> d(&s.regularisation[9 * static_cast<size_t>(i)]);
+    y.segment<3>(3 * i) += d * u;
+  }
+}
+
+}  // namespace
+
+void CompressedSystem::apply(const Eigen::VectorXd& x, Eigen::VectorXd& y) const {
+  if (x.size() != size()) throw Error("compressed system: vector of size " + std::to_string(x.size()) + ", expected " + std::to_string(size()));
+  Eigen::VectorXd x_ext = Eigen::VectorXd::Zero(m.cols);
+  for (size_t u = 0; u < unknown_column.size(); ++u) x_ext.segment<3>(3 * unknown_column[u]) = x.segment<3>(3 * u);
+  y = m.apply(x_ext).col(0);
+  add_regularisation(*this, x_ext, y);
+}
+
+void CompressedSystem::precondition(const Eigen::VectorXd& r, Eigen::VectorXd& z) const {
+  z.resize(r.size());
+#pragma omp parallel for schedule(dynamic, 4)
+  for (size_t l = 0; l < leaf_unknowns.size(); ++l) {
+    const std::vector<int>& u = leaf_unknowns[l];
+    Eigen::VectorXd rl(3 * u.size());
+    for (size_t a = 0; a < u.size(); ++a) rl.segment<3>(3 * a) = r.segment<3>(3 * u[a]);
+    const Eigen::VectorXd zl = leaf_lu[l].solve(rl);
+    for (size_t a = 0; a < u.size(); ++a) z.segment<3>(3 * u[a]) = zl.segment<3>(3 * a);
+  }
+}
+
+Eigen::VectorXd CompressedSystem::solve(const Eigen::VectorXd& b, double tolerance, GmresResult* result) const {
+  Eigen::VectorXd x;
+  GmresOptions o;
+  o.tolerance = tolerance;
+  const GmresResult r = gmres([this](const Eigen::VectorXd& in, Eigen::VectorXd& out) { apply(in, out); },
+                              [this](const Eigen::VectorXd& in, Eigen::VectorXd& out) { precondition(in, out); }, b, x, o);
+  if (result) *result = r;
+  if (!r.converged)
+    throw Error("compressed BEM solve: GMRES did not converge in " + std::to_string(r.iterations) +
+                " iterations (relative residual " + error_number(r.relative_residual) + ", tolerance " +
+                error_number(tolerance) + ")");
+  return x;
+}
+
+CompressedSystem compress_system(const ScaledGeometry& geo, const BemLayout& layout,
+                                 const Eigen::Matrix<double, Eigen::Dynamic, 3>& ubar, const IntegrationRules& rules,
+                                 const HMatrixOptions& options) {
+  const BemBlockEvaluator eval(geo, layout, rules);
+  const int npts = eval.row_count(), next = eval.column_count();
+  const int nv = static_cast<int>(geo.mesh.vertices.rows());
+  const Triangles& tri = geo.mesh.triangles;
+  CompressedSystem s;
+  auto t0 = std::chrono::steady_clock::now();
+  s.m = build_hmatrix(eval.row_boxes(), eval.column_boxes(),
+                      [&eval](const int* r, int nr, const int* c, int nc, Eigen::MatrixXd& out) { eval.evaluate(r, nr, c, nc, out); },
+                      options);
+  s.unknown_column.resize(npts);
+  for (int u = 0; u < npts; ++u) s.unknown_column[u] = eval.unknown_column(u);
+  // D = -(M T - S): T holds the identity at every vertex column (rigid translations), S the singular elements' sums.
+  Eigen::MatrixXd t = Eigen::MatrixXd::Zero(3 * next, 3);
+  for (int v = 0; v < nv; ++v) t.middleRows<3>(3 * v).setIdentity();
+  const Eigen::MatrixXd mt = s.m.apply(t, options.threads);
+  const std::vector<double> sing = eval.singular_h_sums();
+  s.regularisation.resize(9 * static_cast<size_t>(npts));
+  s.reg_offset.assign(1, 0);
+  for (int i = 0; i < npts; ++i) {
+    for (int l = 0; l < 3; ++l)
+      for (int k = 0; k < 3; ++k)
+        s.regularisation[9 * static_cast<size_t>(i) + 3 * l + k] = -(mt(3 * i + l, k) - sing[9 * static_cast<size_t>(i) + 3 * l + k]);
+    const CollocationPoint& cp = layout.points[i];
+    if (cp.vertex >= 0) {
+      s.reg_column.push_back(cp.vertex);
+      s.reg_weight.push_back(1.0);
+    } else {
+      for (int k = 0; k < 3; ++k) {
+        s.reg_column.push_back(tri(cp.triangle, k));
+        s.reg_weight.push_back(cp.barycentric[k]);
+      }
+    }
+    s.reg_offset.push_back(static_cast<int>(s.reg_column.size()));
+  }
+  // Prescribed right-hand side: -(M + D) u_bar on the fixed vertex columns.
+  s.prescribed_rhs = Eigen::VectorXd::Zero(3 * npts);
+  if (ubar.rows() > 0 && ubar.cwiseAbs().maxCoeff() > 0.0) {
+    Eigen::VectorXd u_ext = Eigen::VectorXd::Zero(3 * next);
+    for (int v = 0; v < nv; ++v)
+      if (layout.free_index[v] < 0) u_ext.segment<3>(3 * v) = ubar.row(v).transpose();
+    s.prescribed_rhs = -s.m.apply(u_ext, options.threads).col(0);
+    Eigen::VectorXd du = Eigen::VectorXd::Zero(3 * npts);
+    add_regularisation(s, u_ext, du);
+    s.prescribed_rhs -= du;
+  }
+  s.seconds_compress = since(t0);
+  // Block-Jacobi preconditioner: A on each row leaf's own unknowns (point i is unknown block i), from the evaluator.
+  t0 = std::chrono::steady_clock::now();
+  for (const Cluster& c : s.m.row_tree.nodes)
+    if (c.leaf()) s.leaf_unknowns.emplace_back(s.m.row_tree.order.begin() + c.begin, s.m.row_tree.order.begin() + c.end);
+  s.leaf_lu.resize(s.leaf_unknowns.size());
+  std::vector<int> local(next, -1);
+#pragma omp parallel for schedule(dynamic, 1) firstprivate(local)
+  for (size_t l = 0; l < s.leaf_unknowns.size(); ++l) {
+    const std::vector<int>& u = s.leaf_unknowns[l];
+    const int k = static_cast<int>(u.size());
+    std::vector<int> cols(k);
+    for (int a = 0; a < k; ++a) local[cols[a] = s.unknown_column[u[a]]] = a;
+    Eigen::MatrixXd blk;
+    eval.evaluate(u.data(), k, cols.data(), k, blk);
+    for (int a = 0; a < k; ++a) {
+      const int i = u[a];
+      const Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>> d(&s.regularisation[9 * static_cast<size_t>(i)]);
+      for (int r = s.reg_offset[i]; r < s.reg_offset[i + 1]; ++r) {
+        const int b = local[s.reg_column[r]];
+        if (b >= 0) blk.block<3, 3>(3 * a, 3 * b) += s.reg_weight[r] * d;
+      }
+    }
+    for (int a = 0; a < k; ++a) local[cols[a]] = -1;
+    s.leaf_lu[l].compute(blk);
+  }
+  s.seconds_preconditioner = since(t0);
+  return s;
+}
+
+}  // namespace organbem

@@ -1,0 +1,43 @@
+#pragma once
+// Internal: the mixed BEM system A x = b as a hierarchical matrix, with a block-Jacobi preconditioned GMRES solve.
+#include <vector>
+
+#include <Eigen/Core>
+#include <Eigen/LU>
+
+#include "bem_assembly.hpp"
+#include "organbem/gmres.hpp"
+#include "organbem/hmatrix.hpp"
+
+namespace organbem {
+
+/// A = (M + D) on the unknown columns (see BemBlockEvaluator), M compressed, D block sparse.
+struct CompressedSystem {
+  HMatrix m;                          ///< M: 3 points x 3 extended columns (scaled, G = 1).
+  std::vector<double> regularisation; ///< 9 per point: D's 3x3 block (row-major), minus the non-singular summed H.
+  std::vector<int> reg_offset;        ///< Points + 1: CSR into reg_column / reg_weight.
+  std::vector<int> reg_column;        ///< Extended column the point's D block acts on (own vertex or triangle corners).
+  std::vector<double> reg_weight;     ///< Its weight (1, or the barycentric coordinate).
+  std::vector<int> unknown_column;    ///< Per unknown block: its extended column.
+  Eigen::VectorXd prescribed_rhs;     ///< n: -(M + D) u_bar (scaled), as AssembledSystem::prescribed_rhs.
+  std::vector<std::vector<int>> leaf_unknowns;            ///< Per row leaf: its unknown blocks (= points).
+  std::vector<Eigen::PartialPivLU<Eigen::MatrixXd>> leaf_lu;  ///< Per row leaf: LU of A on its own unknowns.
+  double seconds_compress = 0.0;      ///< Wall time of the H-matrix (s).
+  double seconds_preconditioner = 0.0;///< Wall time of the leaf LUs (s).
+
+  /// Unknown count n (3 per block).
+  int size() const { return static_cast<int>(3 * unknown_column.size()); }
+  /// y = A x (n-vectors, unknown order).
+  void apply(const Eigen::VectorXd& x, Eigen::VectorXd& y) const;
+  /// r <- P^-1 r with P the block diagonal of A over the row leaves.
+  void precondition(const Eigen::VectorXd& r, Eigen::VectorXd& z) const;
+  /// Solves A x = b by preconditioned GMRES to the relative residual `tolerance`; throws Error if it does not converge.
+  Eigen::VectorXd solve(const Eigen::VectorXd& b, double tolerance, GmresResult* result = nullptr) const;
+};
+
+/// Compresses the system of assemble_system (A and prescribed_rhs, without B) from element integrals only.
+CompressedSystem compress_system(const ScaledGeometry& geo, const BemLayout& layout,
+                                 const Eigen::Matrix<double, Eigen::Dynamic, 3>& scaled_displacement,
+                                 const IntegrationRules& rules, const HMatrixOptions& options);
+
+}  // namespace organbem
