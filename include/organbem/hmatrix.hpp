@@ -58,17 +58,18 @@ struct HMatrix {
 /// Builds the H-matrix of the generator over row and column items (their bounding boxes; an item's box should hold
 /// every point its entries depend on, e.g. a basis function's support): cluster trees, partition, ACA with
 /// partial pivoting on item blocks (with a sampled-row safeguard) for admissible blocks, truncated-SVD
-/// recompression to options.tolerance, dense near field. Throws Error on bad options or a non-finite entry.
+/// recompression (each block to tolerance times its own norm or times |near field|_F sqrt(its share of the
+/// entries), the looser), dense near field: |M - H|_F <~ tolerance |M|_F. Throws Error on bad options or a non-finite entry.
 HMatrix build_hmatrix(const std::vector<Eigen::AlignedBox3d>& row_items, const std::vector<Eigen::AlignedBox3d>& col_items,
                       const BlockGenerator& generator, const HMatrixOptions& options);
 
-/// Block ACA of rows x cols (item lists) to relative accuracy eps: u (m x r), v (n x r) with block ~ u v^T;
-/// returns false (u, v undefined) when the rank would exceed max_rank scalars.
+/// Block ACA of rows x cols (item lists) to Frobenius accuracy max(eps |block|, absolute): u (m x r), v (n x r)
+/// with block ~ u v^T; returns false (u, v undefined) when the rank would exceed max_rank scalars.
 bool aca_block(const BlockGenerator& generator, const std::vector<int>& rows, const std::vector<int>& cols,
-               int components, double eps, int max_rank, Eigen::MatrixXd& u, Eigen::MatrixXd& v);
+               int components, double eps, int max_rank, Eigen::MatrixXd& u, Eigen::MatrixXd& v, double absolute = 0.0);
 
 /// Recompresses u v^T (QR of both factors, SVD of the small core) to the smallest rank whose discarded singular
-/// values have Frobenius norm <= eps times the block's; u and v are replaced.
-void recompress(Eigen::MatrixXd& u, Eigen::MatrixXd& v, double eps);
+/// values have Frobenius norm <= max(eps |u v^T|, absolute); u and v are replaced.
+void recompress(Eigen::MatrixXd& u, Eigen::MatrixXd& v, double eps, double absolute = 0.0);
 
 }  // namespace organbem

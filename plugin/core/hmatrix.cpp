@@ -33,7 +33,7 @@ void append_columns(Eigen::MatrixXd& a, const Eigen::MatrixXd& b) {
 }  // namespace
 
 bool aca_block(const BlockGenerator& gen, const std::vector<int>& rows, const std::vector<int>& cols, int d,
-               double eps, int max_rank, Eigen::MatrixXd& u, Eigen::MatrixXd& v) {
+               double eps, int max_rank, Eigen::MatrixXd& u, Eigen::MatrixXd& v, double absolute) {
   const int nr = static_cast<int>(rows.size()), nc = static_cast<int>(cols.size());
   const int m = d * nr, n = d * nc;
   u.resize(m, 0);
@@ -61,10 +61,10 @@ bool aca_block(const BlockGenerator& gen, const std::vector<int>& rows, const st
       const double s = r.middleCols(d * q, d).squaredNorm();
       if (s > best) best = s, j = q;
     }
-    const double scale = std::sqrt(norm2);
+    const double bound = std::max(eps * std::sqrt(norm2), absolute);
     if (checking) {
       // Safeguard: a sampled row whose residual is below the tolerance confirms convergence.
-      if (std::sqrt(r.squaredNorm() * nr) <= eps * scale || j < 0) {
+      if (std::sqrt(r.squaredNorm() * nr) <= bound || j < 0) {
         if (++checks_passed >= kChecks) break;
       } else {
         checking = false;  // the residual is not small: take this row as a pivot
@@ -88,7 +88,7 @@ bool aca_block(const BlockGenerator& gen, const std::vector<int>& rows, const st
       append_columns(u, un);
       append_columns(v, vn);
       if (u.cols() > max_rank) return false;
-      if (std::sqrt(step2) <= eps * std::sqrt(norm2)) {
+      if (std::sqrt(step2) <= std::max(eps * std::sqrt(norm2), absolute)) {
         checking = true;
         checks_passed = 0;
       } else {
@@ -119,7 +119,7 @@ bool aca_block(const BlockGenerator& gen, const std::vector<int>& rows, const st
   return true;
 }
 
-void recompress(Eigen::MatrixXd& u, Eigen::MatrixXd& v, double eps) {
+void recompress(Eigen::MatrixXd& u, Eigen::MatrixXd& v, double eps, double absolute) {
   const Eigen::Index k = u.cols();
   if (k == 0) return;
   const Eigen::HouseholderQR<Eigen::MatrixXd> qu(u), qv(v);
@@ -129,10 +129,10 @@ void recompress(Eigen::MatrixXd& u, Eigen::MatrixXd& v, double eps) {
   const Eigen::MatrixXd core = ru * rv.transpose();  // ku x kv
   const Eigen::JacobiSVD<Eigen::MatrixXd> svd(core, Eigen::ComputeThinU | Eigen::ComputeThinV);
   const Eigen::VectorXd s = svd.singularValues();
-  const double total = s.squaredNorm();
+  const double allowed = std::max(eps * eps * s.squaredNorm(), absolute * absolute);
   Eigen::Index rank = s.size();
   double tail = 0.0;
-  while (rank > 0 && tail + s[rank - 1] * s[rank - 1] <= eps * eps * total) {
+  while (rank > 0 && tail + s[rank - 1] * s[rank - 1] <= allowed) {
     tail += s[rank - 1] * s[rank - 1];
     --rank;
   }
@@ -167,45 +167,57 @@ HMatrix build_hmatrix(const std::vector<Eigen::AlignedBox3d>& row_items, const s
   });
   bool failed = false;
   std::string message;
-#pragma omp parallel for schedule(dynamic, 1) num_threads(hm_threads(o.threads))
-  for (size_t k = 0; k < order.size(); ++k) {
-    const BlockPair& p = pairs[order[k]];
-    HBlock& blk = h.blocks[order[k]];
-    const Cluster& rc = h.row_tree.nodes[p.row];
-    const Cluster& cc = h.col_tree.nodes[p.col];
-    blk.row_begin = d * rc.begin;
-    blk.rows = d * rc.size();
-    blk.col_begin = d * cc.begin;
-    blk.cols = d * cc.size();
-    try {
-      const std::vector<int> ri = cluster_items(h.row_tree, p.row), ci = cluster_items(h.col_tree, p.col);
-      bool done = false;
-      if (p.admissible) {
-        // Low rank pays while rank (m + n) < m n: beyond that, dense (the product of the factors) is smaller.
-        const int max_rank = blk.rows * blk.cols / (blk.rows + blk.cols);
-        if (aca_block(gen, ri, ci, d, o.tolerance / 4.0, max_rank, blk.u, blk.v)) {
-          recompress(blk.u, blk.v, o.tolerance);
-          if (blk.u.cols() * (blk.rows + blk.cols) < static_cast<Eigen::Index>(blk.rows) * blk.cols) {
-            blk.low_rank = true;
-          } else {
-            blk.dense = blk.u * blk.v.transpose();
+  // Pass 0: the dense near field, whose Frobenius norm stands for |M|_F; pass 1: the admissible blocks, each
+  // truncated to eps times its own norm or to eps |M|_F sqrt(its share of the entries), whichever is looser, so
+  // that the whole error stays below about eps |M|_F without resolving small far blocks to their own eps.
+  double near2 = 0.0;
+  const double entries = static_cast<double>(h.rows) * static_cast<double>(h.cols);
+  for (int pass = 0; pass < 2; ++pass) {
+    const double absolute = o.tolerance * std::sqrt(near2 / entries);
+#pragma omp parallel for schedule(dynamic, 1) num_threads(hm_threads(o.threads)) reduction(+ : near2)
+    for (size_t k = 0; k < order.size(); ++k) {
+      const BlockPair& p = pairs[order[k]];
+      if (p.admissible != (pass == 1)) continue;
+      HBlock& blk = h.blocks[order[k]];
+      const Cluster& rc = h.row_tree.nodes[p.row];
+      const Cluster& cc = h.col_tree.nodes[p.col];
+      blk.row_begin = d * rc.begin;
+      blk.rows = d * rc.size();
+      blk.col_begin = d * cc.begin;
+      blk.cols = d * cc.size();
+      try {
+        const std::vector<int> ri = cluster_items(h.row_tree, p.row), ci = cluster_items(h.col_tree, p.col);
+        bool done = false;
+        if (p.admissible) {
+          // Low rank pays while rank (m + n) < m n: beyond that, dense (the product of the factors) is smaller.
+          const int max_rank = blk.rows * blk.cols / (blk.rows + blk.cols);
+          const double abs_b = absolute * std::sqrt(static_cast<double>(blk.rows) * blk.cols);
+          if (aca_block(gen, ri, ci, d, o.tolerance, max_rank, blk.u, blk.v, abs_b)) {
+            recompress(blk.u, blk.v, o.tolerance, abs_b);
+            if (blk.u.cols() * (blk.rows + blk.cols) < static_cast<Eigen::Index>(blk.rows) * blk.cols) {
+              blk.low_rank = true;
+            } else {
+              blk.dense = blk.u * blk.v.transpose();
+            }
+            done = true;
           }
-          done = true;
+        }
+        if (!done) {
+          blk.u.resize(0, 0);
+          blk.v.resize(0, 0);
+          gen(ri.data(), static_cast<int>(ri.size()), ci.data(), static_cast<int>(ci.size()), blk.dense);
+          if (!blk.dense.allFinite()) throw Error("hierarchical matrix: a generated entry is not finite");
+          if (!p.admissible) near2 += blk.dense.squaredNorm();
+        }
+      } catch (const std::exception& e) {
+#pragma omp critical(hmatrix_error)
+        {
+          failed = true;
+          message = e.what();
         }
       }
-      if (!done) {
-        blk.u.resize(0, 0);
-        blk.v.resize(0, 0);
-        gen(ri.data(), static_cast<int>(ri.size()), ci.data(), static_cast<int>(ci.size()), blk.dense);
-        if (!blk.dense.allFinite()) throw Error("hierarchical matrix: a generated entry is not finite");
-      }
-    } catch (const std::exception& e) {
-#pragma omp critical(hmatrix_error)
-      {
-        failed = true;
-        message = e.what();
-      }
     }
+    if (failed) break;
   }
   if (failed) throw Error(message);
   return h;

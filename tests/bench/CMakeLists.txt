@@ -3,6 +3,10 @@
 find_package(benchmark REQUIRED)
 add_executable(organbem_bench bench_bem.cpp bench_contact.cpp bench_mesh_prepare.cpp)
 target_link_libraries(organbem_bench PRIVATE organbem benchmark::benchmark OpenMP::OpenMP_CXX ${OpenBLAS_LIBRARIES})  # dgemm
+# Compressed (H-matrix) against dense BEM on 2k and 5k-vertex icospheres (issue 14), about 5 minutes:
+#   ./build/tests/bench/organbem_bench_hmatrix [--benchmark_filter=/14]
+add_executable(organbem_bench_hmatrix bench_hmatrix.cpp)
+target_link_libraries(organbem_bench_hmatrix PRIVATE organbem benchmark::benchmark OpenMP::OpenMP_CXX)
 # Hertz indentation, OrganBEM against Bullet's deformable FEM (btDeformableMultiBodyDynamicsWorld, linear tets):
 #   ./build/tests/bench/organbem_bench_fem [--benchmark_min_time=2]  (about 4 min; prints a side-by-side table)
 if(TARGET organbem_bullet)

@@ -1,0 +1,161 @@
+// Compressed (hierarchical-matrix) BEM against the dense path, side by side on icospheres (issue 14):
+//   ./build/tests/bench/organbem_bench_hmatrix [--benchmark_filter=/14] [--benchmark_repetitions=3]
+// Frequency 14 = 1962 vertices, 22 = 4842; the bottom quarter clamped with a prescribed shear (mixed system).
+// Dense: assemble_system (A, prescribed rhs), dense_lu_factor + solve, A x by dgemv. Compressed: compress_system
+// (H-matrix at eps, regularisation, block-Jacobi LUs), GMRES to 0.1 eps, H x. Memory counters are the bytes of the
+// matrix entries (dense: 8 n^2; compressed: H blocks + leaf LUs).
+#include <map>
+#include <memory>
+
+#include <Eigen/Core>
+#include <benchmark/benchmark.h>
+
+#include "../../plugin/core/bem_assembly.hpp"
+#include "../../plugin/core/bem_compressed.hpp"
+#include "organbem/dense_lu.hpp"
+#include "organbem/mesh_generate.hpp"
+
+namespace {
+
+using namespace organbem;
+
+constexpr double kEps = 1e-6;
+
+struct Problem {
+  SurfaceMesh mesh;
+  BemLayout layout;
+  IntegrationRules rules;
+  ScaledGeometry geo;
+  Eigen::Matrix<double, Eigen::Dynamic, 3> ubar;
+  std::unique_ptr<AssembledSystem> dense;        // on first use
+  std::unique_ptr<CompressedSystem> compressed;  // on first use
+};
+
+Problem& problem(int frequency) {
+  static std::map<int, std::unique_ptr<Problem>> cache;
+  auto& p = cache[frequency];
+  if (p) return *p;
+  p = std::make_unique<Problem>();
+  p->mesh = generate_mesh({"icosphere", {{"radius", {0.05}}, {"frequency", {double(frequency)}}}});
+  const int nv = static_cast<int>(p->mesh.vertices.rows());
+  BoundaryConditions bc;
+  bc.fixed.assign(nv, 0);
+  Eigen::MatrixX3d u = Eigen::MatrixX3d::Zero(nv, 3);
+  for (int v = 0; v < nv; ++v)
+    if (p->mesh.vertices(v, 2) < -0.025) bc.fixed[v] = 1, u.row(v) << 1e-3 * p->mesh.vertices(v, 2), 0.0, 2e-4;
+  p->layout = make_bem_layout(p->mesh, bc, 40.0);
+  p->rules = make_integration_rules(QuadratureOptions{}, 0.3);
+  p->geo = make_scaled_geometry(p->mesh, 0.1, p->rules);
+  p->ubar = u / 0.1;
+  return *p;
+}
+
+HMatrixOptions hm_options() {
+  HMatrixOptions o;
+  o.tolerance = kEps;
+  o.leaf_size = 32;
+  return o;
+}
+
+void sizes(benchmark::State& state, const Problem& p) {
+  state.counters["vertices"] = static_cast<double>(p.mesh.vertices.rows());
+  state.counters["unknowns"] = p.layout.size();
+}
+
+void BM_DenseAssembly(benchmark::State& state) {
+  Problem& p = problem(static_cast<int>(state.range(0)));
+  for (auto _ : state) {
+    auto sys = std::make_unique<AssembledSystem>(assemble_system(p.geo, p.layout, p.ubar, p.rules, nullptr, 0, 0));
+    benchmark::DoNotOptimize(sys->at.data());
+    if (!p.dense) p.dense = std::move(sys);
+  }
+  sizes(state, p);
+  state.counters["matrix_MB"] = 8.0 * p.layout.size() * double(p.layout.size()) / 1e6;
+}
+
+void BM_CompressedAssembly(benchmark::State& state) {
+  Problem& p = problem(static_cast<int>(state.range(0)));
+  double hm = 0.0, pre = 0.0;
+  for (auto _ : state) {
+    auto s = std::make_unique<CompressedSystem>(compress_system(p.geo, p.layout, p.ubar, p.rules, hm_options()));
+    hm += s->seconds_compress;
+    pre += s->seconds_preconditioner;
+    if (!p.compressed) p.compressed = std::move(s);
+  }
+  sizes(state, p);
+  const CompressedSystem& s = *p.compressed;
+  double lu_bytes = 0.0;
+  for (const auto& lu : s.leaf_lu) lu_bytes += 8.0 * static_cast<double>(lu.matrixLU().size());
+  using benchmark::Counter;
+  state.counters["hmatrix_s"] = Counter(hm, Counter::kAvgIterations);
+  state.counters["precond_s"] = Counter(pre, Counter::kAvgIterations);
+  state.counters["matrix_MB"] = (static_cast<double>(s.m.memory_bytes()) + lu_bytes) / 1e6;
+  state.counters["storage_ratio"] = s.m.storage_ratio();
+  state.counters["max_rank"] = s.m.max_rank();
+}
+
+void BM_DenseSolve(benchmark::State& state) {  // LU factor + one solve
+  Problem& p = problem(static_cast<int>(state.range(0)));
+  if (!p.dense) p.dense = std::make_unique<AssembledSystem>(assemble_system(p.geo, p.layout, p.ubar, p.rules, nullptr, 0, 0));
+  for (auto _ : state) {
+    Eigen::MatrixXd at = p.dense->at;
+    const DenseLu lu = dense_lu_factor(std::move(at), /*transposed=*/true);
+    Eigen::MatrixXd b = p.dense->prescribed_rhs;
+    dense_lu_solve(lu, b);
+    benchmark::DoNotOptimize(b.data());
+  }
+  sizes(state, p);
+}
+
+void BM_CompressedSolve(benchmark::State& state) {  // GMRES with the block-Jacobi preconditioner
+  Problem& p = problem(static_cast<int>(state.range(0)));
+  if (!p.compressed) p.compressed = std::make_unique<CompressedSystem>(compress_system(p.geo, p.layout, p.ubar, p.rules, hm_options()));
+  GmresResult r;
+  for (auto _ : state) {
+    const Eigen::VectorXd x = p.compressed->solve(p.compressed->prescribed_rhs, 0.1 * kEps, &r);
+    benchmark::DoNotOptimize(x.data());
+  }
+  sizes(state, p);
+  state.counters["iterations"] = r.iterations;
+}
+
+void BM_DenseMatvec(benchmark::State& state) {
+  Problem& p = problem(static_cast<int>(state.range(0)));
+  if (!p.dense) p.dense = std::make_unique<AssembledSystem>(assemble_system(p.geo, p.layout, p.ubar, p.rules, nullptr, 0, 0));
+  const Eigen::VectorXd x = Eigen::VectorXd::Ones(p.layout.size());
+  Eigen::VectorXd y;
+  for (auto _ : state) {
+    y.noalias() = p.dense->at.transpose() * x;
+    benchmark::DoNotOptimize(y.data());
+  }
+  sizes(state, p);
+}
+
+void BM_CompressedMatvec(benchmark::State& state) {
+  Problem& p = problem(static_cast<int>(state.range(0)));
+  if (!p.compressed) p.compressed = std::make_unique<CompressedSystem>(compress_system(p.geo, p.layout, p.ubar, p.rules, hm_options()));
+  const Eigen::VectorXd x = Eigen::VectorXd::Ones(p.layout.size());
+  Eigen::VectorXd y;
+  for (auto _ : state) {
+    p.compressed->apply(x, y);
+    benchmark::DoNotOptimize(y.data());
+  }
+  sizes(state, p);
+  if (p.dense) {
+    const Eigen::VectorXd yd = p.dense->at.transpose() * x;
+    state.counters["rel_error"] = (y - yd).norm() / yd.norm();
+  }
+}
+
+// Side by side per size: assembly, solve, then matvec (the matvec's rel_error compares against the dense A).
+#define ORGANBEM_SIZES ->Arg(14)->Arg(22)
+BENCHMARK(BM_DenseAssembly) ORGANBEM_SIZES->Unit(benchmark::kSecond)->Iterations(1);
+BENCHMARK(BM_CompressedAssembly) ORGANBEM_SIZES->Unit(benchmark::kSecond)->Iterations(1);
+BENCHMARK(BM_DenseSolve) ORGANBEM_SIZES->Unit(benchmark::kSecond)->Iterations(1);
+BENCHMARK(BM_CompressedSolve) ORGANBEM_SIZES->Unit(benchmark::kSecond)->Iterations(1);
+BENCHMARK(BM_DenseMatvec) ORGANBEM_SIZES->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_CompressedMatvec) ORGANBEM_SIZES->Unit(benchmark::kMillisecond);
+
+}  // namespace
+
+BENCHMARK_MAIN();
