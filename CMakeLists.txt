@@ -44,71 +44,85 @@ endif()
 
 include(GNUInstallDirs)
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+# Only Eigen's MPL-2.0 parts: including one of its LGPL parts is a compile error (the build links nothing GPL/LGPL).
+add_compile_definitions(EIGEN_MPL2_ONLY)
 find_package(OpenMP REQUIRED COMPONENTS CXX)
 find_package(OpenBLAS CONFIG REQUIRED)
 find_package(assimp REQUIRED)
 find_package(yaml-cpp REQUIRED)
 find_package(OpenMesh CONFIG REQUIRED)  # Debian libopenmesh-dev: imported targets OpenMeshCore, OpenMeshTools
 
-# --- core numerics: Eigen (+ OpenBLAS LAPACK for the dense LU) only -----------------------------
-file(GLOB ORGANBEM_CORE_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/plugin/core/*.cpp)
-# --- scene and mesh IO: assimp, yaml-cpp; mesh preparation (plugin/io/mesh_prepare.cpp): OpenMesh ---------------------------------------------------------
-file(GLOB ORGANBEM_IO_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/plugin/io/*.cpp)
+# Link targets by dependency (explicit source lists): a trainer that builds its organ in code links organbem::core +
+# organbem::bullet and never sees yaml-cpp, assimp or OpenMesh (tests/consumer proves it).
+#   organbem::core     numerics on Eigen (OpenBLAS LAPACK for the dense LU, OpenMP for the assembly)
+#   organbem::contact  tool-organ collision on FCL / libccd
+#   organbem::io       meshes, scenes, results on assimp, yaml-cpp, OpenMesh
+#   organbem::bullet   the organ in a btDiscreteDynamicsWorld (core + contact + Bullet)
+#   organbem::scene    scripted scenes run in Bullet (io + bullet): organbem run
+#   organbem::organbem everything but Bullet (core + contact + io), as before the split
+function(organbem_library target export_name)
+  add_library(${target} SHARED ${ARGN})
+  add_library(organbem::${export_name} ALIAS ${target})
+  target_compile_options(${target} PRIVATE -Wall -Wextra)
+  # INSTALL_RPATH $ORIGIN: each library finds the others beside it (an executable's RUNPATH covers only its direct
+  # dependencies, and --as-needed drops the ones it does not call).
+  set_target_properties(${target} PROPERTIES EXPORT_NAME ${export_name} VERSION ${PROJECT_VERSION}
+    SOVERSION ${PROJECT_VERSION_MAJOR} INSTALL_RPATH "$ORIGIN")
+  install(TARGETS ${target} EXPORT OrganBEMTargets
+    ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+    RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+endfunction()
 
-add_library(organbem SHARED ${ORGANBEM_CORE_SOURCES} ${ORGANBEM_IO_SOURCES})
-add_library(organbem::organbem ALIAS organbem)
-target_include_directories(organbem PUBLIC
+set(_core plugin/core)
+organbem_library(organbem_core core
+  ${_core}/bem_assembly.cpp ${_core}/bem_blocks.cpp ${_core}/bem_compressed.cpp ${_core}/bem_integrals.cpp
+  ${_core}/bem_layout.cpp ${_core}/boundary_conditions.cpp ${_core}/cluster_tree.cpp ${_core}/contact_friction.cpp
+  ${_core}/contact_solve.cpp ${_core}/contact_solver.cpp ${_core}/dense_lu.cpp ${_core}/gmres.cpp ${_core}/hmatrix.cpp
+  ${_core}/implicit_coupling.cpp ${_core}/instrument_script.cpp ${_core}/kelvin.cpp ${_core}/material.cpp
+  ${_core}/mesh_check.cpp ${_core}/mesh_generate.cpp ${_core}/mesh_topology.cpp ${_core}/organ_model.cpp
+  ${_core}/organ_state.cpp ${_core}/quadrature.cpp ${_core}/region.cpp ${_core}/restoring.cpp
+  ${_core}/support_check.cpp ${_core}/tool_shape.cpp ${_core}/verification.cpp ${_core}/visual_mapping.cpp)
+target_include_directories(organbem_core PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_link_libraries(organbem PUBLIC Eigen3::Eigen
-  PRIVATE OpenMP::OpenMP_CXX ${OpenBLAS_LIBRARIES} assimp::assimp yaml-cpp OpenMeshCore OpenMeshTools)
-target_compile_options(organbem PRIVATE -Wall -Wextra)
+target_link_libraries(organbem_core PUBLIC Eigen3::Eigen PRIVATE OpenMP::OpenMP_CXX ${OpenBLAS_LIBRARIES})
 # The quadrature kernels never read errno: without it sqrt is one instruction (no library call / branch per point).
 set_source_files_properties(${PROJECT_SOURCE_DIR}/plugin/core/bem_integrals.cpp PROPERTIES COMPILE_OPTIONS -fno-math-errno)
-# --- contact: FCL / libccd (candidate triangles, tool shapes); private to the library -----------------------
-file(GLOB ORGANBEM_CONTACT_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/plugin/contact/*.cpp)
-if(ORGANBEM_CONTACT_SOURCES)
-  find_package(fcl REQUIRED)
-  target_sources(organbem PRIVATE ${ORGANBEM_CONTACT_SOURCES})
-  target_link_libraries(organbem PRIVATE fcl)
-endif()
-set_target_properties(organbem PROPERTIES EXPORT_NAME organbem VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
 
-file(GLOB ORGANBEM_CLI_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/plugin/cli/*.cpp)
-if(NOT ORGANBEM_CLI_SOURCES)
-  message(FATAL_ERROR "plugin/cli has no sources")
-endif()
-add_executable(organbem_cli ${ORGANBEM_CLI_SOURCES})
+find_package(fcl REQUIRED)
+organbem_library(organbem_contact contact plugin/contact/contact_detection.cpp)
+target_link_libraries(organbem_contact PUBLIC organbem_core PRIVATE fcl)
+
+set(_io plugin/io)
+organbem_library(organbem_io io
+  ${_io}/mesh_file.cpp ${_io}/mesh_io.cpp ${_io}/mesh_off.cpp ${_io}/mesh_ply.cpp ${_io}/mesh_polygons.cpp
+  ${_io}/mesh_prepare.cpp ${_io}/result_io.cpp ${_io}/scene.cpp ${_io}/subprocess.cpp)
+target_link_libraries(organbem_io PUBLIC organbem_core
+  PRIVATE OpenMP::OpenMP_CXX assimp::assimp yaml-cpp OpenMeshCore OpenMeshTools)
+
+add_library(organbem INTERFACE)
+add_library(organbem::organbem ALIAS organbem)
+target_link_libraries(organbem INTERFACE organbem_core organbem_contact organbem_io)
+set_target_properties(organbem PROPERTIES EXPORT_NAME organbem)
+install(TARGETS organbem EXPORT OrganBEMTargets)
+
+# --- Bullet glue: organbem::bullet (users' btRigidBody / btDiscreteDynamicsWorld in its API), organbem::scene -----
+find_package(Bullet REQUIRED)  # CMake's FindBullet: absolute library paths, /usr/include/bullet
+set(_bt plugin/bullet)
+organbem_library(organbem_bullet bullet
+  ${_bt}/bullet_instruments.cpp ${_bt}/bullet_organ.cpp ${_bt}/bullet_shapes.cpp ${_bt}/world_hook.cpp)
+target_include_directories(organbem_bullet PUBLIC ${BULLET_INCLUDE_DIRS})
+target_link_libraries(organbem_bullet PUBLIC organbem_core organbem_contact ${BULLET_LIBRARIES})
+organbem_library(organbem_scene scene ${_bt}/scene_run.cpp)
+target_link_libraries(organbem_scene PUBLIC organbem_io organbem_bullet)
+
+add_executable(organbem_cli plugin/cli/main.cpp plugin/cli/report.cpp plugin/cli/report_contact.cpp)
 set_target_properties(organbem_cli PROPERTIES OUTPUT_NAME organbem INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
-target_link_libraries(organbem_cli PRIVATE organbem)
-
-# --- Bullet glue: its own library, organbem::bullet (users' btRigidBody / btDiscreteDynamicsWorld in its API) -----
-file(GLOB ORGANBEM_BULLET_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/plugin/bullet/*.cpp)
-if(ORGANBEM_BULLET_SOURCES)
-  find_package(Bullet REQUIRED)  # CMake's FindBullet: absolute library paths, /usr/include/bullet
-  add_library(organbem_bullet SHARED ${ORGANBEM_BULLET_SOURCES})
-  add_library(organbem::bullet ALIAS organbem_bullet)
-  target_include_directories(organbem_bullet PUBLIC ${BULLET_INCLUDE_DIRS})
-  target_link_libraries(organbem_bullet PUBLIC organbem ${BULLET_LIBRARIES})
-  target_compile_options(organbem_bullet PRIVATE -Wall -Wextra)
-  set_target_properties(organbem_bullet PROPERTIES EXPORT_NAME bullet VERSION ${PROJECT_VERSION}
-    SOVERSION ${PROJECT_VERSION_MAJOR})
-  target_link_libraries(organbem_cli PRIVATE organbem_bullet)
-  install(TARGETS organbem_bullet EXPORT OrganBEMTargets
-    LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR} ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
-endif()
+target_link_libraries(organbem_cli PRIVATE organbem organbem_scene)
 
 # --- install + CMake package ---------------------------------------------------------------------
 include(CMakePackageConfigHelpers)
-if(TARGET organbem_bullet)
-  set(ORGANBEM_HAS_BULLET TRUE)
-else()
-  set(ORGANBEM_HAS_BULLET FALSE)
-endif()
-install(TARGETS organbem EXPORT OrganBEMTargets
-  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
-  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
-  RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+set(ORGANBEM_HAS_BULLET TRUE)
 install(TARGETS organbem_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 install(DIRECTORY include/organbem DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 install(EXPORT OrganBEMTargets NAMESPACE organbem::

@@ -23,9 +23,15 @@ set_tests_properties(consumer.run PROPERTIES
 set_tests_properties(consumer.install consumer.configure consumer.build consumer.run PROPERTIES
   LABELS consumer TIMEOUT 300)
 
-if(TARGET organbem_bullet)
-  add_test(NAME consumer.embed_bullet COMMAND ${_build}/embed_bullet)
-  set_tests_properties(consumer.embed_bullet PROPERTIES
-    FIXTURES_REQUIRED "organbem_installed;organbem_consumer_configured;organbem_consumer_built"
-    ENVIRONMENT "OMP_NUM_THREADS=2" LABELS consumer TIMEOUT 300)
-endif()
+add_test(NAME consumer.embed_bullet COMMAND ${_build}/embed_bullet)
+set_tests_properties(consumer.embed_bullet PROPERTIES
+  FIXTURES_REQUIRED "organbem_installed;organbem_consumer_configured;organbem_consumer_built"
+  ENVIRONMENT "OMP_NUM_THREADS=2" LABELS consumer TIMEOUT 300)
+# The embedding links organbem::bullet only: it must not load the IO stack (issue 13 section 4).
+add_test(NAME consumer.bullet_links_no_io
+  COMMAND ${CMAKE_COMMAND} -DBINARY=${_build}/embed_bullet
+          "-DFORBIDDEN=libyaml-cpp;libassimp;libOpenMesh;liborganbem_io;liborganbem_scene"
+          -P ${CMAKE_CURRENT_LIST_DIR}/check_links.cmake)
+set_tests_properties(consumer.bullet_links_no_io PROPERTIES
+  FIXTURES_REQUIRED "organbem_installed;organbem_consumer_configured;organbem_consumer_built"
+  LABELS consumer TIMEOUT 60)
