@@ -12,12 +12,17 @@
 #include <map>
 #include <set>
 #include <sstream>
+#include <optional>
 #include <thread>
+
+#include <unistd.h>
 
 #include "organbem/error.hpp"
 #include "organbem/material.hpp"
 #include "organbem/mesh_generate.hpp"
+#include "organbem/hash.hpp"
 #include "organbem/mesh_io.hpp"
+#include "organbem/mesh_prepare.hpp"
 #include "organbem/quadrature.hpp"
 #include "organbem/region.hpp"
 
@@ -115,10 +120,10 @@ class Parser {
                                          "simulation", "output", "variants", "haptics"});
     if (top.count("description")) string_value(top.at("description").value, "description");
     const Entry& organ = require(top, "organ", root, "");
+    if (top.count("cache")) parse_cache(top.at("cache").value);  // first: a remeshed organ is cached beside it
     parse_organ(organ);
     if (top.count("loads")) parse_loads(top.at("loads").value);
     if (top.count("bem")) parse_bem(top.at("bem").value);
-    if (top.count("cache")) parse_cache(top.at("cache").value);
     if (top.count("instruments")) parse_instruments(top.at("instruments").value);
     if (top.count("restoring")) parse_restoring(top.at("restoring").value);
     if (top.count("simulation")) parse_simulation(top.at("simulation").value);
@@ -359,12 +364,13 @@ class Parser {
     parse_mesh(mesh.value, f.count("mesh_scale") ? &f.at("mesh_scale").value : nullptr,
                f.count("allow_self_intersection") ? &f.at("allow_self_intersection").value : nullptr);
     parse_material(require(f, "material", node, "organ").value);
+    if (remeshed_input_ && !f.count("visual")) scene_.visual = std::move(*remeshed_input_);  // render what was given
+    remeshed_input_.reset();
     if (f.count("visual")) {  // a rendered surface only: it may cross itself, it need not be closed
       const YAML::Node& v = f.at("visual").value;
       if (!v.IsScalar() || v.IsNull()) fail(v.Mark(), "organ.visual", "expected a mesh file, got " + describe(v));
-      const double scale = f.count("mesh_scale") ? number(f.at("mesh_scale").value, "organ.mesh_scale") : 1.0;
       try {
-        scene_.visual = load_mesh(resolve(v.Scalar()), scale, &scene_.warnings, true);
+        scene_.visual = load_mesh(resolve(v.Scalar()), mesh_scale_, &scene_.warnings, true);
       } catch (const Error& e) {
         fail(v.Mark(), "organ.visual", e.what());
       }
@@ -408,6 +414,130 @@ class Parser {
     }
   }
 
+  /// The organ mesh read from `file` (checked, orientation repaired) with the size warning; `scale_key` names the
+  /// scale option in that warning.
+  void load_file_mesh(const YAML::Node& node, const fs::path& file, double scale, bool allow_self_intersection,
+                      const char* scale_key) {
+    scene_.mesh_source = file.string();
+    try {
+      scene_.spec.mesh = load_mesh(file, scale, &scene_.warnings, allow_self_intersection);
+    } catch (const Error& e) {
+      fail(node.Mark(), "organ.mesh", e.what());
+    }
+    warn_implausible_size(node, scale, scale_key);
+  }
+
+  // A millimetre file read as metres is a 20 m organ: say so when the size is implausible for surgery.
+  void warn_implausible_size(const YAML::Node& node, double scale, const char* scale_key) {
+    const Vertices& v = scene_.spec.mesh.vertices;
+    if (v.rows() == 0) return;
+    const double extent = (v.colwise().maxCoeff() - v.colwise().minCoeff()).maxCoeff();
+    if (extent > 1.0 || extent < 1e-3) {
+      scene_.warnings.push_back(where(node.Mark()) + ": organ.mesh: the organ is " + format_g(extent) + " m across (after " +
+                                scale_key + " " + format_g(scale) + "), implausible for an organ; " +
+                                (extent > 1.0 ? std::string("a file in millimetres needs ") + scale_key + ": 0.001"
+                                              : std::string("a file in metres needs no ") + scale_key));
+    }
+  }
+
+  /// `organ.mesh: {file: F, scale: S, remesh: {target_vertices: N | edge_length: H, ...}}`: the file as it is, or
+  /// prepared for the BEM on load (prepare_mesh: repairs, decimation, isotropic remeshing), the result cached beside
+  /// the model cache (`cache:`) under a key of the file's bytes, the scale and the options; the input becomes the
+  /// visual mesh unless `organ.visual` names one.
+  void parse_mesh_file(const YAML::Node& node, const YAML::Node* mesh_scale_node, bool allow_self_intersection) {
+    const Fields f = fields(node, "organ.mesh", {"file", "scale", "remesh"});
+    const fs::path file = resolve(string_value(f.at("file").value, "organ.mesh.file"));
+    double scale = 1.0;
+    if (f.count("scale")) {
+      if (mesh_scale_node != nullptr)
+        fail(mesh_scale_node->Mark(), "organ.mesh_scale", "give the scale once: organ.mesh.scale is set too");
+      scale = positive(f.at("scale").value, "organ.mesh.scale", "");
+    } else if (mesh_scale_node != nullptr) {
+      scale = number(*mesh_scale_node, "organ.mesh_scale");
+    }
+    mesh_scale_ = scale;
+    if (!f.count("remesh")) {
+      load_file_mesh(node, file, scale, allow_self_intersection, "scale");
+      return;
+    }
+    const YAML::Node& rn = f.at("remesh").value;
+    const Fields r = fields(rn, "organ.mesh.remesh",
+                            {"target_vertices", "edge_length", "largest_shell", "max_hole_edges", "hausdorff"});
+    PrepareOptions o;
+    if (r.count("target_vertices")) {
+      o.target_vertices = integer(r.at("target_vertices").value, "organ.mesh.remesh.target_vertices");
+      if (o.target_vertices < 4)
+        fail(r.at("target_vertices").value.Mark(), "organ.mesh.remesh.target_vertices",
+             "must be at least 4, got " + describe(r.at("target_vertices").value));
+    }
+    if (r.count("edge_length")) o.edge_length = positive(r.at("edge_length").value, "organ.mesh.remesh.edge_length", " m");
+    if ((o.target_vertices > 0) == (o.edge_length > 0))
+      fail(rn.Mark(), "organ.mesh.remesh", "give target_vertices or edge_length (one of them)");
+    if (r.count("largest_shell")) o.largest_shell = boolean(r.at("largest_shell").value, "organ.mesh.remesh.largest_shell");
+    if (r.count("max_hole_edges")) {
+      o.max_hole_edges = integer(r.at("max_hole_edges").value, "organ.mesh.remesh.max_hole_edges");
+      if (o.max_hole_edges < 0)
+        fail(r.at("max_hole_edges").value.Mark(), "organ.mesh.remesh.max_hole_edges",
+             "must be >= 0, got " + describe(r.at("max_hole_edges").value));
+    }
+    if (r.count("hausdorff")) o.hausdorff = positive(r.at("hausdorff").value, "organ.mesh.remesh.hausdorff", " m");
+
+    SurfaceMesh input;
+    try {
+      input = read_mesh_raw(file, scale);
+    } catch (const Error& e) {
+      fail(node.Mark(), "organ.mesh.file", e.what());
+    }
+    // The key: the file's bytes, the scale and every option prepare_mesh reads.
+    Fnv1a key;
+    {
+      std::ifstream in(file, std::ios::binary);
+      std::vector<char> buf(1 << 16);
+      while (in.read(buf.data(), static_cast<std::streamsize>(buf.size())) || in.gcount() > 0)
+        key.bytes(buf.data(), static_cast<std::size_t>(in.gcount()));
+    }
+    key.pod(scale);
+    key.pod(o.weld_tolerance), key.pod(o.max_hole_edges), key.pod(o.largest_shell), key.pod(o.target_vertices);
+    key.pod(o.edge_length), key.pod(o.hausdorff), key.pod(o.max_normal_deviation_deg), key.pod(o.max_aspect_ratio);
+    key.pod(o.feature_angle_deg), key.pod(o.remesh_iterations);
+    const bool cached = !scene_.cache_file.empty();
+    const fs::path prepared =
+        cached ? scene_.cache_file.parent_path() / (scene_.cache_file.stem().string() + ".mesh-" + key.hex() + ".off")
+               : fs::temp_directory_path() / ("organbem-mesh-" + key.hex() + "-" + std::to_string(::getpid()) + ".off");
+    std::string what;
+    if (cached && fs::exists(prepared)) {
+      what = "read the prepared mesh from the cache " + prepared.string();
+    } else {
+      PreparedMesh p;
+      try {
+        p = prepare_mesh(input, o);
+      } catch (const Error& e) {
+        fail(rn.Mark(), "organ.mesh.remesh", file.string() + ": " + e.what());
+      }
+      const PrepareReport& pr = p.report;
+      what = "prepared " + file.filename().string() + " (" + std::to_string(pr.input.vertices) + " vertices, " +
+             std::to_string(pr.input.triangles) + " triangles) for the BEM: welded " +
+             std::to_string(pr.welded_vertices) + " vertices, dropped " +
+             std::to_string(pr.degenerate_triangles + pr.duplicate_triangles) + " triangles, closed " +
+             std::to_string(pr.filled_holes) + " holes, flipped " + std::to_string(pr.flipped_triangles) +
+             " triangles, decimated" + (pr.remeshed ? " and remeshed" : "") + " to " +
+             std::to_string(pr.output.vertices) + " vertices (min angle " + format_g(pr.output.min_angle_deg) +
+             " deg, Hausdorff " + format_g(pr.hausdorff) + " m)";
+      try {
+        save_mesh(p.mesh, prepared);
+        if (cached) what += "; cached in " + prepared.string();
+      } catch (const Error& e) {
+        fail(rn.Mark(), "organ.mesh.remesh", std::string("cannot write the prepared mesh: ") + e.what());
+      }
+    }
+    // Always the mesh as read back from its file (17 digits): a cached and a fresh run are the same run.
+    load_file_mesh(node, prepared, 1.0, allow_self_intersection, "scale");
+    if (!cached) fs::remove(prepared);
+    scene_.mesh_source = file.string() + " (remeshed)";
+    scene_.warnings.push_back(where(rn.Mark()) + ": organ.mesh.remesh: " + what);
+    remeshed_input_ = std::move(input);
+  }
+
   /// `organ.mesh` with its options `mesh_scale` and `allow_self_intersection` (null when absent).
   void parse_mesh(const YAML::Node& node, const YAML::Node* scale_node, const YAML::Node* allow_node) {
     double scale = 1.0;
@@ -417,25 +547,11 @@ class Parser {
     }
     const bool allow_self_intersection =
         allow_node != nullptr && boolean(*allow_node, "organ.allow_self_intersection");
+    mesh_scale_ = scale;
     if (node.IsScalar() && !node.IsNull()) {
-      const fs::path file = resolve(node.Scalar());
-      scene_.mesh_source = file.string();
-      try {
-        scene_.spec.mesh = load_mesh(file, scale, &scene_.warnings, allow_self_intersection);
-      } catch (const Error& e) {
-        fail(node.Mark(), "organ.mesh", e.what());
-      }
-      // A millimetre file read as metres is a 20 m organ: say so when the size is implausible for surgery.
-      const Vertices& v = scene_.spec.mesh.vertices;
-      if (v.rows() > 0) {
-        const double extent = (v.colwise().maxCoeff() - v.colwise().minCoeff()).maxCoeff();
-        if (extent > 1.0 || extent < 1e-3) {
-          scene_.warnings.push_back(where(node.Mark()) + ": organ.mesh: the organ is " + format_g(extent) +
-                                    " m across (after mesh_scale " + format_g(scale) + "), implausible for an organ; " +
-                                    (extent > 1.0 ? "a file in millimetres needs mesh_scale: 0.001"
-                                                  : "a file in metres needs no mesh_scale"));
-        }
-      }
+      load_file_mesh(node, resolve(node.Scalar()), scale, allow_self_intersection, "mesh_scale");
+    } else if (node.IsMap() && node["file"]) {
+      parse_mesh_file(node, scale_node, allow_self_intersection);
     } else if (node.IsMap()) {
       if (scale_node != nullptr) {
         fail(scale_node->Mark(), "organ.mesh_scale",
@@ -1130,6 +1246,8 @@ class Parser {
   fs::path file_;
   fs::path dir_;
   Scene scene_;
+  std::optional<SurfaceMesh> remeshed_input_;  // organ.mesh.remesh: the input, the default visual mesh
+  double mesh_scale_ = 1.0;                     // the organ mesh file's scale (mesh_scale or organ.mesh.scale)
 };
 
 }  // namespace

@@ -16,6 +16,8 @@
 #include <sstream>
 
 #include "organbem/error.hpp"
+#include "organbem/mesh_generate.hpp"
+#include "organbem/mesh_io.hpp"
 #include "organbem/result_io.hpp"
 #include "organbem/scene.hpp"
 
@@ -845,6 +847,81 @@ TEST_F(SceneTest, GravityBoundAndImplausibleOrganSize) {
     warned |= w.find("organ.mesh: the organ is 100 m across (after mesh_scale 1), implausible for an organ; a file in "
                      "millimetres needs mesh_scale: 0.001") != std::string::npos;
   EXPECT_TRUE(warned) << (s.warnings.empty() ? "(no warnings)" : s.warnings.front());
+}
+
+}  // namespace
+}  // namespace organbem
+
+namespace organbem {
+namespace {
+
+// organ.mesh: {file, scale, remesh}: a fine icosphere in millimetres prepared on load to a BEM mesh of about the
+// target size (prepare_mesh), the input kept as the visual mesh, the result cached beside the model cache under a key
+// of the file and the options: a second load reads it back bit for bit, other options make another entry.
+TEST_F(SceneTest, RemeshOnLoadPreparesCachesAndKeepsTheInputAsVisual) {
+  SurfaceMesh fine = generate_mesh({"icosphere", {{"radius", {40.0}}, {"subdivisions", {4}}}});  // 2562 V, mm
+  save_mesh(fine, dir_ / "fine.obj");
+  const std::string scene_text = R"(organ:
+  mesh: {file: fine.obj, scale: 0.001, remesh: {target_vertices: 400}}
+  material: {shear_modulus: 1.0e4, poisson_ratio: 0.45}
+  fixed: [{box: {min: [-1, -1, -1], max: [1, 1, -0.03]}}]
+loads:
+  - name: top
+    pressure: 500
+    region: {box: {min: [-0.05, -0.05, 0.03], max: [0.05, 0.05, 0.05]}}
+cache: true
+)";
+  const Scene a = parse(scene_text);
+  const int nv = static_cast<int>(a.spec.mesh.vertices.rows());
+  EXPECT_NEAR(nv, 400, 40) << "decimated to about the target";
+  EXPECT_NEAR(a.spec.mesh.vertices.col(0).maxCoeff(), 0.040, 0.040 * 0.02) << "scaled to metres";
+  ASSERT_TRUE(a.visual.has_value());
+  EXPECT_EQ(a.visual->vertices.rows(), fine.vertices.rows()) << "the input is the visual mesh";
+  EXPECT_DOUBLE_EQ(a.visual->vertices.col(0).maxCoeff(), 0.001 * fine.vertices.col(0).maxCoeff());
+  const auto said = [](const Scene& s, const std::string& what) {
+    for (const std::string& w : s.warnings)
+      if (w.find(what) != std::string::npos) return true;
+    return false;
+  };
+  EXPECT_TRUE(said(a, "organ.mesh.remesh: prepared fine.obj (2562 vertices, 5120 triangles) for the BEM"));
+  EXPECT_TRUE(said(a, "; cached in "));
+  int entries = 0;
+  for (const auto& e : fs::directory_iterator(dir_)) entries += e.path().string().find(".mesh-") != std::string::npos;
+  EXPECT_EQ(entries, 1);
+  const Scene b = parse(scene_text);  // from the cache, the same mesh to the bit
+  EXPECT_TRUE(said(b, "organ.mesh.remesh: read the prepared mesh from the cache "));
+  EXPECT_EQ(b.spec.mesh.vertices, a.spec.mesh.vertices);
+  EXPECT_EQ(b.spec.mesh.triangles, a.spec.mesh.triangles);
+  parse(replaced(scene_text, "target_vertices: 400", "target_vertices: 300"));  // another key, another entry
+  entries = 0;
+  for (const auto& e : fs::directory_iterator(dir_)) entries += e.path().string().find(".mesh-") != std::string::npos;
+  EXPECT_EQ(entries, 2);
+  // Without a cache: prepared each time, the same mesh (it is always read back from its 17-digit file).
+  const Scene c = parse(replaced(scene_text, "cache: true\n", ""));
+  EXPECT_EQ(c.spec.mesh.vertices, a.spec.mesh.vertices);
+}
+
+TEST_F(SceneTest, RemeshOnLoadErrors) {
+  SurfaceMesh fine = generate_mesh({"icosphere", {{"radius", {0.04}}, {"subdivisions", {2}}}});
+  save_mesh(fine, dir_ / "s.obj");
+  const std::string base = replaced(kScene, "  mesh: {generate: box, size: [0.1, 0.1, 0.05], divisions: [4, 4, 2]}",
+                                    "  mesh: {file: s.obj, remesh: {target_vertices: 100}}");
+  EXPECT_EQ(error_of(replaced(base, "remesh: {target_vertices: 100}", "remesh: {}")),
+            "DIR/scene.yaml:2:31: organ.mesh.remesh: give target_vertices or edge_length (one of them)");
+  EXPECT_EQ(error_of(replaced(base, "target_vertices: 100", "target_vertices: 100, edge_length: 0.01")),
+            "DIR/scene.yaml:2:31: organ.mesh.remesh: give target_vertices or edge_length (one of them)");
+  EXPECT_EQ(error_of(replaced(base, "target_vertices: 100", "target_vertices: 3")),
+            "DIR/scene.yaml:2:49: organ.mesh.remesh.target_vertices: must be at least 4, got '3'");
+  EXPECT_EQ(error_of(replaced(base, "target_vertices: 100", "target_verts: 100")),
+            "DIR/scene.yaml:2:32: organ.mesh.remesh.target_verts: unknown key (expected one of: target_vertices, "
+            "edge_length, largest_shell, max_hole_edges, hausdorff)");
+  EXPECT_EQ(error_of(replaced(base, "file: s.obj", "file: s.obj, scale: -1")),
+            "DIR/scene.yaml:2:30: organ.mesh.scale: must be > 0, got '-1'");
+  EXPECT_EQ(error_of(replaced(replaced(base, "file: s.obj", "file: s.obj, scale: 1"), "  material:",
+                              "  mesh_scale: 1\n  material:")),
+            "DIR/scene.yaml:3:15: organ.mesh_scale: give the scale once: organ.mesh.scale is set too");
+  const std::string missing = error_of(replaced(base, "file: s.obj", "file: nothere.obj"));
+  EXPECT_EQ(missing.rfind("DIR/scene.yaml:2:9: organ.mesh.file: ", 0), 0u) << missing;
 }
 
 }  // namespace
