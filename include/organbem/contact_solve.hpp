@@ -55,11 +55,32 @@ struct ContactConstraint {
   double mu = 0.0;  ///< kCoulomb: friction coefficient (-, finite, >= 0; else the constraint is dropped); kCoulomb's
                     ///< `target` is the stick anchor: its normal part is the gap as for kFrictionless, its tangential
                     ///< part the displacement the vertex has if it sticks. Unused for the other kinds.
+  int face = -1;    ///< >= 0: a face contact (between vertices) at a point of this mesh triangle instead of a vertex
+                    ///< (`vertex` is then ignored; kFrictionless only, else dropped). Its gap is
+                    ///< normal . (sum_i weights_i u(corners_i) - target), `target` being the displacement that puts the
+                    ///< point (rest sum_i weights_i x_i) on the tool; its traction acts at the point: corner i carries
+                    ///< the nodal force weights_i F (F = traction * area of the point, see constraint_area).
+  Eigen::Vector3i corners = Eigen::Vector3i::Constant(-1);  ///< Face contact: mesh.triangles.row(face) (else dropped).
+  Eigen::Vector3d weights = Eigen::Vector3d::Zero();  ///< Face contact: barycentric weights of the point on `corners`
+                                                      ///< (finite, >= 0, sum 1 within 1e-9; else dropped).
 };
+
+/// True if `c` is a face contact (c.face >= 0).
+inline bool is_face_contact(const ContactConstraint& c) { return c.face >= 0; }
+
+/// The constraint's point interpolated in a per-vertex field (#V by 3: rest positions, displacements): field.row(vertex),
+/// or sum_i weights_i field.row(corners_i) for a face contact. Zero for indices outside the field. Never throws.
+Eigen::Vector3d constraint_interpolate(const ContactConstraint& c, const Eigen::Matrix<double, Eigen::Dynamic, 3>& field);
+
+/// Area (m^2) the constraint's traction acts on: hat_areas[vertex] (A_v / 3), or sum_i weights_i hat_areas[corners_i]
+/// for a face contact (so a face contact at a corner is that vertex's contact); 0 for indices outside hat_areas.
+double constraint_area(const ContactConstraint& c, const Eigen::VectorXd& hat_areas);
 
 /// One constraint per vertex, in first-seen order: the first on a vertex wins, except that a kStick one replaces a
 /// non-stick one (one vertex carries one nodal traction). Vertices must lie in [0, vertex_count); `duplicates`
-/// (optional) is increased by the number left out. Never throws.
+/// (optional) is increased by the number left out. Face contacts follow the vertex ones (in their order): one per
+/// triangle, and none on a triangle with a corner that carries a vertex constraint or a corner of a face contact
+/// already kept (their rows would be nearly dependent); corners outside [0, vertex_count) drop it. Never throws.
 std::vector<ContactConstraint> unique_constraints(const std::vector<ContactConstraint>& constraints, int vertex_count,
                                                   long* duplicates = nullptr);
 
@@ -95,6 +116,10 @@ struct ContactSolution {
 /// Alart-Curnier equations (3 unknowns per kCoulomb vertex) with a backtracking line search: converged when the
 /// residual is below 1e-10 relative to the largest traction; at most `max_iterations` Newton steps (each one small LU), then
 /// `converged` = false with the last finite iterate. kCoulomb with an invalid `mu` (negative or not finite) is dropped.
+/// Face contacts (ContactConstraint::face) are frictionless unknowns like a vertex's, on the interpolated gap, their
+/// traction spread over the corners' hat tractions so that corner i carries weights_i of the point force; they are
+/// dropped when a corner carries a vertex constraint or an earlier face contact, and in a set with a kCoulomb
+/// constraint (the friction solve is vertex-based).
 ContactSolution solve_contact(const OrganModel& model, const std::vector<ContactConstraint>& constraints,
                               int max_iterations = 50);
 
@@ -109,7 +134,8 @@ ContactSolution solve_contact(const OrganModel& model, const std::vector<Contact
 /// Consistent with the linear shape functions: the hat traction t_v integrates to t_v A_v / 3 (A_v = area of the
 /// triangles incident to v), so force = -sum t_v A_v / 3 over the tool's active constraints. The torque arm is the
 /// deformed vertex position (rest + displacement from solution.x), i.e. the point on the tool surface where the
-/// force acts: torque = sum (x_v + u_v - center) x f_v.
+/// force acts: torque = sum (x_v + u_v - center) x f_v. A face contact's force is -t constraint_area, acting at its
+/// deformed point sum_i weights_i (x_i + u_i).
 void tool_reaction(const OrganModel& model, const std::vector<ContactConstraint>& constraints,
                    const ContactSolution& solution, int tool, const Eigen::Vector3d& center, Eigen::Vector3d& force,
                    Eigen::Vector3d& torque);

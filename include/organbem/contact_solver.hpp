@@ -78,7 +78,12 @@ class ContactSolver {
 
  private:
   struct Entry {
-    int vertex = -1;
+    int vertex = -1;  // identity: the vertex, or #V + triangle for a face contact
+    int corners = 1;  // vertices interpolated: corner[0] = the vertex, or the face's three
+    int corner[3] = {-1, -1, -1};
+    double row_weight[3] = {1.0, 0.0, 0.0};  // gap interpolation
+    double col_weight[3] = {1.0, 0.0, 0.0};  // hat traction per unit traction
+    double area = 0.0;                       // hat area the traction acts on (m^2)
     bool stick = false;
     Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();
     int offset = 0;  // first reduced unknown in its set
@@ -168,8 +173,9 @@ void contact_response_rows(const OrganModel& model, const std::vector<ContactCon
                            const ContactSolution& solution, const Eigen::VectorXd& base,
                            const std::vector<std::pair<int, int>>& rows, Eigen::VectorXd& x);
 
-/// Force (N) the organ exerts on tool `tool`: -sum t_v A_v / 3 over its active constraints (as tool_reaction), with
-/// the hat areas given (ContactSolver::hat_areas); needs no response x. Never throws.
+/// Force (N) the organ exerts on tool `tool`: -sum t_v A_v / 3 over its active constraints (as tool_reaction; a face
+/// contact's area is constraint_area), with the hat areas given (ContactSolver::hat_areas); needs no response x.
+/// Never throws.
 Eigen::Vector3d tool_force(const std::vector<ContactConstraint>& constraints, const ContactSolution& solution,
                            int tool, const Eigen::VectorXd& hat_areas);
 

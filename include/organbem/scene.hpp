@@ -33,6 +33,8 @@ struct InstrumentSpec {
   Eigen::Vector3d angular_factor = Eigen::Vector3d::Ones();  ///< Dynamic: Bullet's angular factor (0 = no rotation).
   InstrumentContact contact = InstrumentContact::kFrictionless;  ///< frictionless, stick, grasp or coulomb.
   double mu = 0.0;  ///< contact: {coulomb: {mu: ...}}: the friction coefficient (-, finite, >= 0).
+  bool between_vertices = false;  ///< `between_vertices: true`: face contacts (BulletOrgan::set_between_vertices);
+                                  ///< frictionless and grasp instruments only.
   std::optional<Region> jaws;                            ///< grasp: what the jaws hold, in the tool frame (m); empty =
                                                          ///< the vertices within the grasp margin of the tool.
   InstrumentScript script;                               ///< Keyframes (poses and events).

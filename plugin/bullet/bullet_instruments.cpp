@@ -7,6 +7,7 @@
 #include "instrument.hpp"
 #include "organbem/bullet_shapes.hpp"
 #include "organbem/error.hpp"
+#include "organbem/face_contact.hpp"
 
 namespace organbem {
 
@@ -119,6 +120,17 @@ void BulletOrgan::set_friction(int i, double mu) {
   in.mu = mu;
 }
 
+void BulletOrgan::set_between_vertices(int i, bool on) {
+  check_index(i);
+  Instrument& in = *instruments_[i];
+  if (on && in.contact != InstrumentContact::kFrictionless && in.contact != InstrumentContact::kGrasp)
+    throw Error("bullet_organ.between_vertices: instrument " + std::to_string(i) + " is a " +
+                instrument_contact_name(in.contact) + " instrument (face contacts are frictionless or grasp only)");
+  in.between_vertices = on;
+  if (on && !in.face_geometry)
+    in.face_geometry = std::make_shared<const ToolGeometry>(in.geometry.shape().rounded(options_.contact_margin));
+}
+
 void BulletOrgan::release(int i) {
   check_index(i);
   Instrument& in = *instruments_[i];
@@ -178,7 +190,10 @@ std::vector<ContactConstraint> BulletOrgan::build_constraints(
       c.normal = pose.linear() * a.normal;
       out.push_back(c);
     }
-    for (const VertexContact& vc : collider_.find_contacts(in.geometry, pose, options_.contact_margin)) {
+    const size_t first = out.size();  // this tool's vertex contacts start here
+    int penetrating = 0;
+    const std::vector<VertexContact> contacts = collider_.find_contacts(in.geometry, pose, options_.contact_margin);
+    for (const VertexContact& vc : contacts) {
       const auto anchor = in.anchors.find(vc.vertex);
       const bool anchored = anchor != in.anchors.end();
       if (vc.distance > options_.contact_margin || (anchored && (!coulomb || anchor->second.grasped)) ||
@@ -202,11 +217,30 @@ std::vector<ContactConstraint> BulletOrgan::build_constraints(
         c.kind = ContactKind::kStick;
         if (new_anchors) (*new_anchors)[t].emplace_back(vc.vertex, vc.normal);
       }
+      if (vc.distance < 0.0) ++penetrating;
       out.push_back(c);
     }
+    if (in.between_vertices) add_face_contacts(static_cast<int>(t), pose, penetrating, first, out);
   }
   // One constraint per vertex (two tools on one vertex): the first wins, a stick one over frictionless ones.
   return unique_constraints(out, model.layout.vertex_count);
+}
+
+void BulletOrgan::add_face_contacts(int t, const Pose& pose, int penetrating, size_t first,
+                                    std::vector<ContactConstraint>& out) const {
+  const Instrument& in = *instruments_[static_cast<size_t>(t)];
+  if (penetrating >= 2 || !in.face_geometry || !has_face_contact(in.geometry.shape())) return;  // vertex contact resolves it
+  const OrganModel& model = *model_;
+  const Triangles& tri = model.spec.mesh.triangles;
+  // Candidates: the triangles FCL finds within the contact margin of the tool (its shape grown by the margin).
+  const std::vector<FaceContact> faces =
+      between_vertex_contacts(tri, collider_.positions(), collider_.candidate_triangles(*in.face_geometry, pose),
+                              in.geometry.shape(), pose, penetrating, options_.contact_margin);
+  // A fixed or grasped corner keeps its vertex contact.
+  append_face_constraints(faces, tri, state_.displacement, t, first, out, [&](int v) {
+    const auto a = in.anchors.find(v);
+    return !vertex_loadable(model, v) || (a != in.anchors.end() && a->second.grasped);
+  });
 }
 
 }  // namespace organbem

@@ -170,8 +170,8 @@ HapticSnapshot BulletOrgan::coulomb_haptic_snapshot(int tool, const Pose& pose) 
   snap.force = size_t(tool) < state_.tool_force.size() ? state_.tool_force[tool] : Eigen::Vector3d::Zero();
   std::vector<Eigen::Vector3d> point(sc.size());
   for (size_t c = 0; c < sc.size(); ++c)
-    point[c] = model.spec.mesh.vertices.row(sc[c].vertex).transpose() + sc[c].target +
-               state_.restoring_displacement.row(sc[c].vertex).transpose();
+    point[c] = constraint_interpolate(sc[c], model.spec.mesh.vertices) + sc[c].target +
+               constraint_interpolate(sc[c], state_.restoring_displacement);
   const double eps_y = 1e-6 * model.length_scale, eps_r = 1e-6;
   auto solve_shifted = [&](const Eigen::Matrix<double, 6, 1>& twist) {
     std::vector<ContactConstraint> moved = sc;
@@ -193,13 +193,13 @@ HapticSnapshot BulletOrgan::coulomb_haptic_snapshot(int tool, const Pose& pose) 
     shifted.push_back(solve_shifted(twist));
   }
   for (size_t c = 0; c < sc.size(); ++c) {
-    if (sc[c].tool != tool || c >= sol.active.size() || !sol.active[c] || sc[c].vertex >= hat.size()) continue;
+    if (sc[c].tool != tool || c >= sol.active.size() || !sol.active[c] || !(constraint_area(sc[c], hat) > 0.0)) continue;
     HapticContact h;
     h.stick = sc[c].kind == ContactKind::kStick;
     h.mu = sc[c].kind == ContactKind::kCoulomb ? sc[c].mu : -1.0;
     h.normal = sc[c].normal.normalized();
     h.point = point[c];
-    h.weight = hat[sc[c].vertex];
+    h.weight = constraint_area(sc[c], hat);
     h.traction = sol.traction.row(static_cast<Eigen::Index>(c)).transpose();
     bool ok = c < size_t(base.traction.rows());
     for (int k = 0; k < 6 && ok; ++k) {
@@ -367,8 +367,8 @@ void BulletOrgan::pre_tick(double h) {
     } else if (!sc.empty() && state_.contact.active.size() == sc.size()) {
       Eigen::MatrixX3d points(static_cast<Eigen::Index>(sc.size()), 3);
       for (size_t c = 0; c < sc.size(); ++c)  // the tool-surface point: rest + total target
-        points.row(static_cast<Eigen::Index>(c)) = model.spec.mesh.vertices.row(sc[c].vertex) + sc[c].target.transpose() +
-                                                   state_.restoring_displacement.row(sc[c].vertex);
+        points.row(static_cast<Eigen::Index>(c)) = (constraint_interpolate(sc[c], model.spec.mesh.vertices) + sc[c].target +
+                                                    constraint_interpolate(sc[c], state_.restoring_displacement)).transpose();
       *snap = state_.solver.haptic_snapshot(static_cast<int>(t), sc, state_.contact, points, poses[t]);
     }
     snap->time = state_.time;
@@ -459,12 +459,14 @@ void BulletOrgan::pre_tick(double h) {
     const Eigen::VectorXd& hat = state_.solver.hat_areas();
     const std::vector<ContactConstraint>& sc = state_.solved_contacts;
     for (size_t c = 0; c < sc.size(); ++c) {
-      const int t = sc[c].tool, v = sc[c].vertex;
-      if (t < 0 || t >= int(nt) || c >= state_.contact.active.size() || !state_.contact.active[c] || v >= hat.size() ||
+      const int t = sc[c].tool;
+      const double area = constraint_area(sc[c], hat);
+      if (t < 0 || t >= int(nt) || c >= state_.contact.active.size() || !state_.contact.active[c] || !(area > 0.0) ||
           c >= size_t(state_.contact.traction.rows()))
         continue;
-      const Eigen::Vector3d u = (state_.bem_displacement.row(v) - state_.rest_displacement.row(v)).transpose();
-      energy[t] += 0.5 * hat[v] * state_.contact.traction.row(static_cast<Eigen::Index>(c)).dot(u.transpose());
+      const Eigen::Vector3d u =
+          constraint_interpolate(sc[c], state_.bem_displacement) - constraint_interpolate(sc[c], state_.rest_displacement);
+      energy[t] += 0.5 * area * state_.contact.traction.row(static_cast<Eigen::Index>(c)).dot(u.transpose());
     }
   }
 
@@ -486,12 +488,13 @@ void BulletOrgan::pre_tick(double h) {
       const Eigen::VectorXd& hat = state_.solver.hat_areas();
       const std::vector<ContactConstraint>& sc = state_.solved_contacts;
       for (size_t c = 0; c < sc.size(); ++c) {
-        const int v = sc[c].vertex;
-        if (sc[c].tool != dyn[i] || c >= state_.contact.active.size() || !state_.contact.active[c] || v >= hat.size() ||
+        const double area = constraint_area(sc[c], hat);
+        if (sc[c].tool != dyn[i] || c >= state_.contact.active.size() || !state_.contact.active[c] || !(area > 0.0) ||
             c >= size_t(state_.contact.traction.rows()) || ur_before.rows() != state_.restoring_displacement.rows())
           continue;
-        const Eigen::Vector3d dur = (state_.restoring_displacement.row(v) - ur_before.row(v)).transpose();
-        surface_work -= hat[v] * state_.contact.traction.row(static_cast<Eigen::Index>(c)).dot((d.linear_factor * dur).transpose());
+        const Eigen::Vector3d dur =
+            constraint_interpolate(sc[c], state_.restoring_displacement) - constraint_interpolate(sc[c], ur_before);
+        surface_work -= area * state_.contact.traction.row(static_cast<Eigen::Index>(c)).dot((d.linear_factor * dur).transpose());
       }
     }
     const Eigen::Vector3d lf = d.linear_factor * in.force;

@@ -26,6 +26,8 @@ struct BulletOrgan::Instrument {
   InstrumentContact contact = InstrumentContact::kFrictionless;
   bool dynamic = false;
   double mu = 0.0;  // kCoulomb: friction coefficient
+  bool between_vertices = false;  // face contacts where the tool passes between vertices (set_between_vertices)
+  std::shared_ptr<const ToolGeometry> face_geometry;  // the shape grown by the contact margin: face candidates
 
   struct Anchor {
     Eigen::Vector3d point;   // tool-local point the vertex follows (m)

@@ -82,6 +82,18 @@ void contact_fields(const OrganState& state, Eigen::Index vertices, Vertices& tr
   const auto& c = state.solved_contacts;
   for (std::size_t i = 0; i < c.size(); ++i) {
     if (i >= state.contact.active.size() || !state.contact.active[i]) continue;
+    if (is_face_contact(c[i])) {  // its corners, with their share of the point's traction (weights_i area / hat_i)
+      const Eigen::VectorXd& hat = state.solver.hat_areas();
+      const double area = constraint_area(c[i], hat);
+      for (int a = 0; a < 3; ++a) {
+        const int v = c[i].corners[a];
+        if (v < 0 || v >= vertices || v >= hat.size() || !(hat[v] > 0.0)) continue;
+        flag[static_cast<std::size_t>(v)] = 1;
+        if (static_cast<Eigen::Index>(i) < state.contact.traction.rows())
+          traction.row(v) += (c[i].weights[a] * area / hat[v]) * state.contact.traction.row(static_cast<Eigen::Index>(i));
+      }
+      continue;
+    }
     const int v = c[i].vertex;
     if (v < 0 || v >= vertices) continue;
     flag[static_cast<std::size_t>(v)] = 1;
@@ -255,6 +267,7 @@ SceneRunResult run_scene(const Scene& scene, const fs::path& out_dir, const RunO
     const InstrumentSpec& inst = scene.instruments[static_cast<std::size_t>(i)];
     organ.add_instrument(bodies[static_cast<std::size_t>(i)].get(), inst.shape, inst.contact);
     if (inst.contact == InstrumentContact::kCoulomb) organ.set_friction(i, inst.mu);
+    if (inst.between_vertices) organ.set_between_vertices(i, true);
     if (inst.motion == InstrumentMotion::kKinematic) organ.set_pose(i, inst.script.pose(0.0));
   }
   const OrganState& state = organ.state();

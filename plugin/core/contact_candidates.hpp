@@ -21,11 +21,37 @@ struct Candidate {
   Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();  ///< Unit normal (frictionless and kCoulomb).
   Eigen::Vector3d target = Eigen::Vector3d::Zero();   ///< Prescribed displacement (m).
   int offset = 0;       ///< First reduced unknown.
+  int site = -1;        ///< Identity: the vertex, or #V + triangle for a face contact (sort key, warm starts).
+  int corners = 1;      ///< Vertices the constraint interpolates: 1 (vertex) or 3 (face contact).
+  int corner[3] = {-1, -1, -1};  ///< Those vertices (corner[0] = vertex for a vertex constraint).
+  int corner_free[3] = {-1, -1, -1};  ///< Their displacement blocks.
+  double row_weight[3] = {1.0, 0.0, 0.0};  ///< Gap interpolation weights (barycentric; 1 for a vertex).
+  double col_weight[3] = {1.0, 0.0, 0.0};  ///< Hat traction of corner i per unit traction of the constraint:
+                                           ///< weights_i area / (A_i / 3) (1 for a vertex), so the nodal forces are
+                                           ///< weights_i times the point force.
+  double area = 0.0;    ///< constraint_area (m^2; face contacts only, 0 for vertices: the caller's hat area).
 };
 
+/// True if some candidate is a face contact.
+inline bool any_face(const std::vector<Candidate>& cand) {
+  for (const Candidate& c : cand)
+    if (c.corners > 1) return true;
+  return false;
+}
+
+/// Fills the corner data of a face-contact candidate from its constraint and the hat areas (A_v / 3, #V). False if
+/// the face is not a valid one: kind other than kFrictionless, triangle or corners not the mesh's, a corner not
+/// loadable, weights not finite, negative or not summing to 1 (within 1e-9), or a zero area.
+bool face_candidate(const OrganModel& model, const ContactConstraint& c, const Eigen::VectorXd& hat_areas,
+                    Candidate& cand);
+
 /// Valid constraints, one per vertex (kStick first, then the lowest index), sorted by vertex (= memory order of rows);
-/// offsets filled (3 per kStick, 1 per frictionless).
-std::vector<Candidate> select_candidates(const OrganModel& model, const std::vector<ContactConstraint>& constraints);
+/// offsets filled (3 per kStick, 1 per frictionless). Face contacts (valid per face_candidate, deduplicated as
+/// unique_constraints does) follow, by triangle; `hat_areas` (#V) is needed for them only (computed from the mesh
+/// when null and a face contact is present). A set with a kCoulomb candidate drops its face contacts (the friction
+/// solve is vertex-based).
+std::vector<Candidate> select_candidates(const OrganModel& model, const std::vector<ContactConstraint>& constraints,
+                                         const Eigen::VectorXd* hat_areas = nullptr);
 
 /// h (3k by 3, resized): physical compliance (m/Pa) of every candidate i (rows 3i..3i+2) per unit hat traction at
 /// candidate j, the sum of j's load nodes' basis columns times L / G.
@@ -59,7 +85,12 @@ inline double target_residual(const std::vector<Candidate>& cand, const Eigen::V
                               Eigen::VectorXd& r) {
   double scale = 0.0;
   for (const Candidate& c : cand) {
-    const Eigen::Vector3d du = c.target - L * base.segment<3>(3 * c.free_index);
+    Eigen::Vector3d du = c.target - L * base.segment<3>(3 * c.free_index);
+    if (c.corners > 1) {  // a face contact: the interpolated point's response
+      Eigen::Vector3d u = Eigen::Vector3d::Zero();
+      for (int a = 0; a < c.corners; ++a) u += c.row_weight[a] * base.segment<3>(3 * c.corner_free[a]);
+      du = c.target - L * u;
+    }
     scale = std::max(scale, du.cwiseAbs().maxCoeff());
     if (c.stick)
       r.segment<3>(c.offset) = du;

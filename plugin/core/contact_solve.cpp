@@ -14,6 +14,7 @@
 
 #include <Eigen/Geometry>
 
+#include "organbem/contact_solver.hpp"
 #include "organbem/dense_lu.hpp"
 #include "organbem/error.hpp"
 #include "contact_candidates.hpp"
@@ -22,12 +23,45 @@ namespace organbem {
 
 namespace detail {
 
-// Valid constraints, one per vertex (kStick first, then the lowest index), sorted by vertex (= memory order of rows).
-std::vector<Candidate> select_candidates(const OrganModel& model, const std::vector<ContactConstraint>& constraints) {
+bool face_candidate(const OrganModel& model, const ContactConstraint& c, const Eigen::VectorXd& hat_areas,
+                    Candidate& cand) {
+  const Triangles& tri = model.spec.mesh.triangles;
+  if (c.kind != ContactKind::kFrictionless || c.face >= tri.rows() || hat_areas.size() != model.layout.vertex_count)
+    return false;
+  if (!(c.corners.transpose() == tri.row(c.face)) || !c.weights.allFinite() || (c.weights.array() < 0.0).any() ||
+      !(std::abs(c.weights.sum() - 1.0) <= 1e-9))
+    return false;
+  cand.corners = 3;
+  cand.site = model.layout.vertex_count + c.face;
+  cand.area = 0.0;
+  for (int i = 0; i < 3; ++i) {
+    const int v = c.corners[i];
+    if (!vertex_loadable(model, v)) return false;
+    cand.corner[i] = v;
+    cand.corner_free[i] = model.layout.free_index[v];
+    cand.row_weight[i] = c.weights[i];
+    cand.area += c.weights[i] * hat_areas[v];
+  }
+  if (!(cand.area > 0.0) || !std::isfinite(cand.area)) return false;
+  for (int i = 0; i < 3; ++i) cand.col_weight[i] = c.weights[i] * cand.area / hat_areas[cand.corner[i]];
+  cand.vertex = cand.corner[0];
+  cand.free_index = cand.corner_free[0];
+  return true;
+}
+
+// Valid constraints, one per vertex (kStick first, then the lowest index), sorted by vertex (= memory order of rows);
+// then the face contacts by triangle.
+std::vector<Candidate> select_candidates(const OrganModel& model, const std::vector<ContactConstraint>& constraints,
+                                         const Eigen::VectorXd* hat_areas) {
   std::vector<Candidate> all;
   all.reserve(constraints.size());
+  std::vector<int> faces;
   for (size_t i = 0; i < constraints.size(); ++i) {
     const ContactConstraint& c = constraints[i];
+    if (is_face_contact(c)) {
+      faces.push_back(static_cast<int>(i));
+      continue;
+    }
     if (!vertex_loadable(model, c.vertex) || !c.target.allFinite()) continue;
     Candidate cand;
     cand.constraint = static_cast<int>(i);
@@ -45,6 +79,9 @@ std::vector<Candidate> select_candidates(const OrganModel& model, const std::vec
       if (!(len > 0.0) || !std::isfinite(len)) continue;
       cand.normal = c.normal / len;
     }
+    cand.site = c.vertex;
+    cand.corner[0] = c.vertex;
+    cand.corner_free[0] = cand.free_index;
     all.push_back(cand);
   }
   std::sort(all.begin(), all.end(), [](const Candidate& a, const Candidate& b) {
@@ -56,6 +93,32 @@ std::vector<Candidate> select_candidates(const OrganModel& model, const std::vec
   out.reserve(all.size());
   for (const Candidate& c : all)
     if (out.empty() || out.back().vertex != c.vertex) out.push_back(c);
+  if (!faces.empty() && !any_coulomb(out)) {
+    Eigen::VectorXd own;
+    if (!hat_areas) own = vertex_hat_areas(model.spec.mesh);
+    const Eigen::VectorXd& hat = hat_areas ? *hat_areas : own;
+    // Corners taken by a vertex constraint or an earlier face contact (the rows would be nearly dependent).
+    std::vector<int> taken;
+    for (const Candidate& c : out) taken.push_back(c.vertex);
+    std::sort(taken.begin(), taken.end());
+    auto is_taken = [&](int v) { return std::binary_search(taken.begin(), taken.end(), v); };
+    std::vector<Candidate> face_out;
+    for (int i : faces) {
+      const ContactConstraint& c = constraints[i];
+      Candidate cand;
+      cand.constraint = i;
+      if (!c.target.allFinite() || !face_candidate(model, c, hat, cand)) continue;
+      const double len = c.normal.norm();
+      if (!(len > 0.0) || !std::isfinite(len)) continue;
+      if (is_taken(cand.corner[0]) || is_taken(cand.corner[1]) || is_taken(cand.corner[2])) continue;
+      cand.normal = c.normal / len;
+      cand.target = c.target;
+      for (int v : cand.corner) taken.insert(std::upper_bound(taken.begin(), taken.end(), v), v);
+      face_out.push_back(cand);
+    }
+    std::sort(face_out.begin(), face_out.end(), [](const Candidate& a, const Candidate& b) { return a.site < b.site; });
+    out.insert(out.end(), face_out.begin(), face_out.end());
+  }
   int m = 0;
   for (Candidate& c : out) {
     c.offset = m;
@@ -98,6 +161,29 @@ void gather_compliance(const OrganModel& model, const std::vector<Candidate>& ca
   const DeformationBasis& basis = model.basis;
   const int k = static_cast<int>(cand.size());
   h.setZero(3 * k, 3);
+  if (any_face(cand)) {  // rows interpolated over the corners, columns spread over them (col_weight)
+    const Candidate& cj = cand[j];
+    for (int b = 0; b < cj.corners; ++b) {
+      const int v = cj.corner[b];
+      for (int q = basis.vertex_node_offset[v]; q < basis.vertex_node_offset[v + 1]; ++q) {
+        const int node = basis.vertex_nodes[q];
+        for (int d = 0; d < 3; ++d) {
+          const double* col = basis.columns.col(basis.node_column[node] + d).data();
+          double* hd = h.col(d).data();
+          for (int i = 0; i < k; ++i)
+            for (int a = 0; a < cand[i].corners; ++a) {
+              const double f = cand[i].row_weight[a] * cj.col_weight[b];
+              const double* src = col + 3 * cand[i].corner_free[a];
+              hd[3 * i] += f * src[0];
+              hd[3 * i + 1] += f * src[1];
+              hd[3 * i + 2] += f * src[2];
+            }
+        }
+      }
+    }
+    h *= model.length_scale / model.traction_scale;
+    return;
+  }
   const int v = cand[j].vertex;
   for (int q = basis.vertex_node_offset[v]; q < basis.vertex_node_offset[v + 1]; ++q) {
     const int node = basis.vertex_nodes[q];
@@ -257,11 +343,14 @@ ContactSolution solve_contact(const OrganModel& model, const std::vector<Contact
     if (!on[i]) continue;
     sol.active[cand[i].constraint] = 1;
     sol.traction.row(cand[i].constraint) = t.transpose();
-    const int v = cand[i].vertex;
-    for (int q = basis.vertex_node_offset[v]; q < basis.vertex_node_offset[v + 1]; ++q) {
-      const int c0 = basis.node_column[basis.vertex_nodes[q]];
-      for (int d = 0; d < 3; ++d)
-        if (t[d] != 0.0) sol.x.noalias() += (t[d] * s) * basis.columns.col(c0 + d);
+    for (int b = 0; b < cand[i].corners; ++b) {
+      const int v = cand[i].corner[b];
+      const double f = cand[i].corners > 1 ? s * cand[i].col_weight[b] : s;
+      for (int q = basis.vertex_node_offset[v]; q < basis.vertex_node_offset[v + 1]; ++q) {
+        const int c0 = basis.node_column[basis.vertex_nodes[q]];
+        for (int d = 0; d < 3; ++d)
+          if (t[d] != 0.0) sol.x.noalias() += (t[d] * f) * basis.columns.col(c0 + d);
+      }
     }
   }
   return sol;
@@ -278,13 +367,18 @@ void tool_reaction(const OrganModel& model, const std::vector<ContactConstraint>
   if (solution.active.size() != nc || static_cast<size_t>(solution.traction.rows()) != nc ||
       solution.x.size() != model.layout.size())
     return;
-  // A_v / 3 for the tool's active vertices: the integral of the vertex's hat function.
+  // A_v / 3 for the tool's active vertices (and the corners of its face contacts): the integral of the hat function.
   std::vector<double> weight(nv, -1.0);
   bool any = false;
+  auto in_range = [nv](int v) { return v >= 0 && v < nv; };
   for (size_t i = 0; i < nc; ++i) {
-    const int v = constraints[i].vertex;
-    if (solution.active[i] && constraints[i].tool == tool && v >= 0 && v < nv) {
-      weight[v] = 0.0;
+    const ContactConstraint& c = constraints[i];
+    if (!solution.active[i] || c.tool != tool) continue;
+    if (is_face_contact(c)) {
+      for (int v : c.corners)
+        if (in_range(v)) weight[v] = 0.0, any = true;
+    } else if (in_range(c.vertex)) {
+      weight[c.vertex] = 0.0;
       any = true;
     }
   }
@@ -297,13 +391,34 @@ void tool_reaction(const OrganModel& model, const std::vector<ContactConstraint>
     for (int v : {a, b, c})
       if (weight[v] >= 0.0) weight[v] += third;
   }
-  for (size_t i = 0; i < nc; ++i) {
-    const int v = constraints[i].vertex;
-    if (!solution.active[i] || constraints[i].tool != tool || v < 0 || v >= nv) continue;
-    const Eigen::Vector3d f = -weight[v] * solution.traction.row(static_cast<Eigen::Index>(i)).transpose();
+  const double L = model.length_scale;
+  auto deformed = [&](int v) {  // rest + displacement of vertex v
     Eigen::Vector3d p = mesh.vertices.row(v).transpose();
     const int fi = model.layout.free_index[v];
-    if (fi >= 0) p += model.length_scale * solution.x.segment<3>(3 * fi);
+    if (fi >= 0) p += L * solution.x.segment<3>(3 * fi);
+    return p;
+  };
+  for (size_t i = 0; i < nc; ++i) {
+    const ContactConstraint& c = constraints[i];
+    if (!solution.active[i] || c.tool != tool) continue;
+    const Eigen::Vector3d t = solution.traction.row(static_cast<Eigen::Index>(i)).transpose();
+    if (is_face_contact(c)) {  // nodal forces w_b F at the corners: F at the interpolated point
+      if (!in_range(c.corners[0]) || !in_range(c.corners[1]) || !in_range(c.corners[2])) continue;
+      double area = 0.0;
+      Eigen::Vector3d p = Eigen::Vector3d::Zero();
+      for (int b = 0; b < 3; ++b) {
+        area += c.weights[b] * weight[c.corners[b]];
+        p += c.weights[b] * deformed(c.corners[b]);
+      }
+      const Eigen::Vector3d f = -area * t;
+      force += f;
+      torque += (p - center).cross(f);
+      continue;
+    }
+    const int v = c.vertex;
+    if (!in_range(v)) continue;
+    const Eigen::Vector3d f = -weight[v] * t;
+    const Eigen::Vector3d p = deformed(v);
     force += f;
     torque += (p - center).cross(f);
   }
@@ -330,7 +445,12 @@ std::vector<ContactConstraint> unique_constraints(const std::vector<ContactConst
   std::vector<ContactConstraint> out;
   out.reserve(constraints.size());
   std::vector<int> slot;  // per vertex: index into out, or -1 (allocated lazily)
+  bool faces = false;
   for (const ContactConstraint& c : constraints) {
+    if (is_face_contact(c)) {
+      faces = true;
+      continue;
+    }
     if (c.vertex < 0 || c.vertex >= vertex_count) continue;
     if (slot.empty()) slot.assign(static_cast<size_t>(vertex_count), -1);
     int& s = slot[static_cast<size_t>(c.vertex)];
@@ -343,7 +463,46 @@ std::vector<ContactConstraint> unique_constraints(const std::vector<ContactConst
         out[static_cast<size_t>(s)] = c;
     }
   }
+  if (!faces) return out;
+  // Face contacts: none on a corner already carrying a constraint (vertex or earlier face), one per triangle.
+  if (slot.empty()) slot.assign(static_cast<size_t>(vertex_count), -1);
+  for (const ContactConstraint& c : constraints) {
+    if (!is_face_contact(c)) continue;
+    const bool in_range = (c.corners.array() >= 0).all() && (c.corners.array() < vertex_count).all();
+    if (!in_range) continue;
+    bool taken = false;
+    for (int v : c.corners) taken = taken || slot[static_cast<size_t>(v)] >= 0;
+    if (taken) {
+      if (duplicates) ++*duplicates;
+      continue;
+    }
+    for (int v : c.corners) slot[static_cast<size_t>(v)] = static_cast<int>(out.size());
+    out.push_back(c);
+  }
   return out;
+}
+
+Eigen::Vector3d constraint_interpolate(const ContactConstraint& c, const Eigen::Matrix<double, Eigen::Dynamic, 3>& field) {
+  const Eigen::Index n = field.rows();
+  if (!is_face_contact(c)) return c.vertex >= 0 && c.vertex < n ? Eigen::Vector3d(field.row(c.vertex).transpose())
+                                                                 : Eigen::Vector3d::Zero();
+  Eigen::Vector3d p = Eigen::Vector3d::Zero();
+  for (int i = 0; i < 3; ++i) {
+    if (c.corners[i] < 0 || c.corners[i] >= n) return Eigen::Vector3d::Zero();
+    p += c.weights[i] * field.row(c.corners[i]).transpose();
+  }
+  return p;
+}
+
+double constraint_area(const ContactConstraint& c, const Eigen::VectorXd& hat_areas) {
+  const Eigen::Index n = hat_areas.size();
+  if (!is_face_contact(c)) return c.vertex >= 0 && c.vertex < n ? hat_areas[c.vertex] : 0.0;
+  double a = 0.0;
+  for (int i = 0; i < 3; ++i) {
+    if (c.corners[i] < 0 || c.corners[i] >= n) return 0.0;
+    a += c.weights[i] * hat_areas[c.corners[i]];
+  }
+  return a;
 }
 
 const char* instrument_contact_name(InstrumentContact contact) {

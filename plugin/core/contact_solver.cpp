@@ -37,7 +37,8 @@ bool same_constraints(const std::vector<ContactConstraint>& a, const std::vector
     const ContactConstraint& x = a[i];
     const ContactConstraint& y = b[i];
     if (x.vertex != y.vertex || x.tool != y.tool || x.kind != y.kind || x.target != y.target || x.normal != y.normal ||
-        (x.kind == ContactKind::kCoulomb && x.mu != y.mu))
+        (x.kind == ContactKind::kCoulomb && x.mu != y.mu) || x.face != y.face ||
+        (x.face >= 0 && (x.corners != y.corners || x.weights != y.weights)))
       return false;
   }
   return true;
@@ -67,7 +68,12 @@ Eigen::Vector3d tool_force(const std::vector<ContactConstraint>& constraints, co
   if (solution.active.size() != nc || static_cast<size_t>(solution.traction.rows()) != nc) return force;
   for (size_t i = 0; i < nc; ++i) {
     const int v = constraints[i].vertex;
-    if (!solution.active[i] || constraints[i].tool != tool || v < 0 || v >= hat_areas.size()) continue;
+    if (!solution.active[i] || constraints[i].tool != tool) continue;
+    if (is_face_contact(constraints[i])) {
+      force += -constraint_area(constraints[i], hat_areas) * solution.traction.row(static_cast<Eigen::Index>(i)).transpose();
+      continue;
+    }
+    if (v < 0 || v >= hat_areas.size()) continue;
     force += -hat_areas[v] * solution.traction.row(static_cast<Eigen::Index>(i)).transpose();
   }
   return force;
@@ -81,13 +87,36 @@ std::vector<std::pair<const double*, double>> response_terms(const OrganModel& m
                                                              const ContactSolution& solution) {
   std::vector<std::pair<const double*, double>> terms;
   const size_t nc = constraints.size();
-  std::vector<int> order;
-  for (size_t i = 0; i < nc; ++i)
-    if (solution.active[i] && vertex_loadable(model, constraints[i].vertex)) order.push_back(int(i));
+  std::vector<int> order, faces;
+  for (size_t i = 0; i < nc; ++i) {
+    if (!solution.active[i]) continue;
+    if (is_face_contact(constraints[i])) faces.push_back(int(i));
+    else if (vertex_loadable(model, constraints[i].vertex)) order.push_back(int(i));
+  }
   std::stable_sort(order.begin(), order.end(),
                    [&](int a, int b) { return constraints[a].vertex < constraints[b].vertex; });
   const DeformationBasis& basis = model.basis;
   const double s = 1.0 / model.traction_scale;
+  // Face contacts after the vertices (as solve_contact adds them): every corner's columns times its column weight.
+  std::vector<std::pair<const double*, double>> face_terms;
+  if (!faces.empty()) {
+    const Eigen::VectorXd hat = vertex_hat_areas(model.spec.mesh);
+    std::stable_sort(faces.begin(), faces.end(),
+                     [&](int a, int b) { return constraints[a].face < constraints[b].face; });
+    for (int i : faces) {
+      detail::Candidate c;
+      if (!detail::face_candidate(model, constraints[i], hat, c)) continue;
+      const Eigen::Vector3d t = solution.traction.row(i).transpose();
+      for (int b = 0; b < 3; ++b) {
+        const int v = c.corner[b];
+        for (int q = basis.vertex_node_offset[v]; q < basis.vertex_node_offset[v + 1]; ++q) {
+          const int c0 = basis.node_column[basis.vertex_nodes[q]];
+          for (int d = 0; d < 3; ++d)
+            if (t[d] != 0.0) face_terms.emplace_back(basis.columns.col(c0 + d).data(), t[d] * (s * c.col_weight[b]));
+        }
+      }
+    }
+  }
   for (int i : order) {
     const Eigen::Vector3d t = solution.traction.row(i).transpose();
     const int v = constraints[i].vertex;
@@ -97,6 +126,7 @@ std::vector<std::pair<const double*, double>> response_terms(const OrganModel& m
         if (t[d] != 0.0) terms.emplace_back(basis.columns.col(c0 + d).data(), t[d] * s);
     }
   }
+  terms.insert(terms.end(), face_terms.begin(), face_terms.end());
   return terms;
 }
 
@@ -174,9 +204,10 @@ void ContactSolver::bind(const OrganModel& model) {
   model_ = &model;
   key_ = model.key;
   const int nv = model.layout.vertex_count;
+  const int sites = nv + static_cast<int>(model.spec.mesh.triangles.rows());  // vertices, then face contacts
   slot_of_.assign(nv, -1);
-  ref_index_of_.assign(nv, -1);
-  was_active_.assign(nv, -1);
+  ref_index_of_.assign(sites, -1);
+  was_active_.assign(sites, -1);
   hat_area_ = vertex_hat_areas(model.spec.mesh);
 }
 
@@ -272,22 +303,33 @@ void ContactSolver::build_system(const std::vector<Entry>& rows, const std::vect
   const int mc = cols.empty() ? 0 : cols.back().offset + (cols.back().stick ? 3 : 1);
   s.resize(mr, mc);
   for (const Entry& cj : cols) {
-    const int sj = slot_of_[cj.vertex];
-    ensure_column(sj);
+    for (int c = 0; c < cj.corners; ++c) ensure_column(slot_of_[cj.corner[c]]);
+    const int sj = slot_of_[cj.corner[0]];
     for (const Entry& ci : rows) {
-      const auto b = block(slot_of_[ci.vertex], sj);
-      if (cj.stick) {
-        if (ci.stick)
-          s.block<3, 3>(ci.offset, cj.offset) = b;
-        else
-          s.block<1, 3>(ci.offset, cj.offset).noalias() = ci.normal.transpose() * b;
-      } else {
-        const Eigen::Vector3d c = b * cj.normal;
-        if (ci.stick)
-          s.block<3, 1>(ci.offset, cj.offset) = c;
-        else
-          s(ci.offset, cj.offset) = ci.normal.dot(c);
+      auto put = [&](const auto& b) {
+        if (cj.stick) {
+          if (ci.stick)
+            s.block<3, 3>(ci.offset, cj.offset) = b;
+          else
+            s.block<1, 3>(ci.offset, cj.offset).noalias() = ci.normal.transpose() * b;
+        } else {
+          const Eigen::Vector3d c = b * cj.normal;
+          if (ci.stick)
+            s.block<3, 1>(ci.offset, cj.offset) = c;
+          else
+            s(ci.offset, cj.offset) = ci.normal.dot(c);
+        }
+      };
+      if (ci.corners == 1 && cj.corners == 1) {
+        put(block(slot_of_[ci.corner[0]], sj));
+        continue;
       }
+      // A face contact: rows interpolated over its corners, columns spread over them.
+      Eigen::Matrix3d b = Eigen::Matrix3d::Zero();
+      for (int a = 0; a < ci.corners; ++a)
+        for (int c = 0; c < cj.corners; ++c)
+          b += (ci.row_weight[a] * cj.col_weight[c]) * block(slot_of_[ci.corner[a]], slot_of_[cj.corner[c]]);
+      put(b);
     }
   }
 }
@@ -542,7 +584,7 @@ Eigen::Matrix3d ContactSolver::stiffness(int tool) {
   if (!solve_set(set, dr, dz)) return k;
   for (const Entry& e : set) {
     if (e.tool != tool) continue;
-    const double w = hat_area_[e.vertex];
+    const double w = e.area;
     for (int c = 0; c < 3; ++c) {
       const Eigen::Vector3d dt = e.stick ? Eigen::Vector3d(dz.block<3, 1>(e.offset, c)) : Eigen::Vector3d(dz(e.offset, c) * e.normal);
       k.col(c) += w * dt;
@@ -590,7 +632,7 @@ HapticSnapshot ContactSolver::haptic_snapshot(int tool, const std::vector<Contac
     h.stick = e.stick;
     h.normal = e.normal;
     h.point = points.row(e.constraint).transpose();
-    h.weight = hat_area_[e.vertex];
+    h.weight = e.area;
     h.traction = solution.traction.row(e.constraint).transpose();
     if (e.stick)
       h.dtraction = dz.middleRows<3>(e.offset);
@@ -678,7 +720,7 @@ ContactSolution ContactSolver::solve(const OrganModel& model, const std::vector<
     last_set_.clear();
     return finish(std::move(sol));
   }
-  std::vector<detail::Candidate> cand = detail::select_candidates(model, constraints);
+  std::vector<detail::Candidate> cand = detail::select_candidates(model, constraints, &hat_area_);
   const int k = static_cast<int>(cand.size());
   sol.dropped = nc - k;
   if (k == 0) {
@@ -724,11 +766,14 @@ ContactSolution ContactSolver::solve(const OrganModel& model, const std::vector<
   if (slots_ > 2 * k + 64) {
     std::vector<int> keep;
     keep.reserve(k);
-    for (const auto& c : cand) keep.push_back(c.vertex);
+    for (const auto& c : cand)
+      for (int a = 0; a < c.corners; ++a) keep.push_back(c.corner[a]);
     compact(keep);
   }
-  std::vector<int> slot(k);
-  for (int i = 0; i < k; ++i) slot[i] = ensure_slot(cand[i].vertex);
+  std::vector<int> slot(k);  // the slot of each candidate's (first) corner; every corner gets one
+  for (int i = 0; i < k; ++i) {
+    for (int a = cand[i].corners - 1; a >= 0; --a) slot[i] = ensure_slot(cand[i].corner[a]);
+  }
   const int m = cand.back().offset + (cand.back().stick ? 3 : 1);
 
   const double L = model.length_scale;
@@ -739,7 +784,7 @@ ContactSolution ContactSolver::solve(const OrganModel& model, const std::vector<
   std::vector<char> on(k, 1), used;
   for (int i = 0; i < k; ++i) {
     if (cand[i].stick) continue;
-    const signed char w = static_cast<signed char>(was_active_[cand[i].vertex]);
+    const signed char w = static_cast<signed char>(was_active_[cand[i].site]);
     on[i] = w >= 0 ? static_cast<char>(w) : static_cast<char>(r[cand[i].offset] > 0.0);
   }
   const double tol_w = 1e-10 * scale;
@@ -753,7 +798,14 @@ ContactSolution ContactSolver::solve(const OrganModel& model, const std::vector<
   sol.converged = false;
   auto entry_of = [&](int i, int offset) {
     Entry e;
-    e.vertex = cand[i].vertex;
+    e.vertex = cand[i].site;
+    e.corners = cand[i].corners;
+    for (int a = 0; a < 3; ++a) {
+      e.corner[a] = cand[i].corner[a];
+      e.row_weight[a] = cand[i].row_weight[a];
+      e.col_weight[a] = cand[i].col_weight[a];
+    }
+    e.area = cand[i].corners > 1 ? cand[i].area : hat_area_[cand[i].vertex];
     e.stick = cand[i].stick;
     e.normal = cand[i].normal;
     e.offset = offset;
@@ -796,8 +848,13 @@ ContactSolution ContactSolver::solve(const OrganModel& model, const std::vector<
         if (!on[j]) continue;
         const Eigen::Vector3d t = cand[j].stick ? Eigen::Vector3d(z.segment<3>(cand[j].offset))
                                                 : Eigen::Vector3d(z[cand[j].offset] * cand[j].normal);
-        const double* col = hb_.data() + 9 * static_cast<size_t>(slot[j]) * cap_;
-        for (int a = 0; a < slots_; ++a) u_all.segment<3>(3 * a).noalias() += Eigen::Map<const Eigen::Matrix3d>(col + 9 * a) * t;
+        for (int b = 0; b < cand[j].corners; ++b) {  // a face contact spreads its traction over its corners
+          const Eigen::Vector3d tb = cand[j].corners > 1 ? Eigen::Vector3d(cand[j].col_weight[b] * t) : t;
+          const int sb = cand[j].corners > 1 ? slot_of_[cand[j].corner[b]] : slot[j];
+          const double* col = hb_.data() + 9 * static_cast<size_t>(sb) * cap_;
+          for (int a = 0; a < slots_; ++a)
+            u_all.segment<3>(3 * a).noalias() += Eigen::Map<const Eigen::Matrix3d>(col + 9 * a) * tb;
+        }
       }
     }
     std::vector<int> bad;
@@ -808,7 +865,13 @@ ContactSolution ContactSolver::solve(const OrganModel& model, const std::vector<
         if (z[o] < -tol_p) bad.push_back(i);
       } else {
         // Gap of a released candidate under the current tractions: n_i . sum_j H_ij t_j - r_i.
-        const double w = cand[i].normal.dot(u_all.segment<3>(3 * slot[i])) - r[o];
+        Eigen::Vector3d ui = u_all.segment<3>(3 * slot[i]);
+        if (cand[i].corners > 1) {
+          ui.setZero();
+          for (int a = 0; a < cand[i].corners; ++a)
+            ui += cand[i].row_weight[a] * u_all.segment<3>(3 * slot_of_[cand[i].corner[a]]);
+        }
+        const double w = cand[i].normal.dot(ui) - r[o];
         if (w < -tol_w) bad.push_back(i);
       }
     }
@@ -824,8 +887,8 @@ ContactSolution ContactSolver::solve(const OrganModel& model, const std::vector<
   for (int v : warm_vertices_) was_active_[v] = -1;
   warm_vertices_.clear();
   for (int i = 0; i < k; ++i) {
-    was_active_[cand[i].vertex] = on[i] ? 1 : 0;
-    warm_vertices_.push_back(cand[i].vertex);
+    was_active_[cand[i].site] = on[i] ? 1 : 0;
+    warm_vertices_.push_back(cand[i].site);
     if (!on[i]) continue;
     const int o = cand[i].offset;
     const Eigen::Vector3d t = cand[i].stick ? Eigen::Vector3d(z.segment<3>(o)) : Eigen::Vector3d(z[o] * cand[i].normal);

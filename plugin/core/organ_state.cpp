@@ -15,8 +15,20 @@ namespace organbem {
 
 namespace {
 
+// A face contact: frictionless, on a mesh triangle with loadable corners and barycentric weights (as select_candidates).
+bool valid_face(const OrganModel& model, const ContactConstraint& c) {
+  const Triangles& tri = model.spec.mesh.triangles;
+  if (c.kind != ContactKind::kFrictionless || c.face >= tri.rows() || !(c.corners.transpose() == tri.row(c.face)))
+    return false;
+  for (int v : c.corners)
+    if (!vertex_loadable(model, v)) return false;
+  return c.weights.allFinite() && (c.weights.array() >= 0.0).all() && std::abs(c.weights.sum() - 1.0) <= 1e-9;
+}
+
 bool valid_constraint(const OrganModel& model, const ContactConstraint& c) {
-  if (c.tool < 0 || !vertex_loadable(model, c.vertex)) return false;  // out of range, fixed or not loadable
+  if (c.tool < 0) return false;
+  if (is_face_contact(c) ? !valid_face(model, c) : !vertex_loadable(model, c.vertex))
+    return false;  // out of range, fixed or not loadable
   if (!c.target.allFinite()) return false;
   if (c.kind == ContactKind::kCoulomb && !(c.mu >= 0.0 && std::isfinite(c.mu))) return false;
   if (c.kind == ContactKind::kFrictionless || c.kind == ContactKind::kCoulomb) {
@@ -194,7 +206,7 @@ void set_step_contacts(const OrganModel& model, const OrganState& s, StepContext
     ctx.vr = s.restoring_velocity;
     restore_step(*s.options.restoring, ctx.dt, ctx.ur, ctx.vr);
   }
-  for (ContactConstraint& c : ctx.contacts) c.target -= ctx.ur.row(c.vertex).transpose();
+  for (ContactConstraint& c : ctx.contacts) c.target -= constraint_interpolate(c, ctx.ur);
 }
 
 void evaluate_step(const OrganModel& model, OrganState& s, StepContext& ctx) {

@@ -848,7 +848,7 @@ class Parser {
     for (std::size_t i = 0; i < node.size(); ++i) {
       const YAML::Node item = node[i];
       const std::string path = index_path("instruments", i);
-      const Fields f = fields(item, path, {"name", "shape", "motion", "contact", "jaws", "script"});
+      const Fields f = fields(item, path, {"name", "shape", "motion", "contact", "jaws", "between_vertices", "script"});
       InstrumentSpec inst;
       inst.location = where(item.Mark());
       inst.name = unique_name(f, item, path, "instruments", "instrument", i, names);
@@ -903,6 +903,15 @@ class Parser {
         } else {
           fail(c.Mark(), cp, "expected frictionless, stick, grasp or {coulomb: {mu: MU}}, got " + describe(c));
         }
+      }
+      if (f.count("between_vertices")) {
+        const YAML::Node& b = f.at("between_vertices").value;
+        const std::string bp = child_path(path, "between_vertices");
+        inst.between_vertices = boolean(b, bp);
+        if (inst.between_vertices && inst.contact != InstrumentContact::kFrictionless &&
+            inst.contact != InstrumentContact::kGrasp)
+          fail(b.Mark(), bp, "contact between vertices is for frictionless and grasp instruments (this one's contact is " +
+                                 std::string(instrument_contact_name(inst.contact)) + ")");
       }
       if (f.count("jaws")) {
         const YAML::Node& j = f.at("jaws").value;

@@ -12,7 +12,9 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <algorithm>
 #include <map>
+#include <string>
 #include <memory>
 #include <vector>
 
@@ -568,6 +570,61 @@ TEST(BulletOrgan, RestingDynamicCoulombProbeCarriesItsWeight) {
       EXPECT_LE(vmax_last, 1e-4) << "G " << G << " m " << m;
     }
   }
+}
+
+}  // namespace
+}  // namespace organbem
+
+namespace organbem {
+namespace {
+
+// Contact between vertices (issue 10 §2): a kinematic needle tip (sphere, r = 0.5 mm) pressed 0.2 mm into a block
+// with a 5 mm grid through BulletOrgan. With set_between_vertices it is stopped wherever it lands (a vertex, an edge,
+// inside a triangle) by one face contact, the organ's support reaction balancing its force (Newton's third law);
+// without it, it passes through the surface between vertices (no force).
+TEST(BulletOrgan, NeedleBetweenVerticesIsStoppedByFaceContacts) {
+  static const std::shared_ptr<const OrganModel> block =
+      build_organ_model(top_loadable_box_spec({0.04, 0.04, 0.02}, {8, 8, 4}, 1.0e4, 0.45));
+  const double r = 0.5e-3, depth = 0.2e-3, top = 0.02;
+  auto press = [&](const Vector3d& at, bool faces, double* reaction_error) {
+    World w;
+    btRigidBody* needle = w.sphere(r, 0.0, {at.x(), at.y(), top + r + 1e-3});
+    BulletOrgan organ(&w.world, block);
+    organ.add_instrument(needle, InstrumentContact::kFrictionless);
+    organ.set_between_vertices(0, faces);
+    for (int s = 0; s <= 30; ++s) {
+      const double z = top + r - depth * std::min(1.0, s / 20.0) + 1e-3 * std::max(0.0, 1.0 - s / 5.0);
+      organ.set_pose(0, make_pose(Vector3d(at.x(), at.y(), z)));
+      w.world.stepSimulation(btScalar(1.0 / 240.0), 0);
+    }
+    const OrganState& st = organ.state();
+    EXPECT_EQ(st.warnings.contact_not_converged, 0);
+    EXPECT_EQ(st.warnings.constraints_dropped, 0);
+    if (reaction_error && st.contact.x.size()) {
+      const StaticSolution e = expand_solution(*block, st.contact.x, SurfaceLoad{});
+      *reaction_error = (organ.force(0) - e.reaction_force).norm() / organ.force(0).norm();
+    }
+    return organ.force(0);
+  };
+  const struct {
+    const char* name;
+    Vector3d at;
+  } spots[] = {{"vertex", {0, 0, 0}}, {"edge", {2.5e-3, 0, 0}}, {"mid-triangle", {1.7e-3, 1.2e-3, 0}}};
+  for (const auto& s : spots) {
+    double rel = 1.0;
+    const Vector3d f = press(s.at, true, &rel);
+    const Vector3d f0 = press(s.at, false, nullptr);
+    std::printf("  %-12s face contacts %.4e N (support reaction within %.1e), vertex-only %.4e N\n", s.name, f.z(),
+                rel, f0.z());
+    EXPECT_GT(f.z(), 0.0) << s.name;
+    EXPECT_LT(std::hypot(f.x(), f.y()), 0.05 * f.z()) << s.name;  // pressed straight down on a flat top
+    EXPECT_LT(rel, 0.01) << s.name;
+    if (std::string(s.name) != "vertex") EXPECT_EQ(f0.norm(), 0.0) << s.name;
+  }
+  World w;
+  BulletOrgan organ(&w.world, block);
+  organ.add_instrument(w.sphere(r, 0.0, {0, 0, 0.05}), InstrumentContact::kStick);
+  EXPECT_THROW(organ.set_between_vertices(0, true), Error);
 }
 
 }  // namespace

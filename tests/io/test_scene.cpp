@@ -685,6 +685,18 @@ output: {snapshots: [2.5]}
   EXPECT_FALSE(st.restoring.has_value());
 }
 
+// Contact between vertices (issue 10 §2): off unless asked for; for frictionless and grasp instruments only.
+TEST_F(SceneTest, BetweenVerticesKey) {
+  const std::string& k = kInstrumentScene;
+  EXPECT_FALSE(parse(k).instruments[0].between_vertices);
+  EXPECT_TRUE(parse(replaced(k, "contact: frictionless", "contact: frictionless\n    between_vertices: true"))
+                  .instruments[0]
+                  .between_vertices);
+  EXPECT_EQ(error_of(replaced(k, "contact: frictionless", "contact: stick\n    between_vertices: true")),
+            "DIR/scene.yaml:10:23: instruments[0].between_vertices: contact between vertices is for frictionless and "
+            "grasp instruments (this one's contact is stick)");
+}
+
 TEST_F(SceneTest, InstrumentErrors) {
   const std::string& k = kInstrumentScene;
   EXPECT_EQ(error_of(replaced(k, "radius: 0.005", "radius: -1")),
@@ -758,7 +770,7 @@ TEST_F(SceneTest, InstrumentErrors) {
             "both");
   EXPECT_EQ(error_of(replaced(k, "  - name: probe", "  - name: probe\n    colour: red")),
             "DIR/scene.yaml:7:5: instruments[0].colour: unknown key (expected one of: name, shape, motion, contact, "
-            "jaws, script)");
+            "jaws, between_vertices, script)");
   EXPECT_EQ(error_of(replaced(k, "gravity: [0, 0, -9.81]", "gravity: [0, 0]")),
             "DIR/scene.yaml:15:62: simulation.gravity: expected a list of 3 numbers, got a list of 2");
   EXPECT_EQ(error_of(replaced(k, "shape: {sphere: {radius: 0.005}}",
