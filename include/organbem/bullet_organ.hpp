@@ -150,10 +150,11 @@ class BulletOrgan {
   /// Friction coefficient of a kCoulomb instrument (-, finite, >= 0; the body's getFriction() when added); throws
   /// Error for a bad index, another contact kind or a bad value. Takes effect at the next substep.
   void set_friction(int i, double mu);
-  /// Contact between vertices for instrument i (off by default): while at most one organ vertex penetrates it, the
+  /// Contact between vertices for instrument i (off by default): while at most one organ vertex is in contact with it
+  /// (penetrating now, or an active vertex contact of the last substep), the
   /// deepest point of each triangle it penetrates becomes a face contact (a constraint on the corners' interpolated
   /// displacement, its force spread to them by the same barycentric weights, face_contact.hpp) that replaces the
-  /// vertex contacts on that triangle's corners; with two or more penetrating vertices the contact is vertex-based as
+  /// vertex contacts on that triangle's corners; with two or more such vertices the contact is vertex-based as
   /// without it. Sphere and capsule tools (and compounds of them) only; other shapes are unaffected. Throws Error for
   /// a bad index or, when `on`, a stick or coulomb instrument (their contact stays vertex-based).
   void set_between_vertices(int i, bool on);
@@ -221,9 +222,9 @@ class BulletOrgan {
   /// normal) per instrument in `new_anchors` when not null.
   std::vector<ContactConstraint> build_constraints(
       const std::vector<Pose>& poses, std::vector<std::vector<std::pair<int, Eigen::Vector3d>>>* new_anchors) const;
-  /// Face contacts of instrument t (set_between_vertices) at `pose`, given how many vertices penetrate it: appended
+  /// Face contacts of instrument t (set_between_vertices) at `pose`, given how many vertices touch it: appended
   /// to `out`, replacing its vertex contacts out[first...] on their corners (face_contact.hpp's rule).
-  void add_face_contacts(int t, const Pose& pose, int penetrating, size_t first, std::vector<ContactConstraint>& out) const;
+  void add_face_contacts(int t, const Pose& pose, int touching, size_t first, std::vector<ContactConstraint>& out) const;
 
   btDiscreteDynamicsWorld* world_;
   std::shared_ptr<const OrganModel> model_;

@@ -220,22 +220,25 @@ std::vector<ContactConstraint> BulletOrgan::build_constraints(
       if (vc.distance < 0.0) ++penetrating;
       out.push_back(c);
     }
-    if (in.between_vertices) add_face_contacts(static_cast<int>(t), pose, penetrating, first, out);
+    // Vertices in contact: penetrating now, or held by the last substep (a surface that follows a retracting tool
+    // sits on it, outside by round-off, yet in contact).
+    if (in.between_vertices)
+      add_face_contacts(static_cast<int>(t), pose, std::max(penetrating, in.active_vertices), first, out);
   }
   // One constraint per vertex (two tools on one vertex): the first wins, a stick one over frictionless ones.
   return unique_constraints(out, model.layout.vertex_count);
 }
 
-void BulletOrgan::add_face_contacts(int t, const Pose& pose, int penetrating, size_t first,
+void BulletOrgan::add_face_contacts(int t, const Pose& pose, int touching, size_t first,
                                     std::vector<ContactConstraint>& out) const {
   const Instrument& in = *instruments_[static_cast<size_t>(t)];
-  if (penetrating >= 2 || !in.face_geometry || !has_face_contact(in.geometry.shape())) return;  // vertex contact resolves it
+  if (touching >= 2 || !in.face_geometry || !has_face_contact(in.geometry.shape())) return;  // vertex contact resolves it
   const OrganModel& model = *model_;
   const Triangles& tri = model.spec.mesh.triangles;
   // Candidates: the triangles FCL finds within the contact margin of the tool (its shape grown by the margin).
   const std::vector<FaceContact> faces =
       between_vertex_contacts(tri, collider_.positions(), collider_.candidate_triangles(*in.face_geometry, pose),
-                              in.geometry.shape(), pose, penetrating, options_.contact_margin);
+                              in.geometry.shape(), pose, touching, options_.contact_margin);
   // A fixed or grasped corner keeps its vertex contact.
   append_face_constraints(faces, tri, state_.displacement, t, first, out, [&](int v) {
     const auto a = in.anchors.find(v);
