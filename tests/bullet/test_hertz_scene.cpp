@@ -8,6 +8,7 @@
 #include "../test_support.hpp"
 #include "scene_goldens.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -80,6 +81,33 @@ TEST(HertzScene, RunPathMatchesHertzForceAndContactRadius) {
   std::printf("  equilibrium residual %.3g %%\n", 100 * r.equilibrium_residual);
   EXPECT_LT(r.equilibrium_residual, 0.01);
   EXPECT_EQ(r.states_visited, (std::vector<std::string>{"rest", "deforming", "restoring", "rest"}));
+  fs::remove_all(out);
+}
+
+// Contact between vertices (issue 10 §2) on the same run: a sphere much larger than the mesh spacing touches many
+// vertices, so its contact stays vertex-based; turning `between_vertices` on leaves the Hertz forces of the golden
+// (vertex contact) unchanged within 0.5 % (measured: identical at d = 0.25-1 mm and through the hold).
+TEST(HertzScene, BetweenVerticesLeavesTheLargeSphereContactUnchanged) {
+  Scene scene = load_scene(fs::path(ORGANBEM_SOURCE_DIR) / "scenes" / "hertz_indentation.yaml");
+  scene.instruments[0].between_vertices = true;
+  const fs::path out = testing_support::golden_scratch("hertz_scene_between_vertices");
+  run_scene(scene, out);
+  const auto got = testing_support::csv_rows(testing_support::read_text(out / "forces.csv"));
+  const auto golden =
+      testing_support::csv_rows(testing_support::read_text(testing_support::golden_dir("hertz_indentation") / "forces.csv"));
+  ASSERT_EQ(got.size(), golden.size());
+  int checked = 0;
+  double worst = 0.0;
+  for (std::size_t i = 0; i < got.size(); ++i) {
+    if (got[i].size() < 11 || got[i][0] == "t") continue;
+    const double t = std::stod(got[i][0]), f = std::stod(got[i][4]), g = std::stod(golden[i][4]);
+    if (t < 0.2 || t > 1.25 + 1e-9) continue;  // d = 0.25 ... 1 mm and the hold
+    worst = std::max(worst, std::abs(f / g - 1.0));
+    EXPECT_NEAR(f / g, 1.0, 0.005) << "t = " << t;
+    ++checked;
+  }
+  std::printf("  between_vertices on: largest force change against vertex contact %.2e over %d frames\n", worst, checked);
+  EXPECT_EQ(checked, 5);
   fs::remove_all(out);
 }
 
