@@ -84,7 +84,8 @@ namespace {
 // The (column, factor) terms of a solution's response, in the order solve_contact adds them (vertex order).
 std::vector<std::pair<const double*, double>> response_terms(const OrganModel& model,
                                                              const std::vector<ContactConstraint>& constraints,
-                                                             const ContactSolution& solution) {
+                                                             const ContactSolution& solution,
+                                                             const Eigen::VectorXd* hat_areas) {
   std::vector<std::pair<const double*, double>> terms;
   const size_t nc = constraints.size();
   std::vector<int> order, faces;
@@ -100,7 +101,9 @@ std::vector<std::pair<const double*, double>> response_terms(const OrganModel& m
   // Face contacts after the vertices (as solve_contact adds them): every corner's columns times its column weight.
   std::vector<std::pair<const double*, double>> face_terms;
   if (!faces.empty()) {
-    const Eigen::VectorXd hat = vertex_hat_areas(model.spec.mesh);
+    Eigen::VectorXd own;
+    if (!hat_areas || hat_areas->size() != model.layout.vertex_count) own = vertex_hat_areas(model.spec.mesh);
+    const Eigen::VectorXd& hat = own.size() ? own : *hat_areas;
     std::stable_sort(faces.begin(), faces.end(),
                      [&](int a, int b) { return constraints[a].face < constraints[b].face; });
     for (int i : faces) {
@@ -175,15 +178,17 @@ bool response_sizes_match(const OrganModel& model, const std::vector<ContactCons
 }  // namespace
 
 void contact_response(const OrganModel& model, const std::vector<ContactConstraint>& constraints,
-                      const ContactSolution& solution, const Eigen::VectorXd& base, Eigen::VectorXd& x) {
+                      const ContactSolution& solution, const Eigen::VectorXd& base, Eigen::VectorXd& x,
+                      const Eigen::VectorXd* hat_areas) {
   x = base;
   if (!response_sizes_match(model, constraints, solution, base)) return;
-  accumulate_rows(response_terms(model, constraints, solution), {{0, x.size()}}, x.data());
+  accumulate_rows(response_terms(model, constraints, solution, hat_areas), {{0, x.size()}}, x.data());
 }
 
 void contact_response_rows(const OrganModel& model, const std::vector<ContactConstraint>& constraints,
                            const ContactSolution& solution, const Eigen::VectorXd& base,
-                           const std::vector<std::pair<int, int>>& rows, Eigen::VectorXd& x) {
+                           const std::vector<std::pair<int, int>>& rows, Eigen::VectorXd& x,
+                           const Eigen::VectorXd* hat_areas) {
   const Eigen::Index n = model.layout.size();
   if (x.size() != n) x = base;
   if (!response_sizes_match(model, constraints, solution, base)) return;
@@ -193,7 +198,7 @@ void contact_response_rows(const OrganModel& model, const std::vector<ContactCon
     x.segment(b, e - b) = base.segment(b, e - b);
     ranges.emplace_back(b, e);
   }
-  accumulate_rows(response_terms(model, constraints, solution), ranges, x.data());
+  accumulate_rows(response_terms(model, constraints, solution, hat_areas), ranges, x.data());
 }
 
 void ContactSolver::reset() { *this = ContactSolver(); }
@@ -692,7 +697,7 @@ ContactSolution ContactSolver::solve(const OrganModel& model, const std::vector<
   if (have_last_ && same_constraints(constraints, last_constraints_) && same_vector(base, last_base_)) {
     ++stats_.reused;
     if (response && last_solution_.x.size() != model.layout.size())
-      contact_response(model, constraints, last_solution_, base, last_solution_.x);
+      contact_response(model, constraints, last_solution_, base, last_solution_.x, &hat_area_);
     ContactSolution out = last_solution_;
     if (!response) out.x.resize(0);
     return out;
@@ -895,7 +900,7 @@ ContactSolution ContactSolver::solve(const OrganModel& model, const std::vector<
     sol.active[cand[i].constraint] = 1;
     sol.traction.row(cand[i].constraint) = t.transpose();
   }
-  if (response) contact_response(model, constraints, sol, base, sol.x);
+  if (response) contact_response(model, constraints, sol, base, sol.x, &hat_area_);
   return finish(std::move(sol));
 }
 

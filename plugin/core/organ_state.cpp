@@ -106,7 +106,8 @@ void refresh_surface(const OrganModel& model, OrganState& s) {
   s.surface_current = true;
   const Eigen::Index n = model.layout.size();
   if (s.contact.x.size() != n || s.bem_displacement.rows() != model.layout.vertex_count) return;
-  contact_response_rows(model, s.solved_contacts, s.contact, model.basis.prescribed_response, s.far_rows, s.contact.x);
+  contact_response_rows(model, s.solved_contacts, s.contact, model.basis.prescribed_response, s.far_rows, s.contact.x,
+                        &s.solver.hat_areas());
   const double lag = s.time - s.surface_time;
   for (int v : s.far_vertices) {
     const Eigen::RowVector3d old = s.bem_displacement.row(v);
@@ -269,13 +270,15 @@ void commit_step(const OrganModel& model, OrganState& s, StepContext& ctx) {
     if (finite && any_active) {
       if (partial) {
         sol.x = s.contact.x;
-        contact_response_rows(model, contacts, sol, model.basis.prescribed_response, s.region_rows, sol.x);
+        contact_response_rows(model, contacts, sol, model.basis.prescribed_response, s.region_rows, sol.x,
+                              &s.solver.hat_areas());
         if (sol.x.allFinite()) {
           u_bem = s.bem_displacement;
           for (int v : s.region_vertices) set_vertex_displacement(model, sol.x, v, u_bem);
         }
       } else {
-        contact_response(model, contacts, sol, model.basis.prescribed_response, sol.x);  // the one full-surface update
+        contact_response(model, contacts, sol, model.basis.prescribed_response, sol.x,
+                         &s.solver.hat_areas());  // the one full-surface update
         if (sol.x.size() == model.layout.size() && sol.x.allFinite()) u_bem = vertex_displacement(model, sol.x);
       }
       finite = u_bem.rows() == s.displacement.rows() && u_bem.allFinite();

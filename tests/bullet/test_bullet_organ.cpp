@@ -586,6 +586,7 @@ TEST(BulletOrgan, NeedleBetweenVerticesIsStoppedByFaceContacts) {
   static const std::shared_ptr<const OrganModel> block =
       build_organ_model(top_loadable_box_spec({0.04, 0.04, 0.02}, {8, 8, 4}, 1.0e4, 0.45));
   const double r = 0.5e-3, depth = 0.2e-3, top = 0.02;
+  double seconds[2][2] = {{0, 0}, {0, 0}};  // [faces][collision, whole substep]
   auto press = [&](const Vector3d& at, bool faces, double* reaction_error) {
     World w;
     btRigidBody* needle = w.sphere(r, 0.0, {at.x(), at.y(), top + r + 1e-3});
@@ -596,6 +597,9 @@ TEST(BulletOrgan, NeedleBetweenVerticesIsStoppedByFaceContacts) {
       const double z = top + r - depth * std::min(1.0, s / 20.0) + 1e-3 * std::max(0.0, 1.0 - s / 5.0);
       organ.set_pose(0, make_pose(Vector3d(at.x(), at.y(), z)));
       w.world.stepSimulation(btScalar(1.0 / 240.0), 0);
+      const auto& last = organ.stats().last;
+      seconds[faces][0] += last.collision;
+      seconds[faces][1] += last.collision + last.coupling + last.constraint_solve + last.surface_update;
     }
     const OrganState& st = organ.state();
     EXPECT_EQ(st.warnings.contact_not_converged, 0);
@@ -611,11 +615,15 @@ TEST(BulletOrgan, NeedleBetweenVerticesIsStoppedByFaceContacts) {
     Vector3d at;
   } spots[] = {{"vertex", {0, 0, 0}}, {"edge", {2.5e-3, 0, 0}}, {"mid-triangle", {1.7e-3, 1.2e-3, 0}}};
   for (const auto& s : spots) {
+    for (auto& row : seconds) row[0] = row[1] = 0.0;
     double rel = 1.0;
     const Vector3d f = press(s.at, true, &rel);
     const Vector3d f0 = press(s.at, false, nullptr);
-    std::printf("  %-12s face contacts %.4e N (support reaction within %.1e), vertex-only %.4e N\n", s.name, f.z(),
-                rel, f0.z());
+    // Timings for the record (not asserted): per substep, collision (queries and refit) and the whole organ step.
+    std::printf("  %-12s face contacts %.4e N (support reaction within %.1e), vertex-only %.4e N; per substep "
+                "collision %.1f / %.1f us, step %.1f / %.1f us\n",
+                s.name, f.z(), rel, f0.z(), 1e6 * seconds[1][0] / 31, 1e6 * seconds[0][0] / 31,
+                1e6 * seconds[1][1] / 31, 1e6 * seconds[0][1] / 31);
     EXPECT_GT(f.z(), 0.0) << s.name;
     EXPECT_LT(std::hypot(f.x(), f.y()), 0.05 * f.z()) << s.name;  // pressed straight down on a flat top
     EXPECT_LT(rel, 0.01) << s.name;
