@@ -635,5 +635,46 @@ TEST(BulletOrgan, NeedleBetweenVerticesIsStoppedByFaceContacts) {
   EXPECT_THROW(organ.set_between_vertices(0, true), Error);
 }
 
+// A dynamic needle tip (1 g, r = 0.5 mm) released just above the middle of a triangle of the 5 mm block: with face
+// contacts it comes to rest on the surface carrying its weight (the implicit coupling's stiffness and the haptic
+// snapshot from the face contact); without them it falls through the face (tunnelling).
+TEST(BulletOrgan, DynamicNeedleRestsOnAFaceBetweenVertices) {
+  static const std::shared_ptr<const OrganModel> block =
+      build_organ_model(top_loadable_box_spec({0.04, 0.04, 0.02}, {8, 8, 4}, 1.0e4, 0.45));
+  const double r = 0.5e-3, m = 1e-3, top = 0.02;
+  for (bool faces : {true, false}) {
+    World w;
+    btRigidBody* needle = w.sphere(r, m, {1.7e-3, 1.2e-3, top + r + 1e-5});
+    needle->setLinearFactor(btVector3(0, 0, 1));
+    BulletOrgan organ(&w.world, block);
+    organ.add_instrument(needle);
+    organ.set_between_vertices(0, faces);
+    organ.enable_haptics(0);
+    double vmax_last = 0.0;
+    for (int f = 0; f < 120; ++f) {
+      w.world.stepSimulation(btScalar(1.0 / 60.0), 4, btScalar(1.0 / 240.0));
+      if (f >= 90) vmax_last = std::max(vmax_last, v3(needle->getLinearVelocity()).norm());
+    }
+    const double mg = m * 9.81f, fz = organ.force(0).z();
+    const Pose pose = make_pose(organ.organ_side_position(0));
+    std::printf("  %s: Fz = %.6e N (m g = %.6e), max |v| over the last 0.5 s %.2e m/s, tunnelling %ld, z %.4f mm\n",
+                faces ? "face contacts" : "vertex-only", fz, mg, vmax_last, organ.stats().warnings.tunnelling,
+                1e3 * (organ.organ_side_position(0).z() - top));
+    if (faces) {
+      EXPECT_NEAR(fz, mg, 1e-3 * mg);
+      EXPECT_LT(vmax_last, 1e-4);
+      EXPECT_EQ(organ.stats().warnings.tunnelling, 0);
+      // The snapshot of a face contact answers the step's pose (its orientation is Bullet's, here the identity's
+      // within round-off) and stiffens as the tool goes deeper.
+      EXPECT_LT((organ.haptic_force(0, pose) - organ.force(0)).norm(), 1e-9 * mg);
+      const Eigen::Vector3d deeper = organ.haptic_force(0, make_pose(pose.translation() - Vector3d(0, 0, 1e-6)));
+      EXPECT_GT(deeper.z(), fz);
+    } else {
+      EXPECT_LT(organ.organ_side_position(0).z(), top);  // through the surface
+      EXPECT_GT(organ.stats().warnings.tunnelling, 0);
+    }
+  }
+}
+
 }  // namespace
 }  // namespace organbem
