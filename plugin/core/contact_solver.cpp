@@ -768,7 +768,9 @@ ContactSolution ContactSolver::solve(const OrganModel& model, const std::vector<
     return finish(std::move(out));
   }
   // Compliance cache: drop the vertices that stopped being candidates once they dominate it.
-  if (slots_ > 2 * k + 64) {
+  int corner_count = 0;  // vertices the candidates need in the cache (a face contact: its three corners)
+  for (const auto& c : cand) corner_count += c.corners;
+  if (slots_ > 2 * corner_count + 64) {
     std::vector<int> keep;
     keep.reserve(k);
     for (const auto& c : cand)
