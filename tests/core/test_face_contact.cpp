@@ -287,42 +287,47 @@ TEST(FaceContact, ReactionBalancesTheSupportAndActsAtTheContactPoint) {
 }
 
 // A needle of radius 0.5 mm pressed 0.2 mm into a 5 mm mesh is stopped by the surface wherever it lands: on a vertex,
-// on an edge, inside a triangle. Vertex contact alone lets it through between vertices.
+// on an edge, inside a triangle; as a bare tip (sphere) and as a shaft with a rounded tip (vertical capsule, 10 mm).
+// Vertex contact alone lets it through between vertices.
 TEST(FaceContact, NeedleIsStoppedByTheSurfaceWhereverItLands) {
   const OrganModel& m = block();
   const int t = centre_triangle(m);
   const Eigen::Vector3d a = corner(m, t, 0), b = corner(m, t, 1), c = corner(m, t, 2);
-  const ToolShape needle = ToolShape::sphere(kNeedle);
-  const double depth = 0.2e-3;
+  const double depth = 0.2e-3, shaft = 10e-3;
   struct Spot {
     const char* name;
     Eigen::Vector3d p;
   };
   const Spot spots[] = {{"vertex", a}, {"edge", 0.5 * (a + b)}, {"mid-triangle", (a + b + c) / 3.0}};
-  double fmin = 1e9, fmax = 0.0;
-  for (const Spot& s : spots) {
-    const Pose pose = make_pose(Eigen::Vector3d(s.p.x(), s.p.y(), kTop + kNeedle - depth));
-    const Pressed with = press(m, needle, pose, true);
-    const Pressed without = press(m, needle, pose, false);
-    ASSERT_TRUE(with.solution.converged);
-    // Stopped: force up, and the deformed surface nowhere inside the needle (every vertex and the contact point).
-    EXPECT_GT(with.force.z(), 0.0) << s.name;
-    const Vertices x = m.spec.mesh.vertices + with.u;
-    for (int v = 0; v < x.rows(); ++v) EXPECT_GT(needle.signed_distance(pose, x.row(v).transpose()), -1e-3 * depth);
-    for (size_t i = 0; i < with.constraints.size(); ++i) {
-      if (!with.solution.active[i]) continue;
-      const Eigen::Vector3d p = constraint_interpolate(with.constraints[i], x);
-      // On the tool to 1 % of the depth: the contact point moves on the deformed triangles between passes (the
-      // deepest point of a dimpled surface near a vertex hops between its triangles by ~R d / h).
-      EXPECT_NEAR(needle.signed_distance(pose, p), 0.0, 1e-2 * depth) << s.name;
+  for (const bool capsule : {false, true}) {
+    const ToolShape needle = capsule ? ToolShape::capsule(kNeedle, shaft) : ToolShape::sphere(kNeedle);
+    const double lift = capsule ? 0.5 * shaft : 0.0;  // the capsule's centre is half its shaft above the tip's centre
+    double fmin = 1e9, fmax = 0.0;
+    for (const Spot& s : spots) {
+      const Pose pose = make_pose(Eigen::Vector3d(s.p.x(), s.p.y(), kTop + kNeedle - depth + lift));
+      const Pressed with = press(m, needle, pose, true);
+      const Pressed without = press(m, needle, pose, false);
+      ASSERT_TRUE(with.solution.converged);
+      // Stopped: force up, and the deformed surface nowhere inside the needle (every vertex and the contact point).
+      EXPECT_GT(with.force.z(), 0.0) << s.name;
+      const Vertices x = m.spec.mesh.vertices + with.u;
+      for (int v = 0; v < x.rows(); ++v) EXPECT_GT(needle.signed_distance(pose, x.row(v).transpose()), -1e-3 * depth);
+      for (size_t i = 0; i < with.constraints.size(); ++i) {
+        if (!with.solution.active[i]) continue;
+        const Eigen::Vector3d p = constraint_interpolate(with.constraints[i], x);
+        // On the tool to 1 % of the depth: the contact point moves on the deformed triangles between passes (the
+        // deepest point of a dimpled surface near a vertex hops between its triangles by ~R d / h).
+        EXPECT_NEAR(needle.signed_distance(pose, p), 0.0, 1e-2 * depth) << s.name;
+      }
+      std::printf("  %-7s %-12s force %.4e N with face contacts (%d, %d passes), %.4e N vertex-only\n",
+                  capsule ? "capsule" : "sphere", s.name, with.force.z(), with.faces, with.iterations,
+                  without.force.z());
+      fmin = std::min(fmin, with.force.z());
+      fmax = std::max(fmax, with.force.z());
+      if (std::string(s.name) != "vertex") EXPECT_EQ(without.force.norm(), 0.0) << s.name;  // today: it passes
     }
-    std::printf("  %-12s force %.4e N with face contacts (%d, %d passes), %.4e N vertex-only\n", s.name,
-                with.force.z(), with.faces, with.iterations, without.force.z());
-    fmin = std::min(fmin, with.force.z());
-    fmax = std::max(fmax, with.force.z());
-    if (std::string(s.name) != "vertex") EXPECT_EQ(without.force.norm(), 0.0) << s.name;  // today: it passes through
+    EXPECT_GT(fmin, 0.5 * fmax);
   }
-  EXPECT_GT(fmin, 0.5 * fmax);
 }
 
 // Sliding the needle at constant depth across vertices, edges and triangle interiors: the force stays within a
