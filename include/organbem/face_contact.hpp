@@ -43,11 +43,14 @@ bool triangle_contact(const ToolShape& tool, const Pose& pose, const Eigen::Vect
 /// none when the tool has no face contacts or at least two vertices penetrate it (`penetrating_vertices`: its contact
 /// then spans the mesh spacing and vertex contact resolves it); else every candidate's deepest point with distance
 /// <= `margin` (m; those outside the tool are Signorini gap candidates, as vertices within the contact margin are),
-/// deepest first, a triangle sharing a corner with one already taken skipped (ties: lower index first). Sorted by
-/// triangle. Never throws (out-of-range candidates are skipped).
+/// deepest first, a triangle sharing a corner with one already taken skipped (ties: lower index first). `held`
+/// (sorted): the triangles of the tool's face contacts at the last step; one of them ranks as if 1 % of the tool's
+/// radius deeper (hysteresis: a point on a crease between two equally deep triangles of a dimple stays on one instead
+/// of hopping between them from step to step). Sorted by triangle. Never throws (out-of-range candidates are skipped).
 std::vector<FaceContact> between_vertex_contacts(const Triangles& triangles, const Vertices& x,
                                                  const std::vector<int>& candidates, const ToolShape& tool,
-                                                 const Pose& pose, int penetrating_vertices, double margin);
+                                                 const Pose& pose, int penetrating_vertices, double margin,
+                                                 const std::vector<int>& held = {});
 
 /// Appends `faces` (between_vertex_contacts of tool `tool`) to `constraints` as frictionless face contacts on the
 /// triangles' corners, target = the point's interpolated displacement `u` (#V by 3, m) - distance * normal (as a

@@ -235,10 +235,12 @@ void BulletOrgan::add_face_contacts(int t, const Pose& pose, int touching, size_
   if (touching >= 2 || !in.face_geometry || !has_face_contact(in.geometry.shape())) return;  // vertex contact resolves it
   const OrganModel& model = *model_;
   const Triangles& tri = model.spec.mesh.triangles;
+  std::vector<int> held = in.face_triangles;  // the last substep's face contacts keep their triangle (hysteresis)
+  std::sort(held.begin(), held.end());
   // Candidates: the triangles FCL finds within the contact margin of the tool (its shape grown by the margin).
   const std::vector<FaceContact> faces =
       between_vertex_contacts(tri, collider_.positions(), collider_.candidate_triangles(*in.face_geometry, pose),
-                              in.geometry.shape(), pose, touching, options_.contact_margin);
+                              in.geometry.shape(), pose, touching, options_.contact_margin, held);
   // A fixed or grasped corner keeps its vertex contact.
   append_face_constraints(faces, tri, state_.displacement, t, first, out, [&](int v) {
     const auto a = in.anchors.find(v);

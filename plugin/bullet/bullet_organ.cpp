@@ -392,6 +392,7 @@ void BulletOrgan::pre_tick(double h) {
     in.organ_position = poses[t].translation();
     in.active = 0;
     in.active_vertices = 0;
+    in.face_triangles.clear();
     const Pose inv = poses[t].inverse(Eigen::Isometry);
     for (const auto& [v, n] : new_anchors[t]) {
       Instrument::Anchor a;
@@ -408,6 +409,7 @@ void BulletOrgan::pre_tick(double h) {
     const bool active = i < state_.contact.active.size() && state_.contact.active[i];
     if (active) ++in.active;
     if (active && !is_face_contact(c)) ++in.active_vertices;
+    if (active && is_face_contact(c)) in.face_triangles.push_back(c.face);
     auto a = in.anchors.find(c.vertex);
     if (a == in.anchors.end() || a->second.grasped) continue;
     const Eigen::Vector3d n = poses[c.tool].linear() * a->second.normal;

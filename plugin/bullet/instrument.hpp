@@ -49,6 +49,7 @@ struct BulletOrgan::Instrument {
   bool pending = false;  // applied_*_bt are on the body and must be taken off after integration
   int active = 0;
   int active_vertices = 0;  // active vertex constraints (not face contacts) of the last substep
+  std::vector<int> face_triangles;  // sorted triangles of the active face contacts of the last substep (hysteresis)
   Eigen::Vector3d organ_position = Eigen::Vector3d::Zero();
 
   // Implicit coupling memory: the double start position of the last substep and its force-only linear model.

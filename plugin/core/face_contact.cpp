@@ -83,6 +83,14 @@ void leaf_contact(const ToolShape& leaf, const Pose& pose, const Eigen::Vector3d
   }
 }
 
+// The smallest sphere or capsule radius among the leaves (m).
+double smallest_radius(const ToolShape& tool) {
+  if (tool.kind() != ToolShapeKind::kCompound) return tool.radius() + tool.rounding();
+  double r = std::numeric_limits<double>::infinity();
+  for (const ToolShapeChild& child : tool.children()) r = std::min(r, smallest_radius(child.shape));
+  return std::isfinite(r) ? r : 0.0;
+}
+
 bool leaf_supported(const ToolShape& s) {
   return s.kind() == ToolShapeKind::kSphere || s.kind() == ToolShapeKind::kCapsule;
 }
@@ -123,7 +131,8 @@ bool triangle_contact(const ToolShape& tool, const Pose& pose, const Eigen::Vect
 
 std::vector<FaceContact> between_vertex_contacts(const Triangles& triangles, const Vertices& x,
                                                  const std::vector<int>& candidates, const ToolShape& tool,
-                                                 const Pose& pose, int penetrating_vertices, double margin) {
+                                                 const Pose& pose, int penetrating_vertices, double margin,
+                                                 const std::vector<int>& held) {
   std::vector<FaceContact> found;
   if (penetrating_vertices >= 2 || !has_face_contact(tool)) return found;
   const Eigen::Index nv = x.rows();
@@ -137,8 +146,13 @@ std::vector<FaceContact> between_vertex_contacts(const Triangles& triangles, con
       continue;
     if (f.distance <= margin) found.push_back(f);
   }
-  std::sort(found.begin(), found.end(), [](const FaceContact& p, const FaceContact& q) {
-    return p.distance != q.distance ? p.distance < q.distance : p.triangle < q.triangle;
+  const double hold = 1e-2 * smallest_radius(tool);
+  auto rank = [&](const FaceContact& f) {
+    return std::binary_search(held.begin(), held.end(), f.triangle) ? f.distance - hold : f.distance;
+  };
+  std::sort(found.begin(), found.end(), [&](const FaceContact& p, const FaceContact& q) {
+    const double rp = rank(p), rq = rank(q);
+    return rp != rq ? rp < rq : p.triangle < q.triangle;
   });
   std::vector<FaceContact> kept;
   std::vector<int> taken;

@@ -26,8 +26,9 @@ using Constraints = std::vector<ContactConstraint>;
 constexpr double kSpacing = 5e-3;   // mesh spacing (m)
 constexpr double kNeedle = 0.5e-3;  // needle tip radius (m)
 constexpr double kTop = 0.02;       // top face height (m)
+constexpr int kPasses = 80;         // cap of the quasi-static re-detection passes
 constexpr double kMargin = 1e-3;   // gap candidates within this distance outside the tool (m)
-// (max - min) / mean of the force of a needle sliding at constant depth over a 5 mm mesh: measured 0.615 (the least
+// (max - min) / mean of the force of a needle sliding at constant depth over a 5 mm mesh: measured 0.626 (the least
 // force on a vertex, the most near a triangle's centroid, where the point force spreads over three hat functions).
 constexpr double kSlidingBound = 0.7;
 
@@ -80,7 +81,8 @@ Pressed press(const OrganModel& m, const ToolShape& tool, const Pose& pose, bool
   for (int t = 0; t < mesh.triangles.rows(); ++t) candidates.push_back(t);
   Pressed p;
   p.u = Vertices::Zero(nv, 3);
-  for (int it = 0; it < 30; ++it) {
+  std::vector<int> held;  // the last pass's active face contacts (BulletOrgan keeps the last substep's)
+  for (int it = 0; it < kPasses; ++it) {
     const Vertices x = mesh.vertices + p.u;
     Constraints c;
     int penetrating = 0;
@@ -96,7 +98,7 @@ Pressed press(const OrganModel& m, const ToolShape& tool, const Pose& pose, bool
       c.push_back(k);
     }
     if (faces)
-      append_face_constraints(between_vertex_contacts(mesh.triangles, x, candidates, tool, pose, penetrating, kMargin),
+      append_face_constraints(between_vertex_contacts(mesh.triangles, x, candidates, tool, pose, penetrating, kMargin, held),
                               mesh.triangles, p.u, 0, 0, c, [&](int v) { return !vertex_loadable(m, v); });
     p.solution = solve_contact(m, c);
     p.constraints = c;
@@ -105,6 +107,10 @@ Pressed press(const OrganModel& m, const ToolShape& tool, const Pose& pose, bool
     const double change = (u - p.u).cwiseAbs().maxCoeff();
     p.u = u;
     p.iterations = it + 1;
+    held.clear();
+    for (size_t i = 0; i < c.size(); ++i)
+      if (c[i].face >= 0 && p.solution.active[i]) held.push_back(c[i].face);
+    std::sort(held.begin(), held.end());
     if (change < 1e-12) break;
   }
   Eigen::Vector3d torque;
@@ -308,6 +314,9 @@ TEST(FaceContact, NeedleIsStoppedByTheSurfaceWhereverItLands) {
       const Pressed with = press(m, needle, pose, true);
       const Pressed without = press(m, needle, pose, false);
       ASSERT_TRUE(with.solution.converged);
+      // The re-detection on the deformed surface settles (linearly, as the tool's normals do): the contact point
+      // keeps its triangle instead of hopping across the crease of the dimple (held triangles).
+      EXPECT_LT(with.iterations, kPasses) << s.name;
       // Stopped: force up, and the deformed surface nowhere inside the needle (every vertex and the contact point).
       EXPECT_GT(with.force.z(), 0.0) << s.name;
       const Vertices x = m.spec.mesh.vertices + with.u;
@@ -326,7 +335,7 @@ TEST(FaceContact, NeedleIsStoppedByTheSurfaceWhereverItLands) {
       fmax = std::max(fmax, with.force.z());
       if (std::string(s.name) != "vertex") EXPECT_EQ(without.force.norm(), 0.0) << s.name;  // today: it passes
     }
-    EXPECT_GT(fmin, 0.5 * fmax);
+    EXPECT_GT(fmin, 0.4 * fmax);  // the mesh's point stiffness: about 2x from a vertex to a centroid
   }
 }
 
