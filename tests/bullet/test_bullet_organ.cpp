@@ -635,6 +635,51 @@ TEST(BulletOrgan, NeedleBetweenVerticesIsStoppedByFaceContacts) {
   EXPECT_THROW(organ.set_between_vertices(0, true), Error);
 }
 
+// The needle of NeedleBetweenVerticesIsStoppedByFaceContacts pressed 0.2 mm on a vertex, then dragged at constant
+// depth over two cells along x and one along y (through vertices, edges and both diagonals' triangles), 25 um per
+// substep: with face contacts the force never drops to zero and stays within the band the quasi-static test states
+// (tests/core/test_face_contact.cpp, (max - min) / mean < 0.7), and moves by little from one substep to the next;
+// vertex contact alone loses it between vertices.
+TEST(BulletOrgan, NeedleDraggedAcrossTheMeshKeepsItsForce) {
+  static const std::shared_ptr<const OrganModel> block =
+      build_organ_model(top_loadable_box_spec({0.04, 0.04, 0.02}, {8, 8, 4}, 1.0e4, 0.45));
+  const double r = 0.5e-3, depth = 0.2e-3, top = 0.02;
+  for (bool faces : {true, false}) {
+    World w;
+    btRigidBody* needle = w.sphere(r, 0.0, {0, 0, top + r});
+    BulletOrgan organ(&w.world, block);
+    organ.add_instrument(needle, InstrumentContact::kFrictionless);
+    organ.set_between_vertices(0, faces);
+    double fmin = 1e9, fmax = 0.0, fsum = 0.0, jump = 0.0, last = -1.0;
+    int n = 0;
+    const int press = 20, drag = 400;  // 400 x 25 um = 10 mm along x
+    for (int s = 0; s <= press + drag; ++s) {
+      const double u = s <= press ? 0.0 : double(s - press) / drag;
+      const double z = top + r - depth * std::min(1.0, s / double(press));
+      organ.set_pose(0, make_pose(Vector3d(10e-3 * u, 5e-3 * u, z)));
+      w.world.stepSimulation(btScalar(1.0 / 240.0), 0);
+      if (s <= press) continue;
+      const double f = organ.force(0).z();
+      fmin = std::min(fmin, f), fmax = std::max(fmax, f), fsum += f, ++n;
+      if (last >= 0.0) jump = std::max(jump, std::abs(f - last));
+      last = f;
+    }
+    const double mean = fsum / n;
+    std::printf("  %s: force %.4e..%.4e N (mean %.4e), (max - min) / mean %.3f, largest substep change %.3f of the "
+                "mean; not converged %ld\n",
+                faces ? "face contacts" : "vertex-only", fmin, fmax, mean, (fmax - fmin) / mean, jump / mean,
+                organ.state().warnings.contact_not_converged);
+    if (faces) {
+      EXPECT_GT(fmin, 0.0);
+      EXPECT_LT((fmax - fmin) / mean, 0.7);
+      EXPECT_LT(jump / mean, 0.1);  // continuous in the tool's position: 25 um steps move it by a few percent
+      EXPECT_EQ(organ.state().warnings.contact_not_converged, 0);
+    } else {
+      EXPECT_EQ(fmin, 0.0);
+    }
+  }
+}
+
 // A dynamic needle tip (1 g, r = 0.5 mm) released just above the middle of a triangle of the 5 mm block: with face
 // contacts it comes to rest on the surface carrying its weight (the implicit coupling's stiffness and the haptic
 // snapshot from the face contact); without them it falls through the face (tunnelling).
