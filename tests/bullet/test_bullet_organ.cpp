@@ -578,14 +578,21 @@ TEST(BulletOrgan, RestingDynamicCoulombProbeCarriesItsWeight) {
 namespace organbem {
 namespace {
 
+// The needle tests' organ: a 40 x 40 x 20 mm block with 5 mm cells (bottom fixed, top loadable), and the needle tip.
+constexpr double kNeedleRadius = 0.5e-3, kNeedleDepth = 0.2e-3, kNeedleTop = 0.02;  // m
+const std::shared_ptr<const OrganModel>& needle_block() {
+  static const std::shared_ptr<const OrganModel> block =
+      build_organ_model(top_loadable_box_spec({0.04, 0.04, kNeedleTop}, {8, 8, 4}, 1.0e4, 0.45));
+  return block;
+}
+
 // Contact between vertices (issue 10 §2): a kinematic needle tip (sphere, r = 0.5 mm) pressed 0.2 mm into a block
 // with a 5 mm grid through BulletOrgan. With set_between_vertices it is stopped wherever it lands (a vertex, an edge,
 // inside a triangle) by one face contact, the organ's support reaction balancing its force (Newton's third law);
 // without it, it passes through the surface between vertices (no force).
 TEST(BulletOrgan, NeedleBetweenVerticesIsStoppedByFaceContacts) {
-  static const std::shared_ptr<const OrganModel> block =
-      build_organ_model(top_loadable_box_spec({0.04, 0.04, 0.02}, {8, 8, 4}, 1.0e4, 0.45));
-  const double r = 0.5e-3, depth = 0.2e-3, top = 0.02;
+  const std::shared_ptr<const OrganModel>& block = needle_block();
+  const double r = kNeedleRadius, depth = kNeedleDepth, top = kNeedleTop;
   double seconds[2][2] = {{0, 0}, {0, 0}};  // [faces][collision, whole substep]
   auto press = [&](const Vector3d& at, bool faces, double* reaction_error) {
     World w;
@@ -641,9 +648,8 @@ TEST(BulletOrgan, NeedleBetweenVerticesIsStoppedByFaceContacts) {
 // (tests/core/test_face_contact.cpp, (max - min) / mean < 0.7), and moves by little from one substep to the next;
 // vertex contact alone loses it between vertices.
 TEST(BulletOrgan, NeedleDraggedAcrossTheMeshKeepsItsForce) {
-  static const std::shared_ptr<const OrganModel> block =
-      build_organ_model(top_loadable_box_spec({0.04, 0.04, 0.02}, {8, 8, 4}, 1.0e4, 0.45));
-  const double r = 0.5e-3, depth = 0.2e-3, top = 0.02;
+  const std::shared_ptr<const OrganModel>& block = needle_block();
+  const double r = kNeedleRadius, depth = kNeedleDepth, top = kNeedleTop;
   for (bool faces : {true, false}) {
     World w;
     btRigidBody* needle = w.sphere(r, 0.0, {0, 0, top + r});
@@ -684,9 +690,8 @@ TEST(BulletOrgan, NeedleDraggedAcrossTheMeshKeepsItsForce) {
 // contacts it comes to rest on the surface carrying its weight (the implicit coupling's stiffness and the haptic
 // snapshot from the face contact); without them it falls through the face (tunnelling).
 TEST(BulletOrgan, DynamicNeedleRestsOnAFaceBetweenVertices) {
-  static const std::shared_ptr<const OrganModel> block =
-      build_organ_model(top_loadable_box_spec({0.04, 0.04, 0.02}, {8, 8, 4}, 1.0e4, 0.45));
-  const double r = 0.5e-3, m = 1e-3, top = 0.02;
+  const std::shared_ptr<const OrganModel>& block = needle_block();
+  const double r = kNeedleRadius, m = 1e-3, top = kNeedleTop;
   for (bool faces : {true, false}) {
     World w;
     btRigidBody* needle = w.sphere(r, m, {1.7e-3, 1.2e-3, top + r + 1e-5});
