@@ -73,12 +73,13 @@ bool segment_crosses_surface(const Vertices& x, const Triangles& tri, const Eige
 }
 
 // The tool-surface point of every constraint (#c by 3, m): rest position + target + the restoring part `ur` (the
-// targets are relative to it).
+// targets are relative to it; empty: none), interpolated over the corners for a face contact.
 Eigen::MatrixX3d surface_points(const OrganModel& model, const std::vector<ContactConstraint>& sc, const Vertices& ur) {
   Eigen::MatrixX3d points(static_cast<Eigen::Index>(sc.size()), 3);
-  for (size_t c = 0; c < sc.size(); ++c) {
-    points.row(static_cast<Eigen::Index>(c)) = model.spec.mesh.vertices.row(sc[c].vertex) + sc[c].target.transpose();
-    if (ur.rows() > sc[c].vertex) points.row(static_cast<Eigen::Index>(c)) += ur.row(sc[c].vertex);
+  for (size_t c = 0; c < sc.size(); ++c) {  // a face contact's point: the corners interpolated
+    Eigen::Vector3d p = constraint_interpolate(sc[c], model.spec.mesh.vertices) + sc[c].target;
+    if (ur.rows() == model.spec.mesh.vertices.rows()) p += constraint_interpolate(sc[c], ur);
+    points.row(static_cast<Eigen::Index>(c)) = p.transpose();
   }
   return points;
 }
@@ -222,13 +223,13 @@ HapticSnapshot BulletOrgan::coulomb_haptic_snapshot(int tool, const Pose& pose, 
     shifted.push_back(solve_shifted(twist));
   }
   for (size_t c = 0; c < sc.size(); ++c) {
-    if (sc[c].tool != tool || c >= sol.active.size() || !sol.active[c] || sc[c].vertex >= hat.size()) continue;
+    if (sc[c].tool != tool || c >= sol.active.size() || !sol.active[c] || !(constraint_area(sc[c], hat) > 0.0)) continue;
     HapticContact h;
     h.stick = sc[c].kind == ContactKind::kStick;
     h.mu = sc[c].kind == ContactKind::kCoulomb ? sc[c].mu : -1.0;
     h.normal = sc[c].normal.normalized();
     h.point = point[c];
-    h.weight = hat[sc[c].vertex];
+    h.weight = constraint_area(sc[c], hat);
     h.traction = sol.traction.row(static_cast<Eigen::Index>(c)).transpose();
     bool ok = c < size_t(base.traction.rows());
     for (int k = 0; k < 6 && ok; ++k) {
@@ -479,6 +480,8 @@ void BulletOrgan::pre_tick(double h) {
     }
     in.organ_position = poses[t].translation();
     in.active = 0;
+    in.active_vertices = 0;
+    in.face_triangles.clear();
     const Pose inv = poses[t].inverse(Eigen::Isometry);
     for (const auto& [v, n] : new_anchors[t]) {
       Instrument::Anchor a;
@@ -494,6 +497,8 @@ void BulletOrgan::pre_tick(double h) {
     Instrument& in = *instruments_[c.tool];
     const bool active = i < state_.contact.active.size() && state_.contact.active[i];
     if (active) ++in.active;
+    if (active && !is_face_contact(c)) ++in.active_vertices;
+    if (active && is_face_contact(c)) in.face_triangles.push_back(c.face);
     auto a = in.anchors.find(c.vertex);
     if (a == in.anchors.end() || a->second.grasped) continue;
     const Eigen::Vector3d n = poses[c.tool].linear() * a->second.normal;
@@ -547,12 +552,14 @@ void BulletOrgan::pre_tick(double h) {
     const Eigen::VectorXd& hat = state_.solver.hat_areas();
     const std::vector<ContactConstraint>& sc = state_.solved_contacts;
     for (size_t c = 0; c < sc.size(); ++c) {
-      const int t = sc[c].tool, v = sc[c].vertex;
-      if (t < 0 || t >= int(nt) || c >= state_.contact.active.size() || !state_.contact.active[c] || v >= hat.size() ||
+      const int t = sc[c].tool;
+      const double area = constraint_area(sc[c], hat);
+      if (t < 0 || t >= int(nt) || c >= state_.contact.active.size() || !state_.contact.active[c] || !(area > 0.0) ||
           c >= size_t(state_.contact.traction.rows()))
         continue;
-      const Eigen::Vector3d u = (state_.bem_displacement.row(v) - state_.rest_displacement.row(v)).transpose();
-      energy[t] += 0.5 * hat[v] * state_.contact.traction.row(static_cast<Eigen::Index>(c)).dot(u.transpose());
+      const Eigen::Vector3d u =
+          constraint_interpolate(sc[c], state_.bem_displacement) - constraint_interpolate(sc[c], state_.rest_displacement);
+      energy[t] += 0.5 * area * state_.contact.traction.row(static_cast<Eigen::Index>(c)).dot(u.transpose());
     }
   }
 
@@ -577,12 +584,13 @@ void BulletOrgan::pre_tick(double h) {
       const Eigen::VectorXd& hat = state_.solver.hat_areas();
       const std::vector<ContactConstraint>& sc = state_.solved_contacts;
       for (size_t c = 0; c < sc.size(); ++c) {
-        const int v = sc[c].vertex;
-        if (sc[c].tool != dyn[i] || c >= state_.contact.active.size() || !state_.contact.active[c] || v >= hat.size() ||
+        const double area = constraint_area(sc[c], hat);
+        if (sc[c].tool != dyn[i] || c >= state_.contact.active.size() || !state_.contact.active[c] || !(area > 0.0) ||
             c >= size_t(state_.contact.traction.rows()) || ur_before.rows() != state_.restoring_displacement.rows())
           continue;
-        const Eigen::Vector3d dur = (state_.restoring_displacement.row(v) - ur_before.row(v)).transpose();
-        surface_work -= hat[v] * state_.contact.traction.row(static_cast<Eigen::Index>(c)).dot((d.linear_factor * dur).transpose());
+        const Eigen::Vector3d dur =
+            constraint_interpolate(sc[c], state_.restoring_displacement) - constraint_interpolate(sc[c], ur_before);
+        surface_work -= area * state_.contact.traction.row(static_cast<Eigen::Index>(c)).dot((d.linear_factor * dur).transpose());
       }
     }
     const Eigen::Vector3d lf = d.linear_factor * in.force;

@@ -26,6 +26,8 @@ struct BulletOrgan::Instrument {
   InstrumentContact contact = InstrumentContact::kFrictionless;
   bool dynamic = false;
   double mu = 0.0;  // kCoulomb: friction coefficient
+  bool between_vertices = false;  // face contacts where the tool passes between vertices (set_between_vertices)
+  std::shared_ptr<const ToolGeometry> face_geometry;  // the shape grown by the contact margin: face candidates
 
   struct Anchor {
     Eigen::Vector3d point;   // tool-local point the vertex follows (m)
@@ -46,6 +48,8 @@ struct BulletOrgan::Instrument {
   btVector3 applied_torque_bt{0, 0, 0};
   bool pending = false;  // applied_*_bt are on the body and must be taken off after integration
   int active = 0;
+  int active_vertices = 0;  // active vertex constraints (not face contacts) of the last substep
+  std::vector<int> face_triangles;  // sorted triangles of the active face contacts of the last substep (hysteresis)
   Eigen::Vector3d organ_position = Eigen::Vector3d::Zero();
 
   // Implicit coupling memory: the double start position of the last substep and its force-only linear model.

@@ -15,8 +15,20 @@ namespace organbem {
 
 namespace {
 
+// A face contact: frictionless, on a mesh triangle with loadable corners and barycentric weights (as select_candidates).
+bool valid_face(const OrganModel& model, const ContactConstraint& c) {
+  const Triangles& tri = model.spec.mesh.triangles;
+  if (c.kind != ContactKind::kFrictionless || c.face >= tri.rows() || !(c.corners.transpose() == tri.row(c.face)))
+    return false;
+  for (int v : c.corners)
+    if (!vertex_loadable(model, v)) return false;
+  return c.weights.allFinite() && (c.weights.array() >= 0.0).all() && std::abs(c.weights.sum() - 1.0) <= 1e-9;
+}
+
 bool valid_constraint(const OrganModel& model, const ContactConstraint& c) {
-  if (c.tool < 0 || !vertex_loadable(model, c.vertex)) return false;  // out of range, fixed or not loadable
+  if (c.tool < 0) return false;
+  if (is_face_contact(c) ? !valid_face(model, c) : !vertex_loadable(model, c.vertex))
+    return false;  // out of range, fixed or not loadable
   if (!c.target.allFinite()) return false;
   if (c.kind == ContactKind::kCoulomb && !(c.mu >= 0.0 && std::isfinite(c.mu))) return false;
   if (c.kind == ContactKind::kFrictionless || c.kind == ContactKind::kCoulomb) {
@@ -94,7 +106,8 @@ void refresh_surface(const OrganModel& model, OrganState& s) {
   s.surface_current = true;
   const Eigen::Index n = model.layout.size();
   if (s.contact.x.size() != n || s.bem_displacement.rows() != model.layout.vertex_count) return;
-  contact_response_rows(model, s.solved_contacts, s.contact, model.basis.prescribed_response, s.far_rows, s.contact.x);
+  contact_response_rows(model, s.solved_contacts, s.contact, model.basis.prescribed_response, s.far_rows, s.contact.x,
+                        &s.solver.hat_areas());
   const double lag = s.time - s.surface_time;
   for (int v : s.far_vertices) {
     const Eigen::RowVector3d old = s.bem_displacement.row(v);
@@ -194,7 +207,7 @@ void set_step_contacts(const OrganModel& model, const OrganState& s, StepContext
     ctx.vr = s.restoring_velocity;
     restore_step(*s.options.restoring, ctx.dt, ctx.ur, ctx.vr);
   }
-  for (ContactConstraint& c : ctx.contacts) c.target -= ctx.ur.row(c.vertex).transpose();
+  for (ContactConstraint& c : ctx.contacts) c.target -= constraint_interpolate(c, ctx.ur);
 }
 
 void evaluate_step(const OrganModel& model, OrganState& s, StepContext& ctx) {
@@ -224,12 +237,12 @@ void evaluate_step(const OrganModel& model, OrganState& s, StepContext& ctx) {
     if (sol.active.size() == nc && static_cast<size_t>(sol.traction.rows()) == nc) {
       for (size_t i = 0; i < nc; ++i) {
         const ContactConstraint& c = ctx.contacts[i];
-        if (!sol.active[i] || c.tool < 0 || c.tool >= tools || size_t(c.tool) >= ctx.centers.size() ||
-            c.vertex >= hat.size())
-          continue;
-        Eigen::Vector3d p = model.spec.mesh.vertices.row(c.vertex).transpose() + c.target;
-        if (ctx.ur.rows() > c.vertex) p += ctx.ur.row(c.vertex).transpose();
-        const Eigen::Vector3d f = -hat[c.vertex] * sol.traction.row(static_cast<Eigen::Index>(i)).transpose();
+        if (!sol.active[i] || c.tool < 0 || c.tool >= tools || size_t(c.tool) >= ctx.centers.size()) continue;
+        // The tool-surface point (a face contact's interpolated over its corners) and the contact's force.
+        Eigen::Vector3d p = constraint_interpolate(c, model.spec.mesh.vertices) + c.target;
+        if (ctx.ur.rows() == model.spec.mesh.vertices.rows()) p += constraint_interpolate(c, ctx.ur);
+        const Eigen::Vector3d f =
+            -constraint_area(c, hat) * sol.traction.row(static_cast<Eigen::Index>(i)).transpose();
         ctx.torque[c.tool] += (p - ctx.centers[c.tool]).cross(f);
       }
       for (Eigen::Vector3d& t : ctx.torque)
@@ -277,13 +290,15 @@ void commit_step(const OrganModel& model, OrganState& s, StepContext& ctx) {
     if (finite && any_active) {
       if (partial) {
         sol.x = s.contact.x;
-        contact_response_rows(model, contacts, sol, model.basis.prescribed_response, s.region_rows, sol.x);
+        contact_response_rows(model, contacts, sol, model.basis.prescribed_response, s.region_rows, sol.x,
+                              &s.solver.hat_areas());
         if (sol.x.allFinite()) {
           u_bem = s.bem_displacement;
           for (int v : s.region_vertices) set_vertex_displacement(model, sol.x, v, u_bem);
         }
       } else {
-        contact_response(model, contacts, sol, model.basis.prescribed_response, sol.x);  // the one full-surface update
+        contact_response(model, contacts, sol, model.basis.prescribed_response, sol.x,
+                         &s.solver.hat_areas());  // the one full-surface update
         if (sol.x.size() == model.layout.size() && sol.x.allFinite()) u_bem = vertex_displacement(model, sol.x);
       }
       finite = u_bem.rows() == s.displacement.rows() && u_bem.allFinite();

@@ -12,7 +12,9 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <algorithm>
 #include <map>
+#include <string>
 #include <memory>
 #include <vector>
 
@@ -684,6 +686,160 @@ TEST(BulletOrgan, RestingDynamicCoulombProbeCarriesItsWeight) {
       EXPECT_TRUE(finite);
       EXPECT_LE(std::abs(fz - mg) / mg, 1e-2) << "G " << G << " m " << m;
       EXPECT_LE(vmax_last, 1e-4) << "G " << G << " m " << m;
+    }
+  }
+}
+
+}  // namespace
+}  // namespace organbem
+
+namespace organbem {
+namespace {
+
+// The needle tests' organ: a 40 x 40 x 20 mm block with 5 mm cells (bottom fixed, top loadable), and the needle tip.
+constexpr double kNeedleRadius = 0.5e-3, kNeedleDepth = 0.2e-3, kNeedleTop = 0.02;  // m
+const std::shared_ptr<const OrganModel>& needle_block() {
+  static const std::shared_ptr<const OrganModel> block =
+      build_organ_model(top_loadable_box_spec({0.04, 0.04, kNeedleTop}, {8, 8, 4}, 1.0e4, 0.45));
+  return block;
+}
+
+// Contact between vertices (issue 10 §2): a kinematic needle tip (sphere, r = 0.5 mm) pressed 0.2 mm into a block
+// with a 5 mm grid through BulletOrgan. With set_between_vertices it is stopped wherever it lands (a vertex, an edge,
+// inside a triangle) by one face contact, the organ's support reaction balancing its force (Newton's third law);
+// without it, it passes through the surface between vertices (no force).
+TEST(BulletOrgan, NeedleBetweenVerticesIsStoppedByFaceContacts) {
+  const std::shared_ptr<const OrganModel>& block = needle_block();
+  const double r = kNeedleRadius, depth = kNeedleDepth, top = kNeedleTop;
+  double seconds[2][2] = {{0, 0}, {0, 0}};  // [faces][collision, whole substep]
+  auto press = [&](const Vector3d& at, bool faces, double* reaction_error) {
+    World w;
+    btRigidBody* needle = w.sphere(r, 0.0, {at.x(), at.y(), top + r + 1e-3});
+    BulletOrgan organ(&w.world, block);
+    organ.add_instrument(needle, InstrumentContact::kFrictionless);
+    organ.set_between_vertices(0, faces);
+    for (int s = 0; s <= 30; ++s) {
+      const double z = top + r - depth * std::min(1.0, s / 20.0) + 1e-3 * std::max(0.0, 1.0 - s / 5.0);
+      organ.set_pose(0, make_pose(Vector3d(at.x(), at.y(), z)));
+      w.world.stepSimulation(btScalar(1.0 / 240.0), 0);
+      const auto& last = organ.stats().last;
+      seconds[faces][0] += last.collision;
+      seconds[faces][1] += last.collision + last.coupling + last.constraint_solve + last.surface_update;
+    }
+    const OrganState& st = organ.state();
+    EXPECT_EQ(st.warnings.contact_not_converged, 0);
+    EXPECT_EQ(st.warnings.constraints_dropped, 0);
+    if (reaction_error && st.contact.x.size()) {
+      const StaticSolution e = expand_solution(*block, st.contact.x, SurfaceLoad{});
+      *reaction_error = (organ.force(0) - e.reaction_force).norm() / organ.force(0).norm();
+    }
+    return organ.force(0);
+  };
+  const struct {
+    const char* name;
+    Vector3d at;
+  } spots[] = {{"vertex", {0, 0, 0}}, {"edge", {2.5e-3, 0, 0}}, {"mid-triangle", {1.7e-3, 1.2e-3, 0}}};
+  for (const auto& s : spots) {
+    for (auto& row : seconds) row[0] = row[1] = 0.0;
+    double rel = 1.0;
+    const Vector3d f = press(s.at, true, &rel);
+    const Vector3d f0 = press(s.at, false, nullptr);
+    // Timings for the record (not asserted): per substep, collision (queries and refit) and the whole organ step.
+    std::printf("  %-12s face contacts %.4e N (support reaction within %.1e), vertex-only %.4e N; per substep "
+                "collision %.1f / %.1f us, step %.1f / %.1f us\n",
+                s.name, f.z(), rel, f0.z(), 1e6 * seconds[1][0] / 31, 1e6 * seconds[0][0] / 31,
+                1e6 * seconds[1][1] / 31, 1e6 * seconds[0][1] / 31);
+    EXPECT_GT(f.z(), 0.0) << s.name;
+    EXPECT_LT(std::hypot(f.x(), f.y()), 0.05 * f.z()) << s.name;  // pressed straight down on a flat top
+    EXPECT_LT(rel, 0.01) << s.name;
+    if (std::string(s.name) != "vertex") EXPECT_EQ(f0.norm(), 0.0) << s.name;
+  }
+  World w;
+  BulletOrgan organ(&w.world, block);
+  organ.add_instrument(w.sphere(r, 0.0, {0, 0, 0.05}), InstrumentContact::kStick);
+  EXPECT_THROW(organ.set_between_vertices(0, true), Error);
+}
+
+// The needle of NeedleBetweenVerticesIsStoppedByFaceContacts pressed 0.2 mm on a vertex, then dragged at constant
+// depth over two cells along x and one along y (through vertices, edges and both diagonals' triangles), 25 um per
+// substep: with face contacts the force never drops to zero and stays within the band the quasi-static test states
+// (tests/core/test_face_contact.cpp, (max - min) / mean < 0.7), and moves by little from one substep to the next;
+// vertex contact alone loses it between vertices.
+TEST(BulletOrgan, NeedleDraggedAcrossTheMeshKeepsItsForce) {
+  const std::shared_ptr<const OrganModel>& block = needle_block();
+  const double r = kNeedleRadius, depth = kNeedleDepth, top = kNeedleTop;
+  for (bool faces : {true, false}) {
+    World w;
+    btRigidBody* needle = w.sphere(r, 0.0, {0, 0, top + r});
+    BulletOrgan organ(&w.world, block);
+    organ.add_instrument(needle, InstrumentContact::kFrictionless);
+    organ.set_between_vertices(0, faces);
+    double fmin = 1e9, fmax = 0.0, fsum = 0.0, jump = 0.0, last = -1.0;
+    int n = 0;
+    const int press = 20, drag = 400;  // 400 x 25 um = 10 mm along x
+    for (int s = 0; s <= press + drag; ++s) {
+      const double u = s <= press ? 0.0 : double(s - press) / drag;
+      const double z = top + r - depth * std::min(1.0, s / double(press));
+      organ.set_pose(0, make_pose(Vector3d(10e-3 * u, 5e-3 * u, z)));
+      w.world.stepSimulation(btScalar(1.0 / 240.0), 0);
+      if (s <= press) continue;
+      const double f = organ.force(0).z();
+      fmin = std::min(fmin, f), fmax = std::max(fmax, f), fsum += f, ++n;
+      if (last >= 0.0) jump = std::max(jump, std::abs(f - last));
+      last = f;
+    }
+    const double mean = fsum / n;
+    std::printf("  %s: force %.4e..%.4e N (mean %.4e), (max - min) / mean %.3f, largest substep change %.3f of the "
+                "mean; not converged %ld\n",
+                faces ? "face contacts" : "vertex-only", fmin, fmax, mean, (fmax - fmin) / mean, jump / mean,
+                organ.state().warnings.contact_not_converged);
+    if (faces) {
+      EXPECT_GT(fmin, 0.0);
+      EXPECT_LT((fmax - fmin) / mean, 0.7);
+      EXPECT_LT(jump / mean, 0.1);  // continuous in the tool's position: 25 um steps move it by a few percent
+      EXPECT_EQ(organ.state().warnings.contact_not_converged, 0);
+    } else {
+      EXPECT_EQ(fmin, 0.0);
+    }
+  }
+}
+
+// A dynamic needle tip (1 g, r = 0.5 mm) released just above the middle of a triangle of the 5 mm block: with face
+// contacts it comes to rest on the surface carrying its weight (the implicit coupling's stiffness and the haptic
+// snapshot from the face contact); without them it falls through the face (tunnelling).
+TEST(BulletOrgan, DynamicNeedleRestsOnAFaceBetweenVertices) {
+  const std::shared_ptr<const OrganModel>& block = needle_block();
+  const double r = kNeedleRadius, m = 1e-3, top = kNeedleTop;
+  for (bool faces : {true, false}) {
+    World w;
+    btRigidBody* needle = w.sphere(r, m, {1.7e-3, 1.2e-3, top + r + 1e-5});
+    needle->setLinearFactor(btVector3(0, 0, 1));
+    BulletOrgan organ(&w.world, block);
+    organ.add_instrument(needle);
+    organ.set_between_vertices(0, faces);
+    organ.enable_haptics(0);
+    double vmax_last = 0.0;
+    for (int f = 0; f < 120; ++f) {
+      w.world.stepSimulation(btScalar(1.0 / 60.0), 4, btScalar(1.0 / 240.0));
+      if (f >= 90) vmax_last = std::max(vmax_last, v3(needle->getLinearVelocity()).norm());
+    }
+    const double mg = m * 9.81f, fz = organ.force(0).z();
+    const Pose pose = make_pose(organ.organ_side_position(0));
+    std::printf("  %s: Fz = %.6e N (m g = %.6e), max |v| over the last 0.5 s %.2e m/s, tunnelling %ld, z %.4f mm\n",
+                faces ? "face contacts" : "vertex-only", fz, mg, vmax_last, organ.stats().warnings.tunnelling,
+                1e3 * (organ.organ_side_position(0).z() - top));
+    if (faces) {
+      EXPECT_NEAR(fz, mg, 1e-3 * mg);
+      EXPECT_LT(vmax_last, 1e-4);
+      EXPECT_EQ(organ.stats().warnings.tunnelling, 0);
+      // The snapshot of a face contact answers the step's pose (its orientation is Bullet's, here the identity's
+      // within round-off) and stiffens as the tool goes deeper.
+      EXPECT_LT((organ.haptic_force(0, pose) - organ.force(0)).norm(), 1e-9 * mg);
+      const Eigen::Vector3d deeper = organ.haptic_force(0, make_pose(pose.translation() - Vector3d(0, 0, 1e-6)));
+      EXPECT_GT(deeper.z(), fz);
+    } else {
+      EXPECT_LT(organ.organ_side_position(0).z(), top);  // through the surface
+      EXPECT_GT(organ.stats().warnings.tunnelling, 0);
     }
   }
 }
