@@ -25,6 +25,7 @@
 #include "organbem/organ_model.hpp"
 #include "organbem/result_io.hpp"
 #include "organbem/subprocess.hpp"
+#include "organbem/surface_png.hpp"
 
 namespace organbem {
 namespace fs = std::filesystem;
@@ -136,40 +137,6 @@ void write_frame_vtp(const fs::path& path, const SurfaceMesh& mesh, const OrganS
   std::ofstream out = open_file(path);
   out << o.str();
   close_file(out, path);
-}
-
-/// PNG of the vertices coloured by |u| through gnuplot; returns an error text, empty on success. gnuplot runs without
-/// a shell in the PNG's folder and its script names only the generated file names (never the user's paths).
-std::string write_snapshot_png(const fs::path& png, const SurfaceMesh& mesh, const Vertices& u, double t) {
-  const fs::path dir = png.parent_path().empty() ? fs::path(".") : png.parent_path();
-  const std::string stem = png.stem().string();
-  if (!plain_file_name(png.filename().string())) return "snapshot name '" + png.filename().string() + "' is not plain";
-  const std::string data = stem + ".dat", script = stem + ".gp";
-  {
-    std::ofstream d = open_file(dir / data);
-    d.precision(9);
-    for (Eigen::Index v = 0; v < mesh.vertices.rows(); ++v) {
-      const Eigen::RowVector3d p = mesh.vertices.row(v) + u.row(v);
-      d << p.x() << ' ' << p.y() << ' ' << p.z() << ' ' << 1000.0 * u.row(v).norm() << '\n';
-    }
-    close_file(d, dir / data);
-    std::ofstream g = open_file(dir / script);
-    g << "set terminal pngcairo size 900,700\n"
-      << "set output '" << png.filename().string() << "'\n"
-      << "set title 't = " << fixed3(t) << " s, max |u| = " << fixed3(1000.0 * max_norm(u)) << " mm'\n"
-      << "set view equal xyz\nset view 60, 30\nset xlabel 'x (m)'\nset ylabel 'y (m)'\nset zlabel 'z (m)'\n"
-      << "set cblabel '|u| (mm)'\nset palette rgb 33,13,10\n"
-      << "splot '" << data << "' using 1:2:3:4 with points pointtype 7 pointsize 0.7 palette notitle\n";
-    close_file(g, dir / script);
-  }
-  std::string why = run_gnuplot(dir, script);
-  std::error_code ec;
-  if (why.empty() && (!fs::exists(png, ec) || fs::file_size(png, ec) == 0)) why = "gnuplot wrote no PNG";
-  if (!why.empty()) fs::remove(png, ec);
-  fs::remove(dir / data, ec);
-  fs::remove(dir / script, ec);
-  fs::remove(dir / (script + ".log"), ec);
-  return why;
 }
 
 void json_timing(std::ostream& o, const char* name, const PhaseTiming& t, bool last) {
@@ -396,7 +363,13 @@ SceneRunResult run_scene(const Scene& scene, const fs::path& out_dir, const RunO
       if (!options.snapshots) continue;
       organ.state();  // the whole surface
       const fs::path png = out_dir / ("snapshot_" + fixed3(want) + ".png");
-      const std::string why = write_snapshot_png(png, mesh, state.displacement, now);
+      std::vector<PictureMarker> marks;
+      for (std::size_t i = 0; i < scene.instruments.size() && i < state.tool_centers.size(); ++i)
+        marks.push_back({scene.instruments[i].name, state.tool_centers[i]});
+      const std::string why =
+          write_surface_png(png, mesh, state.displacement,
+                            "t = " + fixed3(now) + " s, max |u| = " + fixed3(1000.0 * max_norm(state.displacement)) + " mm",
+                            marks);
       if (why.empty()) {
         ++result.snapshots_written;
       } else {

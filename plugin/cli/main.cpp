@@ -20,6 +20,7 @@
 #include "organbem/result_io.hpp"
 #include "organbem/scene.hpp"
 #include "organbem/scene_run.hpp"
+#include "organbem/surface_png.hpp"
 #include "report_command.hpp"
 
 namespace fs = std::filesystem;
@@ -54,17 +55,20 @@ const char* const kMainHelp =
     "2 wrong command line.\n";
 
 const char* const kSolveHelp =
-    "usage: organbem solve SCENE [--out DIR] [--basis]\n"
+    "usage: organbem solve SCENE [--out DIR] [--basis] [--no-png]\n"
     "\n"
     "Loads the scene (YAML), builds the organ model (or loads it from the basis cache when the scene\n"
     "says `cache:`), solves every static load case and writes\n"
     "  DIR/<load>/displacement.csv   vertex,x,y,z,ux,uy,uz,tx,ty,tz (rest position, displacement m, traction Pa)\n"
     "  DIR/<load>/result.vtp         VTK PolyData for ParaView (point data: displacement, traction)\n"
+    "  DIR/<load>/result.png         the deformed surface coloured by |u| (gnuplot; skipped with a warning\n"
+    "                                if gnuplot is missing)\n"
     "  DIR/summary.json              counts, timings, forces and equilibrium residual per load\n"
     "\n"
     "options:\n"
     "  --out DIR   output folder (default: out/<scene name>)\n"
     "  --basis     solve with the precomputed deformation basis instead of the direct LU solve\n"
+    "  --no-png    no pictures\n"
     "  -h, --help  this text\n";
 
 const char* const kRunHelp =
@@ -177,6 +181,7 @@ struct SolveArgs {
   std::string scene;
   std::string out;
   bool basis = false;
+  bool png = true;  // result.png per load
 };
 
 int solve_scene(const SolveArgs& a) {
@@ -225,6 +230,12 @@ int solve_scene(const SolveArgs& a) {
     const fs::path folder = out / load.name;
     organbem::write_displacement_csv(folder / "displacement.csv", spec.mesh, s);
     organbem::write_vtp(folder / "result.vtp", spec.mesh, s);
+    if (a.png) {
+      const std::string why = organbem::write_surface_png(
+          folder / "result.png", spec.mesh, s.displacement,
+          "load " + load.name + ": max |u| = " + fmt("%.4g", 1000.0 * s.displacement.rowwise().norm().maxCoeff()) + " mm");
+      if (!why.empty()) std::cerr << "warning: load '" << load.name << "': no result.png: " << why << "\n";
+    }
     const double rel = organbem::equilibrium_ratio(s);
     double max_u = 0.0;
     for (Eigen::Index v = 0; v < s.displacement.rows(); ++v) max_u = std::max(max_u, s.displacement.row(v).norm());
@@ -301,6 +312,8 @@ SolveArgs parse_solve_args(const std::string& command, const std::vector<std::st
       a.out = option_value(command, args, i, "--out");
     } else if (arg == "--basis") {
       a.basis = true;
+    } else if (arg == "--no-png" && command == "solve") {
+      a.png = false;
     } else if (!arg.empty() && arg[0] == '-') {
       throw UsageError{command, "unknown option '" + arg + "'"};
     } else if (a.scene.empty()) {
