@@ -254,27 +254,47 @@ int report_command(const std::vector<std::string>& args) {
     if (const std::string why = run_gnuplot(out, "contact_vs_k.gp"); !why.empty())
       std::cerr << "report: " << why << "; no contact_vs_k.png written\n";
 
-    // Plot: error against precompute time (assembly + factor), one curve per problem and quadrature.
+    // Plot: error against precompute time (assembly + factor), one curve per problem and quadrature: the colour is the
+    // problem, the marker the quadrature, and the legend names each once.
     std::ofstream dat(out / "error_vs_time.dat");
-    std::vector<std::string> series;
+    std::vector<std::string> problems, quadratures;
     for (const Row& row : rows) {
-      const std::string key = row.r.problem + " (" + row.quadrature + ")";
-      if (std::find(series.begin(), series.end(), key) == series.end()) series.push_back(key);
+      if (std::find(problems.begin(), problems.end(), row.r.problem) == problems.end()) problems.push_back(row.r.problem);
+      if (std::find(quadratures.begin(), quadratures.end(), row.quadrature) == quadratures.end())
+        quadratures.push_back(row.quadrature);
     }
-    for (const std::string& key : series) {
-      dat << "\"" << key << "\"\n";
-      for (const Row& row : rows)
-        if (row.r.problem + " (" + row.quadrature + ")" == key)
-          dat << row.r.timings.assembly_seconds + row.r.timings.factor_seconds << ' ' << row.r.error << '\n';
-      dat << "\n\n";
-    }
+    std::vector<std::pair<int, int>> series;  // (problem, quadrature) of each data block
+    for (int pi = 0; pi < int(problems.size()); ++pi)
+      for (int qi = 0; qi < int(quadratures.size()); ++qi) {
+        bool any = false;
+        for (const Row& row : rows)
+          if (row.r.problem == problems[pi] && row.quadrature == quadratures[qi]) {
+            dat << row.r.timings.assembly_seconds + row.r.timings.factor_seconds << ' ' << row.r.error << '\n';
+            any = true;
+          }
+        if (!any) continue;
+        dat << "\n\n";
+        series.push_back({pi, qi});
+      }
     dat.close();
+    const auto quoted = [](std::string t) {
+      std::replace(t.begin(), t.end(), '\'', ' ');
+      return "'" + t + "'";
+    };
+    const int markers[] = {7, 5, 9, 11, 13, 4, 6, 8};
     std::ofstream gp(out / "error_vs_time.gp");
     gp << "set terminal pngcairo size 1000,700 noenhanced\nset output 'error_vs_time.png'\nset logscale xy\n"
           "set xlabel 'assembly + factorisation time (s)'\nset ylabel 'relative rms error'\nset grid\n"
-          "set key below\nset title 'OrganBEM: error against run time'\n";
-    gp << "plot for [i=0:" << series.size() - 1 << "] 'error_vs_time.dat' index i using 1:2 with linespoints "
-       << "title columnheader(1)\n";
+          "set format y '%.0e'\nset key below maxrows 3\nset title 'OrganBEM: error against run time (colour: problem, marker: quadrature)'\n";
+    gp << "plot";
+    for (size_t i = 0; i < series.size(); ++i)
+      gp << (i ? "," : "") << " 'error_vs_time.dat' index " << i << " using 1:2 with linespoints lc " << series[i].first + 1
+         << " pt " << markers[series[i].second % 8] << " notitle";
+    for (size_t pi = 0; pi < problems.size(); ++pi)
+      gp << ", NaN with lines lw 2 lc " << pi + 1 << " title " << quoted(problems[pi]);
+    for (size_t qi = 0; qi < quadratures.size(); ++qi)
+      gp << ", NaN with points pt " << markers[qi % 8] << " lc rgb 'black' title " << quoted(quadratures[qi] + " quadrature");
+    gp << "\n";
     gp.close();
     // No shell: gnuplot runs in DIR on the relative names above, whatever characters DIR has.
     if (const std::string why = run_gnuplot(out, "error_vs_time.gp"); !why.empty())
