@@ -21,7 +21,7 @@
 #include <Eigen/Core>
 
 #include "organbem/contact_solve.hpp"
-#include "organbem/dense_lu.hpp"
+#include "organbem/detail/dense_lu.hpp"
 #include "organbem/haptic_probe.hpp"
 #include "organbem/organ_model.hpp"
 

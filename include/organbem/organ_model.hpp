@@ -8,10 +8,10 @@
 
 #include <Eigen/Core>
 
-#include "organbem/bem_layout.hpp"
+#include "organbem/detail/bem_layout.hpp"
 #include "organbem/boundary_conditions.hpp"
 #include "organbem/deformation_basis.hpp"
-#include "organbem/dense_lu.hpp"
+#include "organbem/detail/dense_lu.hpp"
 #include "organbem/material.hpp"
 #include "organbem/quadrature.hpp"
 #include "organbem/static_solution.hpp"

@@ -20,7 +20,7 @@
 #include "organbem/bullet_shapes.hpp"
 #include "organbem/contact_detection.hpp"
 #include "organbem/error.hpp"
-#include "organbem/hash.hpp"
+#include "organbem/detail/hash.hpp"
 #include "organbem/visual_mapping.hpp"
 #include "organbem/organ_model.hpp"
 #include "organbem/result_io.hpp"

@@ -16,7 +16,7 @@
 #include "organbem/error.hpp"
 #include "organbem/mesh_generate.hpp"
 #include "organbem/subprocess.hpp"
-#include "organbem/verification.hpp"
+#include "organbem/detail/verification.hpp"
 #include "report_command.hpp"
 #include "report_contact.hpp"
 

@@ -12,7 +12,7 @@
 #include "organbem/contact_solver.hpp"
 #include "organbem/organ_model.hpp"
 #include "organbem/tool_shape.hpp"
-#include "organbem/verification.hpp"
+#include "organbem/detail/verification.hpp"
 
 namespace organbem::cli {
 

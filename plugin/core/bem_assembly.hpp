@@ -5,7 +5,7 @@
 #include <Eigen/Core>
 
 #include "bem_integrals.hpp"
-#include "organbem/bem_layout.hpp"
+#include "organbem/detail/bem_layout.hpp"
 #include "organbem/surface_mesh.hpp"
 
 namespace organbem {

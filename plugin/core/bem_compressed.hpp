@@ -6,8 +6,8 @@
 #include <Eigen/LU>
 
 #include "bem_assembly.hpp"
-#include "organbem/gmres.hpp"
-#include "organbem/hmatrix.hpp"
+#include "organbem/detail/gmres.hpp"
+#include "organbem/detail/hmatrix.hpp"
 
 namespace organbem {
 

@@ -1,4 +1,4 @@
-#include "organbem/bem_layout.hpp"
+#include "organbem/detail/bem_layout.hpp"
 
 #include <cmath>
 #include <numbers>

@@ -1,4 +1,4 @@
-#include "organbem/cluster_tree.hpp"
+#include "organbem/detail/cluster_tree.hpp"
 
 #include <algorithm>
 #include <cmath>

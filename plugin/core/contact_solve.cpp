@@ -15,7 +15,7 @@
 #include <Eigen/Geometry>
 
 #include "organbem/contact_solver.hpp"
-#include "organbem/dense_lu.hpp"
+#include "organbem/detail/dense_lu.hpp"
 #include "organbem/error.hpp"
 #include "contact_candidates.hpp"
 

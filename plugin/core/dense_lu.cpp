@@ -1,4 +1,4 @@
-#include "organbem/dense_lu.hpp"
+#include "organbem/detail/dense_lu.hpp"
 
 #include <string>
 

@@ -1,4 +1,4 @@
-#include "organbem/gmres.hpp"
+#include "organbem/detail/gmres.hpp"
 
 #include <cmath>
 #include <string>

@@ -1,4 +1,4 @@
-#include "organbem/hmatrix.hpp"
+#include "organbem/detail/hmatrix.hpp"
 
 #include <omp.h>
 

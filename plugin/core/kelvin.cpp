@@ -1,4 +1,4 @@
-#include "organbem/kelvin.hpp"
+#include "organbem/detail/kelvin.hpp"
 
 #include <cmath>
 #include <numbers>

@@ -19,7 +19,7 @@
 #include "bem_assembly.hpp"
 #include "mesh_topology.hpp"
 #include "organbem/error.hpp"
-#include "organbem/hash.hpp"
+#include "organbem/detail/hash.hpp"
 #include "organbem/support_check.hpp"
 
 namespace organbem {

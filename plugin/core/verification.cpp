@@ -1,4 +1,4 @@
-#include "organbem/verification.hpp"
+#include "organbem/detail/verification.hpp"
 
 #include <chrono>
 #include <algorithm>

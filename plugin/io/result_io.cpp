@@ -12,7 +12,7 @@
 #include <system_error>
 
 #include "organbem/error.hpp"
-#include "organbem/hash.hpp"
+#include "organbem/detail/hash.hpp"
 
 namespace organbem {
 namespace fs = std::filesystem;

@@ -20,7 +20,7 @@
 #include "organbem/error.hpp"
 #include "organbem/material.hpp"
 #include "organbem/mesh_generate.hpp"
-#include "organbem/hash.hpp"
+#include "organbem/detail/hash.hpp"
 #include "organbem/mesh_io.hpp"
 #include "organbem/mesh_prepare.hpp"
 #include "organbem/quadrature.hpp"

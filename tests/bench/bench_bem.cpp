@@ -13,10 +13,10 @@
 #include <Eigen/LU>
 #include <benchmark/benchmark.h>
 
-#include "organbem/dense_lu.hpp"
+#include "organbem/detail/dense_lu.hpp"
 #include "organbem/mesh_generate.hpp"
 #include "organbem/organ_model.hpp"
-#include "organbem/verification.hpp"
+#include "organbem/detail/verification.hpp"
 
 namespace {
 

@@ -33,7 +33,7 @@
 #include "organbem/contact_solve.hpp"
 #include "organbem/contact_solver.hpp"
 #include "organbem/haptic_probe.hpp"
-#include "organbem/verification.hpp"
+#include "organbem/detail/verification.hpp"
 #include "organbem/organ_model.hpp"
 #include "organbem/tool_shape.hpp"
 

@@ -12,7 +12,7 @@
 
 #include "../../plugin/core/bem_assembly.hpp"
 #include "../../plugin/core/bem_compressed.hpp"
-#include "organbem/dense_lu.hpp"
+#include "organbem/detail/dense_lu.hpp"
 #include "organbem/mesh_generate.hpp"
 
 namespace {

@@ -29,7 +29,7 @@
 
 #include "organbem/bullet_organ.hpp"
 #include "organbem/organ_model.hpp"
-#include "organbem/verification.hpp"
+#include "organbem/detail/verification.hpp"
 
 namespace {
 

@@ -24,7 +24,7 @@
 #include "organbem/contact_detection.hpp"
 #include "organbem/contact_solve.hpp"
 #include "organbem/error.hpp"
-#include "organbem/verification.hpp"
+#include "organbem/detail/verification.hpp"
 
 namespace organbem {
 namespace {

@@ -15,7 +15,7 @@
 
 #include "organbem/bullet_organ.hpp"
 #include "organbem/error.hpp"
-#include "organbem/verification.hpp"
+#include "organbem/detail/verification.hpp"
 
 namespace organbem {
 namespace {

@@ -8,7 +8,7 @@
 #include <cstdio>
 
 #include "organbem/error.hpp"
-#include "organbem/verification.hpp"
+#include "organbem/detail/verification.hpp"
 
 namespace organbem {
 namespace {

@@ -13,7 +13,7 @@
 
 #include "organbem/contact_solve.hpp"
 #include "organbem/mesh_generate.hpp"
-#include "organbem/verification.hpp"
+#include "organbem/detail/verification.hpp"
 
 namespace organbem {
 namespace {

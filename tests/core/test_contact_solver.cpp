@@ -12,7 +12,7 @@
 #include "organbem/contact_solve.hpp"
 #include "organbem/contact_solver.hpp"
 #include "organbem/haptic_probe.hpp"
-#include "organbem/verification.hpp"
+#include "organbem/detail/verification.hpp"
 
 namespace organbem {
 namespace {

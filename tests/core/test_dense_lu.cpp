@@ -6,7 +6,7 @@
 
 #include <Eigen/Core>
 
-#include "organbem/dense_lu.hpp"
+#include "organbem/detail/dense_lu.hpp"
 #include "organbem/error.hpp"
 
 namespace organbem {

@@ -16,7 +16,7 @@
 #include "organbem/contact_solve.hpp"
 #include "organbem/contact_solver.hpp"
 #include "organbem/face_contact.hpp"
-#include "organbem/verification.hpp"
+#include "organbem/detail/verification.hpp"
 
 namespace organbem {
 namespace {

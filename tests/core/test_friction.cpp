@@ -19,7 +19,7 @@
 
 #include "organbem/contact_solve.hpp"
 #include "organbem/contact_solver.hpp"
-#include "organbem/verification.hpp"
+#include "organbem/detail/verification.hpp"
 #include "graded_block.hpp"
 
 namespace organbem {

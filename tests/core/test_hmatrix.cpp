@@ -12,12 +12,12 @@
 #include "../../plugin/core/bem_assembly.hpp"
 #include "../../plugin/core/bem_compressed.hpp"
 #include "../../plugin/core/mesh_topology.hpp"
-#include "organbem/cluster_tree.hpp"
+#include "organbem/detail/cluster_tree.hpp"
 #include "organbem/error.hpp"
-#include "organbem/gmres.hpp"
-#include "organbem/hmatrix.hpp"
+#include "organbem/detail/gmres.hpp"
+#include "organbem/detail/hmatrix.hpp"
 #include "organbem/mesh_generate.hpp"
-#include "organbem/verification.hpp"
+#include "organbem/detail/verification.hpp"
 
 namespace organbem {
 namespace {

@@ -15,7 +15,7 @@
 
 #include "../test_support.hpp"
 #include "organbem/error.hpp"
-#include "organbem/verification.hpp"
+#include "organbem/detail/verification.hpp"
 
 namespace organbem {
 namespace {

@@ -9,7 +9,7 @@
 #include <unistd.h>
 
 #include "organbem/error.hpp"
-#include "organbem/verification.hpp"
+#include "organbem/detail/verification.hpp"
 
 namespace organbem {
 namespace {

@@ -16,7 +16,7 @@
 
 #include "organbem/error.hpp"
 #include "organbem/organ_state.hpp"
-#include "organbem/verification.hpp"
+#include "organbem/detail/verification.hpp"
 
 namespace organbem {
 namespace {

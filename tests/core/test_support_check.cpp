@@ -11,7 +11,7 @@
 #include "organbem/error.hpp"
 #include "organbem/mesh_generate.hpp"
 #include "organbem/support_check.hpp"
-#include "organbem/verification.hpp"
+#include "organbem/detail/verification.hpp"
 
 namespace organbem {
 namespace {

@@ -2,7 +2,7 @@
 #include <gtest/gtest.h>
 
 #include "organbem/result_io.hpp"
-#include "organbem/verification.hpp"
+#include "organbem/detail/verification.hpp"
 
 namespace organbem {
 namespace {

@@ -6,7 +6,7 @@
 
 #include <Eigen/Core>
 
-#include "organbem/cluster_tree.hpp"
+#include "organbem/detail/cluster_tree.hpp"
 
 namespace organbem {
 
