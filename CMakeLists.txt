@@ -81,7 +81,7 @@ organbem_library(organbem_core core
   ${_core}/hmatrix.cpp
   ${_core}/implicit_coupling.cpp ${_core}/instrument_script.cpp ${_core}/kelvin.cpp ${_core}/material.cpp
   ${_core}/mesh_check.cpp ${_core}/mesh_generate.cpp ${_core}/mesh_topology.cpp ${_core}/organ_model.cpp
-  ${_core}/organ_state.cpp ${_core}/quadrature.cpp ${_core}/region.cpp ${_core}/restoring.cpp
+  ${_core}/organ_state.cpp ${_core}/precompute_estimate.cpp ${_core}/quadrature.cpp ${_core}/region.cpp ${_core}/restoring.cpp
   ${_core}/support_check.cpp ${_core}/tool_shape.cpp ${_core}/verification.cpp ${_core}/visual_mapping.cpp)
 target_include_directories(organbem_core PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>

@@ -13,6 +13,7 @@
 #include "organbem/deformation_basis.hpp"
 #include "organbem/detail/dense_lu.hpp"
 #include "organbem/material.hpp"
+#include "organbem/precompute_estimate.hpp"
 #include "organbem/quadrature.hpp"
 #include "organbem/static_solution.hpp"
 #include "organbem/surface_mesh.hpp"
@@ -55,6 +56,10 @@ struct OrganModel {
   ModelTimings timings;        ///< Precompute timings.
   std::uint64_t key = 0;       ///< Hash of spec and format version.
 };
+
+/// What build_organ_model(spec) will need (unknowns, basis columns, peak memory, expected time): the spec validated
+/// and its layout made, nothing assembled. Throws as build_organ_model does for a bad spec.
+PrecomputeEstimate estimate_organ_model(const OrganModelSpec& spec);
 
 /// Validates the spec and precomputes the model; throws Error (field named) on bad input (also G outside
 /// [1e-300, 1e300] Pa, a mesh spanning outside [1e-30, 1e30] m, a traction whose force over the organ area or ratio

@@ -184,6 +184,14 @@ struct SolveArgs {
   bool png = true;  // result.png per load
 };
 
+/// The cost of the precompute before it starts (it is skipped when a valid cache is found).
+void print_estimate(const organbem::OrganModelSpec& spec) {
+  const organbem::PrecomputeEstimate e = organbem::estimate_organ_model(spec);
+  std::cout << "estimate: " << e.unknowns << " unknowns, " << e.columns << " basis columns, "
+            << fmt("%.3g", e.bytes / 1e9) << " GB, about " << fmt("%.2g", e.seconds) << " s to precompute (LU at "
+            << fmt("%.3g", e.gflops) << " GFLOP/s here; none if cached)\n";
+}
+
 int solve_scene(const SolveArgs& a) {
   organbem::Scene scene = organbem::load_scene(a.scene);
   const fs::path out = a.out.empty() ? fs::path("out") / fs::path(a.scene).stem() : fs::path(a.out);
@@ -191,6 +199,7 @@ int solve_scene(const SolveArgs& a) {
 
   const organbem::OrganModelSpec& spec = scene.spec;
   std::cout << "scene: " << a.scene << "\n";
+  print_estimate(spec);
   std::shared_ptr<const organbem::OrganModel> model;
   std::string cache_note;
   if (!scene.cache_file.empty()) {
@@ -252,6 +261,7 @@ int solve_scene(const SolveArgs& a) {
 }
 
 int simulate_one(const organbem::Scene& scene, const fs::path& out) {
+  print_estimate(scene.spec);
   const organbem::SceneRunResult r = organbem::run_scene(scene, out);
   for (std::size_t i = scene.warnings.size(); i < r.warnings.size(); ++i) std::cerr << "warning: " << r.warnings[i] << "\n";
   if (!r.cache_note.empty()) std::cout << "cache: " << r.cache_note << "\n";

@@ -8,6 +8,7 @@
 #include <atomic>
 #include <cerrno>
 #include <chrono>
+#include <thread>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -350,6 +351,17 @@ std::uint64_t organ_model_key(const OrganModelSpec& spec) {
   return h.h;
 }
 
+PrecomputeEstimate estimate_organ_model(const OrganModelSpec& spec) {
+  validate_spec(spec);
+  const BemLayout layout = make_bem_layout(spec.mesh, spec.bc, spec.options.feature_angle_deg);
+  DeformationBasis basis;
+  CornerColumns cols;
+  make_load_nodes(spec, layout, basis, cols);
+  const int threads = spec.options.threads > 0 ? spec.options.threads
+                                               : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+  return estimate_precompute(layout.size(), basis.column_count(), threads);
+}
+
 std::shared_ptr<const OrganModel> build_organ_model(const OrganModelSpec& spec) {
   validate_spec(spec);
   auto model = std::make_shared<OrganModel>();
@@ -360,6 +372,15 @@ std::shared_ptr<const OrganModel> build_organ_model(const OrganModelSpec& spec) 
   model->layout = make_bem_layout(spec.mesh, spec.bc, spec.options.feature_angle_deg);
   CornerColumns cols;
   make_load_nodes(spec, model->layout, model->basis, cols);
+  // Refuse what the machine cannot hold instead of being killed half way (the memory is n^2 + 2 n columns doubles).
+  {
+    PrecomputeEstimate size;
+    size.unknowns = model->layout.size();
+    size.columns = model->basis.column_count();
+    size.bytes = 8.0 * (double(size.unknowns) * size.unknowns + 2.0 * double(size.unknowns) * size.columns);
+    if (const std::string why = precompute_memory_error(size, available_memory_bytes()); !why.empty())
+      throw Error("organ: " + why);
+  }
 
   auto t0 = std::chrono::steady_clock::now();
   const IntegrationRules rules = make_integration_rules(spec.options.quadrature, spec.material.poisson_ratio);
