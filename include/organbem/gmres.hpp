@@ -1,6 +1,7 @@
 #pragma once
-/// @file Restarted GMRES with right preconditioning for a matrix-free operator.
+/// @file Restarted GMRES with right preconditioning for a matrix-free operator (one or many right-hand sides).
 #include <functional>
+#include <vector>
 
 #include <Eigen/Core>
 
@@ -8,6 +9,9 @@ namespace organbem {
 
 /// y = Op x for vectors of the system's size n (y is resized by the callee).
 using LinearOperator = std::function<void(const Eigen::VectorXd& x, Eigen::VectorXd& y)>;
+
+/// Y = Op X for blocks of vectors (n x k; Y is resized by the callee).
+using BlockOperator = std::function<void(const Eigen::MatrixXd& x, Eigen::MatrixXd& y)>;
 
 /// GMRES settings.
 struct GmresOptions {
@@ -28,5 +32,11 @@ struct GmresResult {
 /// a size mismatch or a non-finite residual; an unconverged solve is reported, not thrown.
 GmresResult gmres(const LinearOperator& a, const LinearOperator& m_inverse, const Eigen::VectorXd& b,
                   Eigen::VectorXd& x, const GmresOptions& options);
+
+/// Solves A X = B (n x k) column by column as gmres does, with the k Krylov spaces built in lockstep so that each
+/// step applies A and M^-1 to all unconverged columns at once (a matrix product, not k vector products); X holds the
+/// initial guesses (resized to zero if its shape differs). Returns one result per column; throws as gmres does.
+std::vector<GmresResult> gmres_many(const BlockOperator& a, const BlockOperator& m_inverse, const Eigen::MatrixXd& b,
+                                    Eigen::MatrixXd& x, const GmresOptions& options);
 
 }  // namespace organbem

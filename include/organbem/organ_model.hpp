@@ -19,12 +19,30 @@
 
 namespace organbem {
 
+/// How the BEM system is solved for the basis (bem.solver).
+enum class BemSolver {
+  dense,       ///< Dense assembly and LU: exact, O(n^2) memory and O(n^3) time.
+  compressed,  ///< Hierarchical matrix (ACA) and block-Jacobi GMRES to ModelOptions::tolerance.
+  automatic,   ///< dense below kCompressedCrossoverVertices vertices, else compressed.
+};
+
+/// Vertex count from which BemSolver::automatic takes the compressed solver (measured crossover of the whole build).
+inline constexpr int kCompressedCrossoverVertices = 3000;
+
 /// Numerical settings of a model.
 struct ModelOptions {
   QuadratureOptions quadrature;     ///< Boundary integration settings.
   double feature_angle_deg = 40.0;  ///< Dihedral angle (degrees) above which traction is discontinuous.
   int threads = 0;                  ///< Assembly threads, 0 = all cores; results do not depend on it.
+  BemSolver solver = BemSolver::dense;  ///< bem.solver.
+  double tolerance = 1e-8;          ///< bem.tolerance: relative accuracy eps of the compressed solver (-), [1e-12, 1e-2].
 };
+
+/// The solver a spec's options select for its mesh (automatic resolved by the vertex count); never automatic.
+BemSolver resolved_solver(const ModelOptions& options, int vertex_count);
+
+/// Internal (bem_compressed.hpp): A as a hierarchical matrix with its GMRES solver.
+struct CompressedSystem;
 
 /// Everything a model depends on (and its cache key is computed from).
 struct OrganModelSpec {
@@ -38,9 +56,9 @@ struct OrganModelSpec {
 
 /// Wall times of the precompute phases (s).
 struct ModelTimings {
-  double assembly_seconds = 0.0;  ///< Boundary integration.
-  double factor_seconds = 0.0;    ///< LU factorisation.
-  double basis_seconds = 0.0;     ///< Basis columns (LU solves).
+  double assembly_seconds = 0.0;  ///< Boundary integration (compressed: the H-matrix and the right-hand sides B).
+  double factor_seconds = 0.0;    ///< LU factorisation (compressed: the block-Jacobi preconditioner).
+  double basis_seconds = 0.0;     ///< Basis columns (LU solves; compressed: GMRES).
   bool from_cache = false;        ///< True when loaded from a cache file.
 };
 
@@ -48,7 +66,8 @@ struct ModelTimings {
 struct OrganModel {
   OrganModelSpec spec;         ///< Inputs.
   BemLayout layout;            ///< Unknowns and collocation points.
-  DenseLu lu;                  ///< LU of the scaled system matrix A.
+  DenseLu lu;                  ///< LU of the scaled system matrix A (dense solver; empty when compressed).
+  std::shared_ptr<const CompressedSystem> compressed;  ///< Compressed A (compressed solver; null when dense or cached).
   DeformationBasis basis;      ///< Scaled columns of A^-1 B.
   double length_scale = 1.0;   ///< L (m): coordinates are divided by it.
   double traction_scale = 1.0; ///< G (Pa): tractions are divided by it.

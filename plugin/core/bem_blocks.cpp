@@ -4,15 +4,23 @@
 
 namespace organbem {
 
-BemBlockEvaluator::BemBlockEvaluator(const ScaledGeometry& geo, const BemLayout& layout, const IntegrationRules& rules)
+BemBlockEvaluator::BemBlockEvaluator(const ScaledGeometry& geo, const BemLayout& layout, const IntegrationRules& rules,
+                                     const std::vector<char>& per_element, const std::vector<int>& corner_slot,
+                                     int slot_count)
     : geo_(geo),
       layout_(layout),
       rules_(rules),
       nv_(static_cast<int>(geo.mesh.vertices.rows())),
       adj_(vertex_triangles(geo.mesh)),
       thresholds_(make_rule_thresholds(geo, rules)),
-      kernels_(rules.poisson_ratio) {
+      kernels_(rules.poisson_ratio),
+      per_element_(per_element),
+      corner_slot_(corner_slot),
+      slot_count_(corner_slot.empty() ? 0 : slot_count) {
   const Triangles& tri = geo.mesh.triangles;
+  const int nf = static_cast<int>(tri.rows());
+  if (per_element_.empty()) per_element_.assign(nf, 0);
+  if (corner_slot_.empty()) corner_slot_.assign(3 * static_cast<size_t>(nf), -1);
   const int nodes = static_cast<int>(layout.node_vertex.size());
   col_offset_.assign(1, 0);
   for (int v = 0; v < nv_; ++v) {
@@ -29,6 +37,17 @@ BemBlockEvaluator::BemBlockEvaluator(const ScaledGeometry& geo, const BemLayout&
     }
     col_offset_.push_back(static_cast<int>(col_elements_.size()));
   }
+  // Load slots: CSR of their corners' triangles (a triangle once per slot).
+  std::vector<std::vector<int>> slot_elements(slot_count_);
+  for (int t = 0; t < nf; ++t)
+    for (int c = 0; c < 3; ++c) {
+      const int s = corner_slot_[3 * t + c];
+      if (s >= 0 && (slot_elements[s].empty() || slot_elements[s].back() != t)) slot_elements[s].push_back(t);
+    }
+  for (const std::vector<int>& e : slot_elements) {
+    col_elements_.insert(col_elements_.end(), e.begin(), e.end());
+    col_offset_.push_back(static_cast<int>(col_elements_.size()));
+  }
 }
 
 void BemBlockEvaluator::evaluate(const int* rows, int nr, const int* cols, int nc, Eigen::MatrixXd& out) const {
@@ -38,7 +57,8 @@ void BemBlockEvaluator::evaluate(const int* rows, int nr, const int* cols, int n
   thread_local std::vector<int> hloc, gloc, stamp;
   thread_local int generation = 0;
   if (static_cast<int>(hloc.size()) != nv_) hloc.assign(nv_, -1);
-  if (gloc.size() != layout_.node_vertex.size()) gloc.assign(layout_.node_vertex.size(), -1);
+  const int nodes = static_cast<int>(layout_.node_vertex.size());
+  if (static_cast<int>(gloc.size()) != nodes + slot_count_) gloc.assign(nodes + slot_count_, -1);
   if (static_cast<int>(stamp.size()) != nf) stamp.assign(nf, -1), generation = 0;
   ++generation;
   std::vector<int> elements;
@@ -60,7 +80,8 @@ void BemBlockEvaluator::evaluate(const int* rows, int nr, const int* cols, int n
       const int h = hloc[tri(t, c)];
       hv[3 * k + c] = h >= 0 ? h : nc;
       const int node = layout_.corner_node[3 * t + c];
-      gs[3 * k + c] = node >= 0 ? gloc[node] : -1;
+      const int slot = corner_slot_[3 * t + c];
+      gs[3 * k + c] = node >= 0 ? gloc[node] : slot >= 0 ? gloc[nodes + slot] : -1;
     }
   }
   for (int b = 0; b < nc; ++b) (cols[b] < nv_ ? hloc[cols[b]] : gloc[cols[b] - nv_]) = -1;
@@ -90,7 +111,7 @@ void BemBlockEvaluator::evaluate(const int* rows, int nr, const int* cols, int n
       const int* v = &hv[3 * k];
       const int* s = &gs[3 * k];
       const bool singular = on_element(cp, tri, t, bx);
-      switch (element_rule(thresholds_, e, t, xs, singular, false)) {
+      switch (element_rule(thresholds_, e, t, xs, singular, per_element_[t] != 0)) {
         case ElementRule::lumped: {
           const double w = e.area / 3.0;
           for (int c = 0; c < 3; ++c) {
@@ -187,8 +208,11 @@ std::vector<Eigen::AlignedBox3d> BemBlockEvaluator::column_boxes() const {
   const Triangles& tri = geo_.mesh.triangles;
   std::vector<Eigen::AlignedBox3d> boxes(column_count());
   for (int c = 0; c < column_count(); ++c) {
-    const int v = c < nv_ ? c : layout_.node_vertex[c - nv_];
-    boxes[c].extend(Eigen::Vector3d(geo_.mesh.vertices.row(v).transpose()));
+    const int node = c - nv_;
+    if (c < nv_ || node < static_cast<int>(layout_.node_vertex.size())) {
+      const int v = c < nv_ ? c : layout_.node_vertex[node];
+      boxes[c].extend(Eigen::Vector3d(geo_.mesh.vertices.row(v).transpose()));
+    }
     for (int a = col_offset_[c]; a < col_offset_[c + 1]; ++a)
       for (int k = 0; k < 3; ++k) boxes[c].extend(Eigen::Vector3d(geo_.mesh.vertices.row(tri(col_elements_[a], k)).transpose()));
   }

@@ -1,5 +1,6 @@
 #include "bem_compressed.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <string>
 
@@ -14,37 +15,78 @@ double since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
-// y += D x_ext.
-void add_regularisation(const CompressedSystem& s, const Eigen::VectorXd& x_ext, Eigen::VectorXd& y) {
+// y += D x_ext (columns of blocks).
+void add_regularisation(const CompressedSystem& s, const Eigen::MatrixXd& x_ext, Eigen::MatrixXd& y) {
   const int npts = static_cast<int>(s.reg_offset.size()) - 1;
+  const Eigen::Index k = x_ext.cols();
+  Eigen::MatrixXd u(3, k);
   for (int i = 0; i < npts; ++i) {
-    Eigen::Vector3d u = Eigen::Vector3d::Zero();
-    for (int a = s.reg_offset[i]; a < s.reg_offset[i + 1]; ++a) u += s.reg_weight[a] * x_ext.segment<3>(3 * s.reg_column[a]);
+    u.setZero();
+    for (int a = s.reg_offset[i]; a < s.reg_offset[i + 1]; ++a) u += s.reg_weight[a] * x_ext.middleRows<3>(3 * s.reg_column[a]);
     const Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>> d(&s.regularisation[9 * static_cast<size_t>(i)]);
-    y.segment<3>(3 * i) += d * u;
+    y.middleRows<3>(3 * i) += d * u;
   }
 }
 
 }  // namespace
 
-void CompressedSystem::apply(const Eigen::VectorXd& x, Eigen::VectorXd& y) const {
-  if (x.size() != size()) throw Error("compressed system: vector of size " + std::to_string(x.size()) + ", expected " + std::to_string(size()));
-  Eigen::VectorXd x_ext = Eigen::VectorXd::Zero(m.cols);
-  for (size_t u = 0; u < unknown_column.size(); ++u) x_ext.segment<3>(3 * unknown_column[u]) = x.segment<3>(3 * u);
-  y = m.apply(x_ext).col(0);
+void CompressedSystem::apply(const Eigen::MatrixXd& x, Eigen::MatrixXd& y) const {
+  if (x.rows() != size()) throw Error("compressed system: vector of size " + std::to_string(x.rows()) + ", expected " + std::to_string(size()));
+  Eigen::MatrixXd x_ext = Eigen::MatrixXd::Zero(m.cols, x.cols());
+  for (size_t u = 0; u < unknown_column.size(); ++u) x_ext.middleRows<3>(3 * unknown_column[u]) = x.middleRows<3>(3 * u);
+  y = m.apply(x_ext);
   add_regularisation(*this, x_ext, y);
 }
 
-void CompressedSystem::precondition(const Eigen::VectorXd& r, Eigen::VectorXd& z) const {
-  z.resize(r.size());
+void CompressedSystem::apply(const Eigen::VectorXd& x, Eigen::VectorXd& y) const {
+  Eigen::MatrixXd out;
+  apply(Eigen::MatrixXd(x), out);
+  y = out.col(0);
+}
+
+void CompressedSystem::precondition(const Eigen::MatrixXd& r, Eigen::MatrixXd& z) const {
+  z.resize(r.rows(), r.cols());
 #pragma omp parallel for schedule(dynamic, 4)
   for (size_t l = 0; l < leaf_unknowns.size(); ++l) {
     const std::vector<int>& u = leaf_unknowns[l];
-    Eigen::VectorXd rl(3 * u.size());
-    for (size_t a = 0; a < u.size(); ++a) rl.segment<3>(3 * a) = r.segment<3>(3 * u[a]);
-    const Eigen::VectorXd zl = leaf_lu[l].solve(rl);
-    for (size_t a = 0; a < u.size(); ++a) z.segment<3>(3 * u[a]) = zl.segment<3>(3 * a);
+    Eigen::MatrixXd rl(3 * u.size(), r.cols());
+    for (size_t a = 0; a < u.size(); ++a) rl.middleRows<3>(3 * a) = r.middleRows<3>(3 * u[a]);
+    const Eigen::MatrixXd zl = leaf_lu[l].solve(rl);
+    for (size_t a = 0; a < u.size(); ++a) z.middleRows<3>(3 * u[a]) = zl.middleRows<3>(3 * a);
   }
+}
+
+void CompressedSystem::precondition(const Eigen::VectorXd& r, Eigen::VectorXd& z) const {
+  Eigen::MatrixXd out;
+  precondition(Eigen::MatrixXd(r), out);
+  z = out.col(0);
+}
+
+Eigen::MatrixXd CompressedSystem::solve_many(const Eigen::MatrixXd& b, double tolerance, int* iterations,
+                                             double krylov_bytes) const {
+  GmresOptions o;
+  o.tolerance = tolerance;
+  const double per_column = 8.0 * static_cast<double>(size()) * (o.restart + 1);
+  const Eigen::Index batch = std::max<Eigen::Index>(1, static_cast<Eigen::Index>(krylov_bytes / per_column));
+  Eigen::MatrixXd x(b.rows(), b.cols());
+  if (iterations) *iterations = 0;
+  for (Eigen::Index c0 = 0; c0 < b.cols(); c0 += batch) {
+    const Eigen::Index k = std::min(batch, b.cols() - c0);
+    Eigen::MatrixXd xk;
+    const std::vector<GmresResult> r =
+        gmres_many([this](const Eigen::MatrixXd& in, Eigen::MatrixXd& out) { apply(in, out); },
+                   [this](const Eigen::MatrixXd& in, Eigen::MatrixXd& out) { precondition(in, out); },
+                   b.middleCols(c0, k), xk, o);
+    for (Eigen::Index j = 0; j < k; ++j) {
+      if (!r[j].converged)
+        throw Error("compressed BEM solve: GMRES did not converge for right-hand side " + std::to_string(c0 + j) +
+                    " in " + std::to_string(r[j].iterations) + " iterations (relative residual " +
+                    error_number(r[j].relative_residual) + ", tolerance " + error_number(tolerance) + ")");
+      if (iterations) *iterations = std::max(*iterations, r[j].iterations);
+    }
+    x.middleCols(c0, k) = xk;
+  }
+  return x;
 }
 
 Eigen::VectorXd CompressedSystem::solve(const Eigen::VectorXd& b, double tolerance, GmresResult* result) const {
@@ -63,8 +105,9 @@ Eigen::VectorXd CompressedSystem::solve(const Eigen::VectorXd& b, double toleran
 
 CompressedSystem compress_system(const ScaledGeometry& geo, const BemLayout& layout,
                                  const Eigen::Matrix<double, Eigen::Dynamic, 3>& ubar, const IntegrationRules& rules,
-                                 const HMatrixOptions& options) {
-  const BemBlockEvaluator eval(geo, layout, rules);
+                                 const HMatrixOptions& options, const std::vector<char>& per_element,
+                                 int preconditioner_points) {
+  const BemBlockEvaluator eval(geo, layout, rules, per_element);
   const int npts = eval.row_count(), next = eval.column_count();
   const int nv = static_cast<int>(geo.mesh.vertices.rows());
   const Triangles& tri = geo.mesh.triangles;
@@ -104,16 +147,25 @@ CompressedSystem compress_system(const ScaledGeometry& geo, const BemLayout& lay
     Eigen::VectorXd u_ext = Eigen::VectorXd::Zero(3 * next);
     for (int v = 0; v < nv; ++v)
       if (layout.free_index[v] < 0) u_ext.segment<3>(3 * v) = ubar.row(v).transpose();
-    s.prescribed_rhs = -s.m.apply(u_ext, options.threads).col(0);
-    Eigen::VectorXd du = Eigen::VectorXd::Zero(3 * npts);
+    Eigen::MatrixXd du = Eigen::MatrixXd::Zero(3 * npts, 1);
     add_regularisation(s, u_ext, du);
-    s.prescribed_rhs -= du;
+    s.prescribed_rhs = -s.m.apply(u_ext, options.threads).col(0) - du.col(0);
   }
   s.seconds_compress = since(t0);
   // Block-Jacobi preconditioner: A on each row leaf's own unknowns (point i is unknown block i), from the evaluator.
   t0 = std::chrono::steady_clock::now();
-  for (const Cluster& c : s.m.row_tree.nodes)
-    if (c.leaf()) s.leaf_unknowns.emplace_back(s.m.row_tree.order.begin() + c.begin, s.m.row_tree.order.begin() + c.end);
+  // The largest clusters of at most preconditioner_points points (leaves when that is below the leaf size).
+  std::vector<int> stack = {0};
+  while (!stack.empty()) {
+    const Cluster& c = s.m.row_tree.nodes[stack.back()];
+    stack.pop_back();
+    if (c.leaf() || c.size() <= preconditioner_points) {
+      s.leaf_unknowns.emplace_back(s.m.row_tree.order.begin() + c.begin, s.m.row_tree.order.begin() + c.end);
+    } else {
+      stack.push_back(c.child[1]);
+      stack.push_back(c.child[0]);
+    }
+  }
   s.leaf_lu.resize(s.leaf_unknowns.size());
   std::vector<int> local(next, -1);
 #pragma omp parallel for schedule(dynamic, 1) firstprivate(local)

@@ -17,6 +17,8 @@
 #include <system_error>
 
 #include "bem_assembly.hpp"
+#include "bem_blocks.hpp"
+#include "bem_compressed.hpp"
 #include "mesh_topology.hpp"
 #include "organbem/error.hpp"
 #include "organbem/hash.hpp"
@@ -41,6 +43,18 @@ constexpr double kMaxScaledValue = 1e300;
 // overlap (under-constrained up to 7e-5), which is why analyse_support decides first, geometrically; the equilibrium
 // residual overlaps at any quadrature (well-posed up to 0.9 %, under-constrained from 0.03 %), so it is no criterion.
 constexpr double kMinRcond = 1e-7;
+
+// bem.tolerance range: below 1e-12 GMRES (to a tenth of it) would chase round-off, above 1e-2 the basis is no
+// longer worth its name.
+constexpr double kMinTolerance = 1e-12, kMaxTolerance = 1e-2;
+
+// GMRES stops at this fraction of bem.tolerance (relative residual): a residual of 0.1 eps left errors of 4 eps in
+// the mean and 11 eps in the worst column of a 900-vertex box's basis, 0.01 eps leaves 0.35 and 0.7 eps.
+constexpr double kGmresFraction = 0.01;
+
+// Block-Jacobi clusters of up to this many collocation points (a few leaves): 27 GMRES iterations to 1e-9 on a
+// 1002-vertex sphere against 34 with the 48-point leaves, for LUs of at most 480 x 480.
+constexpr int kPreconditionerPoints = 160;
 
 std::string num(double value) {
   char buffer[32];
@@ -92,6 +106,13 @@ void validate_spec(const OrganModelSpec& spec) {
     throw Error("organ.mesh: the mesh spans " + num(size) +
                 " m; it must span between 1e-30 and 1e30 m, so that its areas and forces stay finite");
   validate_quadrature(spec.options.quadrature);
+  const double eps = spec.options.tolerance;
+  if (!(eps >= kMinTolerance && eps <= kMaxTolerance))
+    throw Error("bem.tolerance: must be between 1e-12 and 0.01 (relative accuracy of the compressed solver), got " +
+                error_number(eps));
+  const int solver = static_cast<int>(spec.options.solver);
+  if (solver < 0 || solver > static_cast<int>(BemSolver::automatic))
+    throw Error("bem.solver: must be dense, compressed or auto, got " + std::to_string(solver));
   if (static_cast<Eigen::Index>(spec.bc.fixed.size()) != nv)
     throw Error("organ.fixed: " + std::to_string(spec.bc.fixed.size()) + " flags given for " + std::to_string(nv) +
                 " vertices");
@@ -259,6 +280,103 @@ void check_finite(const StaticSolution& s, const SurfaceLoad& load) {
                 "this organ and material");
 }
 
+// ---- compressed solver ---------------------------------------------------------------------------------------
+
+// Elements assemble_system integrates one by one: those with a pressure column at a corner (see CornerColumns).
+std::vector<char> per_element_flags(const CornerColumns& cols, int nf) {
+  std::vector<char> flags(nf, 0);
+  for (int c = 0; c < 3 * nf; ++c)
+    for (int j = cols.offset[c]; j < cols.offset[c + 1]; ++j) flags[c / 3] |= cols.kind[j] > 2 ? 1 : 0;
+  return flags;
+}
+
+// A as a hierarchical matrix at bem.tolerance, block-Jacobi over clusters of up to kPreconditionerPoints points.
+std::shared_ptr<const CompressedSystem> compress_model_system(const OrganModelSpec& spec, const BemLayout& layout,
+                                                              double length_scale, const ScaledGeometry& geo,
+                                                              const IntegrationRules& rules, const CornerColumns& cols) {
+  HMatrixOptions h;
+  h.tolerance = spec.options.tolerance;
+  h.threads = spec.options.threads;
+  return std::make_shared<CompressedSystem>(compress_system(geo, layout, scaled_displacement(spec, length_scale),
+                                                            rules, h,
+                                                            per_element_flags(cols, static_cast<int>(geo.elements.size())),
+                                                            kPreconditionerPoints));
+}
+
+// B (n x m) of the basis from element integrals: one G slot per load node, or per corner for a node with a pressure
+// column (its value depends on each element's normal); evaluated in row batches in parallel.
+Eigen::MatrixXd basis_rhs(const ScaledGeometry& geo, const BemLayout& layout, const IntegrationRules& rules,
+                          const DeformationBasis& basis, const std::vector<char>& per_element, int threads) {
+  const Triangles& tri = geo.mesh.triangles;
+  const int nf = static_cast<int>(tri.rows());
+  const int nodes = static_cast<int>(basis.node_vertex.size());
+  std::vector<int> corner_slot(3 * static_cast<size_t>(nf), -1), node_slot(nodes, -1);
+  std::vector<int> slot_node, slot_corner;  // per slot: its node, and its corner (-1 = every corner of the node)
+  for (int c = 0; c < 3 * nf; ++c) {
+    const int node = basis.corner_node[c];
+    if (node < 0) continue;
+    if (basis.node_pressure_column[node] >= 0) {
+      corner_slot[c] = static_cast<int>(slot_node.size());
+      slot_node.push_back(node);
+      slot_corner.push_back(c);
+      continue;
+    }
+    if (node_slot[node] < 0) {
+      node_slot[node] = static_cast<int>(slot_node.size());
+      slot_node.push_back(node);
+      slot_corner.push_back(-1);
+    }
+    corner_slot[c] = node_slot[node];
+  }
+  const int slots = static_cast<int>(slot_node.size());
+  const BemBlockEvaluator eval(geo, layout, rules, per_element, corner_slot, slots);
+  std::vector<int> columns(slots);
+  for (int s = 0; s < slots; ++s) columns[s] = eval.slot_column(s);
+  const int npts = eval.row_count();
+  Eigen::MatrixXd b = Eigen::MatrixXd::Zero(3 * static_cast<Eigen::Index>(npts), basis.column_count());
+  if (slots == 0) return b;
+  constexpr int kRows = 16;
+  const int batches = (npts + kRows - 1) / kRows;
+#pragma omp parallel for schedule(dynamic, 1) num_threads(thread_count(threads))
+  for (int q = 0; q < batches; ++q) {
+    const int r0 = q * kRows, nr = std::min(kRows, npts - r0);
+    std::vector<int> rows(nr);
+    for (int a = 0; a < nr; ++a) rows[a] = r0 + a;
+    Eigen::MatrixXd out;  // -G per slot (3 x 3 per row and slot)
+    eval.evaluate(rows.data(), nr, columns.data(), slots, out);
+    auto dst = b.middleRows(3 * static_cast<Eigen::Index>(r0), 3 * nr);
+    for (int s = 0; s < slots; ++s) {
+      const int node = slot_node[s];
+      dst.middleCols(basis.node_column[node], 3) -= out.middleCols(3 * s, 3);
+      if (slot_corner[s] >= 0)  // pressure (along -n): -G n = out n
+        dst.col(basis.node_pressure_column[node]) += out.middleCols(3 * s, 3) * geo.elements[slot_corner[s] / 3].n;
+    }
+  }
+  return b;
+}
+
+// The compressed path of build_organ_model: H-matrix of A, B from element integrals, GMRES for the columns.
+void build_compressed_basis(const OrganModelSpec& spec, const ScaledGeometry& geo, const IntegrationRules& rules,
+                            const CornerColumns& cols, OrganModel& model) {
+  const std::vector<char> per_element = per_element_flags(cols, static_cast<int>(spec.mesh.triangles.rows()));
+  std::shared_ptr<const CompressedSystem> sys = compress_model_system(spec, model.layout, model.length_scale, geo, rules, cols);
+  model.timings.factor_seconds = sys->seconds_preconditioner;
+  auto t0 = std::chrono::steady_clock::now();
+  const Eigen::MatrixXd b = basis_rhs(geo, model.layout, rules, model.basis, per_element, spec.options.threads);
+  model.timings.assembly_seconds = sys->seconds_compress + seconds_since(t0);
+  t0 = std::chrono::steady_clock::now();
+  const double tol = kGmresFraction * spec.options.tolerance;
+  model.basis.columns = sys->solve_many(b, tol);
+  model.basis.prescribed_response = sys->solve(sys->prescribed_rhs, tol);
+  if (!model.basis.prescribed_response.allFinite())
+    throw Error("organ.displaced: the response to the prescribed displacement is not finite (a double overflowed)");
+  if (!model.basis.columns.allFinite())
+    throw Error("organ: the deformation basis is not finite (a double overflowed in the solve)");
+  model.timings.basis_seconds = seconds_since(t0);
+  model.lu.rcond = 1.0;  // no factorisation: GMRES convergence is the conditioning check
+  model.compressed = std::move(sys);
+}
+
 // ---- hashing and cache IO ---------------------------------------------------------------------
 
 struct Hasher : Fnv1a {
@@ -347,7 +465,17 @@ std::uint64_t organ_model_key(const OrganModelSpec& spec) {
   h.pod(q.singular_order);
   h.pod(q.lump_ratio);
   h.pod(spec.options.feature_angle_deg);
+  // Only a compressed model hashes its solver, so that dense keys (and their cache files) stay what they were.
+  if (resolved_solver(spec.options, static_cast<int>(spec.mesh.vertices.rows())) == BemSolver::compressed) {
+    h.string("compressed");
+    h.pod(spec.options.tolerance);
+  }
   return h.h;
+}
+
+BemSolver resolved_solver(const ModelOptions& options, int vertex_count) {
+  if (options.solver != BemSolver::automatic) return options.solver;
+  return vertex_count >= kCompressedCrossoverVertices ? BemSolver::compressed : BemSolver::dense;
 }
 
 std::shared_ptr<const OrganModel> build_organ_model(const OrganModelSpec& spec) {
@@ -364,6 +492,12 @@ std::shared_ptr<const OrganModel> build_organ_model(const OrganModelSpec& spec) 
   auto t0 = std::chrono::steady_clock::now();
   const IntegrationRules rules = make_integration_rules(spec.options.quadrature, spec.material.poisson_ratio);
   const ScaledGeometry geo = make_scaled_geometry(spec.mesh, model->length_scale, rules);
+  if (resolved_solver(spec.options, static_cast<int>(spec.mesh.vertices.rows())) == BemSolver::compressed) {
+    build_compressed_basis(spec, geo, rules, cols, *model);
+    // Assembly: everything but the preconditioner and the solves (the geometry, the H-matrix, B).
+    model->timings.assembly_seconds = seconds_since(t0) - model->timings.factor_seconds - model->timings.basis_seconds;
+    return model;
+  }
   AssembledSystem sys = assemble_system(geo, model->layout, scaled_displacement(spec, model->length_scale), rules, &cols,
                                         model->basis.column_count(), spec.options.threads);
   model->timings.assembly_seconds = seconds_since(t0);
@@ -498,7 +632,19 @@ StaticSolution solve_static_direct(const OrganModel& model, const SurfaceLoad& l
   Eigen::Matrix<double, Eigen::Dynamic, 3> t = Eigen::Matrix<double, Eigen::Dynamic, 3>::Zero(nf, 3);
   if (load.traction.rows() || load.pressure.size()) t = load_traction(mesh, load) / model.traction_scale;
   Eigen::MatrixXd rhs = assemble_traction_rhs(geo, model.layout, t, rules, model.spec.options.threads);
-  dense_lu_solve(model.lu, rhs);
+  if (resolved_solver(model.spec.options, static_cast<int>(mesh.vertices.rows())) == BemSolver::compressed) {
+    // A model from the cache holds no compressed system: it is compressed again (the basis is what the cache saves).
+    std::shared_ptr<const CompressedSystem> sys = model.compressed;
+    if (!sys) {
+      CornerColumns cols;
+      DeformationBasis nodes;
+      make_load_nodes(model.spec, model.layout, nodes, cols);
+      sys = compress_model_system(model.spec, model.layout, model.length_scale, geo, rules, cols);
+    }
+    rhs.col(0) = sys->solve(rhs.col(0), kGmresFraction * model.spec.options.tolerance);
+  } else {
+    dense_lu_solve(model.lu, rhs);
+  }
   const Eigen::VectorXd x = rhs.col(0) + model.basis.prescribed_response;
   StaticSolution s = expand_solution(model, x, load);
   s.solve_seconds = seconds_since(t0);
@@ -549,7 +695,8 @@ void save_organ_model(const OrganModel& model, const std::filesystem::path& file
     o.write(kMagic, sizeof(kMagic));
     write_pod(o, kFormatVersion);
     write_pod(o, model.key);
-    const std::int64_t n = model.lu.lu.rows(), m = model.basis.columns.cols();
+    // A compressed model stores its basis only (lu_n = 0): its factors are not an n x n matrix.
+    const std::int64_t n = model.layout.size(), m = model.basis.columns.cols(), lu_n = model.lu.lu.rows();
     write_pod(o, n);
     write_pod(o, m);
     write_pod(o, model.lu.rcond);
@@ -560,8 +707,8 @@ void save_organ_model(const OrganModel& model, const std::filesystem::path& file
       o.write(static_cast<const char*>(p), static_cast<std::streamsize>(bytes));
       check.bytes(p, bytes);
     };
-    payload(model.lu.lu.data(), sizeof(double) * n * n);
-    payload(model.lu.pivots.data(), sizeof(int) * n);
+    payload(model.lu.lu.data(), sizeof(double) * lu_n * lu_n);
+    payload(model.lu.pivots.data(), sizeof(int) * lu_n);
     payload(model.basis.columns.data(), sizeof(double) * n * m);
     payload(model.basis.prescribed_response.data(), sizeof(double) * n);
     write_pod(o, check.h);
@@ -620,8 +767,11 @@ std::shared_ptr<const OrganModel> load_organ_model(const OrganModelSpec& spec, c
       return fail(std::string("corrupt cache (header field ") + field.name + " is " + num(*field.value) +
                   ", out of range)");
   }
-  model->lu.lu.resize(n, n);
-  model->lu.pivots.resize(n);
+  const bool compressed =
+      resolved_solver(spec.options, static_cast<int>(spec.mesh.vertices.rows())) == BemSolver::compressed;
+  const std::int64_t lu_n = compressed ? 0 : n;
+  model->lu.lu.resize(lu_n, lu_n);
+  model->lu.pivots.resize(lu_n);
   model->basis.columns.resize(n, m);
   model->basis.prescribed_response.resize(n);
   Hasher check;
@@ -629,8 +779,8 @@ std::shared_ptr<const OrganModel> load_organ_model(const OrganModelSpec& spec, c
     in.read(static_cast<char*>(p), static_cast<std::streamsize>(bytes));
     check.bytes(p, bytes);
   };
-  payload(model->lu.lu.data(), sizeof(double) * n * n);
-  payload(model->lu.pivots.data(), sizeof(int) * n);
+  payload(model->lu.lu.data(), sizeof(double) * lu_n * lu_n);
+  payload(model->lu.pivots.data(), sizeof(int) * lu_n);
   payload(model->basis.columns.data(), sizeof(double) * n * m);
   payload(model->basis.prescribed_response.data(), sizeof(double) * n);
   std::uint64_t stored = 0;

@@ -633,7 +633,24 @@ class Parser {
   // --- numerics, cache ------------------------------------------------------------------------------------------
   void parse_bem(const YAML::Node& node) {
     ModelOptions& options = scene_.spec.options;
-    const Fields f = fields(node, "bem", {"feature_angle", "threads", "quadrature"});
+    const Fields f = fields(node, "bem", {"feature_angle", "threads", "quadrature", "solver", "tolerance"});
+    if (f.count("solver")) {
+      const YAML::Node& value = f.at("solver").value;
+      static const std::pair<const char*, BemSolver> kSolvers[] = {
+          {"dense", BemSolver::dense}, {"compressed", BemSolver::compressed}, {"auto", BemSolver::automatic}};
+      const std::string name = value.IsScalar() ? value.Scalar() : std::string();
+      const auto* it = std::find_if(std::begin(kSolvers), std::end(kSolvers), [&](const auto& s) { return name == s.first; });
+      if (it == std::end(kSolvers)) fail(value.Mark(), "bem.solver", "expected dense, compressed or auto, got " + describe(value));
+      options.solver = it->second;
+    }
+    if (f.count("tolerance")) {
+      const YAML::Node& value = f.at("tolerance").value;
+      options.tolerance = number(value, "bem.tolerance");
+      if (!(options.tolerance >= 1e-12 && options.tolerance <= 1e-2)) {
+        fail(value.Mark(), "bem.tolerance", "must be in [1e-12, 0.01] (relative accuracy of the compressed solver), got " +
+                                                describe(value));
+      }
+    }
     if (f.count("feature_angle")) {
       const YAML::Node& value = f.at("feature_angle").value;
       options.feature_angle_deg = number(value, "bem.feature_angle");

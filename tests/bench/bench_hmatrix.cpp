@@ -4,8 +4,20 @@
 // Dense: assemble_system (A, prescribed rhs), dense_lu_factor + solve, A x by dgemv. Compressed: compress_system
 // (H-matrix at eps, regularisation, block-Jacobi LUs), GMRES to 0.1 eps, H x. Memory counters are the bytes of the
 // matrix entries (dense: 8 n^2; compressed: H blocks + leaf LUs).
+// BM_ModelBuild/<solver>/<frequency>: the whole build_organ_model (bem.solver dense = 0 or compressed = 1 at the
+// default bem.tolerance) of the same icosphere with the 500 vertices nearest the top pole loadable (1500 basis
+// columns), each in a forked child: peak_MB is that child's peak resident set (getrusage), so the two solvers'
+// peaks do not mix. Frequency 14 = 1962 vertices, 22 = 4842, 32 = 10242 (compressed only: dense needs ~10 min).
+//   ./build/tests/bench/organbem_bench_hmatrix --benchmark_filter=ModelBuild
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
 #include <map>
 #include <memory>
+#include <numeric>
 
 #include <Eigen/Core>
 #include <benchmark/benchmark.h>
@@ -14,6 +26,7 @@
 #include "../../plugin/core/bem_compressed.hpp"
 #include "organbem/dense_lu.hpp"
 #include "organbem/mesh_generate.hpp"
+#include "organbem/organ_model.hpp"
 
 namespace {
 
@@ -147,6 +160,74 @@ void BM_CompressedMatvec(benchmark::State& state) {
   }
 }
 
+// The model of BM_ModelBuild: bottom quarter fixed, the 500 vertices nearest the top pole loadable (G 10 kPa, nu 0.3).
+OrganModelSpec build_spec(int frequency, BemSolver solver) {
+  OrganModelSpec spec;
+  spec.mesh = generate_mesh({"icosphere", {{"radius", {0.05}}, {"frequency", {double(frequency)}}}});
+  const int nv = static_cast<int>(spec.mesh.vertices.rows());
+  spec.material.shear_modulus = 1e4;
+  spec.material.poisson_ratio = 0.3;
+  spec.bc.fixed.assign(nv, 0);
+  for (int v = 0; v < nv; ++v) spec.bc.fixed[v] = spec.mesh.vertices(v, 2) < -0.025 ? 1 : 0;
+  std::vector<int> order(nv);
+  std::iota(order.begin(), order.end(), 0);
+  std::sort(order.begin(), order.end(), [&](int a, int b) { return spec.mesh.vertices(a, 2) > spec.mesh.vertices(b, 2); });
+  spec.loadable.assign(nv, 0);
+  for (int k = 0; k < std::min(500, nv); ++k) spec.loadable[order[k]] = 1;
+  spec.options.solver = solver;
+  return spec;
+}
+
+void BM_ModelBuild(benchmark::State& state) {
+  const BemSolver solver = state.range(0) ? BemSolver::compressed : BemSolver::dense;
+  const int frequency = static_cast<int>(state.range(1));
+  double seconds[4] = {0, 0, 0, 0};  // total, assembly, factor, basis
+  long peak_kb = 0;
+  int vertices = 0, columns = 0;
+  for (auto _ : state) {
+    int fd[2];
+    if (pipe(fd) != 0) {
+      state.SkipWithError("pipe failed");
+      return;
+    }
+    const pid_t pid = fork();
+    if (pid == 0) {  // child: build, report the timings, exit without unwinding the benchmark
+      close(fd[0]);
+      const OrganModelSpec spec = build_spec(frequency, solver);
+      const auto t0 = std::chrono::steady_clock::now();
+      const auto model = build_organ_model(spec);
+      double out[6] = {std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(),
+                       model->timings.assembly_seconds, model->timings.factor_seconds, model->timings.basis_seconds,
+                       static_cast<double>(spec.mesh.vertices.rows()), static_cast<double>(model->basis.column_count())};
+      const ssize_t written = write(fd[1], out, sizeof out);
+      _exit(written == static_cast<ssize_t>(sizeof out) ? 0 : 1);
+    }
+    close(fd[1]);
+    double in[6] = {0, 0, 0, 0, 0, 0};
+    const ssize_t got = read(fd[0], in, sizeof in);
+    close(fd[0]);
+    int status = 0;
+    struct rusage use {};
+    wait4(pid, &status, 0, &use);
+    if (got != static_cast<ssize_t>(sizeof in) || !WIFEXITED(status) || WEXITSTATUS(status) != 0) {
+      state.SkipWithError("the build failed");
+      return;
+    }
+    state.SetIterationTime(in[0]);
+    for (int k = 0; k < 4; ++k) seconds[k] += in[k];
+    peak_kb = std::max(peak_kb, static_cast<long>(use.ru_maxrss));
+    vertices = static_cast<int>(in[4]);
+    columns = static_cast<int>(in[5]);
+  }
+  using benchmark::Counter;
+  state.counters["vertices"] = vertices;
+  state.counters["columns"] = columns;
+  state.counters["assembly_s"] = Counter(seconds[1], Counter::kAvgIterations);
+  state.counters["factor_s"] = Counter(seconds[2], Counter::kAvgIterations);
+  state.counters["basis_s"] = Counter(seconds[3], Counter::kAvgIterations);
+  state.counters["peak_MB"] = static_cast<double>(peak_kb) / 1024.0;
+}
+
 // Side by side per size: assembly, solve, then matvec (the matvec's rel_error compares against the dense A).
 #define ORGANBEM_SIZES ->Arg(14)->Arg(22)
 BENCHMARK(BM_DenseAssembly) ORGANBEM_SIZES->Unit(benchmark::kSecond)->Iterations(1);
@@ -155,6 +236,10 @@ BENCHMARK(BM_DenseSolve) ORGANBEM_SIZES->Unit(benchmark::kSecond)->Iterations(1)
 BENCHMARK(BM_CompressedSolve) ORGANBEM_SIZES->Unit(benchmark::kSecond)->Iterations(1);
 BENCHMARK(BM_DenseMatvec) ORGANBEM_SIZES->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_CompressedMatvec) ORGANBEM_SIZES->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_ModelBuild)
+    ->ArgNames({"compressed", "frequency"})
+    ->Args({0, 14})->Args({1, 14})->Args({0, 22})->Args({1, 22})->Args({1, 32})
+    ->Unit(benchmark::kSecond)->Iterations(1)->UseManualTime();
 
 }  // namespace
 

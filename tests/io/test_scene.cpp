@@ -127,6 +127,14 @@ description: a test scene
   EXPECT_EQ(o.quadrature.singular_order, 10);
   EXPECT_EQ(scene.cache_file, dir_ / "scene.obemcache");
 
+  EXPECT_EQ(o.solver, BemSolver::dense);  // the default
+  EXPECT_DOUBLE_EQ(o.tolerance, 1e-8);
+  const ModelOptions c = parse(kScene + "bem: {solver: compressed, tolerance: 1e-6}\n").spec.options;
+  EXPECT_EQ(c.solver, BemSolver::compressed);
+  EXPECT_DOUBLE_EQ(c.tolerance, 1e-6);
+  EXPECT_EQ(parse(kScene + "bem: {solver: auto}\n").spec.options.solver, BemSolver::automatic);
+  EXPECT_EQ(parse(kScene + "bem: {solver: dense}\n").spec.options.solver, BemSolver::dense);
+
   EXPECT_EQ(parse(kScene + "cache: false\n").cache_file, fs::path());
   EXPECT_EQ(parse(kScene + "cache: caches/box.bin\n").cache_file, dir_ / "caches/box.bin");
 }
@@ -264,6 +272,18 @@ TEST_F(SceneTest, OutOfRangeNumbers) {
             "DIR/scene.yaml:4:42: organ.fixed[0].box.max: must not be below box.min in any coordinate");
   EXPECT_EQ(error_of(kScene + "bem: {feature_angle: 0}\n"),
             "DIR/scene.yaml:12:22: bem.feature_angle: must be in (0, 180] degrees, got '0'");
+  EXPECT_EQ(error_of(kScene + "bem: {tolerance: 0.1}\n"),
+            "DIR/scene.yaml:12:18: bem.tolerance: must be in [1e-12, 0.01] (relative accuracy of the compressed "
+            "solver), got '0.1'");
+  EXPECT_EQ(error_of(kScene + "bem: {tolerance: 0}\n"),
+            "DIR/scene.yaml:12:18: bem.tolerance: must be in [1e-12, 0.01] (relative accuracy of the compressed "
+            "solver), got '0'");
+  EXPECT_EQ(error_of(kScene + "bem: {tolerance: fine}\n"),
+            "DIR/scene.yaml:12:18: bem.tolerance: expected a number, got 'fine'");
+  EXPECT_EQ(error_of(kScene + "bem: {solver: lu}\n"),
+            "DIR/scene.yaml:12:15: bem.solver: expected dense, compressed or auto, got 'lu'");
+  EXPECT_EQ(error_of(kScene + "bem: {solver: [dense]}\n"),
+            "DIR/scene.yaml:12:15: bem.solver: expected dense, compressed or auto, got a list");
 }
 
 TEST_F(SceneTest, VertexListErrors) {
