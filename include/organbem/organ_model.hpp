@@ -26,8 +26,10 @@ enum class BemSolver {
   automatic,   ///< dense below kCompressedCrossoverVertices vertices, else compressed.
 };
 
-/// Vertex count from which BemSolver::automatic takes the compressed solver (measured crossover of the whole build).
-inline constexpr int kCompressedCrossoverVertices = 3000;
+/// Vertex count from which BemSolver::automatic takes the compressed solver: where the dense A (72 V^2 bytes) passes
+/// 7 GB. The dense build is faster at every size measured (2-core machine, 300 basis columns: 6 s vs 58 s at 1962 V,
+/// 54 s vs 250 s at 4842 V); the compressed one needs less memory from about 4000 V (1.7 GB vs 1.2 GB at 4842 V).
+inline constexpr int kCompressedCrossoverVertices = 10000;
 
 /// Numerical settings of a model.
 struct ModelOptions {

@@ -5,9 +5,11 @@
 // (H-matrix at eps, regularisation, block-Jacobi LUs), GMRES to 0.1 eps, H x. Memory counters are the bytes of the
 // matrix entries (dense: 8 n^2; compressed: H blocks + leaf LUs).
 // BM_ModelBuild/<solver>/<frequency>: the whole build_organ_model (bem.solver dense = 0 or compressed = 1 at the
-// default bem.tolerance) of the same icosphere with the 500 vertices nearest the top pole loadable (1500 basis
-// columns), each in a forked child: peak_MB is that child's peak resident set (getrusage), so the two solvers'
-// peaks do not mix. Frequency 14 = 1962 vertices, 22 = 4842, 32 = 10242 (compressed only: dense needs ~10 min).
+// default bem.tolerance) of the same icosphere with the 100 vertices nearest the top pole loadable (300 basis
+// columns; the compressed build costs one GMRES solve per column), each in a forked child: peak_MB is that child's
+// peak resident set (getrusage), so the two solvers' peaks do not mix. Frequency 14 = 1962 vertices, 22 = 4842,
+// 32 = 10242 (compressed only, about 10 min; dense would hold 7 GB). Run these rows on their own (the filter below):
+// a child forked after OpenMP ran in the parent may hang in libgomp.
 //   ./build/tests/bench/organbem_bench_hmatrix --benchmark_filter=ModelBuild
 #include <sys/resource.h>
 #include <sys/wait.h>
@@ -160,7 +162,9 @@ void BM_CompressedMatvec(benchmark::State& state) {
   }
 }
 
-// The model of BM_ModelBuild: bottom quarter fixed, the 500 vertices nearest the top pole loadable (G 10 kPa, nu 0.3).
+// The model of BM_ModelBuild: bottom quarter fixed, the kLoadable vertices nearest the top pole loadable (G 10 kPa,
+// nu 0.3).
+constexpr int kLoadable = 100;
 OrganModelSpec build_spec(int frequency, BemSolver solver) {
   OrganModelSpec spec;
   spec.mesh = generate_mesh({"icosphere", {{"radius", {0.05}}, {"frequency", {double(frequency)}}}});
@@ -173,7 +177,7 @@ OrganModelSpec build_spec(int frequency, BemSolver solver) {
   std::iota(order.begin(), order.end(), 0);
   std::sort(order.begin(), order.end(), [&](int a, int b) { return spec.mesh.vertices(a, 2) > spec.mesh.vertices(b, 2); });
   spec.loadable.assign(nv, 0);
-  for (int k = 0; k < std::min(500, nv); ++k) spec.loadable[order[k]] = 1;
+  for (int k = 0; k < std::min(kLoadable, nv); ++k) spec.loadable[order[k]] = 1;
   spec.options.solver = solver;
   return spec;
 }
