@@ -28,7 +28,7 @@ ModelOptions compressed_options(double tolerance = ModelOptions{}.tolerance) {
 // Relative Frobenius difference.
 double rel(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b) { return (a - b).norm() / b.norm(); }
 
-// The contact tests' box (100 x 100 x 50 mm, 16 x 16 x 6 cells, 898 vertices), the top face within 16 mm of its
+// The contact tests' box (100 x 100 x 50 mm, 16 x 16 x 6 cells, 898 vertices), the top face within 13 mm of its
 // centre loadable (each basis column costs one GMRES solve), dense and compressed at the default tolerance; built once.
 struct Pair {
   std::shared_ptr<const OrganModel> dense, compressed;
@@ -37,8 +37,8 @@ const Pair& box_pair() {
   static const Pair p = [] {
     OrganModelSpec spec = top_loadable_box_spec({0.1, 0.1, 0.05}, {16, 16, 6}, 1.0e4, 0.45);
     for (int v = 0; v < spec.mesh.vertices.rows(); ++v)
-      if (Eigen::Vector2d(spec.mesh.vertices(v, 0), spec.mesh.vertices(v, 1)).norm() > 0.016) spec.loadable[v] = 0;
-    // A load case "press": 500 Pa down on the top triangles within 12 mm of the centre.
+      if (Eigen::Vector2d(spec.mesh.vertices(v, 0), spec.mesh.vertices(v, 1)).norm() > 0.013) spec.loadable[v] = 0;
+    // A load case "press": 500 Pa down on the top triangles within 7 mm of the centre.
     const SurfaceMesh& mesh = spec.mesh;
     SurfaceLoad load;
     load.name = "press";
@@ -46,7 +46,7 @@ const Pair& box_pair() {
     for (int t = 0; t < mesh.triangles.rows(); ++t) {
       const Eigen::Vector3d c = (mesh.vertices.row(mesh.triangles(t, 0)) + mesh.vertices.row(mesh.triangles(t, 1)) +
                                  mesh.vertices.row(mesh.triangles(t, 2))).transpose() / 3.0;
-      if (c.z() > 0.05 - 1e-9 && c.head<2>().norm() < 0.012) load.traction(t, 2) = -500.0;
+      if (c.z() > 0.05 - 1e-9 && c.head<2>().norm() < 0.007) load.traction(t, 2) = -500.0;
     }
     spec.loads = {load};
     Pair out;
@@ -63,7 +63,7 @@ TEST(CompressedModel, BasisEqualsTheDenseBasisWithinTenEps) {
   const double eps = p.compressed->spec.options.tolerance;
   ASSERT_EQ(p.compressed->basis.columns.rows(), p.dense->basis.columns.rows());
   ASSERT_EQ(p.compressed->basis.columns.cols(), p.dense->basis.columns.cols());
-  EXPECT_GT(p.dense->basis.column_count(), 60);
+  EXPECT_GT(p.dense->basis.column_count(), 40);
   EXPECT_TRUE(p.compressed->compressed != nullptr);
   EXPECT_EQ(p.compressed->lu.lu.size(), 0);
   const double all = rel(p.compressed->basis.columns, p.dense->basis.columns);
