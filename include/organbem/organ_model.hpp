@@ -28,7 +28,8 @@ enum class BemSolver {
 
 /// Vertex count from which BemSolver::automatic takes the compressed solver: where the dense A (72 V^2 bytes) passes
 /// 7 GB. The dense build is faster at every size measured (2-core machine, 300 basis columns: 6 s vs 58 s at 1962 V,
-/// 54 s vs 250 s at 4842 V); the compressed one needs less memory from about 4000 V (1.7 GB vs 1.2 GB at 4842 V).
+/// 54 s vs 250 s at 4842 V; compressed 887 s at 10242 V); the compressed one needs less memory from about 4000 V
+/// (1.7 GB vs 1.2 GB at 4842 V; 2.6 GB at 10242 V against the dense 7.5 GB).
 inline constexpr int kCompressedCrossoverVertices = 10000;
 
 /// Numerical settings of a model.
