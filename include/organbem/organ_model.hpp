@@ -20,12 +20,33 @@
 
 namespace organbem {
 
+/// How the BEM system is solved for the basis (bem.solver).
+enum class BemSolver {
+  dense,       ///< Dense assembly and LU: exact, O(n^2) memory and O(n^3) time.
+  compressed,  ///< Hierarchical matrix (ACA) and block-Jacobi GMRES to ModelOptions::tolerance.
+  automatic,   ///< dense below kCompressedCrossoverVertices vertices, else compressed.
+};
+
+/// Vertex count from which BemSolver::automatic takes the compressed solver: where the dense A (72 V^2 bytes) passes
+/// 7 GB. The dense build is faster at every size measured (2-core machine, 300 basis columns: 6 s vs 58 s at 1962 V,
+/// 54 s vs 250 s at 4842 V; compressed 887 s at 10242 V); the compressed one needs less memory from about 4000 V
+/// (1.7 GB vs 1.2 GB at 4842 V; 2.6 GB at 10242 V against the dense 7.5 GB).
+inline constexpr int kCompressedCrossoverVertices = 10000;
+
 /// Numerical settings of a model.
 struct ModelOptions {
   QuadratureOptions quadrature;     ///< Boundary integration settings.
   double feature_angle_deg = 40.0;  ///< Dihedral angle (degrees) above which traction is discontinuous.
   int threads = 0;                  ///< Assembly threads, 0 = all cores; results do not depend on it.
+  BemSolver solver = BemSolver::dense;  ///< bem.solver.
+  double tolerance = 1e-8;          ///< bem.tolerance: relative accuracy eps of the compressed solver (-), [1e-12, 1e-2].
 };
+
+/// The solver a spec's options select for its mesh (automatic resolved by the vertex count); never automatic.
+BemSolver resolved_solver(const ModelOptions& options, int vertex_count);
+
+/// Internal (bem_compressed.hpp): A as a hierarchical matrix with its GMRES solver.
+struct CompressedSystem;
 
 /// Everything a model depends on (and its cache key is computed from).
 struct OrganModelSpec {
@@ -39,9 +60,9 @@ struct OrganModelSpec {
 
 /// Wall times of the precompute phases (s).
 struct ModelTimings {
-  double assembly_seconds = 0.0;  ///< Boundary integration.
-  double factor_seconds = 0.0;    ///< LU factorisation.
-  double basis_seconds = 0.0;     ///< Basis columns (LU solves).
+  double assembly_seconds = 0.0;  ///< Boundary integration (compressed: the H-matrix and the right-hand sides B).
+  double factor_seconds = 0.0;    ///< LU factorisation (compressed: the block-Jacobi preconditioner).
+  double basis_seconds = 0.0;     ///< Basis columns (LU solves; compressed: GMRES).
   bool from_cache = false;        ///< True when loaded from a cache file.
 };
 
@@ -49,7 +70,8 @@ struct ModelTimings {
 struct OrganModel {
   OrganModelSpec spec;         ///< Inputs.
   BemLayout layout;            ///< Unknowns and collocation points.
-  DenseLu lu;                  ///< LU of the scaled system matrix A.
+  DenseLu lu;                  ///< LU of the scaled system matrix A (dense solver; empty when compressed).
+  std::shared_ptr<const CompressedSystem> compressed;  ///< Compressed A (compressed solver; null when dense or cached).
   DeformationBasis basis;      ///< Scaled columns of A^-1 B.
   double length_scale = 1.0;   ///< L (m): coordinates are divided by it.
   double traction_scale = 1.0; ///< G (Pa): tractions are divided by it.

@@ -26,7 +26,8 @@ double available_memory_bytes();
 
 /// Empty when the estimate fits `available` bytes (0: unknown, always fits), else the error text: "the dense
 /// precompute needs about X GB (n unknowns, c basis columns) but this machine has Y GB available; prepare a coarser
-/// mesh (organ.mesh.remesh: {target_vertices: N}) or a smaller loadable region". Never throws.
+/// mesh (organ.mesh.remesh: {target_vertices: N} or fewer), a smaller loadable region or bem.solver: compressed".
+/// Never throws.
 std::string precompute_memory_error(const PrecomputeEstimate& estimate, double available);
 
 }  // namespace organbem

@@ -73,7 +73,7 @@ std::string precompute_memory_error(const PrecomputeEstimate& e, double availabl
   return "the dense precompute needs about " + gb(e.bytes) + " GB (" + std::to_string(e.unknowns) + " unknowns, " +
          std::to_string(e.columns) + " basis columns) but this machine has " + gb(available) +
          " GB available; prepare a coarser mesh (organ.mesh.remesh: {target_vertices: " + std::to_string(target) +
-         "} or fewer) or a smaller loadable region";
+         "} or fewer), a smaller loadable region or bem.solver: compressed";
 }
 
 }  // namespace organbem

@@ -23,8 +23,8 @@ TEST(PrecomputeEstimate, TooLargeABuildIsRefusedWithWhatToDo) {
   const PrecomputeEstimate e = estimate_precompute(30000, 3000, 2);
   EXPECT_EQ(precompute_memory_error(e, 1e9),
             "the dense precompute needs about 8.64 GB (30000 unknowns, 3000 basis columns) but this machine has 1 GB "
-            "available; prepare a coarser mesh (organ.mesh.remesh: {target_vertices: 3333} or fewer) or a smaller "
-            "loadable region");
+            "available; prepare a coarser mesh (organ.mesh.remesh: {target_vertices: 3333} or fewer), a smaller "
+            "loadable region or bem.solver: compressed");
   EXPECT_EQ(precompute_memory_error(e, 1e11), "");
   EXPECT_EQ(precompute_memory_error(e, 0.0), "");  // unknown: not refused
   EXPECT_GT(available_memory_bytes(), 0.0);
