@@ -464,22 +464,20 @@ class Parser {
     const Fields r = fields(rn, "organ.mesh.remesh",
                             {"target_vertices", "edge_length", "largest_shell", "max_hole_edges", "hausdorff"});
     PrepareOptions o;
-    if (r.count("target_vertices")) {
-      o.target_vertices = integer(r.at("target_vertices").value, "organ.mesh.remesh.target_vertices");
-      if (o.target_vertices < 4)
-        fail(r.at("target_vertices").value.Mark(), "organ.mesh.remesh.target_vertices",
-             "must be at least 4, got " + describe(r.at("target_vertices").value));
-    }
+    // An integer option of remesh, at least `min` (`rule` words the bound in the message).
+    const auto count = [&](const char* key, int min, const std::string& rule, int& out) {
+      if (!r.count(key)) return;
+      const YAML::Node& v = r.at(key).value;
+      const std::string path = std::string("organ.mesh.remesh.") + key;
+      out = integer(v, path);
+      if (out < min) fail(v.Mark(), path, rule + ", got " + describe(v));
+    };
+    count("target_vertices", 4, "must be at least 4", o.target_vertices);
     if (r.count("edge_length")) o.edge_length = positive(r.at("edge_length").value, "organ.mesh.remesh.edge_length", " m");
     if ((o.target_vertices > 0) == (o.edge_length > 0))
       fail(rn.Mark(), "organ.mesh.remesh", "give target_vertices or edge_length (one of them)");
     if (r.count("largest_shell")) o.largest_shell = boolean(r.at("largest_shell").value, "organ.mesh.remesh.largest_shell");
-    if (r.count("max_hole_edges")) {
-      o.max_hole_edges = integer(r.at("max_hole_edges").value, "organ.mesh.remesh.max_hole_edges");
-      if (o.max_hole_edges < 0)
-        fail(r.at("max_hole_edges").value.Mark(), "organ.mesh.remesh.max_hole_edges",
-             "must be >= 0, got " + describe(r.at("max_hole_edges").value));
-    }
+    count("max_hole_edges", 0, "must be >= 0", o.max_hole_edges);
     if (r.count("hausdorff")) o.hausdorff = positive(r.at("hausdorff").value, "organ.mesh.remesh.hausdorff", " m");
 
     SurfaceMesh input;

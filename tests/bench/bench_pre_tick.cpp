@@ -10,6 +10,7 @@
 //   BM_PreTick/<k>/1  dynamic sphere (a btRigidBody of the mass whose Hertz force at depth d is its weight), resting on
 //                     the block under gravity, pushed sideways by a sinusoidal force of 10 % of its weight: the implicit
 //                     backward-Euler coupling (Newton on the contact force, stiffness from the factor) every step.
+//   BM_PreTick/<k>/2  the dynamic sphere free in rotation: rotation solved with the translation (6 x 6 stiffness).
 //   BM_PreTick/<k>/<d>/16  the same with surface_interval = 16 ms: every step updates the region the tool can reach
 //                     (here the whole top face and its ring, 1 813 of 3 842 vertices), the rest of the surface every
 //                     16th step (a 60 Hz display).
@@ -78,7 +79,9 @@ void BM_PreTick(benchmark::State& state) {
   body.setActivationState(DISABLE_DEACTIVATION);
   if (!dynamic) body.setCollisionFlags(body.getCollisionFlags() | btCollisionObject::CF_KINEMATIC_OBJECT);
   body.setCollisionFlags(body.getCollisionFlags() | btCollisionObject::CF_NO_CONTACT_RESPONSE);
-  body.setAngularFactor(0);  // rotation is coupled explicitly (issue 10): the benchmark times the translation
+  // Mode 1: guided (translation only, the per-body 3 x 3 Newton step); mode 2: free in rotation (the 6 x 6 joint step
+  // with rigid_motion_stiffness's six solves per Newton iteration).
+  if (state.range(1) != 2) body.setAngularFactor(0);
   world.addRigidBody(&body);
   {
     BulletOrganOptions options;
@@ -124,7 +127,7 @@ void BM_PreTick(benchmark::State& state) {
 }  // namespace
 
 BENCHMARK(BM_PreTick)
-    ->ArgsProduct({{20, 250}, {0, 1}, {0, 16}})
+    ->ArgsProduct({{20, 250}, {0, 1, 2}, {0, 16}})
     ->Unit(benchmark::kMicrosecond)
     ->Iterations(500);
 BENCHMARK_MAIN();
