@@ -72,6 +72,11 @@ inline bool is_face_contact(const ContactConstraint& c) { return c.face >= 0; }
 /// or sum_i weights_i field.row(corners_i) for a face contact. Zero for indices outside the field. Never throws.
 Eigen::Vector3d constraint_interpolate(const ContactConstraint& c, const Eigen::Matrix<double, Eigen::Dynamic, 3>& field);
 
+/// The constraint's tool-surface point (m): rest + target + the shift the targets are relative to (a restoring part,
+/// #V by 3; ignored unless it has one row per rest vertex), each interpolated for a face contact. Never throws.
+Eigen::Vector3d constraint_surface_point(const ContactConstraint& c, const Eigen::Matrix<double, Eigen::Dynamic, 3>& rest,
+                                         const Eigen::Matrix<double, Eigen::Dynamic, 3>& shift);
+
 /// Area (m^2) the constraint's traction acts on: hat_areas[vertex] (A_v / 3), or sum_i weights_i hat_areas[corners_i]
 /// for a face contact (so a face contact at a corner is that vertex's contact); 0 for indices outside hat_areas.
 double constraint_area(const ContactConstraint& c, const Eigen::VectorXd& hat_areas);

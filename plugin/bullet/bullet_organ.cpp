@@ -76,11 +76,8 @@ bool segment_crosses_surface(const Vertices& x, const Triangles& tri, const Eige
 // targets are relative to it; empty: none), interpolated over the corners for a face contact.
 Eigen::MatrixX3d surface_points(const OrganModel& model, const std::vector<ContactConstraint>& sc, const Vertices& ur) {
   Eigen::MatrixX3d points(static_cast<Eigen::Index>(sc.size()), 3);
-  for (size_t c = 0; c < sc.size(); ++c) {  // a face contact's point: the corners interpolated
-    Eigen::Vector3d p = constraint_interpolate(sc[c], model.spec.mesh.vertices) + sc[c].target;
-    if (ur.rows() == model.spec.mesh.vertices.rows()) p += constraint_interpolate(sc[c], ur);
-    points.row(static_cast<Eigen::Index>(c)) = p.transpose();
-  }
+  for (size_t c = 0; c < sc.size(); ++c)
+    points.row(static_cast<Eigen::Index>(c)) = constraint_surface_point(sc[c], model.spec.mesh.vertices, ur).transpose();
   return points;
 }
 

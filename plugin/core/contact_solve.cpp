@@ -494,6 +494,13 @@ Eigen::Vector3d constraint_interpolate(const ContactConstraint& c, const Eigen::
   return p;
 }
 
+Eigen::Vector3d constraint_surface_point(const ContactConstraint& c, const Eigen::Matrix<double, Eigen::Dynamic, 3>& rest,
+                                         const Eigen::Matrix<double, Eigen::Dynamic, 3>& shift) {
+  Eigen::Vector3d p = constraint_interpolate(c, rest) + c.target;
+  if (shift.rows() == rest.rows()) p += constraint_interpolate(c, shift);
+  return p;
+}
+
 double constraint_area(const ContactConstraint& c, const Eigen::VectorXd& hat_areas) {
   const Eigen::Index n = hat_areas.size();
   if (!is_face_contact(c)) return c.vertex >= 0 && c.vertex < n ? hat_areas[c.vertex] : 0.0;

@@ -239,8 +239,7 @@ void evaluate_step(const OrganModel& model, OrganState& s, StepContext& ctx) {
         const ContactConstraint& c = ctx.contacts[i];
         if (!sol.active[i] || c.tool < 0 || c.tool >= tools || size_t(c.tool) >= ctx.centers.size()) continue;
         // The tool-surface point (a face contact's interpolated over its corners) and the contact's force.
-        Eigen::Vector3d p = constraint_interpolate(c, model.spec.mesh.vertices) + c.target;
-        if (ctx.ur.rows() == model.spec.mesh.vertices.rows()) p += constraint_interpolate(c, ctx.ur);
+        const Eigen::Vector3d p = constraint_surface_point(c, model.spec.mesh.vertices, ctx.ur);
         const Eigen::Vector3d f =
             -constraint_area(c, hat) * sol.traction.row(static_cast<Eigen::Index>(i)).transpose();
         ctx.torque[c.tool] += (p - ctx.centers[c.tool]).cross(f);

@@ -14,17 +14,23 @@ constexpr double kH = 1.0 / 240.0;
 using V3s = std::vector<Eigen::Vector3d>;
 V3s unused(1);
 
+// 50 g moving and falling from (20, 10, -10) mm: the body of the spring tests.
+CoupledBody falling_body() {
+  CoupledBody b;
+  b.mass = 0.05;
+  b.x0 = Eigen::Vector3d(0.02, 0.01, -0.01);
+  b.v0 = Eigen::Vector3d(0.3, -0.1, 0.2);
+  b.b = Eigen::Vector3d(0.0, 0.0, -b.mass * 9.81);
+  return b;
+}
+
 // A linear spring F(y) = -K (y - yc) is a linear balance: [m/h^2 I + (1 + tau/h) L K] x1 =
 // m/h^2 (x0 + h v0) + b + L K (yc + tau/h x0). Newton on it is exact after one step.
 TEST(ImplicitCoupling, LinearSpringMatchesTheDirectSolveOfTheBackwardEulerBalance) {
   Eigen::Matrix3d K;
   K << 400, 30, -10, 30, 250, 20, -10, 20, 600;  // SPD (N/m)
   const Eigen::Vector3d yc(0.01, -0.02, 0.03);
-  CoupledBody b;
-  b.mass = 0.05;
-  b.x0 = Eigen::Vector3d(0.02, 0.01, -0.01);
-  b.v0 = Eigen::Vector3d(0.3, -0.1, 0.2);
-  b.b = Eigen::Vector3d(0.0, 0.0, -b.mass * 9.81);
+  CoupledBody b = falling_body();
   CouplingOptions o;
   o.h = kH;
   o.damping_time = 0.002;
@@ -140,11 +146,7 @@ TEST(ImplicitCoupling, RotatingBodyOnASpringMatchesTheDirectSolveOfBothBalances)
     for (int j = 0; j < 6; ++j) a(i, j) = std::sin(1.0 + 3 * i + 7 * j);
   const CouplingStiffness6 K = 200.0 * a * a.transpose() + 50.0 * CouplingStiffness6::Identity();
   const Eigen::Vector3d yc(0.01, -0.02, 0.03);
-  CoupledBody b;
-  b.mass = 0.05;
-  b.x0 = Eigen::Vector3d(0.02, 0.01, -0.01);
-  b.v0 = Eigen::Vector3d(0.3, -0.1, 0.2);
-  b.b = Eigen::Vector3d(0.0, 0.0, -b.mass * 9.81);
+  CoupledBody b = falling_body();
   Eigen::Matrix3d inertia;
   inertia << 2e-4, 3e-5, -1e-5, 3e-5, 3e-4, 2e-5, -1e-5, 2e-5, 1.5e-4;  // SPD (kg m^2)
   b.rotates = true;
