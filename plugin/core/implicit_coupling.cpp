@@ -190,7 +190,12 @@ CouplingResult solve_implicit_coupling(const std::vector<CoupledBody>& bodies, c
         j.block<3, 3>(ra, ra) = big_m[a] * Eigen::Matrix3d::Identity();
         rhs.segment<3>(ra) = residual(a);
         if (rot[a]) {
-          j.block<3, 3>(ra + 3, ra + 3) = inertia[a] / (h * h);
+          // The rotation of a body far lighter than the organ is stiff: its inertia (I / h^2) can lie below the
+          // rounding of the contact's rotational stiffness (~1e-16 K r^2), and a sphere's is zero in exact arithmetic.
+          // A floor at 1e-12 K r^2 keeps that rounding from steering the step; above it, it changes nothing.
+          const double floor =
+              1e-12 * k.block<3, 3>(6 * a, 6 * a).norm() * std::max(bodies[a].radius * bodies[a].radius, 0.0);
+          j.block<3, 3>(ra + 3, ra + 3) = inertia[a] / (h * h) + floor * Eigen::Matrix3d::Identity();
           rhs.segment<3>(ra + 3) = residual_rot(a);
         }
         for (size_t b = 0; b < nb; ++b) {

@@ -235,6 +235,7 @@ void evaluate_step(const OrganModel& model, OrganState& s, StepContext& ctx) {
     const ContactSolution& sol = ctx.solution;
     const size_t nc = ctx.contacts.size();
     if (sol.active.size() == nc && static_cast<size_t>(sol.traction.rows()) == nc) {
+      std::vector<double> size(ctx.torque.size(), 0.0);  // sum of |arm| |f|: the torque's rounding scale
       for (size_t i = 0; i < nc; ++i) {
         const ContactConstraint& c = ctx.contacts[i];
         if (!sol.active[i] || c.tool < 0 || c.tool >= tools || size_t(c.tool) >= ctx.centers.size()) continue;
@@ -243,9 +244,12 @@ void evaluate_step(const OrganModel& model, OrganState& s, StepContext& ctx) {
         const Eigen::Vector3d f =
             -constraint_area(c, hat) * sol.traction.row(static_cast<Eigen::Index>(i)).transpose();
         ctx.torque[c.tool] += (p - ctx.centers[c.tool]).cross(f);
+        size[c.tool] += (p - ctx.centers[c.tool]).norm() * f.norm();
       }
-      for (Eigen::Vector3d& t : ctx.torque)
-        if (!t.allFinite()) t.setZero();
+      // A torque at the rounding level of its sum (a sphere's normal forces all point through its centre) is zero:
+      // left in, it spins a light tool that nothing resists in rotation.
+      for (size_t t = 0; t < ctx.torque.size(); ++t)
+        if (!ctx.torque[t].allFinite() || ctx.torque[t].norm() <= 1e-12 * size[t]) ctx.torque[t].setZero();
     }
   }
   ctx.solve_seconds = std::chrono::duration<double>(Clock::now() - t0).count();

@@ -606,16 +606,23 @@ TEST(BulletOrgan, NearMasslessToolOnAStiffOrganIsNotThrownAway) {
   btRigidBody* probe = w.sphere(r, 1e-15, {kCell / 2, kCell / 2, cup_height(r) + 2e-3});  // falls a few substeps
   BulletOrgan organ(&w.world, box_model(1e9));
   organ.add_instrument(probe);
-  double highest = 0;
+  double highest = 0, lateral = 0, lowest = 1.0;
   for (int f = 0; f < 120; ++f) {
     w.world.stepSimulation(btScalar(1.0 / 60.0), 4, btScalar(1.0 / 240.0));
-    highest = std::max(highest, organ.organ_side_position(0).z());
+    const Vector3d p = organ.organ_side_position(0);
+    highest = std::max(highest, p.z());
+    lowest = std::min(lowest, p.z());
+    lateral = std::max(lateral, std::hypot(p.x() - kCell / 2, p.y() - kCell / 2));
     ASSERT_TRUE(organ.force(0).allFinite()) << f;
   }
-  std::printf("near-massless: highest z %.6g m, energy_injection %ld, not converged %ld, out of range %ld\n", highest,
+  std::printf("near-massless: highest z %.6g m, lateral %.3g m, lowest z %.6g m, energy_injection %ld, not converged %ld, out of range %ld\n", highest, lateral, lowest,
               organ.stats().warnings.energy_injection, organ.stats().newton_not_converged,
               organ.stats().warnings.tool_out_of_range);
   EXPECT_LT(highest, cup_height(r) + 1e-2);  // it bounces (a few mm), it is not thrown (1.5e6 m before)
+  // ... nor sideways off the organ (rounding-level torques once spun it 0.2 m off; with the energy budget, a few
+  // 1e-18 J, it may still wander over the top face at a few cm/s: a 1e-15 kg tool has no meaningful inertia).
+  EXPECT_LT(lateral, 0.05 + r);
+  EXPECT_GT(lowest, kTop);                   // ... nor through the organ
   EXPECT_EQ(organ.stats().warnings.tool_out_of_range, 0);
   EXPECT_EQ(organ.stats().warnings.tunnelling, 0);
   EXPECT_GT(organ.stats().warnings.energy_injection, 0);  // the coupling cannot resolve it: said so, and limited
