@@ -106,6 +106,10 @@ struct ContactSolution {
                                                   ///< (the tangential anchor follows the vertex; history dependence).
 };
 
+/// A solution for `constraints` constraints with nothing solved yet: none active, zero tractions and slips (x empty).
+ContactSolution empty_contact_solution(int constraints);
+
+
 /// Solves for the nodal tractions that meet the constraints: O(k^3 + n k) for k constraints, never a full re-solve.
 ///
 /// Never throws: constraints on non-loadable or fixed vertices are dropped (active = 0) and counted by the caller.

@@ -118,6 +118,8 @@ class ToolShape {
   std::string describe() const;
 
  private:
+  /// A sphere, capsule or cylinder of checked radius and length (m).
+  static ToolShape round_shape(ToolShapeKind kind, double radius, double length);
   ToolShape() = default;
   ShapeDistance core_distance(const Eigen::Vector3d& p) const;
 

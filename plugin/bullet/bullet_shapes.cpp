@@ -15,6 +15,8 @@
 
 #include "organbem/error.hpp"
 
+#include "organbem/detail/format.hpp"
+
 namespace organbem {
 namespace {
 
@@ -22,12 +24,7 @@ Eigen::Vector3d vec(const btVector3& v) {
   return Eigen::Vector3d(static_cast<double>(v.x()), static_cast<double>(v.y()), static_cast<double>(v.z()));
 }
 
-std::string num(double v) {
-  std::ostringstream o;
-  o.precision(6);
-  o << v;
-  return o.str();
-}
+std::string num(double v) { return detail::format_g(v, 6); }
 
 // Pose mapping ToolShape's z axis onto Bullet's axis `up` (0 = X, 1 = Y, 2 = Z).
 Pose axis_pose(int up) {

@@ -100,6 +100,19 @@ inline double target_residual(const std::vector<Candidate>& cand, const Eigen::V
   return scale > 0.0 && r.allFinite() ? scale : 0.0;
 }
 
+/// The candidates violating the complementarity conditions: an active normal constraint pressing with z < -tol_p,
+/// or a released one whose gap gap(i) (m, scaled) is below -tol_w. Stick candidates are never listed.
+template <class Gap>
+std::vector<int> violations(const std::vector<Candidate>& cand, const std::vector<char>& on, const Eigen::VectorXd& z,
+                            double tol_p, double tol_w, const Gap& gap) {
+  std::vector<int> bad;
+  for (int i = 0; i < static_cast<int>(cand.size()); ++i) {
+    if (cand[i].stick) continue;
+    if (on[i] ? z[cand[i].offset] < -tol_p : gap(i) < -tol_w) bad.push_back(i);
+  }
+  return bad;
+}
+
 /// One block-principal-pivoting update (Judice & Pires 1994) of the active flags `on` from the infeasible candidates
 /// `bad`: switch them all while their number drops (3 tries otherwise), then Murty's single pivot (the last one).
 inline void pivot(const std::vector<int>& bad, std::vector<char>& on, int& best, int& tries) {

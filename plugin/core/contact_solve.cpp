@@ -207,6 +207,16 @@ using detail::Candidate;
 using detail::solve_small;
 using detail::select_candidates;
 
+ContactSolution empty_contact_solution(int constraints) {
+  const int nc = std::max(constraints, 0);
+  ContactSolution sol;
+  sol.active.assign(nc, 0);
+  sol.traction.setZero(nc, 3);
+  sol.sliding.assign(nc, 0);
+  sol.slip.setZero(nc, 3);
+  return sol;
+}
+
 ContactSolution solve_contact(const OrganModel& model, const std::vector<ContactConstraint>& constraints,
                               int max_iterations) {
   return solve_contact(model, constraints, model.basis.prescribed_response, max_iterations);
@@ -216,11 +226,7 @@ ContactSolution solve_contact(const OrganModel& model, const std::vector<Contact
                               const Eigen::VectorXd& base, int max_iterations) {
   const int nc = static_cast<int>(constraints.size());
   const int n = model.layout.size();
-  ContactSolution sol;
-  sol.active.assign(nc, 0);
-  sol.traction.setZero(nc, 3);
-  sol.sliding.assign(nc, 0);
-  sol.slip.setZero(nc, 3);
+  ContactSolution sol = empty_contact_solution(nc);
   if (base.size() != n) {
     sol.x = model.basis.prescribed_response;
     sol.dropped = nc;
@@ -315,17 +321,10 @@ ContactSolution solve_contact(const OrganModel& model, const std::vector<Contact
     z.setZero();
     z(idx) = za;
     const double tol_p = 1e-10 * (za.size() ? za.cwiseAbs().maxCoeff() : 0.0);
-    std::vector<int> bad;
-    for (int i = 0; i < k; ++i) {
-      if (cand[i].stick) continue;
+    const std::vector<int> bad = detail::violations(cand, on, z, tol_p, tol_w, [&](int i) {
       const int o = cand[i].offset;
-      if (on[i]) {
-        if (z[o] < -tol_p) bad.push_back(i);
-      } else {
-        const double w = idx.empty() ? -r[o] : S.row(o)(idx).dot(za) - r[o];
-        if (w < -tol_w) bad.push_back(i);
-      }
-    }
+      return idx.empty() ? -r[o] : S.row(o)(idx).dot(za) - r[o];
+    });
     if (bad.empty()) {
       sol.converged = true;
       break;
@@ -513,13 +512,9 @@ double constraint_area(const ContactConstraint& c, const Eigen::VectorXd& hat_ar
 }
 
 const char* instrument_contact_name(InstrumentContact contact) {
-  switch (contact) {
-    case InstrumentContact::kFrictionless: return "frictionless";
-    case InstrumentContact::kStick: return "stick";
-    case InstrumentContact::kGrasp: return "grasp";
-    case InstrumentContact::kCoulomb: return "coulomb";
-  }
-  return "frictionless";
+  static constexpr const char* kNames[] = {"frictionless", "stick", "grasp", "coulomb"};  // enum order
+  const auto i = static_cast<std::size_t>(contact);
+  return i < std::size(kNames) ? kNames[i] : "frictionless";
 }
 
 }  // namespace organbem

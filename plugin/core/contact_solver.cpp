@@ -792,11 +792,7 @@ ContactSolution ContactSolver::solve(const OrganModel& model, const std::vector<
   BlasThreadScope one_thread(1);
   const int nc = static_cast<int>(constraints.size());
   const int n = model.layout.size();
-  ContactSolution sol;
-  sol.active.assign(nc, 0);
-  sol.traction.setZero(nc, 3);
-  sol.sliding.assign(nc, 0);
-  sol.slip.setZero(nc, 3);
+  ContactSolution sol = empty_contact_solution(nc);
   auto finish = [&](ContactSolution&& out) {
     last_constraints_ = constraints;
     last_base_ = base;
@@ -951,24 +947,16 @@ ContactSolution ContactSolver::solve(const OrganModel& model, const std::vector<
         }
       }
     }
-    std::vector<int> bad;
-    for (int i = 0; i < k; ++i) {
-      if (cand[i].stick) continue;
-      const int o = cand[i].offset;
-      if (on[i]) {
-        if (z[o] < -tol_p) bad.push_back(i);
-      } else {
-        // Gap of a released candidate under the current tractions: n_i . sum_j H_ij t_j - r_i.
-        Eigen::Vector3d ui = u_all.segment<3>(3 * slot[i]);
-        if (cand[i].corners > 1) {
-          ui.setZero();
-          for (int a = 0; a < cand[i].corners; ++a)
-            ui += cand[i].row_weight[a] * u_all.segment<3>(3 * slot_of_[cand[i].corner[a]]);
-        }
-        const double w = cand[i].normal.dot(ui) - r[o];
-        if (w < -tol_w) bad.push_back(i);
+    const std::vector<int> bad = detail::violations(cand, on, z, tol_p, tol_w, [&](int i) {
+      // Gap of a released candidate under the current tractions: n_i . sum_j H_ij t_j - r_i.
+      Eigen::Vector3d ui = u_all.segment<3>(3 * slot[i]);
+      if (cand[i].corners > 1) {
+        ui.setZero();
+        for (int a = 0; a < cand[i].corners; ++a)
+          ui += cand[i].row_weight[a] * u_all.segment<3>(3 * slot_of_[cand[i].corner[a]]);
       }
-    }
+      return cand[i].normal.dot(ui) - r[cand[i].offset];
+    });
     ++stats_.active_set_iterations;
     if (bad.empty()) {
       sol.converged = true;

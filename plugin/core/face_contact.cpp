@@ -7,7 +7,7 @@
 
 #include <Eigen/Geometry>
 
-#include "triangle_closest.hpp"
+#include "organbem/detail/triangle_closest.hpp"
 
 namespace organbem {
 

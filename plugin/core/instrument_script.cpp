@@ -26,6 +26,22 @@ void bracket(const std::vector<ScriptKey>& keys, double t, Has has, int& before,
   }
 }
 
+// The value of `member` at t: blended between the keys before and after t that carry one, held outside them, `none`
+// when no key carries one.
+template <class T, class Blend>
+T interpolate_keys(const std::vector<ScriptKey>& keys, double t, std::optional<T> ScriptKey::*member, const T& none,
+                   Blend blend) {
+  int a = -1, b = -1;
+  bracket(keys, t, [member](const ScriptKey& k) { return (k.*member).has_value(); }, a, b);
+  if (a < 0 && b < 0) return none;
+  if (a < 0) return *(keys[b].*member);
+  if (b < 0) return *(keys[a].*member);
+  const double s = (t - keys[a].t) / (keys[b].t - keys[a].t);
+  return blend(*(keys[a].*member), *(keys[b].*member), s);
+}
+
+Eigen::Vector3d lerp(const Eigen::Vector3d& a, const Eigen::Vector3d& b, double s) { return (1.0 - s) * a + s * b; }
+
 }  // namespace
 
 const char* script_event_name(ScriptEventKind kind) {
@@ -57,35 +73,20 @@ InstrumentScript::InstrumentScript(std::vector<ScriptKey> keys, const std::strin
 }
 
 Eigen::Vector3d InstrumentScript::position(double t) const {
-  int a = -1, b = -1;
-  bracket(keys_, t, [](const ScriptKey& k) { return k.position.has_value(); }, a, b);
-  if (a < 0 && b < 0) return Eigen::Vector3d::Zero();
-  if (a < 0) return *keys_[b].position;
-  if (b < 0) return *keys_[a].position;
-  const double s = (t - keys_[a].t) / (keys_[b].t - keys_[a].t);
-  return (1.0 - s) * *keys_[a].position + s * *keys_[b].position;
+  return interpolate_keys(keys_, t, &ScriptKey::position, Eigen::Vector3d(Eigen::Vector3d::Zero()), lerp);
 }
 
 Eigen::Quaterniond InstrumentScript::orientation(double t) const {
-  int a = -1, b = -1;
-  bracket(keys_, t, [](const ScriptKey& k) { return k.orientation.has_value(); }, a, b);
-  if (a < 0 && b < 0) return Eigen::Quaterniond::Identity();
-  if (a < 0) return *keys_[b].orientation;
-  if (b < 0) return *keys_[a].orientation;
-  const double s = (t - keys_[a].t) / (keys_[b].t - keys_[a].t);
-  return keys_[a].orientation->slerp(s, *keys_[b].orientation).normalized();
+  return interpolate_keys(keys_, t, &ScriptKey::orientation, Eigen::Quaterniond::Identity(),
+                          [](const Eigen::Quaterniond& a, const Eigen::Quaterniond& b, double s) {
+                            return Eigen::Quaterniond(a.slerp(s, b).normalized());
+                          });
 }
 
 Pose InstrumentScript::pose(double t) const { return make_pose(position(t), orientation(t)); }
 
 Eigen::Vector3d InstrumentScript::force(double t) const {
-  int a = -1, b = -1;
-  bracket(keys_, t, [](const ScriptKey& k) { return k.force.has_value(); }, a, b);
-  if (a < 0 && b < 0) return Eigen::Vector3d::Zero();
-  if (a < 0) return *keys_[b].force;
-  if (b < 0) return *keys_[a].force;
-  const double s = (t - keys_[a].t) / (keys_[b].t - keys_[a].t);
-  return (1.0 - s) * *keys_[a].force + s * *keys_[b].force;
+  return interpolate_keys(keys_, t, &ScriptKey::force, Eigen::Vector3d(Eigen::Vector3d::Zero()), lerp);
 }
 
 std::vector<ScriptEvent> InstrumentScript::events_between(double t0, double t1) const {

@@ -16,6 +16,9 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
+#include "organbem/detail/format.hpp"
+#include "organbem/detail/triangle_quality.hpp"
+
 namespace organbem {
 namespace {
 
@@ -23,12 +26,7 @@ using Vec3 = Eigen::Vector3d;
 constexpr double kPi = 3.14159265358979323846;
 constexpr int kMaxMessagesPerKind = 5;
 
-std::string fmt(double v) {
-  std::ostringstream s;
-  s.precision(6);
-  s << v;
-  return s.str();
-}
+std::string fmt(double v) { return detail::format_g(v, 6); }
 
 /// Collects messages of one kind, keeping the first few and counting the rest.
 class MessageList {
@@ -440,17 +438,10 @@ MeshCheck check_mesh(const SurfaceMesh& mesh) {
   for (int f = 0; f < nf; ++f) {
     if (!t.valid[f]) continue;
     const Vec3 p[3] = {vtx(mesh, mesh.triangles(f, 0)), vtx(mesh, mesh.triangles(f, 1)), vtx(mesh, mesh.triangles(f, 2))};
-    const double twice_area = (p[1] - p[0]).cross(p[2] - p[0]).norm();
-    r.area += 0.5 * twice_area;
-    double lmax2 = 0.0;
-    for (int c = 0; c < 3; ++c) {
-      const Vec3 e1 = p[(c + 1) % 3] - p[c], e2 = p[(c + 2) % 3] - p[c];
-      lmax2 = std::max(lmax2, e1.squaredNorm());
-      const double ang = std::atan2(e1.cross(e2).norm(), e1.dot(e2)) * 180.0 / kPi;
-      r.smallest_angle_deg = std::min(r.smallest_angle_deg, ang);
-    }
-    // longest edge / shortest altitude = L / (2A / L) = L^2 / (2A)
-    r.worst_aspect_ratio = std::max(r.worst_aspect_ratio, lmax2 / twice_area);
+    const detail::TriangleShape shape = detail::triangle_shape(p[0], p[1], p[2]);
+    r.area += 0.5 * shape.twice_area;
+    r.smallest_angle_deg = std::min(r.smallest_angle_deg, shape.min_angle_deg);
+    r.worst_aspect_ratio = std::max(r.worst_aspect_ratio, shape.aspect);
   }
   if (r.smallest_angle_deg == 180.0) r.smallest_angle_deg = 0.0;
 

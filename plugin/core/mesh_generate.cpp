@@ -15,18 +15,15 @@
 
 #include "organbem/error.hpp"
 
+#include "organbem/detail/format.hpp"
+
 namespace organbem {
 namespace {
 
 using Vec3 = Eigen::Vector3d;
 constexpr double kPi = 3.14159265358979323846;
 
-std::string num(double v) {
-  std::ostringstream s;
-  s.precision(10);
-  s << v;
-  return s.str();
-}
+std::string num(double v) { return detail::format_g(v, 10); }
 
 struct Kind {
   const char* name;

@@ -25,6 +25,8 @@
 #include "organbem/detail/hash.hpp"
 #include "organbem/support_check.hpp"
 
+#include "organbem/detail/format.hpp"
+
 namespace organbem {
 
 namespace {
@@ -57,11 +59,7 @@ constexpr double kGmresFraction = 0.01;
 // 1002-vertex sphere against 34 with the 48-point leaves, for LUs of at most 480 x 480.
 constexpr int kPreconditionerPoints = 160;
 
-std::string num(double value) {
-  char buffer[32];
-  std::snprintf(buffer, sizeof buffer, "%.6g", value);
-  return buffer;
-}
+std::string num(double v) { return detail::format_g(v, 6); }
 
 // dst = src^T in 64 x 64 tiles, in parallel over the destination's columns (Eigen's plain transpose assignment
 // strides through dst one element per cache line: 0.1 s for the kidney's 3420 x 3882 basis, against 0.02 s here).

@@ -10,26 +10,24 @@ bool listed(const Region& region, int vertex) {
   return vertex >= 0 && std::binary_search(region.vertex_ids.begin(), region.vertex_ids.end(), vertex);
 }
 
-/// Triangle membership: geometric selectors test the centroid, vertex lists need all three corners.
-bool triangle_in(const Region& region, const Eigen::Vector3d& centroid, const int corners[3]) {
+/// Not and union combine their children's answers; every other kind is a leaf, answered by `leaf`.
+template <class Leaf>
+bool evaluate(const Region& region, const Leaf& leaf) {
   switch (region.kind) {
-    case Region::Kind::kVertices:
-      return listed(region, corners[0]) && listed(region, corners[1]) && listed(region, corners[2]);
     case Region::Kind::kNot:
-      return region.children.size() == 1 && !triangle_in(region.children.front(), centroid, corners);
+      return region.children.size() == 1 && !evaluate(region.children.front(), leaf);
     case Region::Kind::kUnion:
       for (const Region& child : region.children) {
-        if (triangle_in(child, centroid, corners)) return true;
+        if (evaluate(child, leaf)) return true;
       }
       return false;
     default:
-      return region_contains(region, centroid, -1);
+      return leaf(region);
   }
 }
 
-}  // namespace
-
-bool region_contains(const Region& region, const Eigen::Vector3d& point, int vertex) {
+/// A leaf selector's answer for a point (vertex: its index, -1 for none).
+bool leaf_contains(const Region& region, const Eigen::Vector3d& point, int vertex) {
   switch (region.kind) {
     case Region::Kind::kBox:
       return (point.array() >= region.a.array()).all() && (point.array() <= region.b.array()).all();
@@ -39,15 +37,24 @@ bool region_contains(const Region& region, const Eigen::Vector3d& point, int ver
       return (point - region.a).dot(region.b) >= 0.0;
     case Region::Kind::kVertices:
       return listed(region, vertex);
-    case Region::Kind::kNot:
-      return region.children.size() == 1 && !region_contains(region.children.front(), point, vertex);
-    case Region::Kind::kUnion:
-      for (const Region& child : region.children) {
-        if (region_contains(child, point, vertex)) return true;
-      }
+    default:
       return false;
   }
-  return false;
+}
+
+/// Triangle membership: geometric selectors test the centroid, vertex lists need all three corners.
+bool triangle_in(const Region& region, const Eigen::Vector3d& centroid, const int corners[3]) {
+  return evaluate(region, [&](const Region& leaf) {
+    return leaf.kind == Region::Kind::kVertices
+               ? listed(leaf, corners[0]) && listed(leaf, corners[1]) && listed(leaf, corners[2])
+               : leaf_contains(leaf, centroid, -1);
+  });
+}
+
+}  // namespace
+
+bool region_contains(const Region& region, const Eigen::Vector3d& point, int vertex) {
+  return evaluate(region, [&](const Region& leaf) { return leaf_contains(leaf, point, vertex); });
 }
 
 std::vector<char> select_vertices(const Region& region, const SurfaceMesh& mesh) {

@@ -12,6 +12,8 @@
 
 #include "organbem/error.hpp"
 
+#include "organbem/detail/format.hpp"
+
 namespace organbem {
 namespace {
 
@@ -37,11 +39,7 @@ double solid_angle(const Eigen::Vector3d& p, const Eigen::Vector3d& a0, const Ei
   return 2.0 * std::atan2(num, den);
 }
 
-std::string num(double value) {
-  char buffer[32];
-  std::snprintf(buffer, sizeof buffer, "%.6g", value);
-  return buffer;
-}
+std::string num(double v) { return detail::format_g(v, 6); }
 
 /// (x, y, z) with components below `zero` printed as 0.
 std::string triple(const Eigen::Vector3d& v, double zero) {

@@ -10,15 +10,13 @@
 
 #include "organbem/error.hpp"
 
+#include "organbem/detail/format.hpp"
+#include "organbem/detail/triangle_closest.hpp"
+
 namespace organbem {
 namespace {
 
-std::string num(double v) {
-  std::ostringstream o;
-  o.precision(9);
-  o << v;
-  return o.str();
-}
+std::string num(double v) { return detail::format_g(v, 9); }
 
 void require_positive(double v, const std::string& field) {
   if (!std::isfinite(v) || !(v > 0.0)) throw Error(field + ": must be > 0 (got " + num(v) + ")");
@@ -26,28 +24,6 @@ void require_positive(double v, const std::string& field) {
 
 void require_non_negative(double v, const std::string& field) {
   if (!std::isfinite(v) || !(v >= 0.0)) throw Error(field + ": must be >= 0 (got " + num(v) + ")");
-}
-
-// Closest point on triangle abc to p (Ericson, Real-Time Collision Detection, 5.1.5).
-Eigen::Vector3d closest_on_triangle(const Eigen::Vector3d& p, const Eigen::Vector3d& a, const Eigen::Vector3d& b,
-                                    const Eigen::Vector3d& c) {
-  const Eigen::Vector3d ab = b - a, ac = c - a, ap = p - a;
-  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
-  if (d1 <= 0.0 && d2 <= 0.0) return a;
-  const Eigen::Vector3d bp = p - b;
-  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
-  if (d3 >= 0.0 && d4 <= d3) return b;
-  const double vc = d1 * d4 - d3 * d2;
-  if (vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0) return a + (d1 / (d1 - d3)) * ab;
-  const Eigen::Vector3d cp = p - c;
-  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
-  if (d6 >= 0.0 && d5 <= d6) return c;
-  const double vb = d5 * d2 - d1 * d6;
-  if (vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0) return a + (d2 / (d2 - d6)) * ac;
-  const double va = d3 * d6 - d5 * d4;
-  if (va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0) return b + ((d4 - d3) / ((d4 - d3) + (d5 - d6))) * (c - b);
-  const double denom = 1.0 / (va + vb + vc);
-  return a + ab * (vb * denom) + ac * (vc * denom);
 }
 
 Eigen::AlignedBox3d transformed_box(const Eigen::AlignedBox3d& b, const Pose& pose) {
@@ -66,15 +42,9 @@ Pose make_pose(const Eigen::Vector3d& position, const Eigen::Quaterniond& orient
 }
 
 const char* tool_shape_kind_name(ToolShapeKind kind) {
-  switch (kind) {
-    case ToolShapeKind::kSphere: return "sphere";
-    case ToolShapeKind::kCapsule: return "capsule";
-    case ToolShapeKind::kCylinder: return "cylinder";
-    case ToolShapeKind::kBox: return "box";
-    case ToolShapeKind::kConvexHull: return "hull";
-    case ToolShapeKind::kCompound: return "compound";
-  }
-  return "unknown";
+  static constexpr const char* kNames[] = {"sphere", "capsule", "cylinder", "box", "hull", "compound"};  // enum order
+  const auto i = static_cast<std::size_t>(kind);
+  return i < std::size(kNames) ? kNames[i] : "unknown";
 }
 
 // ---------------------------------------------------------------------------------------------------------------
@@ -205,27 +175,24 @@ ConvexHull compute_convex_hull(const std::vector<Eigen::Vector3d>& points, const
 // ---------------------------------------------------------------------------------------------------------------
 ToolShape ToolShape::sphere(double radius, const std::string& field) {
   require_positive(radius, field + ".sphere.radius");
-  ToolShape s;
-  s.kind_ = ToolShapeKind::kSphere;
-  s.radius_ = radius;
-  return s;
+  return round_shape(ToolShapeKind::kSphere, radius, 0.0);
 }
 
 ToolShape ToolShape::capsule(double radius, double length, const std::string& field) {
   require_positive(radius, field + ".capsule.radius");
   require_non_negative(length, field + ".capsule.length");
-  ToolShape s;
-  s.kind_ = ToolShapeKind::kCapsule;
-  s.radius_ = radius;
-  s.length_ = length;
-  return s;
+  return round_shape(ToolShapeKind::kCapsule, radius, length);
 }
 
 ToolShape ToolShape::cylinder(double radius, double length, const std::string& field) {
   require_positive(radius, field + ".cylinder.radius");
   require_positive(length, field + ".cylinder.length");
+  return round_shape(ToolShapeKind::kCylinder, radius, length);
+}
+
+ToolShape ToolShape::round_shape(ToolShapeKind kind, double radius, double length) {
   ToolShape s;
-  s.kind_ = ToolShapeKind::kCylinder;
+  s.kind_ = kind;
   s.radius_ = radius;
   s.length_ = length;
   return s;
@@ -361,7 +328,7 @@ ShapeDistance ToolShape::core_distance(const Eigen::Vector3d& p) const {
       }
       double best = std::numeric_limits<double>::infinity();
       for (const Eigen::Vector3i& t : h.triangles) {
-        const Eigen::Vector3d q = closest_on_triangle(p, h.vertices[t[0]], h.vertices[t[1]], h.vertices[t[2]]);
+        const Eigen::Vector3d q = detail::closest_point(p, h.vertices[t[0]], h.vertices[t[1]], h.vertices[t[2]]);
         const double d2 = (p - q).squaredNorm();
         if (d2 < best) best = d2, out.point = q;
       }

@@ -11,7 +11,7 @@
 #include <Eigen/Geometry>
 
 #include "organbem/error.hpp"
-#include "triangle_closest.hpp"
+#include "organbem/detail/triangle_closest.hpp"
 
 namespace organbem {
 

@@ -28,7 +28,11 @@
 #include <OpenMesh/Tools/Decimater/ModQuadricT.hh>
 
 #include "organbem/error.hpp"
+#include "organbem/detail/triangle_closest.hpp"
+#include "organbem/detail/triangle_quality.hpp"
 #include "organbem/mesh_check.hpp"
+
+#include "organbem/detail/format.hpp"
 
 namespace organbem {
 namespace {
@@ -40,11 +44,7 @@ const std::string kRefuse = "cannot prepare the mesh: ";
 
 double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
-std::string num(double v) {
-  char b[32];
-  std::snprintf(b, sizeof b, "%.6g", v);
-  return b;
-}
+std::string num(double v) { return detail::format_g(v, 6); }
 
 /// A working triangle list: corners plus the input triangle each came from; positions plus the input vertex each
 /// came from (for messages in the caller's numbering).
@@ -321,31 +321,6 @@ int compact(Work& w) {
 
 // ---- distances ---------------------------------------------------------------------------------------------------
 
-/// Closest point to p on triangle (a, b, c) (Ericson, Real-Time Collision Detection 5.1.5).
-Vec3 closest_on_triangle(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c) {
-  const Vec3 ab = b - a, ac = c - a, ap = p - a;
-  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
-  if (d1 <= 0 && d2 <= 0) return a;
-  const Vec3 bp = p - b;
-  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
-  if (d3 >= 0 && d4 <= d3) return b;
-  const double vc = d1 * d4 - d3 * d2;
-  if (vc <= 0 && d1 >= 0 && d3 <= 0) return a + ab * (d1 / (d1 - d3));
-  const Vec3 cp = p - c;
-  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
-  if (d6 >= 0 && d5 <= d6) return c;
-  const double vb = d5 * d2 - d1 * d6;
-  if (vb <= 0 && d2 >= 0 && d6 <= 0) return a + ac * (d2 / (d2 - d6));
-  const double va = d3 * d6 - d5 * d4;
-  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) return b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)));
-  const double den = va + vb + vc;
-  if (!(std::abs(den) > 0)) {  // degenerate: the nearest corner
-    const double da = ap.squaredNorm(), db = bp.squaredNorm(), dc = cp.squaredNorm();
-    return da <= db && da <= dc ? a : (db <= dc ? b : c);
-  }
-  return a + ab * (vb / den) + ac * (vc / den);
-}
-
 using Tree = Eigen::KdBVH<double, 3, int>;
 
 /// Branch-and-bound query of Eigen's BVH: the squared distance to the nearest triangle, and that nearest point.
@@ -357,7 +332,7 @@ struct NearestTriangle {
   Vec3 nearest = Vec3::Zero();
   double minimumOnVolume(const Eigen::AlignedBox3d& box) const { return box.squaredExteriorDistance(p); }
   double minimumOnObject(int f) {
-    const Vec3 q = closest_on_triangle(p, mesh.vertices.row(mesh.triangles(f, 0)).transpose(),
+    const Vec3 q = detail::closest_point(p, mesh.vertices.row(mesh.triangles(f, 0)).transpose(),
                                        mesh.vertices.row(mesh.triangles(f, 1)).transpose(),
                                        mesh.vertices.row(mesh.triangles(f, 2)).transpose());
     const double d = (q - p).squaredNorm();
@@ -629,18 +604,11 @@ MeshQuality mesh_quality(const SurfaceMesh& mesh) {
   for (Eigen::Index f = 0; f < mesh.triangles.rows(); ++f) {
     Vec3 p[3];
     for (int c = 0; c < 3; ++c) p[c] = mesh.vertices.row(mesh.triangles(f, c)).transpose();
-    const double twice_area = (p[1] - p[0]).cross(p[2] - p[0]).norm();
-    q.area += 0.5 * twice_area;
+    const detail::TriangleShape shape = detail::triangle_shape(p[0], p[1], p[2]);
+    q.area += 0.5 * shape.twice_area;
     q.volume += (p[0] - ref).dot((p[1] - ref).cross(p[2] - ref)) / 6.0;
-    double lmax2 = 0.0;
-    for (int c = 0; c < 3; ++c) {
-      const Vec3 e1 = p[(c + 1) % 3] - p[c], e2 = p[(c + 2) % 3] - p[c];
-      lmax2 = std::max(lmax2, e1.squaredNorm());
-      const double ang = std::atan2(e1.cross(e2).norm(), e1.dot(e2)) * 180.0 / kPi;
-      q.min_angle_deg = std::min(q.min_angle_deg, ang);
-    }
-    q.worst_aspect_ratio = std::max(q.worst_aspect_ratio, twice_area > 0 ? lmax2 / twice_area
-                                                                          : std::numeric_limits<double>::infinity());
+    q.min_angle_deg = std::min(q.min_angle_deg, shape.min_angle_deg);
+    q.worst_aspect_ratio = std::max(q.worst_aspect_ratio, shape.aspect);
   }
   return q;
 }

@@ -348,7 +348,7 @@ TEST(ContactSolve, ComplianceIsReciprocalWithinTheBemError) {
 }
 
 // Cost: k contact vertices on the kidney (1294 vertices, n = 3882 unknowns), frictionless and stick.
-TEST(ContactSolve, KidneyContactSolveCost) {
+TEST(ContactSolve, KidneyPlatesOfManyVerticesConverge) {
   OrganModelSpec spec;
   spec.mesh = generate_mesh({"kidney", {}});
   spec.material = {1.0e4, 0.45};
@@ -388,7 +388,8 @@ TEST(ContactSolve, KidneyContactSolveCost) {
                   kind == ContactKind::kStick ? "stick" : "frictionless", active, s.iterations, 1e3 * best);
       EXPECT_TRUE(s.converged);
       EXPECT_TRUE(s.x.allFinite());
-      EXPECT_LT(best, 0.25);  // generous: a 2-core CI box; the measured numbers are printed
+      EXPECT_GT(active, 0);  // a plate pressed 1 mm into the top keeps contact (its cost: the printed numbers and
+                             // BM_ContactStep; no timed assertions in unit tests)
     }
   }
   std::printf("  (model build %.1f s)\n", build);

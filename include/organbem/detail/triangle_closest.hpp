@@ -1,7 +1,8 @@
 #pragma once
 // Internal: closest points on a triangle (Ericson, Real-Time Collision Detection, 5.1.5 and 5.1.9), shared by the
-// visual mapping and the face contacts.
+// visual mapping, the face contacts, the convex-hull tool distance and prepare-mesh's Hausdorff distance.
 #include <algorithm>
+#include <cmath>
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
@@ -35,9 +36,20 @@ inline Eigen::Vector3d closest_weights(const Eigen::Vector3d& p, const Eigen::Ve
     const double w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
     return {0, 1 - w, w};
   }
-  const double denom = 1.0 / (va + vb + vc);
-  const double v = vb * denom, w = vc * denom;
+  const double den = va + vb + vc;
+  if (!(std::abs(den) > 0)) {  // a degenerate (zero-area) triangle: the nearest corner
+    const double da = ap.squaredNorm(), db = bp.squaredNorm(), dc = cp.squaredNorm();
+    return da <= db && da <= dc ? Eigen::Vector3d(1, 0, 0) : (db <= dc ? Eigen::Vector3d(0, 1, 0) : Eigen::Vector3d(0, 0, 1));
+  }
+  const double v = vb / den, w = vc / den;
   return {1 - v - w, v, w};
+}
+
+/// Closest point of triangle abc to p (m): closest_weights applied to the corners.
+inline Eigen::Vector3d closest_point(const Eigen::Vector3d& p, const Eigen::Vector3d& a, const Eigen::Vector3d& b,
+                                     const Eigen::Vector3d& c) {
+  const Eigen::Vector3d w = closest_weights(p, a, b, c);
+  return w[0] * a + w[1] * b + w[2] * c;
 }
 
 /// Closest points of segments p0-p1 and q0-q1: parameters s, t in [0, 1] (Ericson 5.1.9, degenerate segments too).
