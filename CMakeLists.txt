@@ -51,12 +51,13 @@ find_package(OpenBLAS CONFIG REQUIRED)
 find_package(assimp REQUIRED)
 find_package(yaml-cpp REQUIRED)
 find_package(OpenMesh CONFIG REQUIRED)  # Debian libopenmesh-dev: imported targets OpenMeshCore, OpenMeshTools
+find_package(nlohmann_json 3 REQUIRED)  # Debian nlohmann-json3-dev (header-only): the JSON files io writes
 
 # Link targets by dependency (explicit source lists): a trainer that builds its organ in code links organbem::core +
 # organbem::bullet and never sees yaml-cpp, assimp or OpenMesh (tests/consumer proves it).
 #   organbem::core     numerics on Eigen (OpenBLAS LAPACK for the dense LU, OpenMP for the assembly)
 #   organbem::contact  tool-organ collision on FCL / libccd
-#   organbem::io       meshes, scenes, results on assimp, yaml-cpp, OpenMesh
+#   organbem::io       meshes, scenes, results, run recorder on assimp, yaml-cpp, OpenMesh (nlohmann-json inside)
 #   organbem::bullet   the organ in a btDiscreteDynamicsWorld (core + contact + Bullet)
 #   organbem::scene    scripted scenes run in Bullet (io + bullet): organbem run
 #   organbem::organbem everything but Bullet (core + contact + io), as before the split
@@ -97,9 +98,10 @@ target_link_libraries(organbem_contact PUBLIC organbem_core PRIVATE fcl)
 set(_io plugin/io)
 organbem_library(organbem_io io
   ${_io}/mesh_file.cpp ${_io}/mesh_io.cpp ${_io}/mesh_off.cpp ${_io}/mesh_ply.cpp ${_io}/mesh_polygons.cpp
-  ${_io}/mesh_prepare.cpp ${_io}/result_io.cpp ${_io}/scene.cpp ${_io}/subprocess.cpp ${_io}/surface_png.cpp)
+  ${_io}/mesh_prepare.cpp ${_io}/output_file.cpp ${_io}/result_io.cpp ${_io}/run_recorder.cpp ${_io}/scene.cpp
+  ${_io}/subprocess.cpp ${_io}/summary_json.cpp ${_io}/surface_png.cpp)
 target_link_libraries(organbem_io PUBLIC organbem_core
-  PRIVATE OpenMP::OpenMP_CXX assimp::assimp yaml-cpp OpenMeshCore OpenMeshTools)
+  PRIVATE OpenMP::OpenMP_CXX assimp::assimp yaml-cpp OpenMeshCore OpenMeshTools nlohmann_json::nlohmann_json)
 
 add_library(organbem INTERFACE)
 add_library(organbem::organbem ALIAS organbem)

@@ -17,7 +17,7 @@ done
 
 packages=(
   build-essential cmake pkg-config ccache
-  libeigen3-dev libopenblas-dev libassimp-dev libyaml-cpp-dev libopenmesh-dev
+  libeigen3-dev libopenblas-dev libassimp-dev libyaml-cpp-dev libopenmesh-dev nlohmann-json3-dev
   libbullet-dev libfcl-dev libccd-dev
   libgtest-dev libbenchmark-dev gnuplot-nox
   clang-14 libclang-rt-14-dev libomp-14-dev

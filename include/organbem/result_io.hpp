@@ -29,6 +29,9 @@ struct RunSummary {
 /// Fills the model part of a summary (counts, timings) from a model.
 RunSummary make_run_summary(const OrganModel& model);
 
+/// Largest row norm of a #V by 3 displacement (m); 0 when empty, NaN rows ignored. Never throws.
+double max_displacement(const Vertices& displacement);
+
 /// |residual| / |applied force|, or NaN when no force is applied.
 double relative_residual(const StaticSolution& solution);
 
@@ -44,18 +47,36 @@ void write_displacement_csv(const std::filesystem::path& path, const SurfaceMesh
 /// creates parent folders; throws Error like write_displacement_csv.
 void write_vtp(const std::filesystem::path& path, const SurfaceMesh& mesh, const StaticSolution& solution);
 
-/// JSON summary: counts, precompute timings, cache note and per load: solve seconds, applied force, reaction force,
-/// equilibrium residual (vector and relative); non-finite numbers are written as null. Throws Error on write failure.
+/// VTK XML PolyData (ASCII .vtp) of one run frame: points at mesh.vertices + displacement (9 significant digits),
+/// triangles, point data "displacement" (m), "traction" (Pa) and "contact" (0/1). traction (#V by 3) and contact (#V)
+/// may be empty: then zero. Creates parent folders; throws Error if the file cannot be written.
+void write_frame_vtp(const std::filesystem::path& path, const SurfaceMesh& mesh, const Vertices& displacement,
+                     const Vertices& traction, const std::vector<char>& contact);
+
+/// One file of a ParaView collection (.pvd).
+struct PvdDataSet {
+  double timestep = 0.0;  ///< Time (s).
+  int part = 0;           ///< Part number (0: the organ, 1: its visual surface).
+  std::string file;       ///< File name relative to the .pvd.
+};
+
+/// ParaView collection (.pvd) listing `data_sets` in order; creates parent folders; throws Error if it cannot be
+/// written.
+void write_pvd(const std::filesystem::path& path, const std::vector<PvdDataSet>& data_sets);
+
+/// JSON summary (nlohmann-json, 2-space indent): scene, mesh {source, vertices, triangles, fixed_vertices,
+/// loadable_vertices}, model {assembly_seconds, factor_seconds, basis_seconds, basis_columns, from_cache}, cache
+/// {file (null when off), note}, solver, warnings, loads [{name, solve_seconds, applied_force, reaction_force,
+/// residual, relative_residual, residual_ratio, max_displacement, hash}]; doubles read back to the same bits,
+/// non-finite numbers are written as null (relative_residual without an applied force). Throws Error on write failure.
 void write_summary_json(const std::filesystem::path& path, const RunSummary& summary,
                         const std::vector<StaticSolution>& solutions);
 
 /// Determinism hash: 16 hex digits of FNV-1a 64 over the displacement and traction bits (equal for any thread count).
 std::string solution_hash(const StaticSolution& solution);
 
-/// A JSON string literal (quotes included) with ", \, control characters escaped; invalid UTF-8 bytes become U+FFFD.
-std::string json_quote(const std::string& text);
-
-/// Shortest text that reads back to the same double (std::to_chars); "null" if not finite.
+/// Shortest text that reads back to the same double (std::to_chars), as messages and .pvd timesteps print a number;
+/// "null" if not finite.
 std::string json_number(double value);
 
 }  // namespace organbem

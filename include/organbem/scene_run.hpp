@@ -9,12 +9,12 @@
 /// hand force (applyCentralForce; Bullet adds gravity). Bodies do not collide with one another (the organ is their
 /// only contact partner); a dynamic body's inertia is that of its sphere, or of its local bounding box.
 ///
-/// Outputs in out_dir:
+/// Outputs in out_dir, written by a RunRecorder (run_recorder.hpp, organbem::io) from plain records:
 /// - forces.csv: `t,instrument,fx,fy,fz,tx,ty,tz,contact_vertices,state,max_displacement`, one row per instrument
 ///   per output frame (force the organ exerts on the tool, N; torque about the tool origin, N m);
 /// - frames/frame_NNNNN.vtp (NNNNN = dt step) every output.every steps when output.vtk, points at the CURRENT
 ///   (deformed) positions, point data displacement (m), traction (Pa, nonzero at active contacts only) and contact
-///   (0/1); <scene>.pvd indexes them (ParaView collection);
+///   (0/1); frames.pvd indexes them (ParaView collection);
 /// - poses.csv: `t,instrument,x,y,z,qw,qx,qy,qz`, the tool poses of the same frames (position as the organ saw it);
 /// - samples.csv: `t,vertex,ux,uy,uz`, the displacement of six loadable vertices (spread over the loadable list) at
 ///   the same frames, for regression traces;
@@ -28,6 +28,7 @@
 #include <vector>
 
 #include "organbem/organ_state.hpp"
+#include "organbem/run_summary.hpp"
 #include "organbem/scene.hpp"
 
 namespace organbem {
@@ -36,13 +37,6 @@ namespace organbem {
 struct RunOptions {
   bool progress = true;   ///< Progress bar on stderr (drawn only when stderr is a terminal).
   bool snapshots = true;  ///< Write the PNG snapshots the scene asks for.
-};
-
-/// Median and 99th percentile of one phase's per-step wall time.
-struct PhaseTiming {
-  long samples = 0;      ///< Steps in which the phase ran.
-  double median = 0.0;   ///< s.
-  double p99 = 0.0;      ///< s.
 };
 
 /// What a run produced.

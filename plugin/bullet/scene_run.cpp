@@ -1,4 +1,5 @@
-/// @file Scripted instrument scenes on a Bullet world: the step loop, forces.csv, poses.csv, VTK frames, summary.json, PNG snapshots.
+/// @file Scripted instrument scenes on a Bullet world: world building and the step loop; the files go through a
+/// RunRecorder (organbem::io), which this file feeds with plain records converted from Bullet.
 #include "organbem/scene_run.hpp"
 
 #include <unistd.h>
@@ -7,12 +8,6 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <cstdlib>
-#include <fstream>
-#include <iostream>
-#include <map>
-#include <optional>
-#include <sstream>
 
 #include <btBulletDynamicsCommon.h>
 
@@ -21,11 +16,9 @@
 #include "organbem/contact_detection.hpp"
 #include "organbem/error.hpp"
 #include "organbem/detail/hash.hpp"
-#include "organbem/visual_mapping.hpp"
 #include "organbem/organ_model.hpp"
 #include "organbem/result_io.hpp"
-#include "organbem/subprocess.hpp"
-#include "organbem/surface_png.hpp"
+#include "organbem/run_recorder.hpp"
 
 namespace organbem {
 namespace fs = std::filesystem;
@@ -39,12 +32,6 @@ double seconds_since(Clock::time_point start) {
 
 std::string num(double value) { return json_number(value); }
 
-std::string fixed3(double value) {
-  char buffer[64];
-  std::snprintf(buffer, sizeof(buffer), "%.3f", value);
-  return buffer;
-}
-
 PhaseTiming timing_of(std::vector<double> samples) {
   PhaseTiming t;
   t.samples = static_cast<long>(samples.size());
@@ -55,24 +42,6 @@ PhaseTiming timing_of(std::vector<double> samples) {
   const std::size_t k = static_cast<std::size_t>(std::ceil(0.99 * static_cast<double>(n)));
   t.p99 = samples[std::min(n - 1, k == 0 ? 0 : k - 1)];
   return t;
-}
-
-std::ofstream open_file(const fs::path& path) {
-  if (path.has_parent_path()) fs::create_directories(path.parent_path());
-  std::ofstream out(path, std::ios::binary);
-  if (!out) throw Error(path.string() + ": cannot write the file");
-  return out;
-}
-
-void close_file(std::ofstream& out, const fs::path& path) {
-  out.close();
-  if (!out) throw Error(path.string() + ": writing failed");
-}
-
-double max_norm(const Vertices& u) {
-  double m = 0.0;
-  for (Eigen::Index v = 0; v < u.rows(); ++v) m = std::max(m, u.row(v).norm());
-  return m;
 }
 
 /// Per-vertex traction (Pa) and contact flag of the active constraints.
@@ -104,44 +73,56 @@ void contact_fields(const OrganState& state, Eigen::Index vertices, Vertices& tr
   }
 }
 
-void write_frame_vtp(const fs::path& path, const SurfaceMesh& mesh, const OrganState& state) {
-  Vertices traction;
-  std::vector<char> flag;
-  const Eigen::Index nv = mesh.vertices.rows();
-  contact_fields(state, nv, traction, flag);
-  std::ostringstream o;
-  o.precision(9);
-  o << "<?xml version=\"1.0\"?>\n<VTKFile type=\"PolyData\" version=\"0.1\" byte_order=\"LittleEndian\">\n"
-    << "<PolyData>\n<Piece NumberOfPoints=\"" << nv << "\" NumberOfPolys=\"" << mesh.triangles.rows() << "\">\n"
-    << "<Points>\n<DataArray type=\"Float64\" NumberOfComponents=\"3\" format=\"ascii\">\n";
-  for (Eigen::Index v = 0; v < nv; ++v) {
-    const Eigen::RowVector3d p = mesh.vertices.row(v) + state.displacement.row(v);
-    o << p.x() << ' ' << p.y() << ' ' << p.z() << '\n';
+/// summary.json's values: the scene, the result and the counters of the organ and its Bullet coupling.
+SceneRunSummary run_summary(const Scene& scene, const OrganModel& model, const SceneRunResult& result,
+                            const BulletOrgan& organ) {
+  SceneRunSummary s;
+  s.scene = scene.file.string();
+  s.mesh_source = scene.mesh_source;
+  s.vertices = static_cast<long>(model.spec.mesh.vertices.rows());
+  s.triangles = static_cast<long>(model.spec.mesh.triangles.rows());
+  s.dt = scene.simulation.dt;
+  s.substeps = std::max(1, scene.simulation.substeps);
+  s.duration = scene.simulation.duration;
+  s.steps = result.steps;
+  s.frames = result.frames;
+  s.model_seconds = result.model_seconds;
+  s.model_from_cache = model.timings.from_cache;
+  s.cache_note = result.cache_note;
+  s.run_seconds = result.run_seconds;
+  s.timings = {{"collision", result.collision},
+               {"coupling", result.coupling},
+               {"constraint_solve", result.contact_solve},
+               {"surface_update", result.surface_update},
+               {"restoring", result.restoring}};
+  if (scene.haptics) s.timings.push_back({"haptic_query", result.haptic_query});
+  s.events = result.event_log;
+  s.states_visited = result.states_visited;
+  s.transitions = result.events;
+  const OrganWarnings& w = result.organ_warnings;
+  const BulletOrganStats& stats = organ.stats();
+  s.warnings = {{"contact_not_converged", w.contact_not_converged},
+                {"constraints_dropped", w.constraints_dropped},
+                {"nonfinite_solution", w.nonfinite_solution},
+                {"bad_time_step", w.bad_time_step},
+                {"large_displacement", w.large_displacement},
+                {"newton_not_converged", stats.newton_not_converged},
+                {"shadow_resyncs", stats.shadow_resyncs},
+                {"tunnelling", stats.warnings.tunnelling},
+                {"energy_injection", stats.warnings.energy_injection},
+                {"tool_out_of_range", stats.warnings.tool_out_of_range},
+                {"bad_substeps", stats.warnings.bad_substeps},
+                {"nonfinite_forces", stats.warnings.nonfinite_forces}};
+  s.messages = result.warnings;
+  for (std::size_t i = 0; i < result.instruments.size(); ++i) {
+    s.instruments.push_back(
+        {result.instruments[i], result.peak_force[i], organ.organ_side_position(static_cast<int>(i))});
   }
-  o << "</DataArray>\n</Points>\n<Polys>\n<DataArray type=\"Int32\" Name=\"connectivity\" format=\"ascii\">\n";
-  for (Eigen::Index f = 0; f < mesh.triangles.rows(); ++f) {
-    o << mesh.triangles(f, 0) << ' ' << mesh.triangles(f, 1) << ' ' << mesh.triangles(f, 2) << '\n';
-  }
-  o << "</DataArray>\n<DataArray type=\"Int32\" Name=\"offsets\" format=\"ascii\">\n";
-  for (Eigen::Index f = 0; f < mesh.triangles.rows(); ++f) o << 3 * (f + 1) << '\n';
-  o << "</DataArray>\n</Polys>\n<PointData Vectors=\"displacement\">\n"
-    << "<DataArray type=\"Float64\" Name=\"displacement\" NumberOfComponents=\"3\" format=\"ascii\">\n";
-  for (Eigen::Index v = 0; v < nv; ++v) {
-    o << state.displacement(v, 0) << ' ' << state.displacement(v, 1) << ' ' << state.displacement(v, 2) << '\n';
-  }
-  o << "</DataArray>\n<DataArray type=\"Float64\" Name=\"traction\" NumberOfComponents=\"3\" format=\"ascii\">\n";
-  for (Eigen::Index v = 0; v < nv; ++v) o << traction(v, 0) << ' ' << traction(v, 1) << ' ' << traction(v, 2) << '\n';
-  o << "</DataArray>\n<DataArray type=\"UInt8\" Name=\"contact\" format=\"ascii\">\n";
-  for (Eigen::Index v = 0; v < nv; ++v) o << (flag[static_cast<std::size_t>(v)] ? 1 : 0) << '\n';
-  o << "</DataArray>\n</PointData>\n</Piece>\n</PolyData>\n</VTKFile>\n";
-  std::ofstream out = open_file(path);
-  out << o.str();
-  close_file(out, path);
-}
-
-void json_timing(std::ostream& o, const char* name, const PhaseTiming& t, bool last) {
-  o << "    " << json_quote(name) << ": {\"samples\": " << t.samples << ", \"median_s\": " << num(t.median)
-    << ", \"p99_s\": " << num(t.p99) << "}" << (last ? "\n" : ",\n");
+  s.equilibrium_residual = result.equilibrium_residual;
+  s.final_max_displacement = result.final_max_displacement;
+  s.hash = result.hash;
+  s.final_hash = result.final_hash;
+  return s;
 }
 
 }  // namespace
@@ -246,27 +227,6 @@ SceneRunResult run_scene(const Scene& scene, const fs::path& out_dir, const RunO
   const int substeps = std::max(1, sim.substeps);
   const double sub_dt = sim.dt / substeps;
 
-  fs::create_directories(out_dir);
-  // An output folder used before: clear what this run writes, so that no stale frame, snapshot or summary of an
-  // earlier run stays beside this one's files (a failed run then leaves no old summary.json either).
-  {
-    std::error_code ec;
-    for (const char* name : {"summary.json", "forces.csv", "poses.csv", "samples.csv", "haptics.csv", "frames.pvd"})
-      fs::remove(out_dir / name, ec);
-    fs::remove_all(out_dir / "frames", ec);
-    for (const auto& e : fs::directory_iterator(out_dir, ec)) {
-      const std::string n = e.path().filename().string();
-      if (n.rfind("snapshot_", 0) == 0 && e.path().extension() == ".png") fs::remove(e.path(), ec);
-    }
-  }
-  const fs::path csv_path = out_dir / "forces.csv";
-  std::ofstream csv = open_file(csv_path);
-  csv << "t,instrument,fx,fy,fz,tx,ty,tz,contact_vertices,state,max_displacement\n";
-  csv.precision(10);
-  const fs::path poses_path = out_dir / "poses.csv";
-  std::ofstream poses = open_file(poses_path);
-  poses << "t,instrument,x,y,z,qw,qx,qy,qz\n";
-  poses.precision(12);
   // A few sampled vertices for regression traces: six loadable vertices spread over the loadable list.
   std::vector<int> sampled;
   {
@@ -276,17 +236,13 @@ SceneRunResult run_scene(const Scene& scene, const fs::path& out_dir, const RunO
     const std::size_t n = std::min<std::size_t>(6, loadable.size());
     for (std::size_t i = 0; i < n; ++i) sampled.push_back(loadable[(2 * i + 1) * loadable.size() / (2 * n)]);
   }
-  const fs::path samples_path = out_dir / "samples.csv";
-  std::ofstream samples = open_file(samples_path);
-  samples << "t,vertex,ux,uy,uz\n";
-  samples.precision(10);
-  std::ostringstream pvd;
-  pvd << "<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"0.1\" byte_order=\"LittleEndian\">\n"
-      << "<Collection>\n";
-  if (out_spec.vtk) fs::create_directories(out_dir / "frames");
-  // organ.visual: the rendered surface follows the physics one (bound once, written beside each frame as part 1).
-  std::optional<VisualMapping> visual_map;
-  if (scene.visual && out_spec.vtk) visual_map = bind_visual(mesh, scene.visual->vertices);
+  RecorderOptions recording;
+  recording.instruments = result.instruments;
+  recording.sampled_vertices = sampled;
+  recording.vtk = out_spec.vtk;
+  recording.haptics = scene.haptics.has_value();
+  recording.visual = scene.visual ? &*scene.visual : nullptr;
+  RunRecorder recorder(out_dir, mesh, std::move(recording));
 
   std::vector<double> t_collision, t_coupling, t_solve, t_update, t_restore;
   bool has_dynamic = false;
@@ -302,7 +258,6 @@ SceneRunResult run_scene(const Scene& scene, const fs::path& out_dir, const RunO
   const auto output_frame = [&](long k) {
     organ.state();  // the whole surface (with simulation.surface_interval > 0 its far part may lag until read)
     const double t = now;
-    const double max_u = max_norm(state.displacement);
     // Equilibrium of the organ: the support reaction (traction integrated over the fixed vertices) must balance the
     // force the tools feel, within the BEM error.
     if (state.phase == OrganPhase::kDeforming && state.contact.x.size() == model->layout.size()) {
@@ -318,40 +273,25 @@ SceneRunResult run_scene(const Scene& scene, const fs::path& out_dir, const RunO
         }
       }
     }
+    FrameRecord record;
+    record.step = k;
+    record.t = t;
+    record.state = organ_phase_name(state.phase);
     for (int i = 0; i < tools; ++i) {
-      const Eigen::Vector3d f = i < static_cast<int>(state.tool_force.size()) ? state.tool_force[i]
-                                                                                : Eigen::Vector3d::Zero();
-      const Eigen::Vector3d m = i < static_cast<int>(state.tool_torque.size()) ? state.tool_torque[i]
-                                                                                 : Eigen::Vector3d::Zero();
-      csv << t << ',' << scene.instruments[static_cast<std::size_t>(i)].name << ',' << f.x() << ',' << f.y() << ','
-          << f.z() << ',' << m.x() << ',' << m.y() << ',' << m.z() << ',' << organ.contact_vertices(i) << ','
-          << organ_phase_name(state.phase) << ',' << max_u << '\n';
-      const Eigen::Vector3d x = organ.organ_side_position(i);
-      const Eigen::Quaterniond q(pose_from_bullet(organ.body(i)->getWorldTransform()).linear());
-      poses << t << ',' << scene.instruments[static_cast<std::size_t>(i)].name << ',' << x.x() << ',' << x.y() << ','
-            << x.z() << ',' << q.w() << ',' << q.x() << ',' << q.y() << ',' << q.z() << '\n';
+      ToolFrame tool;
+      if (i < static_cast<int>(state.tool_force.size())) tool.force = state.tool_force[i];
+      if (i < static_cast<int>(state.tool_torque.size())) tool.torque = state.tool_torque[i];
+      tool.contact_vertices = organ.contact_vertices(i);
+      tool.position = organ.organ_side_position(i);
+      tool.orientation = Eigen::Quaterniond(pose_from_bullet(organ.body(i)->getWorldTransform()).linear());
+      record.tools.push_back(tool);
     }
+    if (recorder.writes_vtk()) contact_fields(state, nv, record.traction, record.contact);
+    recorder.frame(record, state.displacement);
     trajectory.doubles(state.displacement.data(), static_cast<std::size_t>(state.displacement.size()));
     for (int i = 0; i < tools; ++i) {
       const Eigen::Vector3d f = organ.force(i);
       trajectory.doubles(f.data(), 3);
-    }
-    for (const int v : sampled) {
-      samples << t << ',' << v << ',' << state.displacement(v, 0) << ',' << state.displacement(v, 1) << ','
-              << state.displacement(v, 2) << '\n';
-    }
-    if (out_spec.vtk) {
-      char name[64];
-      std::snprintf(name, sizeof(name), "frames/frame_%05ld.vtp", k);
-      write_frame_vtp(out_dir / name, mesh, state);
-      pvd << "  <DataSet timestep=\"" << num(t) << "\" group=\"\" part=\"0\" file=\"" << name << "\"/>\n";
-      if (visual_map) {
-        OrganState shown;  // the visual surface's displacement; no contact fields
-        shown.displacement = map_visual(mesh, *visual_map, state.displacement) - scene.visual->vertices;
-        std::snprintf(name, sizeof(name), "frames/visual_%05ld.vtp", k);
-        write_frame_vtp(out_dir / name, *scene.visual, shown);
-        pvd << "  <DataSet timestep=\"" << num(t) << "\" group=\"\" part=\"1\" file=\"" << name << "\"/>\n";
-      }
     }
     ++result.frames;
   };
@@ -362,31 +302,21 @@ SceneRunResult run_scene(const Scene& scene, const fs::path& out_dir, const RunO
       const double want = out_spec.snapshots[next_snapshot++];
       if (!options.snapshots) continue;
       organ.state();  // the whole surface
-      const fs::path png = out_dir / ("snapshot_" + fixed3(want) + ".png");
       std::vector<PictureMarker> marks;
       for (std::size_t i = 0; i < scene.instruments.size() && i < state.tool_centers.size(); ++i)
         marks.push_back({scene.instruments[i].name, state.tool_centers[i]});
-      const std::string why =
-          write_surface_png(png, mesh, state.displacement,
-                            "t = " + fixed3(now) + " s, max |u| = " + fixed3(1000.0 * max_norm(state.displacement)) + " mm",
-                            marks);
-      if (why.empty()) {
+      const std::string warning = recorder.snapshot(want, now, state.displacement, marks);
+      if (warning.empty()) {
         ++result.snapshots_written;
       } else {
-        result.warnings.push_back("snapshot at t = " + fixed3(want) + " s skipped: " + why);
+        result.warnings.push_back(warning);
       }
     }
   };
 
-  std::ofstream haptics_csv;
   std::vector<double> t_haptic;
   long haptic_q = 0;  // next haptic query: t = haptic_q / rate_hz
-  if (scene.haptics) {
-    organ.enable_haptics(scene.haptics->instrument);
-    haptics_csv = open_file(out_dir / "haptics.csv");
-    haptics_csv << "t,fx,fy,fz\n";
-    haptics_csv.precision(10);
-  }
+  if (scene.haptics) organ.enable_haptics(scene.haptics->instrument);
   const auto run_start = Clock::now();
   output_frame(0);
   maybe_snapshot();
@@ -444,7 +374,7 @@ SceneRunResult run_scene(const Scene& scene, const fs::path& out_dir, const RunO
           const auto q0 = Clock::now();
           const Eigen::Vector3d f = organ.haptic_force(hi, pose);
           t_haptic.push_back(seconds_since(q0));
-          haptics_csv << next_haptic << ',' << f.x() << ',' << f.y() << ',' << f.z() << '\n';
+          recorder.haptic(next_haptic, f);
         }
       }
       for (; events_seen < state.events.size(); ++events_seen) {
@@ -472,19 +402,9 @@ SceneRunResult run_scene(const Scene& scene, const fs::path& out_dir, const RunO
   }
   if (bar) std::fprintf(stderr, "\n");
   result.run_seconds = seconds_since(run_start);
-  close_file(csv, csv_path);
-  close_file(poses, poses_path);
-  close_file(samples, samples_path);
-  if (out_spec.vtk) {
-    pvd << "</Collection>\n</VTKFile>\n";
-    const fs::path pvd_path = out_dir / "frames.pvd";
-    std::ofstream p = open_file(pvd_path);
-    p << pvd.str();
-    close_file(p, pvd_path);
-  }
 
   result.events = state.events;
-  result.final_max_displacement = max_norm(state.displacement);
+  result.final_max_displacement = max_displacement(state.displacement);
   result.hash = trajectory.hex();
   result.final_hash = displacement_hash(state.displacement);
   result.collision = timing_of(t_collision);
@@ -495,63 +415,7 @@ SceneRunResult run_scene(const Scene& scene, const fs::path& out_dir, const RunO
   result.haptic_query = timing_of(t_haptic);
   result.organ_warnings = state.warnings;
 
-  // --- summary.json ---
-  std::ostringstream o;
-  o << "{\n  \"scene\": " << json_quote(scene.file.string()) << ",\n  \"mesh_source\": " << json_quote(scene.mesh_source)
-    << ",\n  \"vertices\": " << nv << ",\n  \"triangles\": " << mesh.triangles.rows()
-    << ",\n  \"dt\": " << num(sim.dt) << ",\n  \"substeps\": " << substeps << ",\n  \"duration\": " << num(sim.duration)
-    << ",\n  \"steps\": " << result.steps << ",\n  \"frames\": " << result.frames
-    << ",\n  \"model_seconds\": " << num(result.model_seconds) << ",\n  \"model_from_cache\": "
-    << (model->timings.from_cache ? "true" : "false") << ",\n  \"cache_note\": " << json_quote(result.cache_note)
-    << ",\n  \"run_seconds\": " << num(result.run_seconds) << ",\n  \"timings\": {\n";
-  json_timing(o, "collision", result.collision, false);
-  json_timing(o, "coupling", result.coupling, false);
-  json_timing(o, "constraint_solve", result.contact_solve, false);
-  json_timing(o, "surface_update", result.surface_update, false);
-  json_timing(o, "restoring", result.restoring, !scene.haptics);
-  if (scene.haptics) json_timing(o, "haptic_query", result.haptic_query, true);
-  o << "  },\n  \"timings_note\": \"per organ step; collision = contact queries + BVH refit; coupling = implicit "
-       "Newton solves of dynamic instruments; constraint_solve = capacitance solve while deforming; surface_update = "
-       "the rest of the organ step while deforming; restoring = organ step while restoring\",\n  \"events\": [";
-  for (std::size_t i = 0; i < result.event_log.size(); ++i) o << (i ? ", " : "") << json_quote(result.event_log[i]);
-  o << "],\n  \"states_visited\": [";
-  for (std::size_t i = 0; i < result.states_visited.size(); ++i) {
-    o << (i ? ", " : "") << json_quote(result.states_visited[i]);
-  }
-  o << "],\n  \"transitions\": [";
-  for (std::size_t i = 0; i < result.events.size(); ++i) {
-    const PhaseEvent& e = result.events[i];
-    o << (i ? ",\n" : "\n") << "    {\"time\": " << num(e.time) << ", \"from\": " << json_quote(organ_phase_name(e.from))
-      << ", \"to\": " << json_quote(organ_phase_name(e.to)) << ", \"cause\": " << json_quote(e.cause) << "}";
-  }
-  o << (result.events.empty() ? "]" : "\n  ]") << ",\n  \"warnings\": {\"contact_not_converged\": "
-    << state.warnings.contact_not_converged << ", \"constraints_dropped\": " << state.warnings.constraints_dropped
-    << ", \"nonfinite_solution\": " << state.warnings.nonfinite_solution
-    << ", \"bad_time_step\": " << state.warnings.bad_time_step
-    << ", \"large_displacement\": " << state.warnings.large_displacement
-    << ", \"newton_not_converged\": " << organ.stats().newton_not_converged
-    << ", \"shadow_resyncs\": " << organ.stats().shadow_resyncs
-    << ", \"tunnelling\": " << organ.stats().warnings.tunnelling
-    << ", \"energy_injection\": " << organ.stats().warnings.energy_injection
-    << ", \"tool_out_of_range\": " << organ.stats().warnings.tool_out_of_range
-    << ", \"bad_substeps\": " << organ.stats().warnings.bad_substeps
-    << ", \"nonfinite_forces\": " << organ.stats().warnings.nonfinite_forces << "},\n  \"messages\": [";
-  for (std::size_t i = 0; i < result.warnings.size(); ++i) o << (i ? ", " : "") << json_quote(result.warnings[i]);
-  o << "],\n  \"instruments\": [";
-  for (int i = 0; i < tools; ++i) {
-    o << (i ? ",\n" : "\n") << "    {\"name\": " << json_quote(result.instruments[static_cast<std::size_t>(i)])
-      << ", \"peak_force\": " << num(result.peak_force[static_cast<std::size_t>(i)])
-      << ", \"final_position\": [" << num(organ.organ_side_position(i).x()) << ", "
-      << num(organ.organ_side_position(i).y()) << ", " << num(organ.organ_side_position(i).z()) << "]}";
-  }
-  o << "\n  ],\n  \"equilibrium_residual\": " << num(result.equilibrium_residual)
-    << ",\n  \"final_max_displacement\": " << num(result.final_max_displacement)
-    << ",\n  \"hash\": " << json_quote(result.hash) << ",\n  \"final_hash\": " << json_quote(result.final_hash)
-    << "\n}\n";
-  const fs::path summary_path = out_dir / "summary.json";
-  std::ofstream s = open_file(summary_path);
-  s << o.str();
-  close_file(s, summary_path);
+  recorder.finish(run_summary(scene, *model, result, organ));
   return result;
 }
 

@@ -1,4 +1,4 @@
-/// @file Result writers: CSV, VTK XML PolyData, JSON summary.
+/// @file Result writers: CSV, VTK XML PolyData (static results and run frames), ParaView collections.
 #include "organbem/result_io.hpp"
 
 #include <algorithm>
@@ -13,6 +13,7 @@
 
 #include "organbem/error.hpp"
 #include "organbem/detail/hash.hpp"
+#include "organbem/detail/output_file.hpp"
 
 namespace organbem {
 namespace fs = std::filesystem;
@@ -34,23 +35,6 @@ void check_sizes(const fs::path& path, const SurfaceMesh& mesh, const StaticSolu
   }
 }
 
-std::ofstream open_output(const fs::path& path) {
-  std::error_code ec;
-  if (path.has_parent_path()) fs::create_directories(path.parent_path(), ec);
-  std::ofstream out(path, std::ios::binary | std::ios::trunc);
-  if (!out) throw Error(path.string() + ": cannot open for writing");
-  return out;
-}
-
-void finish(std::ofstream& out, const fs::path& path) {
-  out.flush();
-  if (!out) throw Error(path.string() + ": write failed");
-}
-
-void write_vec3(std::ostream& out, const Eigen::Vector3d& v) {
-  out << '[' << json_number(v.x()) << ", " << json_number(v.y()) << ", " << json_number(v.z()) << ']';
-}
-
 }  // namespace
 
 std::string solution_hash(const StaticSolution& solution) {
@@ -65,59 +49,10 @@ std::string json_number(double value) {
   return number_text(value);
 }
 
-std::string json_quote(const std::string& text) {
-  std::string out;
-  out.reserve(text.size() + 2);
-  out += '"';
-  const auto* s = reinterpret_cast<const unsigned char*>(text.data());
-  const std::size_t n = text.size();
-  for (std::size_t i = 0; i < n;) {
-    const unsigned char c = s[i];
-    if (c < 0x80) {
-      switch (c) {
-        case '"': out += "\\\""; break;
-        case '\\': out += "\\\\"; break;
-        case '\b': out += "\\b"; break;
-        case '\f': out += "\\f"; break;
-        case '\n': out += "\\n"; break;
-        case '\r': out += "\\r"; break;
-        case '\t': out += "\\t"; break;
-        default:
-          if (c < 0x20 || c == 0x7f) {
-            char buffer[8];
-            std::snprintf(buffer, sizeof(buffer), "\\u%04x", c);
-            out += buffer;
-          } else {
-            out += static_cast<char>(c);
-          }
-      }
-      ++i;
-      continue;
-    }
-    // Multi-byte UTF-8: copy a well-formed sequence, replace anything else by U+FFFD.
-    int length = 0;
-    unsigned min_code = 0;
-    unsigned code = 0;
-    if ((c & 0xE0) == 0xC0) { length = 2; code = c & 0x1F; min_code = 0x80; }
-    else if ((c & 0xF0) == 0xE0) { length = 3; code = c & 0x0F; min_code = 0x800; }
-    else if ((c & 0xF8) == 0xF0) { length = 4; code = c & 0x07; min_code = 0x10000; }
-    bool ok = length > 0 && i + static_cast<std::size_t>(length) <= n;
-    for (int k = 1; ok && k < length; ++k) {
-      const unsigned char cc = s[i + static_cast<std::size_t>(k)];
-      if ((cc & 0xC0) != 0x80) ok = false;
-      code = (code << 6) | (cc & 0x3F);
-    }
-    if (ok && (code < min_code || code > 0x10FFFF || (code >= 0xD800 && code <= 0xDFFF))) ok = false;
-    if (ok) {
-      out.append(text, i, static_cast<std::size_t>(length));
-      i += static_cast<std::size_t>(length);
-    } else {
-      out += "\xEF\xBF\xBD";
-      ++i;
-    }
-  }
-  out += '"';
-  return out;
+double max_displacement(const Vertices& displacement) {
+  double m = 0.0;
+  for (Eigen::Index v = 0; v < displacement.rows(); ++v) m = std::max(m, displacement.row(v).norm());
+  return m;
 }
 
 double relative_residual(const StaticSolution& solution) {
@@ -168,7 +103,7 @@ void write_displacement_csv(const fs::path& path, const SurfaceMesh& mesh, const
     line += '\n';
     out << line;
   }
-  finish(out, path);
+  finish_output(out, path);
 }
 
 void write_vtp(const fs::path& path, const SurfaceMesh& mesh, const StaticSolution& solution) {
@@ -216,54 +151,63 @@ void write_vtp(const fs::path& path, const SurfaceMesh& mesh, const StaticSoluti
          "    </Piece>\n"
          "  </PolyData>\n"
          "</VTKFile>\n";
-  finish(out, path);
+  finish_output(out, path);
 }
 
-void write_summary_json(const fs::path& path, const RunSummary& summary, const std::vector<StaticSolution>& solutions) {
-  std::ostringstream out;
-  out << "{\n";
-  out << "  \"scene\": " << json_quote(summary.scene) << ",\n";
-  out << "  \"mesh\": {\"source\": " << json_quote(summary.mesh_source) << ", \"vertices\": " << summary.vertices
-      << ", \"triangles\": " << summary.triangles << ", \"fixed_vertices\": " << summary.fixed_vertices
-      << ", \"loadable_vertices\": " << summary.loadable_vertices << "},\n";
-  out << "  \"model\": {\"assembly_seconds\": " << json_number(summary.timings.assembly_seconds)
-      << ", \"factor_seconds\": " << json_number(summary.timings.factor_seconds)
-      << ", \"basis_seconds\": " << json_number(summary.timings.basis_seconds)
-      << ", \"basis_columns\": " << summary.basis_columns
-      << ", \"from_cache\": " << (summary.timings.from_cache ? "true" : "false") << "},\n";
-  out << "  \"cache\": {\"file\": " << (summary.cache_file.empty() ? "null" : json_quote(summary.cache_file))
-      << ", \"note\": " << json_quote(summary.cache_note) << "},\n";
-  out << "  \"solver\": " << json_quote(summary.solver) << ",\n";
-  out << "  \"warnings\": [";
-  for (std::size_t i = 0; i < summary.warnings.size(); ++i) {
-    out << (i ? ", " : "") << json_quote(summary.warnings[i]);
+
+void write_frame_vtp(const fs::path& path, const SurfaceMesh& mesh, const Vertices& displacement,
+                     const Vertices& traction, const std::vector<char>& contact) {
+  const Eigen::Index nv = mesh.vertices.rows();
+  const bool has_traction = traction.rows() == nv && nv > 0;
+  const bool has_contact = static_cast<Eigen::Index>(contact.size()) == nv && nv > 0;
+  std::ostringstream o;
+  o.precision(9);
+  o << "<?xml version=\"1.0\"?>\n<VTKFile type=\"PolyData\" version=\"0.1\" byte_order=\"LittleEndian\">\n"
+    << "<PolyData>\n<Piece NumberOfPoints=\"" << nv << "\" NumberOfPolys=\"" << mesh.triangles.rows() << "\">\n"
+    << "<Points>\n<DataArray type=\"Float64\" NumberOfComponents=\"3\" format=\"ascii\">\n";
+  for (Eigen::Index v = 0; v < nv; ++v) {
+    const Eigen::RowVector3d p = mesh.vertices.row(v) + displacement.row(v);
+    o << p.x() << ' ' << p.y() << ' ' << p.z() << '\n';
   }
-  out << "],\n";
-  out << "  \"loads\": [";
-  for (std::size_t i = 0; i < solutions.size(); ++i) {
-    const StaticSolution& s = solutions[i];
-    double max_displacement = 0.0;
-    for (Eigen::Index v = 0; v < s.displacement.rows(); ++v) {
-      max_displacement = std::max(max_displacement, s.displacement.row(v).norm());
+  o << "</DataArray>\n</Points>\n<Polys>\n<DataArray type=\"Int32\" Name=\"connectivity\" format=\"ascii\">\n";
+  for (Eigen::Index f = 0; f < mesh.triangles.rows(); ++f) {
+    o << mesh.triangles(f, 0) << ' ' << mesh.triangles(f, 1) << ' ' << mesh.triangles(f, 2) << '\n';
+  }
+  o << "</DataArray>\n<DataArray type=\"Int32\" Name=\"offsets\" format=\"ascii\">\n";
+  for (Eigen::Index f = 0; f < mesh.triangles.rows(); ++f) o << 3 * (f + 1) << '\n';
+  o << "</DataArray>\n</Polys>\n<PointData Vectors=\"displacement\">\n"
+    << "<DataArray type=\"Float64\" Name=\"displacement\" NumberOfComponents=\"3\" format=\"ascii\">\n";
+  for (Eigen::Index v = 0; v < nv; ++v) {
+    o << displacement(v, 0) << ' ' << displacement(v, 1) << ' ' << displacement(v, 2) << '\n';
+  }
+  o << "</DataArray>\n<DataArray type=\"Float64\" Name=\"traction\" NumberOfComponents=\"3\" format=\"ascii\">\n";
+  for (Eigen::Index v = 0; v < nv; ++v) {
+    if (has_traction) {
+      o << traction(v, 0) << ' ' << traction(v, 1) << ' ' << traction(v, 2) << '\n';
+    } else {
+      o << "0 0 0\n";
     }
-    out << (i ? ",\n" : "\n");
-    out << "    {\"name\": " << json_quote(s.name) << ", \"solve_seconds\": " << json_number(s.solve_seconds)
-        << ",\n     \"applied_force\": ";
-    write_vec3(out, s.applied_force);
-    out << ", \"reaction_force\": ";
-    write_vec3(out, s.reaction_force);
-    out << ",\n     \"residual\": ";
-    write_vec3(out, s.residual());
-    out << ", \"relative_residual\": " << json_number(relative_residual(s))
-        << ", \"residual_ratio\": " << json_number(equilibrium_ratio(s))
-        << ", \"max_displacement\": " << json_number(max_displacement)
-        << ", \"hash\": " << json_quote(solution_hash(s)) << "}";
   }
-  out << (solutions.empty() ? "]\n" : "\n  ]\n");
-  out << "}\n";
-  std::ofstream file = open_output(path);
-  file << out.str();
-  finish(file, path);
+  o << "</DataArray>\n<DataArray type=\"UInt8\" Name=\"contact\" format=\"ascii\">\n";
+  for (Eigen::Index v = 0; v < nv; ++v) o << (has_contact && contact[static_cast<std::size_t>(v)] ? 1 : 0) << '\n';
+  o << "</DataArray>\n</PointData>\n</Piece>\n</PolyData>\n</VTKFile>\n";
+  std::ofstream out = open_output(path);
+  out << o.str();
+  finish_output(out, path);
+}
+
+void write_pvd(const fs::path& path, const std::vector<PvdDataSet>& data_sets) {
+  std::ostringstream o;
+  o << "<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"0.1\" byte_order=\"LittleEndian\">\n"
+    << "<Collection>\n";
+  for (const PvdDataSet& d : data_sets) {
+    o << "  <DataSet timestep=\"" << json_number(d.timestep) << "\" group=\"\" part=\"" << d.part << "\" file=\""
+      << d.file << "\"/>\n";
+  }
+  o << "</Collection>\n</VTKFile>\n";
+  std::ofstream out = open_output(path);
+  out << o.str();
+  finish_output(out, path);
 }
 
 }  // namespace organbem

@@ -1,6 +1,7 @@
 // run_scene: a scripted probe on a tiny box organ; forces.csv, frames + pvd, summary.json, states, determinism.
 #include <gtest/gtest.h>
 
+#include "../json_support.hpp"
 #include "../test_support.hpp"
 #include "scene_goldens.hpp"
 
@@ -114,12 +115,18 @@ TEST_F(SceneRun, WritesForcesFramesAndSummary) {
   const std::string summary = read_text(dir_ / "out" / "summary.json");
   for (const char* key : {"\"hash\": \"", "\"collision\"", "\"coupling\"", "\"constraint_solve\"",
                           "\"surface_update\"", "\"restoring\"", "\"median_s\"",
-                          "\"p99_s\"", "\"states_visited\": [\"rest\", \"deforming\", \"restoring\", \"rest\"]",
-                          "\"transitions\"", "\"cause\": \"release\"", "\"peak_force\"", "\"final_max_displacement\"",
-                          "\"constraints_dropped\""}) {
+                          "\"p99_s\"", "\"transitions\"", "\"cause\": \"release\"", "\"peak_force\"",
+                          "\"final_max_displacement\"", "\"constraints_dropped\""}) {
     EXPECT_NE(summary.find(key), std::string::npos) << key << "\n" << summary;
   }
-  EXPECT_NE(summary.find(r.hash), std::string::npos);
+  const nlohmann::ordered_json j = testing_support::read_json(dir_ / "out" / "summary.json");
+  EXPECT_EQ(j["states_visited"], nlohmann::ordered_json::array({"rest", "deforming", "restoring", "rest"}));
+  EXPECT_EQ(j["hash"], r.hash);
+  EXPECT_EQ(j["final_hash"], r.final_hash);
+  EXPECT_EQ(j["final_max_displacement"].get<double>(), r.final_max_displacement);  // bit for bit
+  EXPECT_EQ(j["timings"]["collision"]["median_s"].get<double>(), r.collision.median);
+  EXPECT_EQ(j["steps"], r.steps);
+  EXPECT_EQ(j["frames"], r.frames);
   // The snapshot is written, or skipped with a warning when gnuplot cannot.
   EXPECT_TRUE(fs::exists(dir_ / "out" / "snapshot_0.050.png") || !r.warnings.empty());
 }
@@ -318,7 +325,8 @@ TEST_F(SceneRun, HapticsPollsBetweenStepsAndMatchesTheStepForce) {
   EXPECT_GE(compared, 15);
   EXPECT_GE(touching, 2);
   const std::string summary = read_text(dir_ / "out" / "summary.json");
-  EXPECT_NE(summary.find("\"haptic_query\": {\"samples\": 601"), std::string::npos) << summary;
+  EXPECT_EQ(testing_support::read_json(dir_ / "out" / "summary.json")["timings"]["haptic_query"]["samples"], 601)
+      << summary;
 }
 
 TEST_F(SceneRun, HapticsErrors) {

@@ -1,6 +1,7 @@
 // The `organbem` command line, run as a process: help, mesh, check-mesh, solve, run, and error exit codes.
 #include <gtest/gtest.h>
 
+#include "../json_support.hpp"
 #include "../test_support.hpp"
 
 #include <sys/wait.h>
@@ -372,8 +373,8 @@ TEST_F(Cli, ShippedPalpationDemoVisitsTheThreeStates) {
   const fs::path out = work / "out" / "kidney_palpation";
   EXPECT_TRUE(fs::exists(out / "forces.csv"));
   EXPECT_TRUE(fs::exists(out / "frames.pvd"));
-  EXPECT_TRUE(contains(read_text(out / "summary.json"),
-                       "\"states_visited\": [\"rest\", \"deforming\", \"restoring\", \"rest\"]"));
+  EXPECT_EQ(organbem::testing_support::read_json(out / "summary.json")["states_visited"],
+            nlohmann::ordered_json::array({"rest", "deforming", "restoring", "rest"}));
 }
 
 // Issue 12 section 1: prepare-mesh. An STL is a triangle soup: its corners are welded on reading.

@@ -1,6 +1,7 @@
 // Scene files: a valid scene fills the spec; every kind of mistake gives an exact FILE:LINE:COLUMN: FIELD: message.
 #include <gtest/gtest.h>
 
+#include "../json_support.hpp"
 #include "../test_support.hpp"
 
 #include <unistd.h>
@@ -531,17 +532,15 @@ TEST_F(SceneTest, WritersCheckSizes) {
   EXPECT_THROW(write_displacement_csv(dir_ / "file" / "x.csv", two_triangles(), some_solution()), Error);
 }
 
-TEST_F(SceneTest, JsonHelpers) {
-  EXPECT_EQ(json_quote("plain"), "\"plain\"");
-  EXPECT_EQ(json_quote("a\"b\\c\n\t\x01"), "\"a\\\"b\\\\c\\n\\t\\u0001\"");
-  EXPECT_EQ(json_quote("caf\xc3\xa9"), "\"caf\xc3\xa9\"");       // valid UTF-8 is kept
-  EXPECT_EQ(json_quote("bad\xff"), "\"bad\xef\xbf\xbd\"");         // invalid bytes become U+FFFD
+TEST_F(SceneTest, JsonNumber) {
   EXPECT_EQ(json_number(0.1), "0.1");
   EXPECT_EQ(json_number(-2.5e-300), "-2.5e-300");
   EXPECT_EQ(json_number(std::numeric_limits<double>::quiet_NaN()), "null");
   EXPECT_EQ(json_number(std::numeric_limits<double>::infinity()), "null");
 }
 
+// summary.json of `solve`, read back by a JSON parser: keys in their order, nesting, values (doubles to the bit),
+// null for the relative residual of a load without an applied force, the scene name's quotes escaped.
 TEST_F(SceneTest, SummaryJson) {
   RunSummary summary;
   summary.scene = "scenes/\"odd\".yaml";
@@ -551,6 +550,7 @@ TEST_F(SceneTest, SummaryJson) {
   summary.timings.assembly_seconds = 1.5;
   summary.solver = "direct";
   summary.cache_note = "built: no cache file yet";
+  summary.warnings = {"repaired \"x\""};
   StaticSolution none = some_solution();
   none.name = "prescribed_only";
   none.applied_force.setZero();
@@ -558,33 +558,40 @@ TEST_F(SceneTest, SummaryJson) {
   write_summary_json(file, summary, {some_solution(), none});
   const std::string json = read_text(file);
   EXPECT_NE(json.find("\"scene\": \"scenes/\\\"odd\\\".yaml\""), std::string::npos) << json;
-  EXPECT_NE(json.find("\"vertices\": 4, \"triangles\": 2"), std::string::npos) << json;
-  EXPECT_NE(json.find("\"assembly_seconds\": 1.5"), std::string::npos) << json;
-  EXPECT_NE(json.find("\"note\": \"built: no cache file yet\""), std::string::npos) << json;
-  EXPECT_NE(json.find("\"applied_force\": [0, 0, -2.5]"), std::string::npos) << json;
-  EXPECT_NE(json.find("\"solve_seconds\": 0.125"), std::string::npos) << json;
-  EXPECT_NE(json.find("\"residual\": ["), std::string::npos) << json;
-  EXPECT_NE(json.find("\"relative_residual\": null"), std::string::npos) << json;  // no applied force
+  const nlohmann::ordered_json j = testing_support::read_json(file);
+  using Keys = std::vector<std::string>;
+  EXPECT_EQ(testing_support::keys_of(j), (Keys{"scene", "mesh", "model", "cache", "solver", "warnings", "loads"}));
+  EXPECT_EQ(j["scene"], summary.scene);
+  EXPECT_EQ(testing_support::keys_of(j["mesh"]),
+            (Keys{"source", "vertices", "triangles", "fixed_vertices", "loadable_vertices"}));
+  EXPECT_EQ(j["mesh"]["source"], "generate: box");
+  EXPECT_EQ(j["mesh"]["vertices"], 4);
+  EXPECT_EQ(j["mesh"]["triangles"], 2);
+  EXPECT_EQ(testing_support::keys_of(j["model"]),
+            (Keys{"assembly_seconds", "factor_seconds", "basis_seconds", "basis_columns", "from_cache"}));
+  EXPECT_EQ(j["model"]["assembly_seconds"], 1.5);
+  EXPECT_EQ(j["model"]["from_cache"], false);
+  EXPECT_TRUE(j["cache"]["file"].is_null());  // caching off
+  EXPECT_EQ(j["cache"]["note"], "built: no cache file yet");
+  EXPECT_EQ(j["solver"], "direct");
+  EXPECT_EQ(j["warnings"], nlohmann::ordered_json::array({"repaired \"x\""}));
+  ASSERT_EQ(j["loads"].size(), 2u);
+  const auto& load = j["loads"][0];
+  EXPECT_EQ(testing_support::keys_of(load),
+            (Keys{"name", "solve_seconds", "applied_force", "reaction_force", "residual", "relative_residual",
+                  "residual_ratio", "max_displacement", "hash"}));
+  const StaticSolution s = some_solution();
+  EXPECT_EQ(load["name"], "case");
+  EXPECT_EQ(load["solve_seconds"], 0.125);
+  EXPECT_EQ(load["applied_force"], nlohmann::ordered_json::array({0.0, 0.0, -2.5}));
+  EXPECT_EQ(load["reaction_force"].get<std::vector<double>>(), (std::vector<double>{1e-4, 0.0, 2.4999}));
+  const Eigen::Vector3d residual = s.residual();
+  EXPECT_EQ(load["residual"].get<std::vector<double>>(), (std::vector<double>{residual.x(), residual.y(), residual.z()}));
+  EXPECT_EQ(load["relative_residual"].get<double>(), relative_residual(s));  // bit for bit
+  EXPECT_EQ(load["max_displacement"].get<double>(), max_displacement(s.displacement));
+  EXPECT_EQ(load["hash"], solution_hash(s));
+  EXPECT_TRUE(j["loads"][1]["relative_residual"].is_null()) << json;  // no applied force: NaN is written as null
   EXPECT_TRUE(std::isnan(relative_residual(none)));
-  // Brackets and braces balance outside strings.
-  int depth = 0;
-  bool in_string = false;
-  for (std::size_t i = 0; i < json.size(); ++i) {
-    const char c = json[i];
-    if (in_string) {
-      if (c == '\\') ++i;
-      else if (c == '"') in_string = false;
-    } else if (c == '"') {
-      in_string = true;
-    } else if (c == '{' || c == '[') {
-      ++depth;
-    } else if (c == '}' || c == ']') {
-      --depth;
-      EXPECT_GE(depth, 0);
-    }
-  }
-  EXPECT_EQ(depth, 0);
-  EXPECT_FALSE(in_string);
 }
 
 // --- instruments, restoring, simulation, output ------------------------------------------------------------------
