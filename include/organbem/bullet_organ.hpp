@@ -52,6 +52,7 @@
 /// coupling between them, and block Gauss-Seidel with the one-body safeguard if that does not converge. Single precision: the position used for the organ is a double shadow of Bullet's
 /// (advanced with the velocity Bullet integrated), resynchronised when Bullet's float position differs from it by
 /// more than shadow_tolerance (the user moved the body): the organ force is then not quantised by float positions.
+#include <optional>
 #include <memory>
 #include <mutex>
 #include <utility>
@@ -72,12 +73,14 @@ class btRigidBody;
 namespace organbem {
 
 
-/// Settings of a BulletOrgan; zero lengths mean "relative to the organ size L = model.length_scale".
+/// Settings of a BulletOrgan; an unset length is relative to the organ size L = model.length_scale (options() gives
+/// them filled in).
 struct BulletOrganOptions {
   OrganStateOptions state;          ///< Options of the organ state (restoring, rest thresholds, iteration cap).
-  double contact_margin = 0.0;      ///< Vertices within this distance outside a tool are gap candidates (m);
-                                    ///< 0 = 0.02 L.
-  double grasp_margin = 0.0;        ///< grasp(i) takes the vertices within this distance of the tool (m); 0 = 0.02 L.
+  std::optional<double> contact_margin;  ///< Vertices within this distance outside a tool are gap candidates (m,
+                                         ///< >= 0; 0: touching only); unset = 0.02 L.
+  std::optional<double> grasp_margin;    ///< grasp(i) takes the vertices within this distance of the tool (m, >= 0);
+                                         ///< unset = 0.02 L.
   double damping_time = 0.01;       ///< Kelvin-Voigt retardation time tau of the contact of dynamic instruments (s,
                                     ///< >= 0; 0 = no contact damping, backward Euler's own dissipation only).
   int max_newton_iterations = 30;   ///< Newton iterations of the implicit coupling per substep (>= 1).

@@ -64,15 +64,17 @@ struct OrganStepTimes {
   double surface_update = 0.0;    ///< commit_step: full-surface response, restoring part, velocity, torques.
 };
 
-/// Settings of an organ state; zero thresholds mean "relative to the organ's size L = model.length_scale".
+/// Settings of an organ state. An unset (std::nullopt) length or speed is relative to the organ's size
+/// L = model.length_scale; make_organ_state fills every one in (OrganState::options).
 struct OrganStateOptions {
-  std::optional<RestoringOptions> restoring;  ///< Restoring spring; empty = default_restoring(model, density).
+  std::optional<RestoringOptions> restoring;  ///< Restoring spring; unset = default_restoring(model, density).
   double density = 1000.0;                    ///< Tissue density for the default restoring (kg/m^3).
-  double rest_displacement = 0.0;  ///< Rest when every |u_res| is below it (m); 0 = 1e-4 L (10 um for L = 0.1 m).
-  double rest_velocity = 0.0;      ///< ... and every restoring speed is below it (m/s); 0 = 1e-3 L per second.
-  int max_contact_iterations = 50;  ///< Active-set iteration cap of solve_contact (>= 1).
-  double large_displacement = 0.0;  ///< Count a warning when some |u| exceeds it (m); 0 = a quarter of the smallest
-                                    ///< extent of the organ's bounding box (its thickness: 25 % strain at least).
+  std::optional<double> rest_displacement;    ///< Rest when every |u_res| is below it (m, > 0); unset = 1e-4 L.
+  std::optional<double> rest_velocity;        ///< ... and every restoring speed is below it (m/s, > 0); unset = 1e-3 L/s.
+  int max_contact_iterations = 50;            ///< Active-set iteration cap of solve_contact (>= 1).
+  std::optional<double> large_displacement;   ///< Count a warning when some |u| exceeds it (m, > 0; infinity: never,
+                                              ///< the warning off); unset = a quarter of the smallest extent of the
+                                              ///< organ's bounding box (its thickness: 25 % strain at least).
   double surface_interval = 0.0;    ///< Full-surface update period (s, >= 0). 0: the whole surface every step.
                                     ///< > 0: every step updates the reachable region (vertices of triangles with a
                                     ///< loadable corner: contacts, forces, collision surface); the rest of the surface
@@ -80,49 +82,79 @@ struct OrganStateOptions {
                                     ///< refresh_surface. The physics of the region is the same either way.
 };
 
-/// Per-step state of one organ; make it with make_organ_state, advance it with step.
-struct OrganState {
-  OrganStateOptions options;  ///< Resolved options: restoring and both thresholds filled in.
-  OrganPhase phase = OrganPhase::kRest;  ///< Current phase.
-  double time = 0.0;  ///< Time of this state (s).
-  long steps = 0;     ///< Steps taken.
+/// One solved contact of the last step: the valid constraint as solved and what the contact solve made of it.
+struct SolvedContact {
+  ContactConstraint constraint;                        ///< The constraint as solved: target minus u_res (m).
+  bool active = false;                                 ///< Kept by the active set (a contact, not a released gap).
+  Eigen::Vector3d traction = Eigen::Vector3d::Zero();  ///< Nodal contact traction on the organ (Pa); zero if released.
+  bool sliding = false;                                ///< A kCoulomb constraint sliding on its friction cone.
+  Eigen::Vector3d slip = Eigen::Vector3d::Zero();      ///< The slip of a sliding kCoulomb constraint (m), else zero.
+};
 
-  Vertices displacement;  ///< #V by 3 surface displacement u = u_res + u_bem (m).
-  Vertices velocity;      ///< #V by 3 surface velocity (m/s): finite difference while deforming, else u_res'.
+/// How the last contact solve went (diagnostics; empty unless deforming).
+struct ContactSolveReport {
+  int iterations = 0;        ///< Active-set iterations (linear solves of the small system).
+  bool converged = true;     ///< False if the iteration cap was hit (also counted in warnings).
+  int dropped = 0;           ///< Constraints dropped before the solve (invalid, fixed, not loadable, duplicate).
+  bool regularized = false;  ///< The small system was singular to working precision and was regularised.
+};
+
+/// Per-step state of one organ; make it with make_organ_state, advance it with step. Grouped as MuJoCo's mjData:
+/// inputs the caller sets, the state step advances, outputs step writes, diagnostics, and what is derived or cached.
+struct OrganState {
+  // ---- Inputs: set by the caller before each step ----
+  std::vector<ContactConstraint> contacts;    ///< This step's constraints, targets as total surface displacements
+                                              ///< (m); empty = no contact.
+  std::vector<Eigen::Vector3d> tool_centers;  ///< Per tool, the point torques are taken about (m); missing = origin.
+
+  // ---- State: advanced by step ----
+  OrganPhase phase = OrganPhase::kRest;  ///< Current phase.
+  double time = 0.0;                     ///< Time of this state (s).
+  long steps = 0;                        ///< Steps taken.
+  Vertices displacement;            ///< #V by 3 surface displacement u = u_res + u_bem (m).
+  Vertices velocity;                ///< #V by 3 surface velocity (m/s): finite difference while deforming, else u_res'.
   Vertices restoring_displacement;  ///< #V by 3 restoring part u_res, relative to the rest shape (m).
   Vertices restoring_velocity;      ///< #V by 3 velocity of the restoring part (m/s).
   Vertices bem_displacement;        ///< #V by 3 BEM response to the contacts, rest shape included (m).
-  Vertices rest_displacement;       ///< #V by 3 rest shape: response to the prescribed displacements alone (m;
-                                    ///< zero when none is prescribed); constant, computed by make_organ_state.
-
-  std::vector<ContactConstraint> contacts;    ///< Input, set by the caller before each step: this step's constraints,
-                                              ///< targets as total surface displacements (m); empty = no contact.
-  std::vector<Eigen::Vector3d> tool_centers;  ///< Input: per tool, the point torques are taken about (m); missing =
-                                              ///< origin.
-
-  std::vector<ContactConstraint> solved_contacts;  ///< The valid constraints as solved (targets minus u_res); the
-                                                   ///< per-constraint arrays of `contact` index this list.
-  ContactSolution contact;                         ///< Last contact solution (empty unless deforming).
-  int active_contacts = 0;                         ///< Constraints kept by the active set this step.
-  std::vector<Eigen::Vector3d> tool_force;   ///< Per tool index (every tool named in contacts so far): force the organ exerts on the tool (N); zero unless
-                                             ///< deforming.
-  std::vector<Eigen::Vector3d> tool_torque;  ///< Per tool index: its torque about tool_centers (N m), arms at the
-                                             ///< deformed surface (rest + u); zero unless deforming.
-
-  std::vector<PhaseEvent> events;  ///< Every transition so far, in order.
-  OrganWarnings warnings;          ///< Counted problems.
-  OrganStepTimes last_step_times;  ///< Times of the last step (s).
-
+  Eigen::VectorXd contact_unknowns; ///< The BEM unknowns of the last contact solve (model layout, scaled by 1 / L;
+                                    ///< empty unless deforming): the far part's refresh and the reactions read it.
   double surface_time = 0.0;    ///< Time the whole surface was last computed (s); the far part is as of then.
   bool surface_current = true;  ///< False while the far part lags the region (surface_interval > 0, deforming).
+
+  // ---- Outputs: written by step ----
+  std::vector<SolvedContact> solved;         ///< One record per valid constraint as solved this step (empty unless
+                                             ///< deforming), in the order of the deduplicated constraints.
+  int active_contacts = 0;                   ///< Records kept by the active set this step.
+  std::vector<Eigen::Vector3d> tool_force;   ///< Per tool index (every tool named in contacts so far): force the
+                                             ///< organ exerts on the tool (N); zero unless deforming.
+  std::vector<Eigen::Vector3d> tool_torque;  ///< Per tool index: its torque about tool_centers (N m), arms at the
+                                             ///< deformed surface (rest + u); zero unless deforming.
+  std::vector<PhaseEvent> events;            ///< Every transition so far, in order.
+
+  // ---- Diagnostics ----
+  OrganWarnings warnings;           ///< Counted problems.
+  ContactSolveReport contact_report;  ///< The last contact solve.
+  OrganStepTimes last_step_times;   ///< Times of the last step (s).
+
+  // ---- Settings and what is derived from the model (constant after make_organ_state) or cached ----
+  OrganStateOptions options;  ///< Resolved options: restoring and every threshold filled in.
+  Vertices rest_displacement;  ///< #V by 3 rest shape: response to the prescribed displacements alone (m; zero when
+                               ///< none is prescribed).
   std::vector<int> region_vertices;  ///< surface_interval > 0: the reachable region's vertices, sorted (else empty).
   std::vector<int> far_vertices;     ///< surface_interval > 0: every other vertex, sorted.
   std::vector<std::pair<int, int>> region_rows;  ///< Displacement unknowns of region_vertices as [first, second) rows.
   std::vector<std::pair<int, int>> far_rows;     ///< ... and of far_vertices.
-
   ContactSolver solver;  ///< Cache of the incremental contact solve (compliance blocks, factor, warm start); the
                          ///< physics does not depend on what it holds, only the cost does.
 };
+
+/// The constraints of state.solved, in order (for the solver-level functions that take constraints). Never throws
+/// but bad_alloc.
+std::vector<ContactConstraint> solved_constraints(const OrganState& state);
+
+/// state.solved in the solver's form: per-constraint arrays in the same order, x = state.contact_unknowns. Never
+/// throws but bad_alloc.
+ContactSolution solved_solution(const OrganState& state);
 
 /// One substep's work over one organ, computed once per phase: prepare_step (resolve the restoring part), then
 /// set_step_contacts and evaluate_step as often as a coupling loop needs (each evaluation solves only the small

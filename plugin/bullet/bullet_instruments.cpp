@@ -102,8 +102,8 @@ int BulletOrgan::grasp(int i) {
   const Pose inv = pose.inverse(Eigen::Isometry);
   const auto& x = collider_.positions();
   int n = 0;
-  for (const VertexContact& c : collider_.find_contacts(in.geometry, pose, options_.grasp_margin)) {
-    if (c.distance > options_.grasp_margin || !vertex_loadable(*model_, c.vertex)) continue;
+  for (const VertexContact& c : collider_.find_contacts(in.geometry, pose, *options_.grasp_margin)) {
+    if (c.distance > *options_.grasp_margin || !vertex_loadable(*model_, c.vertex)) continue;
     in.hold(c.vertex, inv * Eigen::Vector3d(x.row(c.vertex).transpose()), inv.linear() * c.normal);
     ++n;
   }
@@ -128,7 +128,7 @@ void BulletOrgan::set_between_vertices(int i, bool on) {
                 instrument_contact_name(in.contact) + " instrument (face contacts are frictionless or grasp only)");
   in.between_vertices = on;
   if (on && !in.face_geometry)
-    in.face_geometry = std::make_shared<const ToolGeometry>(in.geometry.shape().rounded(options_.contact_margin));
+    in.face_geometry = std::make_shared<const ToolGeometry>(in.geometry.shape().rounded(*options_.contact_margin));
 }
 
 void BulletOrgan::release(int i) {
@@ -192,11 +192,11 @@ std::vector<ContactConstraint> BulletOrgan::build_constraints(
     }
     const size_t first = out.size();  // this tool's vertex contacts start here
     int penetrating = 0;
-    const std::vector<VertexContact> contacts = collider_.find_contacts(in.geometry, pose, options_.contact_margin);
+    const std::vector<VertexContact> contacts = collider_.find_contacts(in.geometry, pose, *options_.contact_margin);
     for (const VertexContact& vc : contacts) {
       const auto anchor = in.anchors.find(vc.vertex);
       const bool anchored = anchor != in.anchors.end();
-      if (vc.distance > options_.contact_margin || (anchored && (!coulomb || anchor->second.grasped)) ||
+      if (vc.distance > *options_.contact_margin || (anchored && (!coulomb || anchor->second.grasped)) ||
           !vertex_loadable(model, vc.vertex))
         continue;
       ContactConstraint c;
@@ -240,7 +240,7 @@ void BulletOrgan::add_face_contacts(int t, const Pose& pose, int touching, size_
   // Candidates: the triangles FCL finds within the contact margin of the tool (its shape grown by the margin).
   const std::vector<FaceContact> faces =
       between_vertex_contacts(tri, collider_.positions(), collider_.candidate_triangles(*in.face_geometry, pose),
-                              in.geometry.shape(), pose, touching, options_.contact_margin, held);
+                              in.geometry.shape(), pose, touching, *options_.contact_margin, held);
   // A fixed or grasped corner keeps its vertex contact.
   append_face_constraints(faces, tri, state_.displacement, t, first, out, [&](int v) {
     const auto a = in.anchors.find(v);

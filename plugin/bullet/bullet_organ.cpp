@@ -123,15 +123,15 @@ BulletOrgan::BulletOrgan(btDiscreteDynamicsWorld* world, std::shared_ptr<const O
     if (!std::isfinite(v) || v < 0.0) throw Error(std::string(field) + ": must be finite and >= 0 (" + unit + "), got " + error_number(v));
   };
   nonneg(options.damping_time, "bullet_organ.damping_time", "s");
-  nonneg(options.contact_margin, "bullet_organ.contact_margin", "m");
-  nonneg(options.grasp_margin, "bullet_organ.grasp_margin", "m");
+  if (options.contact_margin) nonneg(*options.contact_margin, "bullet_organ.contact_margin", "m");
+  if (options.grasp_margin) nonneg(*options.grasp_margin, "bullet_organ.grasp_margin", "m");
   nonneg(options.shadow_tolerance, "bullet_organ.shadow_tolerance", "float ulps");
   if (options.max_newton_iterations < 1)
     throw Error("bullet_organ.max_newton_iterations: must be >= 1, got " + std::to_string(options.max_newton_iterations));
   if (!(options.newton_tolerance > 0.0) || !std::isfinite(options.newton_tolerance))
     throw Error("bullet_organ.newton_tolerance: must be finite and > 0, got " + error_number(options.newton_tolerance));
-  if (options_.contact_margin == 0.0) options_.contact_margin = 0.02 * L;
-  if (options_.grasp_margin == 0.0) options_.grasp_margin = 0.02 * L;
+  if (!options_.contact_margin) options_.contact_margin = 0.02 * L;
+  if (!options_.grasp_margin) options_.grasp_margin = 0.02 * L;
   options_.state = state_.options;
   collider_.update(state_.displacement);
   const Vertices& rest = model_->spec.mesh.vertices;
@@ -441,21 +441,23 @@ void BulletOrgan::pre_tick(double h) {
   stats_.last.constraint_solve = state_.last_step_times.constraint_solve;
   stats_.last.surface_update = state_.last_step_times.surface_update;
   // Haptic snapshots of the enabled instruments: the committed contact set with its rigid-motion response.
+  const bool any_haptics = std::any_of(instruments_.begin(), instruments_.end(), [](const auto& in) { return in->haptics; });
+  const std::vector<ContactConstraint> sc = any_haptics ? solved_constraints(state_) : std::vector<ContactConstraint>{};
+  const ContactSolution solution = any_haptics ? solved_solution(state_) : ContactSolution{};
   for (size_t t = 0; t < nt; ++t) {
     Instrument& in = *instruments_[t];
     if (!in.haptics) continue;
     auto snap = std::make_shared<HapticSnapshot>();
     snap->pose = poses[t];
-    const std::vector<ContactConstraint>& sc = state_.solved_contacts;
     const bool coulomb = std::any_of(sc.begin(), sc.end(), [&](const ContactConstraint& c) {
       return c.tool == int(t) && c.kind == ContactKind::kCoulomb;
     });
-    if (!sc.empty() && state_.contact.active.size() == sc.size()) {
+    if (!sc.empty()) {
       const Eigen::MatrixX3d points = surface_points(model, sc, state_.restoring_displacement);
-      *snap = coulomb ? coulomb_haptic_snapshot(static_cast<int>(t), poses[t], sc, state_.contact, points,
+      *snap = coulomb ? coulomb_haptic_snapshot(static_cast<int>(t), poses[t], sc, solution, points,
                                                 t < state_.tool_force.size() ? state_.tool_force[t]
                                                                              : Eigen::Vector3d::Zero())
-                      : state_.solver.haptic_snapshot(static_cast<int>(t), sc, state_.contact, points, poses[t]);
+                      : state_.solver.haptic_snapshot(static_cast<int>(t), sc, solution, points, poses[t]);
     }
     snap->time = state_.time;
     std::lock_guard<std::mutex> lock(haptic_mutex_);
@@ -488,33 +490,31 @@ void BulletOrgan::pre_tick(double h) {
     }
   }
   // Active constraints per instrument; stick anchors whose traction pulls on the tool are let go.
-  for (size_t i = 0; i < state_.solved_contacts.size(); ++i) {
-    const ContactConstraint& c = state_.solved_contacts[i];
+  for (const SolvedContact& r : state_.solved) {
+    const ContactConstraint& c = r.constraint;
     if (c.tool < 0 || c.tool >= int(nt)) continue;
     Instrument& in = *instruments_[c.tool];
-    const bool active = i < state_.contact.active.size() && state_.contact.active[i];
+    const bool active = r.active;
     if (active) ++in.active;
     if (active && !is_face_contact(c)) ++in.active_vertices;
     if (active && is_face_contact(c)) in.face_triangles.push_back(c.face);
     auto a = in.anchors.find(c.vertex);
     if (a == in.anchors.end() || a->second.grasped) continue;
     const Eigen::Vector3d n = poses[c.tool].linear() * a->second.normal;
-    if (!active || (i < size_t(state_.contact.traction.rows()) && state_.contact.traction.row(i).dot(n) < 0.0))
+    if (!active || r.traction.dot(n) < 0.0)
       in.anchors.erase(a);
   }
   // Coulomb instruments: every active vertex is anchored at the tool point it reached (its target moved by the slip
   // when it slides: the history of Coulomb friction); a released one is let go.
-  for (size_t i = 0; i < state_.solved_contacts.size(); ++i) {
-    const ContactConstraint& c = state_.solved_contacts[i];
+  for (const SolvedContact& r : state_.solved) {
+    const ContactConstraint& c = r.constraint;
     if (c.kind != ContactKind::kCoulomb || c.tool < 0 || c.tool >= int(nt)) continue;
     Instrument& in = *instruments_[c.tool];
-    const bool active = i < state_.contact.active.size() && state_.contact.active[i];
-    if (!active) {
+    if (!r.active) {
       in.anchors.erase(c.vertex);
       continue;
     }
-    Eigen::Vector3d slip = Eigen::Vector3d::Zero();
-    if (i < size_t(state_.contact.slip.rows())) slip = state_.contact.slip.row(static_cast<Eigen::Index>(i)).transpose();
+    Eigen::Vector3d slip = r.slip;
     if (!slip.allFinite()) slip.setZero();
     const Pose inv = poses[c.tool].inverse(Eigen::Isometry);
     Instrument::Anchor a;
@@ -527,10 +527,9 @@ void BulletOrgan::pre_tick(double h) {
   for (auto& inp : instruments_)
     for (auto it = inp->anchors.begin(); it != inp->anchors.end();) {
       const int v = it->first;
-      const bool kept = std::any_of(state_.solved_contacts.begin(), state_.solved_contacts.end(),
-                                    [&](const ContactConstraint& c) {
-                                      return c.vertex == v && instruments_[c.tool].get() == inp.get();
-                                    });
+      const bool kept = std::any_of(state_.solved.begin(), state_.solved.end(), [&](const SolvedContact& r) {
+        return r.constraint.vertex == v && instruments_[r.constraint.tool].get() == inp.get();
+      });
       it = kept ? std::next(it) : inp->anchors.erase(it);
     }
 
@@ -538,7 +537,7 @@ void BulletOrgan::pre_tick(double h) {
   for (size_t t = 0; t < nt; ++t) {
     const Eigen::Vector3d p1 = poses[t].translation();
     if (out_of_range_[t] || instruments_[t]->active > 0 || !previous[t].allFinite() ||
-        !((p1 - previous[t]).norm() > options_.contact_margin))
+        !((p1 - previous[t]).norm() > *options_.contact_margin))
       continue;
     if (segment_crosses_surface(collider_.positions(), model.spec.mesh.triangles, previous[t], p1))
       ++stats_.warnings.tunnelling;
@@ -547,16 +546,13 @@ void BulletOrgan::pre_tick(double h) {
   std::vector<double> energy(nt, 0.0);
   {
     const Eigen::VectorXd& hat = state_.solver.hat_areas();
-    const std::vector<ContactConstraint>& sc = state_.solved_contacts;
-    for (size_t c = 0; c < sc.size(); ++c) {
-      const int t = sc[c].tool;
-      const double area = constraint_area(sc[c], hat);
-      if (t < 0 || t >= int(nt) || c >= state_.contact.active.size() || !state_.contact.active[c] || !(area > 0.0) ||
-          c >= size_t(state_.contact.traction.rows()))
-        continue;
+    for (const SolvedContact& r : state_.solved) {
+      const ContactConstraint& c = r.constraint;
+      const double area = constraint_area(c, hat);
+      if (c.tool < 0 || c.tool >= int(nt) || !r.active || !(area > 0.0)) continue;
       const Eigen::Vector3d u =
-          constraint_interpolate(sc[c], state_.bem_displacement) - constraint_interpolate(sc[c], state_.rest_displacement);
-      energy[t] += 0.5 * area * state_.contact.traction.row(static_cast<Eigen::Index>(c)).dot(u.transpose());
+          constraint_interpolate(c, state_.bem_displacement) - constraint_interpolate(c, state_.rest_displacement);
+      energy[c.tool] += 0.5 * area * r.traction.dot(u);
     }
   }
 
@@ -579,15 +575,14 @@ void BulletOrgan::pre_tick(double h) {
     double surface_work = 0.0;  // the contact force's work through the restoring motion of its vertices
     {
       const Eigen::VectorXd& hat = state_.solver.hat_areas();
-      const std::vector<ContactConstraint>& sc = state_.solved_contacts;
-      for (size_t c = 0; c < sc.size(); ++c) {
-        const double area = constraint_area(sc[c], hat);
-        if (sc[c].tool != dyn[i] || c >= state_.contact.active.size() || !state_.contact.active[c] || !(area > 0.0) ||
-            c >= size_t(state_.contact.traction.rows()) || ur_before.rows() != state_.restoring_displacement.rows())
+      for (const SolvedContact& r : state_.solved) {
+        const ContactConstraint& c = r.constraint;
+        const double area = constraint_area(c, hat);
+        if (c.tool != dyn[i] || !r.active || !(area > 0.0) || ur_before.rows() != state_.restoring_displacement.rows())
           continue;
         const Eigen::Vector3d dur =
-            constraint_interpolate(sc[c], state_.restoring_displacement) - constraint_interpolate(sc[c], ur_before);
-        surface_work -= area * state_.contact.traction.row(static_cast<Eigen::Index>(c)).dot((d.linear_factor * dur).transpose());
+            constraint_interpolate(c, state_.restoring_displacement) - constraint_interpolate(c, ur_before);
+        surface_work -= area * r.traction.dot(d.linear_factor * dur);
       }
     }
     const Eigen::Vector3d lf = d.linear_factor * in.force;

@@ -49,27 +49,24 @@ void contact_fields(const OrganState& state, Eigen::Index vertices, Vertices& tr
   traction = Vertices::Zero(vertices, 3);
   flag.assign(static_cast<std::size_t>(vertices), 0);
   if (state.phase != OrganPhase::kDeforming) return;
-  const auto& c = state.solved_contacts;
-  for (std::size_t i = 0; i < c.size(); ++i) {
-    if (i >= state.contact.active.size() || !state.contact.active[i]) continue;
-    if (is_face_contact(c[i])) {  // its corners, with their share of the point's traction (weights_i area / hat_i)
+  for (const SolvedContact& r : state.solved) {
+    if (!r.active) continue;
+    const ContactConstraint& c = r.constraint;
+    if (is_face_contact(c)) {  // its corners, with their share of the point's traction (weights_i area / hat_i)
       const Eigen::VectorXd& hat = state.solver.hat_areas();
-      const double area = constraint_area(c[i], hat);
+      const double area = constraint_area(c, hat);
       for (int a = 0; a < 3; ++a) {
-        const int v = c[i].corners[a];
+        const int v = c.corners[a];
         if (v < 0 || v >= vertices || v >= hat.size() || !(hat[v] > 0.0)) continue;
         flag[static_cast<std::size_t>(v)] = 1;
-        if (static_cast<Eigen::Index>(i) < state.contact.traction.rows())
-          traction.row(v) += (c[i].weights[a] * area / hat[v]) * state.contact.traction.row(static_cast<Eigen::Index>(i));
+        traction.row(v) += (c.weights[a] * area / hat[v]) * r.traction.transpose();
       }
       continue;
     }
-    const int v = c[i].vertex;
+    const int v = c.vertex;
     if (v < 0 || v >= vertices) continue;
     flag[static_cast<std::size_t>(v)] = 1;
-    if (static_cast<Eigen::Index>(i) < state.contact.traction.rows()) {
-      traction.row(v) = state.contact.traction.row(static_cast<Eigen::Index>(i));
-    }
+    traction.row(v) = r.traction.transpose();
   }
 }
 
@@ -260,12 +257,12 @@ SceneRunResult run_scene(const Scene& scene, const fs::path& out_dir, const RunO
     const double t = now;
     // Equilibrium of the organ: the support reaction (traction integrated over the fixed vertices) must balance the
     // force the tools feel, within the BEM error.
-    if (state.phase == OrganPhase::kDeforming && state.contact.x.size() == model->layout.size()) {
+    if (state.phase == OrganPhase::kDeforming && state.contact_unknowns.size() == model->layout.size()) {
       Eigen::Vector3d tools_sum = Eigen::Vector3d::Zero();
       for (const Eigen::Vector3d& f : state.tool_force) tools_sum += f;
       if (tools_sum.norm() > 0.0) {
         try {  // commit_step keeps only finite states, so this cannot throw; if it ever did, say so and go on
-          const StaticSolution s = expand_solution(*model, state.contact.x, SurfaceLoad{});
+          const StaticSolution s = expand_solution(*model, state.contact_unknowns, SurfaceLoad{});
           result.equilibrium_residual =
               std::max(result.equilibrium_residual, (s.reaction_force - tools_sum).norm() / tools_sum.norm());
         } catch (const Error& e) {

@@ -66,8 +66,9 @@ void transition(OrganState& s, OrganPhase to, double time, const char* cause) {
 }
 
 void clear_contact_outputs(OrganState& s) {
-  s.solved_contacts.clear();
-  s.contact = ContactSolution{};
+  s.solved.clear();
+  s.contact_unknowns.resize(0);
+  s.contact_report = ContactSolveReport{};
   s.active_contacts = 0;
   for (auto& f : s.tool_force) f.setZero();
   for (auto& t : s.tool_torque) t.setZero();
@@ -105,13 +106,13 @@ void refresh_surface(const OrganModel& model, OrganState& s) {
   if (s.surface_current) return;
   s.surface_current = true;
   const Eigen::Index n = model.layout.size();
-  if (s.contact.x.size() != n || s.bem_displacement.rows() != model.layout.vertex_count) return;
-  contact_response_rows(model, s.solved_contacts, s.contact, model.basis.prescribed_response, s.far_rows, s.contact.x,
-                        &s.solver.hat_areas());
+  if (s.contact_unknowns.size() != n || s.bem_displacement.rows() != model.layout.vertex_count) return;
+  contact_response_rows(model, solved_constraints(s), solved_solution(s), model.basis.prescribed_response, s.far_rows,
+                        s.contact_unknowns, &s.solver.hat_areas());
   const double lag = s.time - s.surface_time;
   for (int v : s.far_vertices) {
     const Eigen::RowVector3d old = s.bem_displacement.row(v);
-    set_vertex_displacement(model, s.contact.x, v, s.bem_displacement);
+    set_vertex_displacement(model, s.contact_unknowns, v, s.bem_displacement);
     s.displacement.row(v) = s.restoring_displacement.row(v) + s.bem_displacement.row(v);
     if (lag > 0.0) s.velocity.row(v) += (s.bem_displacement.row(v) - old) / lag;  // the BEM part's mean velocity
   }
@@ -142,19 +143,18 @@ OrganState make_organ_state(const OrganModel& model, const OrganStateOptions& op
     s.options.restoring = default_restoring(model, options.density);
   }
   const double L = model.length_scale;
-  if (!std::isfinite(options.rest_displacement) || options.rest_displacement < 0.0)
-    throw Error("organ_state.rest_displacement: must be finite and >= 0 (m; 0 = 1e-4 of the organ size), got " +
-                error_number(options.rest_displacement));
-  if (!std::isfinite(options.rest_velocity) || options.rest_velocity < 0.0)
-    throw Error("organ_state.rest_velocity: must be finite and >= 0 (m/s; 0 = 1e-3 organ sizes per second), got " +
-                error_number(options.rest_velocity));
+  auto positive = [](const std::optional<double>& v, const char* field, const char* unit, bool infinite_ok) {
+    if (v && !(*v > 0.0 && (infinite_ok || std::isfinite(*v))))
+      throw Error(std::string(field) + ": must be " + (infinite_ok ? "> 0" : "finite and > 0") + " " + unit +
+                  " (leave it unset for the default), got " + error_number(*v));
+  };
+  positive(options.rest_displacement, "organ_state.rest_displacement", "m", false);
+  positive(options.rest_velocity, "organ_state.rest_velocity", "m/s", false);
+  positive(options.large_displacement, "organ_state.large_displacement", "m (infinity: off)", true);
   if (options.max_contact_iterations < 1)
     throw Error("organ_state.max_contact_iterations: must be >= 1, got " +
                 std::to_string(options.max_contact_iterations));
-  if (!(options.large_displacement >= 0.0) || !std::isfinite(options.large_displacement))
-    throw Error("organ_state.large_displacement: must be finite and >= 0 m, got " +
-                error_number(options.large_displacement));
-  if (s.options.large_displacement == 0.0) {
+  if (!s.options.large_displacement) {
     const SurfaceMesh& mesh = model.spec.mesh;
     const double thickness =
         mesh.vertices.rows() ? (mesh.vertices.colwise().maxCoeff() - mesh.vertices.colwise().minCoeff()).minCoeff() : L;
@@ -163,8 +163,8 @@ OrganState make_organ_state(const OrganModel& model, const OrganStateOptions& op
   if (!(options.surface_interval >= 0.0) || !std::isfinite(options.surface_interval))
     throw Error("organ_state.surface_interval: must be finite and >= 0 s (0 = the whole surface every step), got " +
                 error_number(options.surface_interval));
-  if (s.options.rest_displacement == 0.0) s.options.rest_displacement = 1e-4 * L;
-  if (s.options.rest_velocity == 0.0) s.options.rest_velocity = 1e-3 * L;
+  if (!s.options.rest_displacement) s.options.rest_displacement = 1e-4 * L;
+  if (!s.options.rest_velocity) s.options.rest_velocity = 1e-3 * L;
 
   const int nv = model.layout.vertex_count;
   s.rest_displacement = vertex_displacement(model, model.basis.prescribed_response);
@@ -288,11 +288,11 @@ void commit_step(const OrganModel& model, OrganState& s, StepContext& ctx) {
     // Region mode (surface_interval > 0): the whole surface when contact starts or the interval is up, else only the
     // reachable region's rows, on top of the last solution's x (whose far rows are as of surface_time).
     const bool region_mode = s.options.surface_interval > 0.0;
-    const bool partial = region_mode && s.phase == OrganPhase::kDeforming && s.contact.x.size() == model.layout.size() &&
+    const bool partial = region_mode && s.phase == OrganPhase::kDeforming && s.contact_unknowns.size() == model.layout.size() &&
                          t_new - s.surface_time < s.options.surface_interval * (1.0 - 1e-12);
     if (finite && any_active) {
       if (partial) {
-        sol.x = s.contact.x;
+        sol.x = s.contact_unknowns;
         contact_response_rows(model, contacts, sol, model.basis.prescribed_response, s.region_rows, sol.x,
                               &s.solver.hat_areas());
         if (sol.x.allFinite()) {
@@ -317,13 +317,10 @@ void commit_step(const OrganModel& model, OrganState& s, StepContext& ctx) {
       if (region_mode && finite && !partial && !s.surface_current) bem_before = s.bem_displacement;
       if (finite) {
         s.bem_displacement = std::move(u_bem);
-        s.contact = std::move(sol);
       } else {
         ++s.warnings.nonfinite_solution;  // keep the previous BEM part and report no traction
-        s.contact = ContactSolution{};
-        s.contact.converged = false;
-        s.contact.active.assign(contacts.size(), 0);
-        s.contact.traction = Eigen::Matrix<double, Eigen::Dynamic, 3>::Zero(static_cast<int>(contacts.size()), 3);
+        sol = empty_contact_solution(static_cast<int>(contacts.size()));
+        sol.converged = false;
       }
       Vertices u_new = s.restoring_displacement + s.bem_displacement;
       s.velocity = (u_new - s.displacement) / dt;
@@ -337,40 +334,52 @@ void commit_step(const OrganModel& model, OrganState& s, StepContext& ctx) {
         s.surface_current = !partial;
         if (!partial) s.surface_time = t_new;
       }
-      s.solved_contacts = std::move(contacts);
-
       s.active_contacts = 0;
       int tools = 0;
-      for (size_t i = 0; i < s.solved_contacts.size(); ++i) {
-        tools = std::max(tools, s.solved_contacts[i].tool + 1);
-        if (i < s.contact.active.size() && s.contact.active[i]) ++s.active_contacts;
+      for (size_t i = 0; i < contacts.size(); ++i) {
+        tools = std::max(tools, contacts[i].tool + 1);
+        if (i < sol.active.size() && sol.active[i]) ++s.active_contacts;
       }
       tools = std::max(tools, static_cast<int>(s.tool_force.size()));
       s.tool_force.assign(tools, Eigen::Vector3d::Zero());
       s.tool_torque.assign(tools, Eigen::Vector3d::Zero());
-      if (s.contact.x.size() == model.layout.size()) {
+      if (sol.x.size() == model.layout.size()) {
         // Torque arms are the deformed positions (tool_reaction reads them from x): add the restoring part to the
         // displacement blocks of a copy, so the arm is the whole surface u_res + u_bem.
-        ContactSolution arms = s.contact;
+        ContactSolution arms = sol;
         const double inv_l = 1.0 / model.length_scale;
         for (int v = 0; v < model.layout.vertex_count; ++v) {
           const int fi = model.layout.free_index[v];
           if (fi >= 0) arms.x.segment<3>(3 * fi) += inv_l * s.restoring_displacement.row(v).transpose();
         }
         for (int t = 0; t < tools; ++t) {
-          const bool used = std::any_of(s.solved_contacts.begin(), s.solved_contacts.end(),
+          const bool used = std::any_of(contacts.begin(), contacts.end(),
                                         [t](const ContactConstraint& c) { return c.tool == t; });
           if (!used) continue;
           const Eigen::Vector3d center =
               t < static_cast<int>(s.tool_centers.size()) ? s.tool_centers[t] : Eigen::Vector3d::Zero();
           Eigen::Vector3d f = Eigen::Vector3d::Zero(), m = Eigen::Vector3d::Zero();
-          tool_reaction(model, s.solved_contacts, arms, t, center, f, m);
+          tool_reaction(model, contacts, arms, t, center, f, m);
           if (f.allFinite() && m.allFinite()) {
             s.tool_force[t] = f;
             s.tool_torque[t] = m;
           }
         }
       }
+      // The outputs: one record per solved contact; the unknowns kept for the far part and the next region update.
+      s.solved.resize(contacts.size());
+      for (size_t i = 0; i < contacts.size(); ++i) {
+        SolvedContact& r = s.solved[i];
+        const auto row = static_cast<Eigen::Index>(i);
+        r.constraint = std::move(contacts[i]);
+        r.active = i < sol.active.size() && sol.active[i];
+        r.traction = row < sol.traction.rows() ? Eigen::Vector3d(sol.traction.row(row).transpose())
+                                               : Eigen::Vector3d::Zero();
+        r.sliding = i < sol.sliding.size() && sol.sliding[i];
+        r.slip = row < sol.slip.rows() ? Eigen::Vector3d(sol.slip.row(row).transpose()) : Eigen::Vector3d::Zero();
+      }
+      s.contact_report = {sol.iterations, sol.converged, sol.dropped, sol.regularized};
+      s.contact_unknowns = std::move(sol.x);
     }
   }
   if (!touching) {
@@ -398,8 +407,8 @@ void commit_step(const OrganModel& model, OrganState& s, StepContext& ctx) {
       }
       s.displacement = s.rest_displacement + s.restoring_displacement;
       s.velocity = s.restoring_velocity;
-      if (max_row_norm(s.restoring_displacement) < s.options.rest_displacement &&
-          max_row_norm(s.restoring_velocity) < s.options.rest_velocity) {
+      if (max_row_norm(s.restoring_displacement) < *s.options.rest_displacement &&
+          max_row_norm(s.restoring_velocity) < *s.options.rest_velocity) {
         transition(s, OrganPhase::kRest, t_new, "settled");
         s.restoring_displacement.setZero();
         s.restoring_velocity.setZero();
@@ -408,12 +417,37 @@ void commit_step(const OrganModel& model, OrganState& s, StepContext& ctx) {
       }
     }
   }
-  if (s.phase != OrganPhase::kRest && beyond(s.displacement, s.rest_displacement, s.options.large_displacement))
+  if (s.phase != OrganPhase::kRest && beyond(s.displacement, s.rest_displacement, *s.options.large_displacement))
     ++s.warnings.large_displacement;
   s.time = t_new;
   ++s.steps;
   s.last_step_times.constraint_solve = solve_seconds;
   s.last_step_times.surface_update = std::chrono::duration<double>(Clock::now() - t_start).count();
+}
+
+std::vector<ContactConstraint> solved_constraints(const OrganState& state) {
+  std::vector<ContactConstraint> out;
+  out.reserve(state.solved.size());
+  for (const SolvedContact& r : state.solved) out.push_back(r.constraint);
+  return out;
+}
+
+ContactSolution solved_solution(const OrganState& state) {
+  ContactSolution sol = empty_contact_solution(static_cast<int>(state.solved.size()));
+  for (size_t i = 0; i < state.solved.size(); ++i) {
+    const SolvedContact& r = state.solved[i];
+    const auto row = static_cast<Eigen::Index>(i);
+    sol.active[i] = r.active ? 1 : 0;
+    sol.traction.row(row) = r.traction.transpose();
+    sol.sliding[i] = r.sliding ? 1 : 0;
+    sol.slip.row(row) = r.slip.transpose();
+  }
+  sol.x = state.contact_unknowns;
+  sol.iterations = state.contact_report.iterations;
+  sol.converged = state.contact_report.converged;
+  sol.dropped = state.contact_report.dropped;
+  sol.regularized = state.contact_report.regularized;
+  return sol;
 }
 
 }  // namespace organbem

@@ -94,9 +94,8 @@ Vector3d force_on_organ(const OrganModel& model, const OrganState& s, int tool) 
     for (int k = 0; k < 3; ++k) area[mesh.triangles(t, k)] += third;
   }
   Vector3d f = Vector3d::Zero();
-  for (size_t i = 0; i < s.solved_contacts.size(); ++i)
-    if (s.solved_contacts[i].tool == tool && s.contact.active[i])
-      f += s.contact.traction.row(i).transpose() * area[s.solved_contacts[i].vertex];
+  for (const SolvedContact& r : s.solved)
+    if (r.constraint.tool == tool && r.active) f += r.traction * area[r.constraint.vertex];
   return f;
 }
 
@@ -228,8 +227,8 @@ TEST(BulletOrgan, KinematicProbeReportsTheStaticContactForce) {
   const Pose pose = pose_from_bullet(probe->getWorldTransform());
   const ToolShape shape = tool_shape_from_bullet(*probe->getCollisionShape()).shape;
   std::vector<ContactConstraint> cons;
-  for (const VertexContact& c : rest.find_contacts(shape, pose, organ.options().contact_margin)) {
-    if (c.distance > organ.options().contact_margin) continue;
+  for (const VertexContact& c : rest.find_contacts(shape, pose, *organ.options().contact_margin)) {
+    if (c.distance > *organ.options().contact_margin) continue;
     ContactConstraint k;
     k.vertex = c.vertex;
     k.target = -c.distance * c.normal;
@@ -545,7 +544,7 @@ TEST(BulletOrgan, HeavyProbeOnSoftestOrganIsFlaggedBeyondSmallStrain) {
     }
     const double sink = cup_height(r) - organ.organ_side_position(0).z();
     std::printf("  m = %.1f kg on G = 1 kPa: sink %.4g m, large-displacement warnings %ld (threshold %.4g m)\n", m, sink,
-                organ.state().warnings.large_displacement, organ.state().options.large_displacement);
+                organ.state().warnings.large_displacement, *organ.state().options.large_displacement);
     EXPECT_TRUE(finite);
     if (m == 0.1) {
       sink_100g = sink;
@@ -736,8 +735,8 @@ TEST(BulletOrgan, NeedleBetweenVerticesIsStoppedByFaceContacts) {
     const OrganState& st = organ.state();
     EXPECT_EQ(st.warnings.contact_not_converged, 0);
     EXPECT_EQ(st.warnings.constraints_dropped, 0);
-    if (reaction_error && st.contact.x.size()) {
-      const StaticSolution e = expand_solution(*block, st.contact.x, SurfaceLoad{});
+    if (reaction_error && st.contact_unknowns.size()) {
+      const StaticSolution e = expand_solution(*block, st.contact_unknowns, SurfaceLoad{});
       *reaction_error = (organ.force(0) - e.reaction_force).norm() / organ.force(0).norm();
     }
     return organ.force(0);

@@ -107,7 +107,7 @@ struct ProbeRun {
     r.after = state.phase;
     r.jump = max_row_norm(state.displacement - u_old);
     r.bound = tool_motion + decay + (r.after == OrganPhase::kRest && r.before != OrganPhase::kRest
-                                         ? state.options.rest_displacement
+                                         ? *state.options.rest_displacement
                                          : 0.0);
     r.force_z = state.tool_force.empty() ? 0.0 : state.tool_force[0].z();
     for (size_t t = 0; t < state.tool_force.size(); ++t)
@@ -129,8 +129,8 @@ int predicted_settling_steps(const OrganState& s, const Vertices& u0, const Vert
   const RestoringOptions& o = *s.options.restoring;
   for (int n = 1; n < 100000; ++n) {
     const Eigen::Matrix2d P = restoring_propagator(o.stiffness, o.damping, n * dt);  // one exact step of n dt
-    if (max_row_norm(P(0, 0) * u0 + P(0, 1) * v0) < s.options.rest_displacement &&
-        max_row_norm(P(1, 0) * u0 + P(1, 1) * v0) < s.options.rest_velocity)
+    if (max_row_norm(P(0, 0) * u0 + P(0, 1) * v0) < *s.options.rest_displacement &&
+        max_row_norm(P(1, 0) * u0 + P(1, 1) * v0) < *s.options.rest_velocity)
       return n;
   }
   return -1;
@@ -373,7 +373,7 @@ TEST(OrganState, BadConstraintsAndTimeStepsAreCountedNotThrown) {
   EXPECT_NO_THROW(step(model, s, 1e-3));
   EXPECT_EQ(s.warnings.constraints_dropped, 1 + 5);
   EXPECT_EQ(s.phase, OrganPhase::kDeforming);
-  EXPECT_EQ(s.solved_contacts.size(), 1u);
+  EXPECT_EQ(s.solved.size(), 1u);
   EXPECT_EQ(s.active_contacts, 1);
   EXPECT_NEAR(s.displacement(top, 2), -1e-3, 1e-12);
   EXPECT_TRUE(s.displacement.allFinite());
@@ -384,12 +384,35 @@ TEST(OrganState, BadConstraintsAndTimeStepsAreCountedNotThrown) {
   EXPECT_NEAR(s.time, 2e-3, 1e-15);
 }
 
+// Large displacement (issue 13: the option can be switched off): a vertex pulled 20 mm on a 50 mm thick block (the
+// default threshold is a quarter of its thickness, 12.5 mm) is counted each step; with the threshold at infinity it never is,
+// and the physics is the same.
+TEST(OrganState, LargeDisplacementWarningCountsAndCanBeSwitchedOff) {
+  const OrganModel& model = *box_model();
+  ContactConstraint c;
+  c.vertex = top_center_vertex(model);
+  c.kind = ContactKind::kStick;
+  c.target = Eigen::Vector3d(0.0, 0.0, 0.02);
+  OrganStateOptions off;
+  off.large_displacement = std::numeric_limits<double>::infinity();
+  OrganState counted = make_organ_state(model), quiet = make_organ_state(model, off);
+  EXPECT_NEAR(*counted.options.large_displacement, 0.0125, 1e-12);
+  for (OrganState* s : {&counted, &quiet})
+    for (int i = 0; i < 3; ++i) {
+      s->contacts = {c};
+      step(model, *s, 1e-3);
+    }
+  EXPECT_EQ(counted.warnings.large_displacement, 3);
+  EXPECT_EQ(quiet.warnings.large_displacement, 0);
+  EXPECT_EQ(counted.displacement, quiet.displacement);
+}
+
 TEST(OrganState, OptionsAreResolvedAndValidated) {
   const OrganModel& model = *box_model();
   const OrganState s = make_organ_state(model);
   EXPECT_EQ(s.phase, OrganPhase::kRest);
-  EXPECT_NEAR(s.options.rest_displacement, 1e-4 * model.length_scale, 1e-18);
-  EXPECT_NEAR(s.options.rest_velocity, 1e-3 * model.length_scale, 1e-18);
+  EXPECT_NEAR(*s.options.rest_displacement, 1e-4 * model.length_scale, 1e-18);
+  EXPECT_NEAR(*s.options.rest_velocity, 1e-3 * model.length_scale, 1e-18);
   ASSERT_TRUE(s.options.restoring.has_value());
   EXPECT_NEAR(restoring_damping_ratio(*s.options.restoring), 1.0, 1e-12);
   EXPECT_EQ(std::string(organ_phase_name(OrganPhase::kRest)), "rest");
@@ -409,6 +432,13 @@ TEST(OrganState, OptionsAreResolvedAndValidated) {
   o = {};
   o.rest_velocity = NAN;
   EXPECT_TRUE(message(o).starts_with("organ_state.rest_velocity")) << message(o);
+  o = {};
+  o.rest_displacement = 0.0;  // set means set: 0 is no longer "the default" (it would never rest)
+  EXPECT_EQ(message(o), "organ_state.rest_displacement: must be finite and > 0 m (leave it unset for the default), got 0");
+  o = {};
+  o.large_displacement = -1.0;
+  EXPECT_EQ(message(o), "organ_state.large_displacement: must be > 0 m (infinity: off) (leave it unset for the default), "
+                        "got -1");
   o = {};
   o.max_contact_iterations = 0;
   EXPECT_TRUE(message(o).starts_with("organ_state.max_contact_iterations")) << message(o);
