@@ -16,6 +16,7 @@
 ///   tau = -mu p_v s / |s| otherwise, s being the slip: the tangential part of u_v - target (the vertex's motion
 ///   relative to the tool point it stuck to). The state is history-dependent: the caller moves each anchor by
 ///   ContactSolution::slip after a step (Kikuchi & Oden 1988, chapter 10; Alart & Curnier 1991).
+#include <string>
 #include <vector>
 
 #include <Eigen/Core>
@@ -42,6 +43,9 @@ enum class InstrumentContact {
 
 /// "frictionless", "stick", "grasp" or "coulomb".
 const char* instrument_contact_name(InstrumentContact contact);
+
+/// Throws Error (a RangeError) "FIELD: must be finite and >= 0, got MU" for a Coulomb friction coefficient out of range.
+void validate_friction_coefficient(double mu, const std::string& field);
 
 /// One displacement constraint at a free, loadable vertex.
 struct ContactConstraint {

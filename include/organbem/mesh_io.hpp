@@ -39,6 +39,10 @@ namespace organbem {
 SurfaceMesh load_mesh(const std::filesystem::path& file, double scale = 1.0,
                       std::vector<std::string>* warnings = nullptr, bool allow_self_intersection = false);
 
+/// Throws Error (a RangeError on "scale") "NAME: scale must be a positive finite number (got S)" for a scale that is
+/// not; load_mesh and read_mesh_raw check their scale so, NAME being the file.
+void validate_mesh_scale(double scale, const std::string& name);
+
 /// Reads and welds a mesh without validating it (for check-mesh); throws Error if the file cannot be read (the same
 /// file checks and messages as load_mesh).
 SurfaceMesh read_mesh_raw(const std::filesystem::path& file, double scale = 1.0);

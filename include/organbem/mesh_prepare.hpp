@@ -94,4 +94,8 @@ double sampled_distance(const SurfaceMesh& from, const SurfaceMesh& to, bool cen
 /// triangle numbers in messages are those of `input`.
 PreparedMesh prepare_mesh(const SurfaceMesh& input, const PrepareOptions& options);
 
+/// Throws Error "cannot prepare the mesh: ..." (a RangeError naming the PrepareOptions member) for options out of
+/// range; prepare_mesh checks them so.
+void validate_prepare_options(const PrepareOptions& options);
+
 }  // namespace organbem

@@ -42,6 +42,11 @@ struct ModelOptions {
   double tolerance = 1e-8;          ///< bem.tolerance: relative accuracy eps of the compressed solver (-), [1e-12, 1e-2].
 };
 
+/// Throws organbem::Error for options out of range (a RangeError naming the field): the quadrature
+/// (validate_quadrature), bem.tolerance in [1e-12, 0.01], bem.solver, bem.feature_angle in (0, 180] degrees and
+/// bem.threads >= 0. build_organ_model checks them so; the scene parser reports them at the scene file's line.
+void validate_model_options(const ModelOptions& options);
+
 /// The solver a spec's options select for its mesh (automatic resolved by the vertex count); never automatic.
 BemSolver resolved_solver(const ModelOptions& options, int vertex_count);
 

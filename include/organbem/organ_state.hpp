@@ -166,7 +166,11 @@ void commit_step(const OrganModel& model, OrganState& state, StepContext& ctx);
 /// Never throws.
 void refresh_surface(const OrganModel& model, OrganState& state);
 
-/// A state at rest for the model; throws Error naming "restoring.*", "organ_state.rest_displacement",
+/// Throws Error (a RangeError naming the field) for an option out of range: restoring (validate_restoring),
+/// rest_displacement, rest_velocity, max_contact_iterations, large_displacement, surface_interval.
+void validate_organ_state_options(const OrganStateOptions& options);
+
+/// A state at rest for the model (options checked by validate_organ_state_options); throws Error naming "restoring.*", "organ_state.rest_displacement",
 /// "organ_state.rest_velocity", "organ_state.max_contact_iterations", "organ_state.large_displacement",
 /// "organ_state.surface_interval" or "density" on a bad option.
 OrganState make_organ_state(const OrganModel& model, const OrganStateOptions& options = {});

@@ -115,8 +115,7 @@ void BulletOrgan::set_friction(int i, double mu) {
   Instrument& in = *instruments_[i];
   if (in.contact != InstrumentContact::kCoulomb)
     throw Error("bullet_organ.friction: instrument " + std::to_string(i) + " is not a coulomb instrument");
-  if (!(mu >= 0.0) || !std::isfinite(mu))
-    throw Error("bullet_organ.friction: must be finite and >= 0, got " + error_number(mu));
+  validate_friction_coefficient(mu, "bullet_organ.friction");
   in.mu = mu;
 }
 

@@ -25,8 +25,6 @@ BemLayout make_bem_layout(const SurfaceMesh& mesh, const BoundaryConditions& bc,
   if (static_cast<int>(bc.fixed.size()) != nv)
     throw Error("boundary conditions: fixed has " + std::to_string(bc.fixed.size()) + " flags for " +
                 std::to_string(nv) + " vertices");
-  if (!(feature_angle_deg > 0.0 && feature_angle_deg <= 180.0))
-    throw Error("bem.feature_angle: must be in (0, 180] degrees");
   const VertexTriangles adj = vertex_triangles(mesh);
   const Eigen::MatrixX3d normals = triangle_normals(mesh);
   const double cos_feature = std::cos(feature_angle_deg * std::numbers::pi / 180.0);

@@ -16,7 +16,7 @@
 
 #include "organbem/contact_solver.hpp"
 #include "organbem/detail/dense_lu.hpp"
-#include "organbem/error.hpp"
+#include "organbem/detail/range_error.hpp"
 #include "contact_candidates.hpp"
 
 namespace organbem {
@@ -510,6 +510,11 @@ double constraint_area(const ContactConstraint& c, const Eigen::VectorXd& hat_ar
     a += c.weights[i] * hat_areas[c.corners[i]];
   }
   return a;
+}
+
+void validate_friction_coefficient(double mu, const std::string& field) {
+  // The scene parser reports the same rule at the value's line and column.
+  if (!(mu >= 0.0) || !std::isfinite(mu)) throw RangeError::got(field, "must be finite and >= 0", error_number(mu));
 }
 
 const char* instrument_contact_name(InstrumentContact contact) {

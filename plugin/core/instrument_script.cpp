@@ -2,8 +2,9 @@
 #include "organbem/instrument_script.hpp"
 
 #include <cmath>
+#include <cstdio>
 
-#include "organbem/error.hpp"
+#include "organbem/detail/range_error.hpp"
 
 namespace organbem {
 namespace {
@@ -33,14 +34,19 @@ const char* script_event_name(ScriptEventKind kind) {
 }
 
 InstrumentScript::InstrumentScript(std::vector<ScriptKey> keys, const std::string& field) : keys_(std::move(keys)) {
+  // A broken rule is a RangeError "FIELD: RULE"; the scene parser reports the same rule at the key's line and column.
+  const auto refuse = [](const std::string& name, const std::string& rule) {
+    throw RangeError(name, rule, name + ": " + rule);
+  };
   if (keys_.empty()) throw Error(field + ": a script needs at least one key");
   bool any_position = false;
   for (std::size_t i = 0; i < keys_.size(); ++i) {
     ScriptKey& k = keys_[i];
     if (!std::isfinite(k.t)) throw Error(at(field, i) + ".t: must be a finite time");
     if (i > 0 && !(k.t > keys_[i - 1].t)) {
-      throw Error(at(field, i) + ".t: times must be strictly increasing (previous key is at t = " +
-                  std::to_string(keys_[i - 1].t) + ")");
+      char previous[32];
+      std::snprintf(previous, sizeof previous, "%g", keys_[i - 1].t);
+      refuse(at(field, i) + ".t", "times must be strictly increasing (" + at(field, i - 1) + ".t is " + previous + ")");
     }
     if (k.position) {
       if (!k.position->allFinite()) throw Error(at(field, i) + ".position: must be finite");
@@ -49,11 +55,11 @@ InstrumentScript::InstrumentScript(std::vector<ScriptKey> keys, const std::strin
     if (k.force && !k.force->allFinite()) throw Error(at(field, i) + ".force: must be finite");
     if (k.orientation) {
       const double n = k.orientation->coeffs().norm();
-      if (!std::isfinite(n) || !(n > 0.0)) throw Error(at(field, i) + ".orientation: must be a non-zero quaternion");
+      if (!std::isfinite(n) || !(n > 0.0)) refuse(at(field, i) + ".orientation", "must be a non-zero quaternion");
       k.orientation->normalize();
     }
   }
-  if (!any_position) throw Error(field + ": no key gives a position");
+  if (!any_position) refuse(field, "no key gives a position");
 }
 
 Eigen::Vector3d InstrumentScript::position(double t) const {

@@ -5,7 +5,7 @@
 #include <charconv>
 #include <string>
 
-#include "organbem/error.hpp"
+#include "organbem/detail/range_error.hpp"
 
 namespace organbem {
 namespace {
@@ -19,12 +19,16 @@ std::string number(double value) {
 }  // namespace
 
 void validate_material(const Material& material) {
+  // "FIELD: RULE (got VALUE)"; the scene parser reports the same rule at the value's line and column.
+  const auto refuse = [](const char* field, const char* rule, double value) {
+    throw RangeError(field, rule, std::string(field) + ": " + rule + " (got " + number(value) + ")");
+  };
   const double g = material.shear_modulus;
   const double nu = material.poisson_ratio;
-  if (!std::isfinite(g)) throw Error("shear_modulus: must be a finite number (got " + number(g) + ")");
-  if (!(g > 0.0)) throw Error("shear_modulus: must be > 0 Pa (got " + number(g) + ")");
-  if (!std::isfinite(nu)) throw Error("poisson_ratio: must be a finite number (got " + number(nu) + ")");
-  if (!(nu > -1.0 && nu <= 0.5)) throw Error("poisson_ratio: must be in (-1, 0.5] (got " + number(nu) + ")");
+  if (!std::isfinite(g)) refuse("shear_modulus", "must be a finite number", g);
+  if (!(g > 0.0)) refuse("shear_modulus", "must be > 0 Pa", g);
+  if (!std::isfinite(nu)) refuse("poisson_ratio", "must be a finite number", nu);
+  if (!(nu > -1.0 && nu <= 0.5)) refuse("poisson_ratio", "must be in (-1, 0.5]", nu);
 }
 
 }  // namespace organbem

@@ -21,7 +21,7 @@
 #include "bem_blocks.hpp"
 #include "bem_compressed.hpp"
 #include "mesh_topology.hpp"
-#include "organbem/error.hpp"
+#include "organbem/detail/range_error.hpp"
 #include "organbem/detail/hash.hpp"
 #include "organbem/support_check.hpp"
 
@@ -90,6 +90,27 @@ double length_scale_of(const SurfaceMesh& mesh) {
   return ext.maxCoeff();
 }
 
+}  // namespace
+
+void validate_model_options(const ModelOptions& options) {
+  // RangeErrors: the scene parser reports the same rule at the value's line and column.
+  validate_quadrature(options.quadrature);
+  const double eps = options.tolerance;
+  if (!(eps >= kMinTolerance && eps <= kMaxTolerance))
+    throw RangeError::got("bem.tolerance", "must be in [1e-12, 0.01] (relative accuracy of the compressed solver)",
+                          error_number(eps));
+  const int solver = static_cast<int>(options.solver);
+  if (solver < 0 || solver > static_cast<int>(BemSolver::automatic))
+    throw Error("bem.solver: must be dense, compressed or auto, got " + std::to_string(solver));
+  const double angle = options.feature_angle_deg;
+  if (!(angle > 0.0 && angle <= 180.0))
+    throw RangeError::got("bem.feature_angle", "must be in (0, 180] degrees", error_number(angle));
+  if (options.threads < 0)
+    throw RangeError::got("bem.threads", "must be >= 0 (0 = all cores)", std::to_string(options.threads));
+}
+
+namespace {
+
 void validate_spec(const OrganModelSpec& spec) {
   const auto nv = spec.mesh.vertices.rows();
   const auto nf = spec.mesh.triangles.rows();
@@ -106,14 +127,7 @@ void validate_spec(const OrganModelSpec& spec) {
   if (!(size >= kMinOrganSize && size <= kMaxOrganSize))
     throw Error("organ.mesh: the mesh spans " + num(size) +
                 " m; it must span between 1e-30 and 1e30 m, so that its areas and forces stay finite");
-  validate_quadrature(spec.options.quadrature);
-  const double eps = spec.options.tolerance;
-  if (!(eps >= kMinTolerance && eps <= kMaxTolerance))
-    throw Error("bem.tolerance: must be between 1e-12 and 0.01 (relative accuracy of the compressed solver), got " +
-                error_number(eps));
-  const int solver = static_cast<int>(spec.options.solver);
-  if (solver < 0 || solver > static_cast<int>(BemSolver::automatic))
-    throw Error("bem.solver: must be dense, compressed or auto, got " + std::to_string(solver));
+  validate_model_options(spec.options);
   if (static_cast<Eigen::Index>(spec.bc.fixed.size()) != nv)
     throw Error("organ.fixed: " + std::to_string(spec.bc.fixed.size()) + " flags given for " + std::to_string(nv) +
                 " vertices");

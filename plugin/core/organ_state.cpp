@@ -9,7 +9,7 @@
 #include <string>
 #include <utility>
 
-#include "organbem/error.hpp"
+#include "organbem/detail/range_error.hpp"
 
 namespace organbem {
 
@@ -133,36 +133,39 @@ const char* organ_phase_name(OrganPhase phase) {
   return "unknown";
 }
 
+void validate_organ_state_options(const OrganStateOptions& options) {
+  // "organ_state.NAME: RULE, got VALUE"; the scene parser reports the same rule at the value's line and column.
+  const auto refuse = [](const char* name, const char* rule, const std::string& value) {
+    throw RangeError::got(std::string("organ_state.") + name, rule, value);
+  };
+  if (options.restoring) validate_restoring(*options.restoring);
+  if (!std::isfinite(options.rest_displacement) || options.rest_displacement < 0.0)
+    refuse("rest_displacement", "must be finite and >= 0 (m; 0 = 1e-4 of the organ size)",
+           error_number(options.rest_displacement));
+  if (!std::isfinite(options.rest_velocity) || options.rest_velocity < 0.0)
+    refuse("rest_velocity", "must be finite and >= 0 (m/s; 0 = 1e-3 organ sizes per second)",
+           error_number(options.rest_velocity));
+  if (options.max_contact_iterations < 1)
+    refuse("max_contact_iterations", "must be >= 1", std::to_string(options.max_contact_iterations));
+  if (!(options.large_displacement >= 0.0) || !std::isfinite(options.large_displacement))
+    refuse("large_displacement", "must be finite and >= 0 m", error_number(options.large_displacement));
+  if (!(options.surface_interval >= 0.0) || !std::isfinite(options.surface_interval))
+    refuse("surface_interval", "must be finite and >= 0 s (0 = the whole surface every step)",
+           error_number(options.surface_interval));
+}
+
 OrganState make_organ_state(const OrganModel& model, const OrganStateOptions& options) {
+  validate_organ_state_options(options);
   OrganState s;
   s.options = options;
-  if (options.restoring) {
-    validate_restoring(*options.restoring);
-  } else {
-    s.options.restoring = default_restoring(model, options.density);
-  }
+  if (!options.restoring) s.options.restoring = default_restoring(model, options.density);
   const double L = model.length_scale;
-  if (!std::isfinite(options.rest_displacement) || options.rest_displacement < 0.0)
-    throw Error("organ_state.rest_displacement: must be finite and >= 0 (m; 0 = 1e-4 of the organ size), got " +
-                error_number(options.rest_displacement));
-  if (!std::isfinite(options.rest_velocity) || options.rest_velocity < 0.0)
-    throw Error("organ_state.rest_velocity: must be finite and >= 0 (m/s; 0 = 1e-3 organ sizes per second), got " +
-                error_number(options.rest_velocity));
-  if (options.max_contact_iterations < 1)
-    throw Error("organ_state.max_contact_iterations: must be >= 1, got " +
-                std::to_string(options.max_contact_iterations));
-  if (!(options.large_displacement >= 0.0) || !std::isfinite(options.large_displacement))
-    throw Error("organ_state.large_displacement: must be finite and >= 0 m, got " +
-                error_number(options.large_displacement));
   if (s.options.large_displacement == 0.0) {
     const SurfaceMesh& mesh = model.spec.mesh;
     const double thickness =
         mesh.vertices.rows() ? (mesh.vertices.colwise().maxCoeff() - mesh.vertices.colwise().minCoeff()).minCoeff() : L;
     s.options.large_displacement = 0.25 * (thickness > 0.0 ? thickness : L);
   }
-  if (!(options.surface_interval >= 0.0) || !std::isfinite(options.surface_interval))
-    throw Error("organ_state.surface_interval: must be finite and >= 0 s (0 = the whole surface every step), got " +
-                error_number(options.surface_interval));
   if (s.options.rest_displacement == 0.0) s.options.rest_displacement = 1e-4 * L;
   if (s.options.rest_velocity == 0.0) s.options.rest_velocity = 1e-3 * L;
 

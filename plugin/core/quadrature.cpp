@@ -4,7 +4,7 @@
 #include <numbers>
 #include <string>
 
-#include "organbem/error.hpp"
+#include "organbem/detail/range_error.hpp"
 
 namespace organbem {
 
@@ -90,20 +90,24 @@ TriangleRule duffy_rule(int n) {
 }
 
 void validate_quadrature(const QuadratureOptions& q) {
-  auto order = [](int v, const char* name) {
-    if (v < 1 || v > 20) throw Error(std::string("quadrature.") + name + ": must be in 1..20, got " + std::to_string(v));
+  // "quadrature.NAME: RULE[, got VALUE]"; the scene parser reports the same rule at the value's line and column.
+  const auto refuse = [](const char* name, const char* rule, const std::string& got) {
+    const std::string field = std::string("quadrature.") + name;
+    throw RangeError(field, rule, field + ": " + rule + got);
+  };
+  const auto order = [&](int v, const char* name) {
+    if (v < 1 || v > 20) refuse(name, "must be in 1..20", ", got " + std::to_string(v));
   };
   order(q.near_order, "near_order");
   order(q.far_order, "far_order");
   order(q.singular_order, "singular_order");
-  if (!(q.far_ratio > 0.0) || !std::isfinite(q.far_ratio))
-    throw Error("quadrature.far_ratio: must be a positive number");
+  if (!(q.far_ratio > 0.0) || !std::isfinite(q.far_ratio)) refuse("far_ratio", "must be a positive number", "");
   if (!(q.subdivide_ratio >= 0.0) || !std::isfinite(q.subdivide_ratio))
-    throw Error("quadrature.subdivide_ratio: must be a number >= 0");
+    refuse("subdivide_ratio", "must be a number >= 0", "");
   if (!(q.lump_ratio >= 0.0) || !std::isfinite(q.lump_ratio))
-    throw Error("quadrature.lump_ratio: must be a number >= 0 (0 = never lump)");
+    refuse("lump_ratio", "must be a number >= 0 (0 = never lump)", "");
   if (q.max_depth < 0 || q.max_depth > 12)
-    throw Error("quadrature.max_depth: must be in 0..12, got " + std::to_string(q.max_depth));
+    refuse("max_depth", "must be in 0..12", ", got " + std::to_string(q.max_depth));
 }
 
 }  // namespace organbem

@@ -7,22 +7,31 @@
 #include <string>
 #include <utility>
 
-#include "organbem/error.hpp"
+#include "organbem/detail/range_error.hpp"
 
 namespace organbem {
 
+namespace {
+
+// "FIELD: RULE, got VALUE"; the scene parser reports the same rule at the value's line and column.
+[[noreturn]] void refuse(const char* field, const char* rule, double value) {
+  throw RangeError::got(field, rule, error_number(value));
+}
+
+}  // namespace
+
 void validate_restoring(const RestoringOptions& options) {
   if (!std::isfinite(options.stiffness) || options.stiffness <= 0.0)
-    throw Error("restoring.stiffness: must be finite and > 0 (1/s^2), got " + error_number(options.stiffness));
+    refuse("restoring.stiffness", "must be finite and > 0 (1/s^2)", options.stiffness);
   if (!std::isfinite(options.damping) || options.damping < 0.0)
-    throw Error("restoring.damping: must be finite and >= 0 (1/s), got " + error_number(options.damping));
+    refuse("restoring.damping", "must be finite and >= 0 (1/s)", options.damping);
 }
 
 RestoringOptions restoring_from_frequency(double frequency_hz, double damping_ratio) {
   if (!std::isfinite(frequency_hz) || frequency_hz <= 0.0)
-    throw Error("restoring.frequency_hz: must be finite and > 0 (Hz), got " + error_number(frequency_hz));
+    refuse("restoring.frequency_hz", "must be finite and > 0 (Hz)", frequency_hz);
   if (!std::isfinite(damping_ratio) || damping_ratio < 0.0)
-    throw Error("restoring.damping_ratio: must be finite and >= 0, got " + error_number(damping_ratio));
+    refuse("restoring.damping_ratio", "must be finite and >= 0", damping_ratio);
   const double omega = 2.0 * std::numbers::pi * frequency_hz;
   RestoringOptions o;
   o.stiffness = omega * omega;

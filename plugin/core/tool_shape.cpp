@@ -8,7 +8,7 @@
 #include <sstream>
 #include <utility>
 
-#include "organbem/error.hpp"
+#include "organbem/detail/range_error.hpp"
 
 namespace organbem {
 namespace {
@@ -20,13 +20,16 @@ std::string num(double v) {
   return o.str();
 }
 
-void require_positive(double v, const std::string& field) {
-  if (!std::isfinite(v) || !(v > 0.0)) throw Error(field + ": must be > 0 (got " + num(v) + ")");
+// "FIELD: RULE (got VALUE)" for a length; the scene parser reports the same rule at the value's line and column.
+void require_length(double v, const std::string& field, bool zero_allowed) {
+  const char* rule = zero_allowed ? "must be >= 0 m" : "must be > 0 m";
+  if (!std::isfinite(v) || !(zero_allowed ? v >= 0.0 : v > 0.0))
+    throw RangeError(field, rule, field + ": " + rule + " (got " + num(v) + ")");
 }
 
-void require_non_negative(double v, const std::string& field) {
-  if (!std::isfinite(v) || !(v >= 0.0)) throw Error(field + ": must be >= 0 (got " + num(v) + ")");
-}
+void require_positive(double v, const std::string& field) { require_length(v, field, false); }
+
+void require_non_negative(double v, const std::string& field) { require_length(v, field, true); }
 
 // Closest point on triangle abc to p (Ericson, Real-Time Collision Detection, 5.1.5).
 Eigen::Vector3d closest_on_triangle(const Eigen::Vector3d& p, const Eigen::Vector3d& a, const Eigen::Vector3d& b,
@@ -232,10 +235,7 @@ ToolShape ToolShape::cylinder(double radius, double length, const std::string& f
 }
 
 ToolShape ToolShape::box(const Eigen::Vector3d& size, const std::string& field) {
-  for (int k = 0; k < 3; ++k) {
-    if (!std::isfinite(size[k]) || !(size[k] > 0.0))
-      throw Error(field + ".box.size[" + std::to_string(k) + "]: must be > 0 (got " + num(size[k]) + ")");
-  }
+  for (int k = 0; k < 3; ++k) require_positive(size[k], field + ".box.size[" + std::to_string(k) + "]");
   ToolShape s;
   s.kind_ = ToolShapeKind::kBox;
   s.size_ = size;

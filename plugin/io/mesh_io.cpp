@@ -22,7 +22,7 @@
 #include <assimp/postprocess.h>
 #include <assimp/scene.h>
 
-#include "organbem/error.hpp"
+#include "organbem/detail/range_error.hpp"
 #include "organbem/mesh_check.hpp"
 #include "mesh_readers.hpp"
 
@@ -196,8 +196,7 @@ void read_with_assimp(const std::filesystem::path& file, const std::string& ext,
 
 SurfaceMesh read_impl(const std::filesystem::path& file, double scale, ReadInfo* info) {
   const std::string name = file.string();
-  if (!(scale > 0) || !std::isfinite(scale))
-    throw Error(name + ": scale must be a positive finite number (got " + std::to_string(scale) + ")");
+  validate_mesh_scale(scale, name);
   // Regular files only (missing, directory, FIFO, device: each its own message); read once, at most its size.
   const std::string data = mesh_detail::read_mesh_file(file);
   const std::string ext = lower_ext(file);
@@ -248,6 +247,13 @@ SurfaceMesh read_impl(const std::filesystem::path& file, double scale, ReadInfo*
 }
 
 }  // namespace
+
+void validate_mesh_scale(double scale, const std::string& name) {
+  // The scene parser reports the same rule at organ.mesh_scale's (organ.mesh.scale's) line and column.
+  const char* rule = "must be a positive finite number";
+  if (!(scale > 0) || !std::isfinite(scale))
+    throw RangeError("scale", rule, name + ": scale " + rule + " (got " + std::to_string(scale) + ")");
+}
 
 SurfaceMesh read_mesh_raw(const std::filesystem::path& file, double scale) { return read_impl(file, scale, nullptr); }
 

@@ -27,7 +27,7 @@
 #include <OpenMesh/Tools/Decimater/ModNormalFlippingT.hh>
 #include <OpenMesh/Tools/Decimater/ModQuadricT.hh>
 
-#include "organbem/error.hpp"
+#include "organbem/detail/range_error.hpp"
 #include "organbem/mesh_check.hpp"
 
 namespace organbem {
@@ -666,24 +666,33 @@ double sampled_distance(const SurfaceMesh& from, const SurfaceMesh& to, bool cen
   return std::sqrt(worst2);
 }
 
+void validate_prepare_options(const PrepareOptions& o) {
+  // "cannot prepare the mesh: the WHAT RULE (got VALUE)"; the scene parser reports the rule at the option's line.
+  const auto refuse = [](const char* member, const char* what, const char* rule, const std::string& value) {
+    throw RangeError(member, rule, kRefuse + what + " " + rule + (value.empty() ? "" : " (got " + value + ")"));
+  };
+  if (!(o.weld_tolerance >= 0 && o.weld_tolerance <= 0.01))
+    refuse("weld_tolerance", "the weld tolerance", "must be between 0 and 0.01 of the diagonal", num(o.weld_tolerance));
+  if (o.target_vertices != 0 && o.target_vertices < 4)
+    refuse("target_vertices", "the target vertex count", "must be at least 4", std::to_string(o.target_vertices));
+  if (!std::isfinite(o.hausdorff)) refuse("hausdorff", "the Hausdorff bound", "must be finite", "");
+  if (!(std::isfinite(o.edge_length) && o.edge_length >= 0))
+    refuse("edge_length", "the edge length", "must be >= 0", num(o.edge_length));
+  if (o.edge_length > 0 && o.target_vertices > 0)
+    throw Error(kRefuse + "give a target vertex count or an edge length, not both");
+  if (o.max_hole_edges < 0)
+    refuse("max_hole_edges", "the hole size limit", "must be >= 0", std::to_string(o.max_hole_edges));
+  if (!(o.feature_angle_deg > 0 && o.feature_angle_deg <= 180))
+    refuse("feature_angle_deg", "the feature angle", "must be in (0, 180] degrees", num(o.feature_angle_deg));
+  if (o.remesh_iterations < 0 || o.remesh_iterations > 100)
+    refuse("remesh_iterations", "the remeshing passes", "must be between 0 and 100", std::to_string(o.remesh_iterations));
+}
+
 PreparedMesh prepare_mesh(const SurfaceMesh& input, const PrepareOptions& o) {
   const auto t0 = Clock::now();
   PreparedMesh result;
   PrepareReport& r = result.report;
-  if (!(o.weld_tolerance >= 0 && o.weld_tolerance <= 0.01))
-    throw Error(kRefuse + "the weld tolerance must be between 0 and 0.01 of the diagonal (got " + num(o.weld_tolerance) + ")");
-  if (o.target_vertices != 0 && o.target_vertices < 4)
-    throw Error(kRefuse + "the target vertex count must be at least 4 (got " + std::to_string(o.target_vertices) + ")");
-  if (!std::isfinite(o.hausdorff)) throw Error(kRefuse + "the Hausdorff bound must be finite");
-  if (!(std::isfinite(o.edge_length) && o.edge_length >= 0))
-    throw Error(kRefuse + "the edge length must be >= 0 (got " + num(o.edge_length) + ")");
-  if (o.edge_length > 0 && o.target_vertices > 0)
-    throw Error(kRefuse + "give a target vertex count or an edge length, not both");
-  if (o.max_hole_edges < 0) throw Error(kRefuse + "the hole size limit must be >= 0 (got " + std::to_string(o.max_hole_edges) + ")");
-  if (!(o.feature_angle_deg > 0 && o.feature_angle_deg <= 180))
-    throw Error(kRefuse + "the feature angle must be in (0, 180] degrees (got " + num(o.feature_angle_deg) + ")");
-  if (o.remesh_iterations < 0 || o.remesh_iterations > 100)
-    throw Error(kRefuse + "the remeshing passes must be between 0 and 100 (got " + std::to_string(o.remesh_iterations) + ")");
+  validate_prepare_options(o);
   r.input = mesh_quality(input);
   const int nv = static_cast<int>(input.vertices.rows()), nf = static_cast<int>(input.triangles.rows());
   if (nf == 0) throw Error(kRefuse + "the mesh has no triangles");

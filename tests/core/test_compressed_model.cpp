@@ -209,10 +209,10 @@ TEST(CompressedModel, BadOptionsAreRejected) {
   };
   ModelOptions o = compressed_options(0.0);
   EXPECT_EQ(message(o),
-            "bem.tolerance: must be between 1e-12 and 0.01 (relative accuracy of the compressed solver), got 0");
+            "bem.tolerance: must be in [1e-12, 0.01] (relative accuracy of the compressed solver), got 0");
   o.tolerance = 0.5;
   EXPECT_EQ(message(o),
-            "bem.tolerance: must be between 1e-12 and 0.01 (relative accuracy of the compressed solver), got 0.5");
+            "bem.tolerance: must be in [1e-12, 0.01] (relative accuracy of the compressed solver), got 0.5");
   o.tolerance = 1e-8;
   o.solver = static_cast<BemSolver>(7);
   EXPECT_EQ(message(o), "bem.solver: must be dense, compressed or auto, got 7");

@@ -245,13 +245,13 @@ TEST(ToolShape, WorldBoundsContainTheShape) {
 }
 
 TEST(ToolShape, ErrorsNameTheField) {
-  EXPECT_EQ(error_of([] { ToolShape::sphere(-1); }), "tool.shape.sphere.radius: must be > 0 (got -1)");
+  EXPECT_EQ(error_of([] { ToolShape::sphere(-1); }), "tool.shape.sphere.radius: must be > 0 m (got -1)");
   EXPECT_EQ(error_of([] { ToolShape::sphere(0.0, "instruments[2].shape"); }),
-            "instruments[2].shape.sphere.radius: must be > 0 (got 0)");
-  EXPECT_EQ(error_of([] { ToolShape::capsule(0.1, -0.2); }), "tool.shape.capsule.length: must be >= 0 (got -0.2)");
-  EXPECT_EQ(error_of([] { ToolShape::cylinder(0.1, 0.0); }), "tool.shape.cylinder.length: must be > 0 (got 0)");
+            "instruments[2].shape.sphere.radius: must be > 0 m (got 0)");
+  EXPECT_EQ(error_of([] { ToolShape::capsule(0.1, -0.2); }), "tool.shape.capsule.length: must be >= 0 m (got -0.2)");
+  EXPECT_EQ(error_of([] { ToolShape::cylinder(0.1, 0.0); }), "tool.shape.cylinder.length: must be > 0 m (got 0)");
   EXPECT_EQ(error_of([] { ToolShape::box(Vector3d(1, std::nan(""), 1)); }),
-            "tool.shape.box.size[1]: must be > 0 (got nan)");
+            "tool.shape.box.size[1]: must be > 0 m (got nan)");
   EXPECT_EQ(error_of([] { ToolShape::convex_hull({Vector3d(0, 0, 0), Vector3d(1, 0, 0), Vector3d(0, 1, 0)}); }),
             "tool.shape.hull.points: a hull needs at least 4 points (got 3)");
   EXPECT_EQ(error_of([] {
@@ -259,7 +259,7 @@ TEST(ToolShape, ErrorsNameTheField) {
             }),
             "tool.shape.hull.points: points are coplanar (a hull needs volume)");
   EXPECT_EQ(error_of([] { ToolShape::compound({}); }), "tool.shape.compound.children: must have at least one child");
-  EXPECT_EQ(error_of([] { ToolShape::sphere(1).rounded(-0.1); }), "tool.shape.rounding: must be >= 0 (got -0.1)");
+  EXPECT_EQ(error_of([] { ToolShape::sphere(1).rounded(-0.1); }), "tool.shape.rounding: must be >= 0 m (got -0.1)");
   EXPECT_EQ(ToolShape::capsule(0.005, 0.02).describe(), "capsule(radius=0.005, length=0.02)");
 }
 

@@ -29,7 +29,8 @@ struct BemLayout {
   int size() const { return 3 * static_cast<int>(points.size()); }
 };
 
-/// Builds the layout: one traction node per smooth face group (dihedral below feature_angle_deg) at each fixed vertex.
+/// Builds the layout: one traction node per smooth face group (dihedral below feature_angle_deg, in (0, 180]: see
+/// validate_model_options) at each fixed vertex.
 BemLayout make_bem_layout(const SurfaceMesh& mesh, const BoundaryConditions& bc, double feature_angle_deg);
 
 }  // namespace organbem
