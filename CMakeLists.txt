@@ -97,7 +97,9 @@ target_link_libraries(organbem_contact PUBLIC organbem_core PRIVATE fcl)
 set(_io plugin/io)
 organbem_library(organbem_io io
   ${_io}/mesh_file.cpp ${_io}/mesh_io.cpp ${_io}/mesh_off.cpp ${_io}/mesh_ply.cpp ${_io}/mesh_polygons.cpp
-  ${_io}/mesh_prepare.cpp ${_io}/result_io.cpp ${_io}/scene.cpp ${_io}/subprocess.cpp ${_io}/surface_png.cpp)
+  ${_io}/mesh_prepare.cpp ${_io}/result_io.cpp ${_io}/scene.cpp ${_io}/scene_bem.cpp ${_io}/scene_instruments.cpp
+  ${_io}/scene_loads.cpp ${_io}/scene_mesh.cpp ${_io}/scene_organ.cpp ${_io}/scene_output.cpp ${_io}/scene_reader.cpp
+  ${_io}/scene_region.cpp ${_io}/scene_simulation.cpp ${_io}/subprocess.cpp ${_io}/surface_png.cpp)
 target_link_libraries(organbem_io PUBLIC organbem_core
   PRIVATE OpenMP::OpenMP_CXX assimp::assimp yaml-cpp OpenMeshCore OpenMeshTools)
 

@@ -707,6 +707,40 @@ output: {snapshots: [2.5]}
   EXPECT_FALSE(st.restoring.has_value());
 }
 
+// A range the library checks (validate_restoring, validate_organ_state_options, ToolShape, InstrumentScript,
+// validate_model_options, validate_quadrature) is worded by it once and reported at the key's line and column.
+TEST_F(SceneTest, LibraryRangesAreReportedAtTheKey) {
+  const std::string& k = kInstrumentScene;
+  const std::string restoring = "restoring: {frequency_hz: 8, damping_ratio: 1}";
+  const std::string sphere = "{sphere: {radius: 0.005}}";
+  const std::pair<std::string, std::string> cases[] = {
+      {replaced(k, restoring, "restoring: {frequency_hz: -8, damping_ratio: 1}"),
+       "14:27: restoring.frequency_hz: must be finite and > 0 (Hz), got '-8'"},
+      {replaced(k, restoring, "restoring: {frequency_hz: 8, damping_ratio: -1}"),
+       "14:45: restoring.damping_ratio: must be finite and >= 0, got '-1'"},
+      {replaced(k, restoring, "restoring: {stiffness: 400, damping: -1}"),
+       "14:38: restoring.damping: must be finite and >= 0 (1/s), got '-1'"},
+      // A frequency whose stiffness overflows: the rule broken is the derived stiffness's, said at `restoring`.
+      {replaced(k, restoring, "restoring: {frequency_hz: 1e200}"),
+       "14:12: restoring.stiffness: must be finite and > 0 (1/s^2), got inf"},
+      {replaced(k, "gravity: [0, 0, -9.81]}", "gravity: [0, 0, -9.81], surface_interval: -1}"),
+       "15:95: simulation.surface_interval: must be finite and >= 0 s (0 = the whole surface every step), got '-1'"},
+      {replaced(k, sphere, "{capsule: {radius: 0.005, length: -1}}"),
+       "7:46: instruments[0].shape.capsule.length: must be >= 0 m, got '-1'"},
+      {replaced(k, sphere, "{box: {size: [0.01, 0, 0.01]}}"),
+       "7:32: instruments[0].shape.box.size[1]: must be > 0 m, got '0'"},
+      {replaced(k, sphere, "{hull: {points: [[0, 0, 0], [1, 0, 0], [0, 1, 0]]}}"),
+       "7:28: instruments[0].shape.hull.points: a hull needs at least 4 points (got 3)"},
+      {replaced(k, "orientation: [1, 0, 0, 0]", "orientation: [0, 0, 0, 0]"),
+       "12:56: instruments[0].script[1].orientation: must be a non-zero quaternion"},
+      {kScene + "bem: {threads: -1}\n", "12:16: bem.threads: must be >= 0 (0 = all cores), got '-1'"},
+      {kScene + "bem: {quadrature: {near_order: 0}}\n", "12:32: bem.quadrature.near_order: must be in 1..20, got '0'"},
+      {kScene + "bem: {quadrature: {far_ratio: 0}}\n",
+       "12:31: bem.quadrature.far_ratio: must be a positive number, got '0'"},
+  };
+  for (const auto& [text, expected] : cases) EXPECT_EQ(error_of(text), "DIR/scene.yaml:" + expected);
+}
+
 // Contact between vertices (issue 10 §2): off unless asked for; for frictionless and grasp instruments only.
 TEST_F(SceneTest, BetweenVerticesKey) {
   const std::string& k = kInstrumentScene;
@@ -727,8 +761,8 @@ TEST_F(SceneTest, InstrumentErrors) {
             "DIR/scene.yaml:7:13: instruments[0].shape.cone: unknown shape (expected one of: sphere, capsule, "
             "cylinder, box, hull)");
   EXPECT_EQ(error_of(replaced(k, "{t: 0.5,", "{t: 0.0,")),
-            "DIR/scene.yaml:12:13: instruments[0].script[1].t: times must be increasing (instruments[0].script[0].t "
-            "is 0)");
+            "DIR/scene.yaml:12:13: instruments[0].script[1].t: times must be strictly increasing "
+            "(instruments[0].script[0].t is 0), got '0.0'");
   EXPECT_EQ(error_of(replaced(k, "motion: kinematic", "motion: flying")),
             "DIR/scene.yaml:8:13: instruments[0].motion: expected `kinematic` or `{dynamic: {mass: KG}}`, got "
             "'flying'");
@@ -804,7 +838,7 @@ TEST_F(SceneTest, InstrumentErrors) {
   EXPECT_EQ(error_of(replaced(replaced(replaced(k, "position: [0, 0, 0.062]", "orientation: [1, 0, 0, 0]"),
                                        "position: [0, 0, 0.057], ", ""),
                               "position: [0, 0, 0.065]", "event: release")),
-            "DIR/scene.yaml:11:7: instruments[0].script: no key gives a position (the first key needs one)");
+            "DIR/scene.yaml:11:7: instruments[0].script: no key gives a position");
   EXPECT_EQ(error_of(kScene + "instruments: []\n"),
             "DIR/scene.yaml:12:14: instruments: expected a non-empty list of instruments ({name, shape, motion, "
             "contact, script}), got an empty list");
@@ -944,11 +978,15 @@ TEST_F(SceneTest, RemeshOnLoadErrors) {
             "DIR/scene.yaml:2:31: organ.mesh.remesh: give target_vertices or edge_length (one of them)");
   EXPECT_EQ(error_of(replaced(base, "target_vertices: 100", "target_vertices: 3")),
             "DIR/scene.yaml:2:49: organ.mesh.remesh.target_vertices: must be at least 4, got '3'");
+  EXPECT_EQ(error_of(replaced(base, "target_vertices: 100", "target_vertices: 100, max_hole_edges: -1")),
+            "DIR/scene.yaml:2:70: organ.mesh.remesh.max_hole_edges: must be >= 0, got '-1'");
   EXPECT_EQ(error_of(replaced(base, "target_vertices: 100", "target_verts: 100")),
             "DIR/scene.yaml:2:32: organ.mesh.remesh.target_verts: unknown key (expected one of: target_vertices, "
             "edge_length, largest_shell, max_hole_edges, hausdorff)");
   EXPECT_EQ(error_of(replaced(base, "file: s.obj", "file: s.obj, scale: -1")),
-            "DIR/scene.yaml:2:30: organ.mesh.scale: must be > 0, got '-1'");
+            "DIR/scene.yaml:2:30: organ.mesh.scale: must be a positive finite number, got '-1'");
+  EXPECT_EQ(error_of(replaced(base, "  material:", "  mesh_scale: -1\n  material:")),
+            "DIR/scene.yaml:3:15: organ.mesh_scale: must be a positive finite number, got '-1'");
   EXPECT_EQ(error_of(replaced(replaced(base, "file: s.obj", "file: s.obj, scale: 1"), "  material:",
                               "  mesh_scale: 1\n  material:")),
             "DIR/scene.yaml:3:15: organ.mesh_scale: give the scale once: organ.mesh.scale is set too");
