@@ -47,6 +47,10 @@ const char* instrument_contact_name(InstrumentContact contact);
 /// Throws Error (a RangeError) "FIELD: must be finite and >= 0, got MU" for a Coulomb friction coefficient out of range.
 void validate_friction_coefficient(double mu, const std::string& field);
 
+/// Throws Error (a RangeError) "FIELD: contact between vertices is for frictionless and grasp instruments (WHOSE
+/// contact is C)" unless `contact` is one of those (face contacts; `whose` names the instrument, e.g. "this one's").
+void validate_between_vertices(InstrumentContact contact, const std::string& field, const std::string& whose);
+
 /// One displacement constraint at a free, loadable vertex.
 struct ContactConstraint {
   int vertex = -1;                                    ///< Mesh vertex index.

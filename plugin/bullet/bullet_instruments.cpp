@@ -122,9 +122,8 @@ void BulletOrgan::set_friction(int i, double mu) {
 void BulletOrgan::set_between_vertices(int i, bool on) {
   check_index(i);
   Instrument& in = *instruments_[i];
-  if (on && in.contact != InstrumentContact::kFrictionless && in.contact != InstrumentContact::kGrasp)
-    throw Error("bullet_organ.between_vertices: instrument " + std::to_string(i) + " is a " +
-                instrument_contact_name(in.contact) + " instrument (face contacts are frictionless or grasp only)");
+  if (on)
+    validate_between_vertices(in.contact, "bullet_organ.between_vertices", "instrument " + std::to_string(i) + "'s");
   in.between_vertices = on;
   if (on && !in.face_geometry)
     in.face_geometry = std::make_shared<const ToolGeometry>(in.geometry.shape().rounded(options_.contact_margin));

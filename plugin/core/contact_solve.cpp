@@ -517,6 +517,13 @@ void validate_friction_coefficient(double mu, const std::string& field) {
   if (!(mu >= 0.0) || !std::isfinite(mu)) throw RangeError::got(field, "must be finite and >= 0", error_number(mu));
 }
 
+void validate_between_vertices(InstrumentContact contact, const std::string& field, const std::string& whose) {
+  if (contact == InstrumentContact::kFrictionless || contact == InstrumentContact::kGrasp) return;
+  const std::string rule = "contact between vertices is for frictionless and grasp instruments (" + whose +
+                           " contact is " + instrument_contact_name(contact) + ")";
+  throw RangeError(field, rule, field + ": " + rule);
+}
+
 const char* instrument_contact_name(InstrumentContact contact) {
   switch (contact) {
     case InstrumentContact::kFrictionless: return "frictionless";

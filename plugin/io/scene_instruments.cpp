@@ -205,10 +205,11 @@ void read_instruments(const Reader& r, const YAML::Node& node, Scene& scene) {
       const YAML::Node& b = f.at("between_vertices").value;
       const std::string bp = child_path(path, "between_vertices");
       inst.between_vertices = r.boolean(b, bp);
-      if (inst.between_vertices && inst.contact != InstrumentContact::kFrictionless &&
-          inst.contact != InstrumentContact::kGrasp)
-        r.fail(b.Mark(), bp, "contact between vertices is for frictionless and grasp instruments (this one's contact is " +
-                               std::string(instrument_contact_name(inst.contact)) + ")");
+      try {
+        if (inst.between_vertices) validate_between_vertices(inst.contact, bp, "this one's");
+      } catch (const RangeError& e) {
+        r.fail(b.Mark(), bp, e.rule());  // the rule, not the value (true)
+      }
     }
     if (f.count("jaws")) {
       const YAML::Node& j = f.at("jaws").value;
