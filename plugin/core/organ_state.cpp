@@ -9,7 +9,7 @@
 #include <string>
 #include <utility>
 
-#include "organbem/error.hpp"
+#include "organbem/detail/range_error.hpp"
 
 namespace organbem {
 
@@ -134,35 +134,42 @@ const char* organ_phase_name(OrganPhase phase) {
   return "unknown";
 }
 
+void validate_organ_state_options(const OrganStateOptions& options) {
+  // "organ_state.NAME: RULE, got VALUE"; the scene parser reports the same rule at the value's line and column.
+  const auto refuse = [](const char* name, const char* rule, const std::string& value) {
+    throw RangeError::got(std::string("organ_state.") + name, rule, value);
+  };
+  if (options.restoring) validate_restoring(*options.restoring);
+  // An unset length or speed takes its default; a set one is a real value, so it must be > 0 (large_displacement:
+  // infinity switches its warning off).
+  const auto positive = [&](const char* name, const std::optional<double>& v, const char* rule, bool infinite_ok) {
+    if (v && !(*v > 0.0 && (infinite_ok || std::isfinite(*v)))) refuse(name, rule, error_number(*v));
+  };
+  positive("rest_displacement", options.rest_displacement,
+           "must be finite and > 0 m (leave it unset for the default)", false);
+  positive("rest_velocity", options.rest_velocity, "must be finite and > 0 m/s (leave it unset for the default)",
+           false);
+  if (options.max_contact_iterations < 1)
+    refuse("max_contact_iterations", "must be >= 1", std::to_string(options.max_contact_iterations));
+  positive("large_displacement", options.large_displacement,
+           "must be > 0 m (infinity: off) (leave it unset for the default)", true);
+  if (!(options.surface_interval >= 0.0) || !std::isfinite(options.surface_interval))
+    refuse("surface_interval", "must be finite and >= 0 s (0 = the whole surface every step)",
+           error_number(options.surface_interval));
+}
+
 OrganState make_organ_state(const OrganModel& model, const OrganStateOptions& options) {
+  validate_organ_state_options(options);
   OrganState s;
   s.options = options;
-  if (options.restoring) {
-    validate_restoring(*options.restoring);
-  } else {
-    s.options.restoring = default_restoring(model, options.density);
-  }
+  if (!options.restoring) s.options.restoring = default_restoring(model, options.density);
   const double L = model.length_scale;
-  auto positive = [](const std::optional<double>& v, const char* field, const char* unit, bool infinite_ok) {
-    if (v && !(*v > 0.0 && (infinite_ok || std::isfinite(*v))))
-      throw Error(std::string(field) + ": must be " + (infinite_ok ? "> 0" : "finite and > 0") + " " + unit +
-                  " (leave it unset for the default), got " + error_number(*v));
-  };
-  positive(options.rest_displacement, "organ_state.rest_displacement", "m", false);
-  positive(options.rest_velocity, "organ_state.rest_velocity", "m/s", false);
-  positive(options.large_displacement, "organ_state.large_displacement", "m (infinity: off)", true);
-  if (options.max_contact_iterations < 1)
-    throw Error("organ_state.max_contact_iterations: must be >= 1, got " +
-                std::to_string(options.max_contact_iterations));
   if (!s.options.large_displacement) {
     const SurfaceMesh& mesh = model.spec.mesh;
     const double thickness =
         mesh.vertices.rows() ? (mesh.vertices.colwise().maxCoeff() - mesh.vertices.colwise().minCoeff()).minCoeff() : L;
     s.options.large_displacement = 0.25 * (thickness > 0.0 ? thickness : L);
   }
-  if (!(options.surface_interval >= 0.0) || !std::isfinite(options.surface_interval))
-    throw Error("organ_state.surface_interval: must be finite and >= 0 s (0 = the whole surface every step), got " +
-                error_number(options.surface_interval));
   if (!s.options.rest_displacement) s.options.rest_displacement = 1e-4 * L;
   if (!s.options.rest_velocity) s.options.rest_velocity = 1e-3 * L;
 

@@ -8,7 +8,7 @@
 #include <sstream>
 #include <utility>
 
-#include "organbem/error.hpp"
+#include "organbem/detail/range_error.hpp"
 
 #include "organbem/detail/format.hpp"
 #include "organbem/detail/triangle_closest.hpp"
@@ -18,13 +18,16 @@ namespace {
 
 std::string num(double v) { return detail::format_g(v, 9); }
 
-void require_positive(double v, const std::string& field) {
-  if (!std::isfinite(v) || !(v > 0.0)) throw Error(field + ": must be > 0 (got " + num(v) + ")");
+// "FIELD: RULE (got VALUE)" for a length; the scene parser reports the same rule at the value's line and column.
+void require_length(double v, const std::string& field, bool zero_allowed) {
+  const char* rule = zero_allowed ? "must be >= 0 m" : "must be > 0 m";
+  if (!std::isfinite(v) || !(zero_allowed ? v >= 0.0 : v > 0.0))
+    throw RangeError(field, rule, field + ": " + rule + " (got " + num(v) + ")");
 }
 
-void require_non_negative(double v, const std::string& field) {
-  if (!std::isfinite(v) || !(v >= 0.0)) throw Error(field + ": must be >= 0 (got " + num(v) + ")");
-}
+void require_positive(double v, const std::string& field) { require_length(v, field, false); }
+
+void require_non_negative(double v, const std::string& field) { require_length(v, field, true); }
 
 Eigen::AlignedBox3d transformed_box(const Eigen::AlignedBox3d& b, const Pose& pose) {
   Eigen::AlignedBox3d out;
@@ -199,10 +202,7 @@ ToolShape ToolShape::round_shape(ToolShapeKind kind, double radius, double lengt
 }
 
 ToolShape ToolShape::box(const Eigen::Vector3d& size, const std::string& field) {
-  for (int k = 0; k < 3; ++k) {
-    if (!std::isfinite(size[k]) || !(size[k] > 0.0))
-      throw Error(field + ".box.size[" + std::to_string(k) + "]: must be > 0 (got " + num(size[k]) + ")");
-  }
+  for (int k = 0; k < 3; ++k) require_positive(size[k], field + ".box.size[" + std::to_string(k) + "]");
   ToolShape s;
   s.kind_ = ToolShapeKind::kBox;
   s.size_ = size;
