@@ -117,24 +117,145 @@ VisualMapping bind_visual(const SurfaceMesh& physics, const Vertices& visual) {
   return m;
 }
 
-Vertices map_visual(const SurfaceMesh& physics, const VisualMapping& mapping, const Vertices& u) {
+namespace {
+
+void check_displacement(const SurfaceMesh& physics, const Vertices& u) {
   if (u.rows() != physics.vertices.rows())
     throw Error("visual_mapping: the displacement has " + std::to_string(u.rows()) + " rows, the physics mesh " +
                 std::to_string(physics.vertices.rows()) + " vertices");
+}
+
+// Visual vertex v moved with its deformed triangle: the bound point plus the offset in the triangle's frame, and (when
+// `normal` is not null) the rest normal in that frame. The one formula of map_visual and map_visual_into.
+inline void map_one(const SurfaceMesh& physics, const VisualMapping& mapping, const Vertices& u, size_t v,
+                    Eigen::Vector3d& position, Eigen::Vector3d* normal) {
+  const VisualBinding& b = mapping.bindings[v];
+  if (b.triangle < 0 || b.triangle >= physics.triangles.rows())
+    throw Error("visual_mapping: binding " + std::to_string(v) + " names no triangle of this physics mesh");
+  Eigen::Vector3d corner[3];
+  for (int k = 0; k < 3; ++k) {
+    const int i = physics.triangles(b.triangle, k);
+    corner[k] = (physics.vertices.row(i) + u.row(i)).transpose();
+  }
+  const Eigen::Vector3d q = b.weights[0] * corner[0] + b.weights[1] * corner[1] + b.weights[2] * corner[2];
+  const Eigen::Matrix3d frame = triangle_frame(corner[0], corner[1], corner[2]);
+  position = q + frame * b.offset;
+  if (normal) *normal = frame * b.normal;
+}
+
+}  // namespace
+
+VisualMapping bind_visual(const SurfaceMesh& physics, const SurfaceMesh& visual) {
+  const Eigen::Index nv = visual.vertices.rows();
+  if (visual.triangles.rows() && (visual.triangles.minCoeff() < 0 || visual.triangles.maxCoeff() >= nv))
+    throw Error("visual_mapping: a visual triangle has a vertex index out of range");
+  VisualMapping m = bind_visual(physics, visual.vertices);
+  Vertices n = Vertices::Zero(nv, 3);  // area-weighted: the unnormalised face normals summed
+  for (Eigen::Index f = 0; f < visual.triangles.rows(); ++f) {
+    const Eigen::Vector3d a = visual.vertices.row(visual.triangles(f, 0)), b = visual.vertices.row(visual.triangles(f, 1)),
+                          c = visual.vertices.row(visual.triangles(f, 2));
+    const Eigen::RowVector3d fn = (b - a).cross(c - a).transpose();
+    for (int k = 0; k < 3; ++k) n.row(visual.triangles(f, k)) += fn;
+  }
+  const Vertices& x = physics.vertices;
+  for (Eigen::Index v = 0; v < nv; ++v) {
+    const double len = n.row(v).norm();
+    if (!(len > 0.0) || !std::isfinite(len)) continue;  // no triangle (or degenerate ones): keep the face normal
+    VisualBinding& b = m.bindings[static_cast<size_t>(v)];
+    const int f = b.triangle;
+    const Eigen::Matrix3d frame =
+        triangle_frame(x.row(physics.triangles(f, 0)), x.row(physics.triangles(f, 1)), x.row(physics.triangles(f, 2)));
+    b.normal = frame.transpose() * (n.row(v).transpose() / len);
+  }
+  return m;
+}
+
+Vertices map_visual(const SurfaceMesh& physics, const VisualMapping& mapping, const Vertices& u) {
+  check_displacement(physics, u);
   Vertices out(static_cast<Eigen::Index>(mapping.bindings.size()), 3);
+  Eigen::Vector3d p;
   for (size_t v = 0; v < mapping.bindings.size(); ++v) {
-    const VisualBinding& b = mapping.bindings[v];
-    if (b.triangle < 0 || b.triangle >= physics.triangles.rows())
-      throw Error("visual_mapping: binding " + std::to_string(v) + " names no triangle of this physics mesh");
-    Eigen::Vector3d corner[3];
-    for (int k = 0; k < 3; ++k) {
-      const int i = physics.triangles(b.triangle, k);
-      corner[k] = (physics.vertices.row(i) + u.row(i)).transpose();
-    }
-    const Eigen::Vector3d q = b.weights[0] * corner[0] + b.weights[1] * corner[1] + b.weights[2] * corner[2];
-    out.row(static_cast<Eigen::Index>(v)) = (q + triangle_frame(corner[0], corner[1], corner[2]) * b.offset).transpose();
+    map_one(physics, mapping, u, v, p, nullptr);
+    out.row(static_cast<Eigen::Index>(v)) = p.transpose();
   }
   return out;
+}
+
+namespace {
+
+// One deformed physics triangle for a frame: its corners and frame, computed once per triangle rather than per visual
+// vertex (100k visual vertices share about 3k triangles), with the same arithmetic as map_one.
+struct DeformedTriangle {
+  Eigen::Vector3d corner[3];
+  Eigen::Matrix3d frame;
+};
+
+// The deformed triangles of `physics` in a thread-local buffer that keeps its capacity: no allocation once a thread
+// has mapped a physics mesh this large. Throws on a binding naming no triangle.
+const std::vector<DeformedTriangle>& deformed_triangles(const SurfaceMesh& physics, const VisualMapping& mapping,
+                                                        const Vertices& u) {
+  for (size_t v = 0; v < mapping.bindings.size(); ++v) {
+    const int t = mapping.bindings[v].triangle;
+    if (t < 0 || t >= physics.triangles.rows())
+      throw Error("visual_mapping: binding " + std::to_string(v) + " names no triangle of this physics mesh");
+  }
+  thread_local std::vector<DeformedTriangle> scratch;
+  scratch.resize(static_cast<size_t>(physics.triangles.rows()));
+  for (Eigen::Index t = 0; t < physics.triangles.rows(); ++t) {
+    DeformedTriangle& d = scratch[static_cast<size_t>(t)];
+    for (int k = 0; k < 3; ++k) {
+      const int i = physics.triangles(t, k);
+      d.corner[k] = (physics.vertices.row(i) + u.row(i)).transpose();
+    }
+    d.frame = triangle_frame(d.corner[0], d.corner[1], d.corner[2]);
+  }
+  return scratch;
+}
+
+// map_one on a precomputed triangle.
+inline void map_deformed(const DeformedTriangle& d, const VisualBinding& b, Eigen::Vector3d& position,
+                         Eigen::Vector3d* normal) {
+  const Eigen::Vector3d q = b.weights[0] * d.corner[0] + b.weights[1] * d.corner[1] + b.weights[2] * d.corner[2];
+  position = q + d.frame * b.offset;
+  if (normal) *normal = d.frame * b.normal;
+}
+
+}  // namespace
+
+void map_visual_into(const SurfaceMesh& physics, const VisualMapping& mapping, const Vertices& u, Vertices& positions,
+                     Vertices* normals) {
+  check_displacement(physics, u);
+  const Eigen::Index np = static_cast<Eigen::Index>(mapping.bindings.size());
+  if (positions.rows() != np || (normals && normals->rows() != np))
+    throw Error("visual_mapping: the position and normal buffers need " + std::to_string(np) + " rows, they have " +
+                std::to_string(positions.rows()) + (normals ? " and " + std::to_string(normals->rows()) : std::string()));
+  const std::vector<DeformedTriangle>& tri = deformed_triangles(physics, mapping, u);
+  Eigen::Vector3d p, n;
+  for (Eigen::Index v = 0; v < np; ++v) {
+    const VisualBinding& b = mapping.bindings[static_cast<size_t>(v)];
+    map_deformed(tri[static_cast<size_t>(b.triangle)], b, p, normals ? &n : nullptr);
+    positions.row(v) = p.transpose();
+    if (normals) normals->row(v) = n.transpose();
+  }
+}
+
+void map_visual_into(const SurfaceMesh& physics, const VisualMapping& mapping, const Vertices& u,
+                     std::span<float> positions, std::span<float> normals) {
+  check_displacement(physics, u);
+  const size_t np = mapping.bindings.size();
+  if (positions.size() != 3 * np || (!normals.empty() && normals.size() != 3 * np))
+    throw Error("visual_mapping: the position and normal buffers need " + std::to_string(3 * np) +
+                " floats, they have " + std::to_string(positions.size()) + " and " + std::to_string(normals.size()));
+  const std::vector<DeformedTriangle>& tri = deformed_triangles(physics, mapping, u);
+  Eigen::Vector3d p, n;
+  const bool with_normals = !normals.empty();
+  for (size_t v = 0; v < np; ++v) {
+    const VisualBinding& b = mapping.bindings[v];
+    map_deformed(tri[static_cast<size_t>(b.triangle)], b, p, with_normals ? &n : nullptr);
+    for (int k = 0; k < 3; ++k) positions[3 * v + k] = static_cast<float>(p[k]);
+    if (with_normals)
+      for (int k = 0; k < 3; ++k) normals[3 * v + k] = static_cast<float>(n[k]);
+  }
 }
 
 }  // namespace organbem

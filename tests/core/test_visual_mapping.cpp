@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <string>
+#include <vector>
 
 #include <Eigen/Geometry>
 
@@ -66,6 +67,60 @@ TEST(VisualMapping, FineSphereFollowsACoarseOneExactlyAtRestAndUnderRigidMotion)
   EXPECT_LE(err, eps * m.max_offset * (1 + 1e-9) + 1e-15);
 }
 
+// The per-frame fill (map_visual_into): the same positions as map_visual into the caller's buffers, double and float;
+// the normals are the visual mesh's own at rest and turn with a rigid rotation.
+TEST(VisualMapping, FillIntoCallerBuffersEqualsMapVisualAndTurnsTheNormals) {
+  const SurfaceMesh physics = sphere(4, 0.05), visual = sphere(24, 0.05);
+  const VisualMapping m = bind_visual(physics, visual);
+  const Eigen::Index np = visual.vertices.rows();
+  // Rest normals: the visual mesh's area-weighted vertex normals, which on a fine sphere are the radial direction.
+  Vertices positions(np, 3), normals(np, 3);
+  map_visual_into(physics, m, Vertices::Zero(physics.vertices.rows(), 3), positions, &normals);
+  EXPECT_LE((positions - visual.vertices).cwiseAbs().maxCoeff(), 1e-15);
+  double radial = 0.0;
+  for (Eigen::Index v = 0; v < np; ++v) {
+    EXPECT_NEAR(normals.row(v).norm(), 1.0, 1e-14);
+    radial = std::max(radial, (normals.row(v) - visual.vertices.row(v).normalized()).norm());
+  }
+  EXPECT_LT(radial, 3e-3);  // 1.4e-3 measured: the area-weighted normal of the 24-frequency sphere
+  // A deformation (a dent) and a rigid motion on top of it.
+  Vertices dent = Vertices::Zero(physics.vertices.rows(), 3);
+  for (Eigen::Index v = 0; v < dent.rows(); ++v)
+    dent(v, 2) = -0.004 * std::exp(-std::pow(physics.vertices(v, 2) - 0.05, 2) / 4e-4);
+  const Eigen::Matrix3d R = Eigen::AngleAxisd(0.9, Eigen::Vector3d(-2, 1, 0.5).normalized()).toRotationMatrix();
+  const Eigen::RowVector3d t(0.02, 0.01, -0.03);
+  const Vertices deformed = physics.vertices + dent;
+  const Vertices moved = ((deformed * R.transpose()).rowwise() + t) - physics.vertices;
+  Vertices p_dent(np, 3), n_dent(np, 3), p_moved(np, 3), n_moved(np, 3);
+  map_visual_into(physics, m, dent, p_dent, &n_dent);
+  map_visual_into(physics, m, moved, p_moved, &n_moved);
+  EXPECT_LE((p_dent - map_visual(physics, m, dent)).cwiseAbs().maxCoeff(), 1e-15);
+  EXPECT_LE((p_moved - map_visual(physics, m, moved)).cwiseAbs().maxCoeff(), 1e-15);
+  EXPECT_LE((p_moved - ((p_dent * R.transpose()).rowwise() + t)).cwiseAbs().maxCoeff(), 1e-14);
+  EXPECT_LE((n_moved - n_dent * R.transpose()).cwiseAbs().maxCoeff(), 1e-13);
+  // Positions alone are the same; the float buffers hold the same values rounded to float.
+  Vertices p_only(np, 3);
+  map_visual_into(physics, m, moved, p_only);
+  EXPECT_EQ(p_only, p_moved);
+  std::vector<float> pf(3 * size_t(np)), nf(3 * size_t(np));
+  map_visual_into(physics, m, moved, pf, nf);
+  for (Eigen::Index v = 0; v < np; ++v)
+    for (int k = 0; k < 3; ++k) {
+      ASSERT_EQ(pf[3 * size_t(v) + k], static_cast<float>(p_moved(v, k))) << v;
+      ASSERT_EQ(nf[3 * size_t(v) + k], static_cast<float>(n_moved(v, k))) << v;
+    }
+  // Bound from points only, the normal is the physics face normal (the frame's third axis).
+  const VisualMapping points_only = bind_visual(physics, visual.vertices);
+  Vertices n_face(np, 3), p_face(np, 3);
+  map_visual_into(physics, points_only, Vertices::Zero(physics.vertices.rows(), 3), p_face, &n_face);
+  for (Eigen::Index v = 0; v < np; v += 97) {
+    const int f = points_only.bindings[size_t(v)].triangle;
+    const Eigen::Vector3d a = physics.vertices.row(physics.triangles(f, 0)), b = physics.vertices.row(physics.triangles(f, 1)),
+                          c = physics.vertices.row(physics.triangles(f, 2));
+    EXPECT_LE((n_face.row(v).transpose() - (b - a).cross(c - a).normalized()).norm(), 1e-14) << v;
+  }
+}
+
 TEST(VisualMapping, BadInputIsAnError) {
   const SurfaceMesh physics = sphere(2, 0.05);
   Vertices bad = physics.vertices.topRows(3);
@@ -85,6 +140,18 @@ TEST(VisualMapping, BadInputIsAnError) {
   EXPECT_EQ(message([&] { map_visual(physics, m, Vertices::Zero(2, 3)); }),
             "visual_mapping: the displacement has 2 rows, the physics mesh " +
                 std::to_string(physics.vertices.rows()) + " vertices");
+  Vertices small(2, 3), normals(physics.vertices.rows(), 3);
+  EXPECT_EQ(message([&] { map_visual_into(physics, m, Vertices::Zero(physics.vertices.rows(), 3), small, &normals); }),
+            "visual_mapping: the position and normal buffers need " + std::to_string(physics.vertices.rows()) +
+                " rows, they have 2 and " + std::to_string(physics.vertices.rows()));
+  std::vector<float> floats(5);
+  EXPECT_EQ(message([&] { map_visual_into(physics, m, Vertices::Zero(physics.vertices.rows(), 3), floats); }),
+            "visual_mapping: the position and normal buffers need " + std::to_string(3 * physics.vertices.rows()) +
+                " floats, they have 5 and 0");
+  SurfaceMesh bad_visual = physics;
+  bad_visual.triangles(0, 1) = 100000;
+  EXPECT_EQ(message([&] { bind_visual(physics, bad_visual); }),
+            "visual_mapping: a visual triangle has a vertex index out of range");
 }
 
 }  // namespace
