@@ -5,13 +5,16 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Geometry>
 
 #include "organbem/error.hpp"
 #include "organbem/mesh_generate.hpp"
+#include "organbem/organ_model.hpp"
 #include "organbem/visual_mapping.hpp"
 
 namespace organbem {
@@ -152,6 +155,103 @@ TEST(VisualMapping, BadInputIsAnError) {
   bad_visual.triangles(0, 1) = 100000;
   EXPECT_EQ(message([&] { bind_visual(physics, bad_visual); }),
             "visual_mapping: a visual triangle has a vertex index out of range");
+}
+
+
+// ---- mapping error against the visual mesh's own BEM (issue 12 §2) ---------------------------------------------------
+
+// A soft sphere (radius 5 cm, G = 5 kPa, nu = 0.45) fixed on a bottom cap and pressed on its upper half by a
+// pressure rising linearly from 0 at the equator to 2 kPa at the top (at each triangle's centroid): no load edge whose
+// position depends on the mesh.
+StaticSolution pressed_sphere(const SurfaceMesh& mesh, const std::vector<char>& fixed) {
+  OrganModelSpec spec;
+  spec.mesh = mesh;
+  spec.material.shear_modulus = 5e3;
+  spec.material.poisson_ratio = 0.45;
+  spec.bc.fixed = fixed;
+  SurfaceLoad load;
+  load.name = "press";
+  load.pressure = Eigen::VectorXd::Zero(mesh.triangles.rows());
+  for (Eigen::Index t = 0; t < mesh.triangles.rows(); ++t) {
+    double z = 0.0;
+    for (int k = 0; k < 3; ++k) z += mesh.vertices(mesh.triangles(t, k), 2) / 3.0;
+    load.pressure[t] = 2e3 * std::max(0.0, z / 0.05);
+  }
+  return solve_static_full(spec, load);
+}
+
+// Relative L2 (over vertices) and max |a - b| / max |b| of two displacement fields, rows `rows` (all when empty).
+std::pair<double, double> relative_errors(const Vertices& a, const Vertices& b, const std::vector<Eigen::Index>& rows) {
+  double num = 0.0, den = 0.0, worst = 0.0, scale = 0.0;
+  const auto one = [&](Eigen::Index v) {
+    num += (a.row(v) - b.row(v)).squaredNorm();
+    den += b.row(v).squaredNorm();
+    worst = std::max(worst, (a.row(v) - b.row(v)).norm());
+  };
+  if (rows.empty())
+    for (Eigen::Index v = 0; v < a.rows(); ++v) one(v);
+  for (Eigen::Index v : rows) one(v);
+  for (Eigen::Index v = 0; v < b.rows(); ++v) scale = std::max(scale, b.row(v).norm());
+  return {std::sqrt(num / den), worst / scale};
+}
+
+// The physics sphere (frequency 8: 642 vertices) solved by BEM and mapped onto the visual one (frequency 16: 2562
+// vertices, every physics vertex among them), against the visual sphere's own BEM solution of the same problem. The
+// 1.5k / 6k pair of the issue costs 76 s of dense LU for the 6k mesh alone (the suite's budget is ~20 s), so this is
+// the same 1 : 4 pair at the largest size that fits. The reference for the bound is the physics mesh's own
+// discretisation error, measured where the mapping is the identity (at the shared vertices the mapped displacement is
+// the physics solution): mapping adds interpolation error between them, and the test holds it to a fraction of that.
+TEST(VisualMapping, MappedDisplacementAgainstTheVisualMeshsOwnBem) {
+  const SurfaceMesh physics = sphere(8, 0.05), visual = sphere(16, 0.05);
+  const VisualMapping m = bind_visual(physics, visual.vertices);
+  // The same fixed cap on both: the physics vertices below z = -3.5 cm, and on the visual mesh the part of the surface
+  // they span (a vertex on a physics edge or corner whose every corner of weight > 5 % is fixed), so that the fixed
+  // region's border is the same polyline on both meshes (99 and 363 fixed vertices). Selecting z < -3.5 cm on each
+  // mesh instead moves the visual cap's border by up to half a physics edge, a first-order difference of the two
+  // problems rather than of the mapping (measured then: mapped L2 2.96e-2, max 1.34e-1, at the border).
+  std::vector<char> fixed_physics(size_t(physics.vertices.rows())), fixed_visual(size_t(visual.vertices.rows()), 1);
+  for (Eigen::Index v = 0; v < physics.vertices.rows(); ++v) fixed_physics[size_t(v)] = physics.vertices(v, 2) < -0.035;
+  for (Eigen::Index v = 0; v < visual.vertices.rows(); ++v) {
+    const VisualBinding& b = m.bindings[size_t(v)];
+    for (int k = 0; k < 3; ++k)
+      if (b.weights[k] > 0.05 && !fixed_physics[size_t(physics.triangles(b.triangle, k))]) fixed_visual[size_t(v)] = 0;
+  }
+  const StaticSolution coarse = pressed_sphere(physics, fixed_physics), fine = pressed_sphere(visual, fixed_visual);
+  const Vertices mapped = map_visual(physics, m, coarse.displacement) - visual.vertices;
+  // The visual vertices that are physics vertices (the frequency-16 grid contains the frequency-8 one).
+  std::vector<Eigen::Index> shared;
+  for (Eigen::Index v = 0; v < visual.vertices.rows(); ++v)
+    if (m.bindings[size_t(v)].weights.maxCoeff() > 1.0 - 1e-9 && m.bindings[size_t(v)].offset.norm() < 1e-12)
+      shared.push_back(v);
+  ASSERT_EQ(Eigen::Index(shared.size()), physics.vertices.rows());
+  const auto [l2_all, max_all] = relative_errors(mapped, fine.displacement, {});
+  const auto [l2_shared, max_shared] = relative_errors(mapped, fine.displacement, shared);
+  std::printf("  physics %d V, visual %d V: mapped vs visual BEM: relative L2 %.3e, max %.3e; at the %d shared "
+              "vertices (the physics discretisation error): L2 %.3e, max %.3e\n",
+              int(physics.vertices.rows()), int(visual.vertices.rows()), l2_all, max_all, int(shared.size()),
+              l2_shared, max_shared);
+  // The interpolation part alone: the visual mesh's own solution sampled at the physics vertices and mapped back.
+  Vertices sampled(physics.vertices.rows(), 3);
+  for (size_t k = 0; k < shared.size(); ++k) {
+    const VisualBinding& b = m.bindings[size_t(shared[k])];
+    int corner = 0;
+    b.weights.maxCoeff(&corner);
+    sampled.row(physics.triangles(b.triangle, corner)) = fine.displacement.row(shared[k]);
+  }
+  const Vertices interpolated = map_visual(physics, m, sampled) - visual.vertices;
+  const auto [l2_interp, max_interp] = relative_errors(interpolated, fine.displacement, {});
+  std::printf("  the visual BEM solution interpolated on the physics triangles: L2 %.3e, max %.3e\n", l2_interp,
+              max_interp);
+  // Measured (Release): mapped L2 6.65e-2, max 1.05e-1; physics own error L2 6.32e-2, max 6.15e-2; interpolation
+  // alone L2 1.26e-2, max 7.61e-2 (at the fixed cap's border, where u grows like the square root of the distance).
+  // Bounds: in L2 the mapping adds at most a quarter to the physics mesh's own discretisation error; the worst vertex
+  // is at most that error plus the interpolation error (mapped - u_fine = I(u_physics - u_fine) + (I u_fine - u_fine)
+  // for the linear interpolation I on the physics triangles, whose maximum is at a corner; 2 % for the offsets turned
+  // with their triangles).
+  EXPECT_GT(l2_shared, 1e-3);  // a real discretisation error, not two copies of one solution
+  EXPECT_LE(l2_all, 1.25 * l2_shared);
+  EXPECT_LE(max_all, 1.02 * (max_shared + max_interp));
+  EXPECT_LT(l2_all, 0.1);
 }
 
 }  // namespace
