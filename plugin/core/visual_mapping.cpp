@@ -152,8 +152,9 @@ VisualMapping bind_visual(const SurfaceMesh& physics, const SurfaceMesh& visual)
   VisualMapping m = bind_visual(physics, visual.vertices);
   Vertices n = Vertices::Zero(nv, 3);  // area-weighted: the unnormalised face normals summed
   for (Eigen::Index f = 0; f < visual.triangles.rows(); ++f) {
-    const Eigen::Vector3d a = visual.vertices.row(visual.triangles(f, 0)), b = visual.vertices.row(visual.triangles(f, 1)),
-                          c = visual.vertices.row(visual.triangles(f, 2));
+    const Eigen::Vector3d a = visual.vertices.row(visual.triangles(f, 0));
+    const Eigen::Vector3d b = visual.vertices.row(visual.triangles(f, 1));
+    const Eigen::Vector3d c = visual.vertices.row(visual.triangles(f, 2));
     const Eigen::RowVector3d fn = (b - a).cross(c - a).transpose();
     for (int k = 0; k < 3; ++k) n.row(visual.triangles(f, k)) += fn;
   }
@@ -228,7 +229,8 @@ void map_visual_into(const SurfaceMesh& physics, const VisualMapping& mapping, c
   const Eigen::Index np = static_cast<Eigen::Index>(mapping.bindings.size());
   if (positions.rows() != np || (normals && normals->rows() != np))
     throw Error("visual_mapping: the position and normal buffers need " + std::to_string(np) + " rows, they have " +
-                std::to_string(positions.rows()) + (normals ? " and " + std::to_string(normals->rows()) : std::string()));
+                std::to_string(positions.rows()) +
+                (normals ? " and " + std::to_string(normals->rows()) : std::string()));
   const std::vector<DeformedTriangle>& tri = deformed_triangles(physics, mapping, u);
   Eigen::Vector3d p, n;
   for (Eigen::Index v = 0; v < np; ++v) {

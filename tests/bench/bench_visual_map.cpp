@@ -46,7 +46,8 @@ const Fixture& fixture(int visual_vertices) {
   f.visual = icosphere(std::max(1, static_cast<int>(std::lround(std::sqrt((visual_vertices - 2) / 10.0)))));
   f.mapping = organbem::bind_visual(f.physics, f.visual);
   f.u = Vertices::Zero(f.physics.vertices.rows(), 3);
-  for (Eigen::Index v = 0; v < f.u.rows(); ++v) f.u(v, 2) = -0.005 * std::exp(-std::pow(f.physics.vertices(v, 2) - 0.05, 2) / 4e-4);
+  for (Eigen::Index v = 0; v < f.u.rows(); ++v)
+    f.u(v, 2) = -0.005 * std::exp(-std::pow(f.physics.vertices(v, 2) - 0.05, 2) / 4e-4);
   return cache.emplace(visual_vertices, std::move(f)).first->second;
 }
 
@@ -113,6 +114,7 @@ BENCHMARK(BM_VisualMap)->ArgsProduct({{100000}, {0, 1}})->Unit(benchmark::kMilli
     ->ReportAggregatesOnly(true);
 BENCHMARK(BM_VisualMapFloat)->ArgsProduct({{100000}, {0, 1}})->Unit(benchmark::kMillisecond)->Repetitions(5)
     ->ReportAggregatesOnly(true);
-BENCHMARK(BM_VisualMapAllocating)->Arg(100000)->Unit(benchmark::kMillisecond)->Repetitions(5)->ReportAggregatesOnly(true);
+BENCHMARK(BM_VisualMapAllocating)->Arg(100000)->Unit(benchmark::kMillisecond)->Repetitions(5)
+    ->ReportAggregatesOnly(true);
 
 }  // namespace

@@ -118,8 +118,9 @@ TEST(VisualMapping, FillIntoCallerBuffersEqualsMapVisualAndTurnsTheNormals) {
   map_visual_into(physics, points_only, Vertices::Zero(physics.vertices.rows(), 3), p_face, &n_face);
   for (Eigen::Index v = 0; v < np; v += 97) {
     const int f = points_only.bindings[size_t(v)].triangle;
-    const Eigen::Vector3d a = physics.vertices.row(physics.triangles(f, 0)), b = physics.vertices.row(physics.triangles(f, 1)),
-                          c = physics.vertices.row(physics.triangles(f, 2));
+    const Eigen::Vector3d a = physics.vertices.row(physics.triangles(f, 0));
+    const Eigen::Vector3d b = physics.vertices.row(physics.triangles(f, 1));
+    const Eigen::Vector3d c = physics.vertices.row(physics.triangles(f, 2));
     EXPECT_LE((n_face.row(v).transpose() - (b - a).cross(c - a).normalized()).norm(), 1e-14) << v;
   }
 }
@@ -158,7 +159,7 @@ TEST(VisualMapping, BadInputIsAnError) {
 }
 
 
-// ---- mapping error against the visual mesh's own BEM (issue 12 §2) ---------------------------------------------------
+// ---- mapping error against the visual mesh's own BEM (issue 12 §2) ----------------------------------------------
 
 // A soft sphere (radius 5 cm, G = 5 kPa, nu = 0.45) fixed on a bottom cap and pressed on its upper half by a
 // pressure rising linearly from 0 at the equator to 2 kPa at the top (at each triangle's centroid): no load edge whose
