@@ -81,7 +81,8 @@ organbem_library(organbem_core core
   ${_core}/hmatrix.cpp
   ${_core}/implicit_coupling.cpp ${_core}/instrument_script.cpp ${_core}/kelvin.cpp ${_core}/material.cpp
   ${_core}/mesh_check.cpp ${_core}/mesh_generate.cpp ${_core}/mesh_topology.cpp ${_core}/organ_model.cpp
-  ${_core}/organ_state.cpp ${_core}/precompute_estimate.cpp ${_core}/quadrature.cpp ${_core}/region.cpp ${_core}/restoring.cpp
+  ${_core}/organ_state.cpp ${_core}/precompute_estimate.cpp ${_core}/progress_report.cpp ${_core}/quadrature.cpp
+  ${_core}/region.cpp ${_core}/restoring.cpp
   ${_core}/support_check.cpp ${_core}/tool_shape.cpp ${_core}/verification.cpp ${_core}/visual_mapping.cpp)
 target_include_directories(organbem_core PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
@@ -117,7 +118,8 @@ target_link_libraries(organbem_bullet PUBLIC organbem_core organbem_contact ${BU
 organbem_library(organbem_scene scene ${_bt}/scene_run.cpp)
 target_link_libraries(organbem_scene PUBLIC organbem_io organbem_bullet)
 
-add_executable(organbem_cli plugin/cli/main.cpp plugin/cli/report.cpp plugin/cli/report_contact.cpp)
+add_executable(organbem_cli plugin/cli/main.cpp plugin/cli/progress_printer.cpp plugin/cli/report.cpp
+  plugin/cli/report_contact.cpp)
 set_target_properties(organbem_cli PROPERTIES OUTPUT_NAME organbem INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
 target_link_libraries(organbem_cli PRIVATE organbem organbem_scene)
 

@@ -28,6 +28,9 @@ foreach(dir core io cli contact bullet)
   endif()
 endforeach()
 
+# The command line's progress printer is not in a library: its unit test compiles it.
+target_sources(organbem_cli_tests PRIVATE ${PROJECT_SOURCE_DIR}/plugin/cli/progress_printer.cpp)
+
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/bench/CMakeLists.txt)
   add_subdirectory(bench)
 endif()

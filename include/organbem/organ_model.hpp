@@ -14,6 +14,7 @@
 #include "organbem/detail/dense_lu.hpp"
 #include "organbem/material.hpp"
 #include "organbem/precompute_estimate.hpp"
+#include "organbem/progress.hpp"
 #include "organbem/quadrature.hpp"
 #include "organbem/static_solution.hpp"
 #include "organbem/surface_mesh.hpp"
@@ -40,6 +41,7 @@ struct ModelOptions {
   int threads = 0;                  ///< Assembly threads, 0 = all cores; results do not depend on it.
   BemSolver solver = BemSolver::dense;  ///< bem.solver.
   double tolerance = 1e-8;          ///< bem.tolerance: relative accuracy eps of the compressed solver (-), [1e-12, 1e-2].
+  ProgressCallback progress;        ///< Precompute progress (empty = none); not hashed, not kept in the built model.
 };
 
 /// The solver a spec's options select for its mesh (automatic resolved by the vertex count); never automatic.

@@ -21,6 +21,7 @@
 #include "organbem/scene.hpp"
 #include "organbem/scene_run.hpp"
 #include "organbem/surface_png.hpp"
+#include "progress_printer.hpp"
 #include "report_command.hpp"
 
 namespace fs = std::filesystem;
@@ -55,7 +56,7 @@ const char* const kMainHelp =
     "2 wrong command line.\n";
 
 const char* const kSolveHelp =
-    "usage: organbem solve SCENE [--out DIR] [--basis] [--no-png]\n"
+    "usage: organbem solve SCENE [--out DIR] [--basis] [--no-png] [--quiet]\n"
     "\n"
     "Loads the scene (YAML), builds the organ model (or loads it from the basis cache when the scene\n"
     "says `cache:`), solves every static load case and writes\n"
@@ -69,10 +70,11 @@ const char* const kSolveHelp =
     "  --out DIR   output folder (default: out/<scene name>)\n"
     "  --basis     solve with the precomputed deformation basis instead of the direct LU solve\n"
     "  --no-png    no pictures\n"
+    "  --quiet     no progress bar (a precompute phase over 1 s shows one on stderr, plain lines if not a terminal)\n"
     "  -h, --help  this text\n";
 
 const char* const kRunHelp =
-    "usage: organbem run [SCENE] [--out DIR] [--basis]\n"
+    "usage: organbem run [SCENE] [--out DIR] [--basis] [--quiet]\n"
     "\n"
     "Runs a scene into DIR (default ./out/<scene name>). A scene with `instruments:` is simulated\n"
     "(scripted kinematic instruments; `simulation:` dt, substeps, duration; `output:` every, vtk, snapshots)\n"
@@ -83,7 +85,8 @@ const char* const kRunHelp =
     "  DIR/snapshot_T.png      snapshots coloured by displacement (gnuplot)\n"
     "A static scene (no instruments) is solved like `organbem solve`. Without SCENE it runs the demo\n"
     "kidney_palpation.yaml (else kidney_static.yaml), looked up in $ORGANBEM_SCENES, ./scenes, then next\n"
-    "to the executable (../scenes, ../../scenes, ../share/organbem/scenes).\n";
+    "to the executable (../scenes, ../../scenes, ../share/organbem/scenes). --quiet: no progress bars\n"
+    "(precompute phases over 1 s and the run itself, on stderr).\n";
 
 const char* const kCheckMeshHelp =
     "usage: organbem check-mesh FILE [--scale S] [--allow-self-intersection]\n"
@@ -182,6 +185,7 @@ struct SolveArgs {
   std::string out;
   bool basis = false;
   bool png = true;  // result.png per load
+  bool quiet = false;  // no progress bars
 };
 
 /// The cost of the precompute before it starts (it is skipped when a valid cache is found).
@@ -194,6 +198,7 @@ void print_estimate(const organbem::OrganModelSpec& spec) {
 
 int solve_scene(const SolveArgs& a) {
   organbem::Scene scene = organbem::load_scene(a.scene);
+  if (!a.quiet) scene.spec.options.progress = organbem::cli::stderr_progress_printer();
   const fs::path out = a.out.empty() ? fs::path("out") / fs::path(a.scene).stem() : fs::path(a.out);
   for (const std::string& w : scene.warnings) std::cerr << "warning: " << w << "\n";
 
@@ -260,9 +265,11 @@ int solve_scene(const SolveArgs& a) {
   return kOk;
 }
 
-int simulate_one(const organbem::Scene& scene, const fs::path& out) {
+int simulate_one(const organbem::Scene& scene, const fs::path& out, bool quiet) {
   print_estimate(scene.spec);
-  const organbem::SceneRunResult r = organbem::run_scene(scene, out);
+  organbem::RunOptions options;
+  options.progress = !quiet;
+  const organbem::SceneRunResult r = organbem::run_scene(scene, out, options);
   for (std::size_t i = scene.warnings.size(); i < r.warnings.size(); ++i) std::cerr << "warning: " << r.warnings[i] << "\n";
   if (!r.cache_note.empty()) std::cout << "cache: " << r.cache_note << "\n";
   std::cout << "model: " << fmt("%.3f", r.model_seconds) << " s; simulation: " << r.steps << " steps in "
@@ -303,12 +310,12 @@ int simulate_scene(const organbem::Scene& scene, const SolveArgs& a) {
   std::cout << "mesh: " << scene.mesh_source << ": " << scene.spec.mesh.vertices.rows() << " vertices, "
             << scene.spec.mesh.triangles.rows() << " triangles\n";
   const fs::path out = a.out;
-  if (scene.variants.empty()) return simulate_one(scene, out);
+  if (scene.variants.empty()) return simulate_one(scene, out, a.quiet);
   for (std::size_t i = 0; i < scene.variants.size(); ++i) {
     const organbem::SceneVariant& v = scene.variants[i];
     std::cout << "variant '" << v.name << "': shear modulus " << fmt("%.6g", v.material.shear_modulus)
               << " Pa, Poisson ratio " << fmt("%.6g", v.material.poisson_ratio) << "\n";
-    const int rc = simulate_one(organbem::scene_variant(scene, i), out / v.name);
+    const int rc = simulate_one(organbem::scene_variant(scene, i), out / v.name, a.quiet);
     if (rc != kOk) return rc;
   }
   return kOk;
@@ -324,6 +331,8 @@ SolveArgs parse_solve_args(const std::string& command, const std::vector<std::st
       a.basis = true;
     } else if (arg == "--no-png" && command == "solve") {
       a.png = false;
+    } else if (arg == "--quiet") {
+      a.quiet = true;
     } else if (!arg.empty() && arg[0] == '-') {
       throw UsageError{command, "unknown option '" + arg + "'"};
     } else if (a.scene.empty()) {
@@ -396,6 +405,7 @@ int cmd_run(const std::vector<std::string>& args, const char* argv0) {
   if (a.out.empty()) a.out = (fs::path("out") / fs::path(a.scene).stem()).string();
   organbem::Scene scene = organbem::load_scene(a.scene);
   if (scene.instruments.empty()) return solve_scene(a);
+  if (!a.quiet) scene.spec.options.progress = organbem::cli::stderr_progress_printer();
   return simulate_scene(scene, a);
 }
 

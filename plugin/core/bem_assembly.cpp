@@ -7,6 +7,8 @@
 #include <map>
 #include <utility>
 
+#include "progress_report.hpp"
+
 namespace organbem {
 
 ScaledGeometry make_scaled_geometry(const SurfaceMesh& mesh, double length_scale, const IntegrationRules& rules) {
@@ -93,7 +95,8 @@ ElementRule element_rule(const RuleThresholds& r, const ElementGeometry& e, int 
 
 AssembledSystem assemble_system(const ScaledGeometry& geo, const BemLayout& layout,
                                 const Eigen::Matrix<double, Eigen::Dynamic, 3>& ubar, const IntegrationRules& rules,
-                                const CornerColumns* columns, int column_count, int threads) {
+                                const CornerColumns* columns, int column_count, int threads,
+                                detail::PhaseProgress* progress) {
   const int n = layout.size();
   const int npts = static_cast<int>(layout.points.size());
   const Triangles& tri = geo.mesh.triangles;
@@ -295,6 +298,7 @@ AssembledSystem assemble_system(const ScaledGeometry& geo, const BemLayout& layo
       } else {
         for (int k = 0; k < 3; ++k) add_h(tri(cp.triangle, k), hsum, -cp.barycentric[k]);
       }
+      if (progress) progress->count_row();
     }
   }
   return sys;

@@ -10,6 +10,10 @@
 
 namespace organbem {
 
+namespace detail {
+class PhaseProgress;
+}  // namespace detail
+
 /// Right-hand-side columns driven by known tractions on free triangle corners (CSR over the 3 #F corners).
 struct CornerColumns {
   std::vector<int> offset;  ///< 3 #F + 1.
@@ -63,11 +67,12 @@ struct AssembledSystem {
   Eigen::VectorXd prescribed_rhs;  ///< n: -H u_bar (scaled).
 };
 
-/// Assembles A, B and the prescribed right-hand side in parallel over collocation rows (deterministic).
+/// Assembles A, B and the prescribed right-hand side in parallel over collocation rows (deterministic); progress
+/// (optional) counts the rows (collocation points) done.
 AssembledSystem assemble_system(const ScaledGeometry& geo, const BemLayout& layout,
                                 const Eigen::Matrix<double, Eigen::Dynamic, 3>& scaled_displacement,
                                 const IntegrationRules& rules, const CornerColumns* columns, int column_count,
-                                int threads);
+                                int threads, detail::PhaseProgress* progress = nullptr);
 
 /// Right-hand side of a known scaled traction per triangle (#F by 3), integrated per triangle on free corners.
 Eigen::VectorXd assemble_traction_rhs(const ScaledGeometry& geo, const BemLayout& layout,

@@ -63,7 +63,8 @@ void CompressedSystem::precondition(const Eigen::VectorXd& r, Eigen::VectorXd& z
 }
 
 Eigen::MatrixXd CompressedSystem::solve_many(const Eigen::MatrixXd& b, double tolerance, int* iterations,
-                                             double krylov_bytes) const {
+                                             double krylov_bytes,
+                                             const std::function<void(Eigen::Index)>& batch_done) const {
   GmresOptions o;
   o.tolerance = tolerance;
   const double per_column = 8.0 * static_cast<double>(size()) * (o.restart + 1);
@@ -85,6 +86,7 @@ Eigen::MatrixXd CompressedSystem::solve_many(const Eigen::MatrixXd& b, double to
       if (iterations) *iterations = std::max(*iterations, r[j].iterations);
     }
     x.middleCols(c0, k) = xk;
+    if (batch_done) batch_done(c0 + k);
   }
   return x;
 }

@@ -1,5 +1,6 @@
 #pragma once
 // Internal: the mixed BEM system A x = b as a hierarchical matrix, with a block-Jacobi preconditioned GMRES solve.
+#include <functional>
 #include <vector>
 
 #include <Eigen/Core>
@@ -39,9 +40,10 @@ struct CompressedSystem {
   Eigen::VectorXd solve(const Eigen::VectorXd& b, double tolerance, GmresResult* result = nullptr) const;
   /// Solves A X = B (n x k) by gmres_many in batches of columns sized to hold the Krylov vectors in about
   /// `krylov_bytes`; throws Error naming the first column that does not converge. iterations (optional): the most
-  /// iterations a column took.
+  /// iterations a column took. batch_done (optional) is called with the columns solved after each batch.
   Eigen::MatrixXd solve_many(const Eigen::MatrixXd& b, double tolerance, int* iterations = nullptr,
-                             double krylov_bytes = 256e6) const;
+                             double krylov_bytes = 256e6,
+                             const std::function<void(Eigen::Index)>& batch_done = {}) const;
 };
 
 /// Compresses the system of assemble_system (A and prescribed_rhs, without B) from element integrals only;

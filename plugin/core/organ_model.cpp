@@ -21,6 +21,7 @@
 #include "bem_blocks.hpp"
 #include "bem_compressed.hpp"
 #include "mesh_topology.hpp"
+#include "progress_report.hpp"
 #include "organbem/error.hpp"
 #include "organbem/detail/hash.hpp"
 #include "organbem/support_check.hpp"
@@ -307,7 +308,8 @@ std::shared_ptr<const CompressedSystem> compress_model_system(const OrganModelSp
 // B (n x m) of the basis from element integrals: one G slot per load node, or per corner for a node with a pressure
 // column (its value depends on each element's normal); evaluated in row batches in parallel.
 Eigen::MatrixXd basis_rhs(const ScaledGeometry& geo, const BemLayout& layout, const IntegrationRules& rules,
-                          const DeformationBasis& basis, const std::vector<char>& per_element, int threads) {
+                          const DeformationBasis& basis, const std::vector<char>& per_element, int threads,
+                          const ProgressCallback* progress) {
   const Triangles& tri = geo.mesh.triangles;
   const int nf = static_cast<int>(tri.rows());
   const int nodes = static_cast<int>(basis.node_vertex.size());
@@ -338,6 +340,7 @@ Eigen::MatrixXd basis_rhs(const ScaledGeometry& geo, const BemLayout& layout, co
   if (slots == 0) return b;
   constexpr int kRows = 16;
   const int batches = (npts + kRows - 1) / kRows;
+  detail::PhaseProgress report(progress, "right-hand sides", batches * double(kRows), "rows");
 #pragma omp parallel for schedule(dynamic, 1) num_threads(thread_count(threads))
   for (int q = 0; q < batches; ++q) {
     const int r0 = q * kRows, nr = std::min(kRows, npts - r0);
@@ -352,23 +355,31 @@ Eigen::MatrixXd basis_rhs(const ScaledGeometry& geo, const BemLayout& layout, co
       if (slot_corner[s] >= 0)  // pressure (along -n): -G n = out n
         dst.col(basis.node_pressure_column[node]) += out.middleCols(3 * s, 3) * geo.elements[slot_corner[s] / 3].n;
     }
+    for (int a = 0; a < kRows; ++a) report.count_row();
   }
+  report.finish();
   return b;
 }
 
-// The compressed path of build_organ_model: H-matrix of A, B from element integrals, GMRES for the columns.
+// The compressed path of build_organ_model: H-matrix of A, B from element integrals, GMRES for the columns; progress
+// (may be empty) gets the phases "compression", "right-hand sides" and "basis".
 void build_compressed_basis(const OrganModelSpec& spec, const ScaledGeometry& geo, const IntegrationRules& rules,
-                            const CornerColumns& cols, OrganModel& model) {
+                            const CornerColumns& cols, const ProgressCallback* progress, OrganModel& model) {
   const std::vector<char> per_element = per_element_flags(cols, static_cast<int>(spec.mesh.triangles.rows()));
+  detail::PhaseProgress compression(progress, "compression", 1.0, "steps");  // the H-matrix and the preconditioner
   std::shared_ptr<const CompressedSystem> sys = compress_model_system(spec, model.layout, model.length_scale, geo, rules, cols);
+  compression.finish();
   model.timings.factor_seconds = sys->seconds_preconditioner;
   auto t0 = std::chrono::steady_clock::now();
-  const Eigen::MatrixXd b = basis_rhs(geo, model.layout, rules, model.basis, per_element, spec.options.threads);
+  const Eigen::MatrixXd b =
+      basis_rhs(geo, model.layout, rules, model.basis, per_element, spec.options.threads, progress);
   model.timings.assembly_seconds = sys->seconds_compress + seconds_since(t0);
   t0 = std::chrono::steady_clock::now();
   const double tol = kGmresFraction * spec.options.tolerance;
-  model.basis.columns = sys->solve_many(b, tol);
+  detail::PhaseProgress solves(progress, "basis", double(b.cols()) + 1.0, "columns");  // and the prescribed response
+  model.basis.columns = sys->solve_many(b, tol, nullptr, 256e6, [&](Eigen::Index done) { solves.update(double(done)); });
   model.basis.prescribed_response = sys->solve(sys->prescribed_rhs, tol);
+  solves.finish();
   if (!model.basis.prescribed_response.allFinite())
     throw Error("organ.displaced: the response to the prescribed displacement is not finite (a double overflowed)");
   if (!model.basis.columns.allFinite())
@@ -494,6 +505,19 @@ std::shared_ptr<const OrganModel> build_organ_model(const OrganModelSpec& spec) 
   validate_spec(spec);
   auto model = std::make_shared<OrganModel>();
   model->spec = spec;
+  model->spec.options.progress = nullptr;  // the caller's printer is not part of the model
+  // The caller's callback for every phase, dropped after the first exception it throws.
+  ProgressCallback guarded;
+  if (spec.options.progress) {
+    guarded = [&spec, failed = false](const Progress& p) mutable {
+      if (failed) return;
+      try {
+        spec.options.progress(p);
+      } catch (...) {
+        failed = true;
+      }
+    };
+  }
   model->key = organ_model_key(spec);
   model->length_scale = length_scale_of(spec.mesh);
   model->traction_scale = spec.material.shear_modulus;
@@ -514,26 +538,41 @@ std::shared_ptr<const OrganModel> build_organ_model(const OrganModelSpec& spec) 
   const IntegrationRules rules = make_integration_rules(spec.options.quadrature, spec.material.poisson_ratio);
   const ScaledGeometry geo = make_scaled_geometry(spec.mesh, model->length_scale, rules);
   if (resolved_solver(spec.options, static_cast<int>(spec.mesh.vertices.rows())) == BemSolver::compressed) {
-    build_compressed_basis(spec, geo, rules, cols, *model);
+    build_compressed_basis(spec, geo, rules, cols, &guarded, *model);
     // Assembly: everything but the preconditioner and the solves (the geometry, the H-matrix, B).
     model->timings.assembly_seconds = seconds_since(t0) - model->timings.factor_seconds - model->timings.basis_seconds;
     return model;
   }
+  const ProgressCallback* progress = &guarded;
+  const int n = model->layout.size();
+  detail::PhaseProgress assembly(progress, "assembly", double(model->layout.points.size()), "rows");
   AssembledSystem sys = assemble_system(geo, model->layout, scaled_displacement(spec, model->length_scale), rules, &cols,
-                                        model->basis.column_count(), spec.options.threads);
+                                        model->basis.column_count(), spec.options.threads, &assembly);
+  assembly.finish();
   model->timings.assembly_seconds = seconds_since(t0);
 
   t0 = std::chrono::steady_clock::now();
-  model->lu = dense_lu_factor(std::move(sys.at), /*transposed=*/true);
-  check_conditioning(model->lu);
+  // LAPACK reports nothing while it runs: the factorisation's and the basis solves' done part is the elapsed time at
+  // the LU rate the estimate measured (the solves are level-3 BLAS too: 2 n^2 flops per column), held below 99 %.
+  const double gflops = assembly.active() ? estimate_precompute(n, 0, spec.options.threads).gflops : 0.0;
+  {
+    detail::PhaseProgress factor(progress, "factorisation", 2.0 / 3.0 * double(n) * n * n / 1e9, "GFLOP", true);
+    factor.estimate_with_rate(gflops);
+    model->lu = dense_lu_factor(std::move(sys.at), /*transposed=*/true);
+    check_conditioning(model->lu);
+    factor.finish();
+  }
   model->timings.factor_seconds = seconds_since(t0);
 
   t0 = std::chrono::steady_clock::now();
   transpose_into(sys.bt, model->basis.columns, spec.options.threads);
   sys.bt.resize(0, 0);
+  detail::PhaseProgress solves(progress, "basis", double(model->basis.columns.cols()), "columns", true);
+  solves.estimate_with_rate(gflops * 1e9 / (2.0 * double(n) * n));
   dense_lu_solve(model->lu, model->basis.columns);
   Eigen::MatrixXd pr = sys.prescribed_rhs;
   dense_lu_solve(model->lu, pr);
+  solves.finish();
   model->basis.prescribed_response = pr.col(0);
   if (!model->basis.prescribed_response.allFinite())
     throw Error("organ.displaced: the response to the prescribed displacement is not finite (a double overflowed)");

@@ -188,6 +188,32 @@ TEST_F(Cli, SolveWritesResults) {
   EXPECT_EQ(count_lines(read_text(dir_ / "basis" / "patch" / "displacement.csv")), 67);
 }
 
+// The precompute progress (issue 12 §4) goes to stderr: plain lines when it is not a terminal, one per phase shown
+// and its end; none with --quiet. ORGANBEM_PROGRESS_AFTER=0 shows the tiny scene's phases (each well under the 1 s
+// a phase must last by default).
+TEST_F(Cli, PrecomputeProgressIsPlainLinesOffATerminalAndNothingWhenQuiet) {
+  write("scene.yaml", kTinyScene);
+  ASSERT_EQ(run("solve scene.yaml --out shown --no-png", "ORGANBEM_PROGRESS_AFTER=0"), 0) << out_ << err_;
+  for (const char* phase : {"assembly", "factorisation", "basis"}) {
+    EXPECT_TRUE(contains(err_, std::string("precompute: ") + phase + " done: ")) << err_;
+    EXPECT_TRUE(contains(err_, std::string("precompute: ") + phase + " ")) << err_;
+  }
+  EXPECT_TRUE(contains(err_, "precompute: assembly done: 86 rows in ")) << err_;  // collocation points
+  EXPECT_FALSE(contains(err_, "\r")) << err_;
+  EXPECT_FALSE(contains(out_, "precompute:")) << out_;
+  ASSERT_EQ(run("solve scene.yaml --out quiet --no-png --quiet", "ORGANBEM_PROGRESS_AFTER=0"), 0) << out_ << err_;
+  EXPECT_EQ(err_, "");
+  EXPECT_TRUE(contains(out_, "load 'patch'")) << out_;
+  ASSERT_EQ(run("solve scene.yaml --out default --no-png"), 0) << out_ << err_;
+  EXPECT_EQ(err_, "");  // every phase is shorter than 1 s
+  // `run` the same way.
+  write("probe.yaml", organbem::testing_support::kTinyProbeScene);
+  ASSERT_EQ(run("run probe.yaml --out run_shown", "ORGANBEM_PROGRESS_AFTER=0"), 0) << out_ << err_;
+  EXPECT_TRUE(contains(err_, "precompute: basis done: ")) << err_;
+  ASSERT_EQ(run("run probe.yaml --out run_quiet --quiet", "ORGANBEM_PROGRESS_AFTER=0"), 0) << out_ << err_;
+  EXPECT_EQ(err_, "");
+}
+
 TEST_F(Cli, SolveUsesTheCache) {
   write("scene.yaml", std::string(kTinyScene) + "cache: true\n");
   ASSERT_EQ(run("solve scene.yaml --out first"), 0) << out_ << err_;
