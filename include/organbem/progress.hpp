@@ -16,8 +16,10 @@ struct Progress {
 };
 
 /// Receives the reports of a build: the phases one after another, each from done = 0 to done = total, no more often
-/// than about every 0.1 s and 1 % in between; never two calls at once (the factorisation's come from a helper thread
-/// while the building thread waits in LAPACK). An exception it throws is dropped and ends that build's reports.
+/// than about every 0.1 s and 1 % in between; never two calls at once (the factorisation's and the dense basis
+/// solves' come from a helper thread while the building thread waits in LAPACK). An exception it throws is dropped and
+/// ends that build's reports. With one set, a dense build measures the LU rate first (about 50 ms, once per process;
+/// see estimate_precompute).
 using ProgressCallback = std::function<void(const Progress&)>;
 
 }  // namespace organbem

@@ -55,9 +55,11 @@ struct Printer {
     const std::string per = std::string(p.unit) + "/s";
     const std::string percent = (p.estimated && !end ? "~" : "") + format("%.0f", 100.0 * fraction) + " %";
     std::string text;
+    const bool counted = std::string(p.unit) != "steps";  // compression: a start and an end, nothing to count
     if (end) {
-      text = amount(p.total) + " " + p.unit + " in " + format("%.1f", p.seconds) + " s";
-      if (rate > 0.0 && std::string(p.unit) != "steps") text += " (" + amount(rate) + " " + per + ")";
+      text = (counted ? amount(p.total) + " " + p.unit + " " : std::string()) + "in " + format("%.1f", p.seconds) +
+             " s";
+      if (rate > 0.0 && counted) text += " (" + amount(rate) + " " + per + ")";
     } else if (p.done > 0.0) {
       text = amount(p.done) + " of " + amount(p.total) + " " + p.unit + ", " + amount(rate) + " " + per +
              ", " + clock_text((p.total - p.done) / rate) + " left";

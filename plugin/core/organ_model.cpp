@@ -377,7 +377,8 @@ void build_compressed_basis(const OrganModelSpec& spec, const ScaledGeometry& ge
   t0 = std::chrono::steady_clock::now();
   const double tol = kGmresFraction * spec.options.tolerance;
   detail::PhaseProgress solves(progress, "basis", double(b.cols()) + 1.0, "columns");  // and the prescribed response
-  model.basis.columns = sys->solve_many(b, tol, nullptr, 256e6, [&](Eigen::Index done) { solves.update(double(done)); });
+  model.basis.columns =
+      sys->solve_many(b, tol, nullptr, 256e6, [&](Eigen::Index done) { solves.update(double(done)); });
   model.basis.prescribed_response = sys->solve(sys->prescribed_rhs, tol);
   solves.finish();
   if (!model.basis.prescribed_response.allFinite())

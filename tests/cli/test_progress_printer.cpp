@@ -69,6 +69,12 @@ TEST(ProgressPrinter, ZeroThresholdShowsEveryPhase) {
   feed(organbem::cli::progress_printer(out, style));
   EXPECT_EQ(out.str().find("precompute: assembly 0 % (0:00 so far)\nprecompute: assembly done: 100 rows in 0.3 s"), 0u)
       << out.str();
+  // A phase of steps (the compressed solver's compression) has nothing to count: its start and its time.
+  std::ostringstream steps;
+  const organbem::ProgressCallback print = organbem::cli::progress_printer(steps, style);
+  print(report("compression", 0, 1, "steps", 0.0));
+  print(report("compression", 1, 1, "steps", 2.5));
+  EXPECT_EQ(steps.str(), "precompute: compression 0 % (0:00 so far)\nprecompute: compression done: in 2.5 s\n");
 }
 
 }  // namespace
