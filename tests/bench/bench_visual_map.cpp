@@ -2,7 +2,7 @@
 //   ./build/tests/bench/organbem_bench --benchmark_filter=VisualMap --benchmark_min_time=0.2
 // A 100002-vertex icosphere (frequency 100) bound once to a 1442-vertex one (frequency 12, both radius 5 cm), outside
 // the timed loop; one iteration = one frame: map_visual_into for a smooth displacement into buffers the caller
-// allocated once. Args: visual vertices (rounded to an icosphere), normals (0/1). BM_VisualMap: Vertices (double,
+// allocated once. Args: visual vertices (rounded to an icosphere: 10k, in cache; 100k), normals (0/1). BM_VisualMap: Vertices (double,
 // #P x 3); BM_VisualMapFloat: interleaved float buffers (a GPU vertex buffer); BM_VisualMapAllocating: map_visual,
 // which returns a new matrix per frame. Counters: median / p99 per frame (us) over every iteration, of wall time and of
 // the thread's CPU time (cpu_*: without the time the thread was preempted on a shared machine).
@@ -110,7 +110,7 @@ void BM_VisualMapAllocating(benchmark::State& state) {
   });
 }
 
-BENCHMARK(BM_VisualMap)->ArgsProduct({{100000}, {0, 1}})->Unit(benchmark::kMillisecond)->Repetitions(5)
+BENCHMARK(BM_VisualMap)->ArgsProduct({{10000, 100000}, {0, 1}})->Unit(benchmark::kMillisecond)->Repetitions(5)
     ->ReportAggregatesOnly(true);
 BENCHMARK(BM_VisualMapFloat)->ArgsProduct({{100000}, {0, 1}})->Unit(benchmark::kMillisecond)->Repetitions(5)
     ->ReportAggregatesOnly(true);
