@@ -28,6 +28,9 @@ foreach(dir core io cli contact bullet)
   endif()
 endforeach()
 
+# The command line's progress printer is not in a library: its unit test compiles it.
+target_sources(organbem_cli_tests PRIVATE ${PROJECT_SOURCE_DIR}/plugin/cli/progress_printer.cpp)
+
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/bench/CMakeLists.txt)
   add_subdirectory(bench)
 endif()
@@ -59,7 +62,8 @@ set(ORGANBEM_SANITIZER_SLOW_TESTS
   PoissonRatios/LameSphere.InnerRadialDisplacementConvergesAtSecondOrder/0.3
   PoissonRatios/LameSphere.InnerRadialDisplacementConvergesAtSecondOrder/0.45
   PullPush.SameForceGivesDisplacementInverseToTheShearModulus
-  BulletOrgan.DynamicPlateSweepRestsOnEveryMassAndModulus)
+  BulletOrgan.DynamicPlateSweepRestsOnEveryMassAndModulus
+  VisualMapping.MappedDisplacementAgainstTheVisualMeshsOwnBem)
 set(_organbem_slow_labels "")
 foreach(t IN LISTS ORGANBEM_SANITIZER_SLOW_TESTS)
   string(APPEND _organbem_slow_labels "set_tests_properties([=[${t}]=] PROPERTIES LABELS sanitizer_slow)\n")
