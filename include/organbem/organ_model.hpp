@@ -82,6 +82,8 @@ struct OrganModel {
   DeformationBasis basis;      ///< Scaled columns of A^-1 B.
   double length_scale = 1.0;   ///< L (m): coordinates are divided by it.
   double traction_scale = 1.0; ///< G (Pa): tractions are divided by it.
+  Eigen::VectorXd vertex_areas;  ///< #V hat areas (m^2, a third of each adjacent triangle's area): the area a
+                                 ///< vertex's nodal traction acts on (contact forces, reactions, energies).
   ModelTimings timings;        ///< Precompute timings.
   std::uint64_t key = 0;       ///< Hash of spec and format version.
 };
@@ -96,6 +98,10 @@ PrecomputeEstimate estimate_organ_model(const OrganModelSpec& spec);
 /// check_support), or on a system matrix with a reciprocal condition estimate below 1e-7 (at default quadrature
 /// well-posed models measure 5e-6 .. 2e-3, under-constrained ones 3e-11 .. 3e-8).
 std::shared_ptr<const OrganModel> build_organ_model(const OrganModelSpec& spec);
+
+/// The model's vertex_areas, or (a model put together by hand without them) computed from its mesh into `scratch`.
+/// Never throws but bad_alloc.
+const Eigen::VectorXd& model_vertex_areas(const OrganModel& model, Eigen::VectorXd& scratch);
 
 /// True if vertex v can carry a contact traction: in range, free (not fixed) and with at least one load node in the
 /// basis (the loadable region). Never throws.

@@ -41,7 +41,7 @@ ContactRateReport contact_rate_report(bool quick, const std::filesystem::path& c
   rep.unknowns = m.layout.size();
   const OrganCollider collider(m.spec.mesh);
   const ToolGeometry tool(ToolShape::sphere(radius));
-  const Eigen::VectorXd hat = vertex_hat_areas(m.spec.mesh);
+  const Eigen::VectorXd& hat = m.vertex_areas;
   const std::vector<int> ks = quick ? std::vector<int>{20, 100, 250} : std::vector<int>{20, 100, 250, 1000};
   const int steps = quick ? 100 : 300;
   for (int k : ks) {

@@ -95,8 +95,7 @@ std::vector<Candidate> select_candidates(const OrganModel& model, const std::vec
     if (out.empty() || out.back().vertex != c.vertex) out.push_back(c);
   if (!faces.empty() && !any_coulomb(out)) {
     Eigen::VectorXd own;
-    if (!hat_areas) own = vertex_hat_areas(model.spec.mesh);
-    const Eigen::VectorXd& hat = hat_areas ? *hat_areas : own;
+    const Eigen::VectorXd& hat = hat_areas ? *hat_areas : model_vertex_areas(model, own);
     // Corners taken by a vertex constraint or an earlier face contact (the rows would be nearly dependent).
     std::vector<int> taken;
     for (const Candidate& c : out) taken.push_back(c.vertex);

@@ -102,8 +102,9 @@ std::vector<std::pair<const double*, double>> response_terms(const OrganModel& m
   std::vector<std::pair<const double*, double>> face_terms;
   if (!faces.empty()) {
     Eigen::VectorXd own;
-    if (!hat_areas || hat_areas->size() != model.layout.vertex_count) own = vertex_hat_areas(model.spec.mesh);
-    const Eigen::VectorXd& hat = own.size() ? own : *hat_areas;
+    const Eigen::VectorXd& hat = hat_areas && hat_areas->size() == model.layout.vertex_count
+                                     ? *hat_areas
+                                     : model_vertex_areas(model, own);
     std::stable_sort(faces.begin(), faces.end(),
                      [&](int a, int b) { return constraints[a].face < constraints[b].face; });
     for (int i : faces) {
@@ -213,7 +214,8 @@ void ContactSolver::bind(const OrganModel& model) {
   slot_of_.assign(nv, -1);
   ref_index_of_.assign(sites, -1);
   was_active_.assign(sites, -1);
-  hat_area_ = vertex_hat_areas(model.spec.mesh);
+  Eigen::VectorXd own;
+  hat_area_ = model_vertex_areas(model, own);  // the model's (a copy per state, computed once per model)
 }
 
 int ContactSolver::ensure_slot(int vertex) {

@@ -24,6 +24,7 @@
 #include "progress_report.hpp"
 #include "organbem/error.hpp"
 #include "organbem/detail/range_error.hpp"
+#include "organbem/contact_solver.hpp"
 #include "organbem/detail/hash.hpp"
 #include "organbem/support_check.hpp"
 
@@ -515,6 +516,25 @@ BemSolver resolved_solver(const ModelOptions& options, int vertex_count) {
   return vertex_count >= kCompressedCrossoverVertices ? BemSolver::compressed : BemSolver::dense;
 }
 
+namespace {
+// What a built and a cached model both derive from the spec alone (model.spec set): scales, layout, load nodes and
+// the vertex areas; the one place they are made.
+void fill_skeleton(OrganModel& model, CornerColumns& cols) {
+  const OrganModelSpec& spec = model.spec;
+  model.length_scale = length_scale_of(spec.mesh);
+  model.traction_scale = spec.material.shear_modulus;
+  model.layout = make_bem_layout(spec.mesh, spec.bc, spec.options.feature_angle_deg);
+  make_load_nodes(spec, model.layout, model.basis, cols);
+  model.vertex_areas = vertex_hat_areas(spec.mesh);
+}
+}  // namespace
+
+const Eigen::VectorXd& model_vertex_areas(const OrganModel& model, Eigen::VectorXd& scratch) {
+  if (model.vertex_areas.size() == model.layout.vertex_count) return model.vertex_areas;
+  scratch = vertex_hat_areas(model.spec.mesh);
+  return scratch;
+}
+
 std::shared_ptr<const OrganModel> build_organ_model(const OrganModelSpec& spec) {
   validate_spec(spec);
   auto model = std::make_shared<OrganModel>();
@@ -533,11 +553,8 @@ std::shared_ptr<const OrganModel> build_organ_model(const OrganModelSpec& spec) 
     };
   }
   model->key = organ_model_key(spec);
-  model->length_scale = length_scale_of(spec.mesh);
-  model->traction_scale = spec.material.shear_modulus;
-  model->layout = make_bem_layout(spec.mesh, spec.bc, spec.options.feature_angle_deg);
   CornerColumns cols;
-  make_load_nodes(spec, model->layout, model->basis, cols);
+  fill_skeleton(*model, cols);
   // A dense build refuses what the machine cannot hold instead of being killed half way (n^2 + 2 n columns doubles).
   if (resolved_solver(spec.options, static_cast<int>(spec.mesh.vertices.rows())) == BemSolver::dense) {
     PrecomputeEstimate size;
@@ -817,11 +834,8 @@ std::shared_ptr<const OrganModel> load_organ_model(const OrganModelSpec& spec, c
   auto model = std::make_shared<OrganModel>();
   model->spec = spec;
   model->key = key;
-  model->length_scale = length_scale_of(spec.mesh);
-  model->traction_scale = spec.material.shear_modulus;
-  model->layout = make_bem_layout(spec.mesh, spec.bc, spec.options.feature_angle_deg);
   CornerColumns cols;
-  make_load_nodes(spec, model->layout, model->basis, cols);
+  fill_skeleton(*model, cols);
   std::int64_t n = 0, m = 0;
   if (!read_pod(in, n) || !read_pod(in, m) || n != model->layout.size() || m != model->basis.column_count())
     return fail("corrupt cache (sizes do not match)");

@@ -188,3 +188,28 @@ TEST_F(ModelCache, AForgedPayloadWithAValidChecksumIsStillRefused) {
 
 }  // namespace
 }  // namespace organbem
+
+namespace organbem {
+namespace {
+
+// Derived facts live on the model (issue 13 §1), made once by the one skeleton builder on both paths: a built model and
+// the same model read from its cache carry the same vertex areas, each a third of its triangles' areas, summing to the
+// surface area of the 0.1 x 0.1 x 0.05 m box (0.04 m^2).
+TEST(ModelDerivedFacts, VertexAreasAreOnTheModelAndTheSameFromTheCache) {
+  const OrganModelSpec spec = box_patch_spec(2, 1.0e4, 0.3, ModelOptions{});
+  const auto built = build_organ_model(spec);
+  ASSERT_EQ(built->vertex_areas.size(), spec.mesh.vertices.rows());
+  EXPECT_NEAR(built->vertex_areas.sum(), 2 * (0.1 * 0.1) + 4 * (0.1 * 0.05), 1e-15);
+  EXPECT_TRUE((built->vertex_areas.array() > 0).all());
+  const std::filesystem::path file = std::filesystem::temp_directory_path() / "organbem_vertex_areas.cache";
+  save_organ_model(*built, file);
+  std::string why;
+  const auto cached = load_organ_model(spec, file, &why);
+  std::filesystem::remove(file);
+  ASSERT_TRUE(cached) << why;
+  EXPECT_EQ(cached->vertex_areas, built->vertex_areas);
+  EXPECT_EQ(cached->layout.free_index, built->layout.free_index);
+}
+
+}  // namespace
+}  // namespace organbem
