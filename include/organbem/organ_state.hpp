@@ -152,9 +152,9 @@ struct OrganState {
 /// but bad_alloc.
 std::vector<ContactConstraint> solved_constraints(const OrganState& state);
 
-/// state.solved in the solver's form: per-constraint arrays in the same order, x = state.contact_unknowns. Never
-/// throws but bad_alloc.
-ContactSolution solved_solution(const OrganState& state);
+/// state.solved in the solver's form: per-constraint arrays in the same order, and x = state.contact_unknowns (an
+/// O(unknowns) copy) when with_unknowns, else x empty. Never throws but bad_alloc.
+ContactSolution solved_solution(const OrganState& state, bool with_unknowns = true);
 
 /// One substep's work over one organ, computed once per phase: prepare_step (resolve the restoring part), then
 /// set_step_contacts and evaluate_step as often as a coupling loop needs (each evaluation solves only the small

@@ -107,8 +107,8 @@ void refresh_surface(const OrganModel& model, OrganState& s) {
   s.surface_current = true;
   const Eigen::Index n = model.layout.size();
   if (s.contact_unknowns.size() != n || s.bem_displacement.rows() != model.layout.vertex_count) return;
-  contact_response_rows(model, solved_constraints(s), solved_solution(s), model.basis.prescribed_response, s.far_rows,
-                        s.contact_unknowns, &s.solver.hat_areas());
+  contact_response_rows(model, solved_constraints(s), solved_solution(s, /*with_unknowns=*/false),
+                        model.basis.prescribed_response, s.far_rows, s.contact_unknowns, &s.solver.hat_areas());
   const double lag = s.time - s.surface_time;
   for (int v : s.far_vertices) {
     const Eigen::RowVector3d old = s.bem_displacement.row(v);
@@ -439,7 +439,7 @@ std::vector<ContactConstraint> solved_constraints(const OrganState& state) {
   return out;
 }
 
-ContactSolution solved_solution(const OrganState& state) {
+ContactSolution solved_solution(const OrganState& state, bool with_unknowns) {
   ContactSolution sol = empty_contact_solution(static_cast<int>(state.solved.size()));
   for (size_t i = 0; i < state.solved.size(); ++i) {
     const SolvedContact& r = state.solved[i];
@@ -449,7 +449,7 @@ ContactSolution solved_solution(const OrganState& state) {
     sol.sliding[i] = r.sliding ? 1 : 0;
     sol.slip.row(row) = r.slip.transpose();
   }
-  sol.x = state.contact_unknowns;
+  if (with_unknowns) sol.x = state.contact_unknowns;
   sol.iterations = state.contact_report.iterations;
   sol.converged = state.contact_report.converged;
   sol.dropped = state.contact_report.dropped;
