@@ -84,7 +84,10 @@ class ContactSolver {
   const ContactSolverStats& stats() const { return stats_; }
 
   /// Hat-function areas A_v / 3 (m^2, #V) of the bound model's mesh (empty before the first solve).
-  const Eigen::VectorXd& hat_areas() const { return hat_area_; }
+  const Eigen::VectorXd& hat_areas() const {
+    static const Eigen::VectorXd none;
+    return model_ ? model_->vertex_areas : none;
+  }
 
  private:
   struct Entry {
@@ -124,7 +127,6 @@ class ContactSolver {
 
   const OrganModel* model_ = nullptr;
   std::uint64_t key_ = 0;
-  Eigen::VectorXd hat_area_;
 
   // Compliance cache.
   std::vector<int> slot_of_;      // per vertex: slot or -1

@@ -99,10 +99,6 @@ PrecomputeEstimate estimate_organ_model(const OrganModelSpec& spec);
 /// well-posed models measure 5e-6 .. 2e-3, under-constrained ones 3e-11 .. 3e-8).
 std::shared_ptr<const OrganModel> build_organ_model(const OrganModelSpec& spec);
 
-/// The model's vertex_areas, or (a model put together by hand without them) computed from its mesh into `scratch`.
-/// Never throws but bad_alloc.
-const Eigen::VectorXd& model_vertex_areas(const OrganModel& model, Eigen::VectorXd& scratch);
-
 /// True if vertex v can carry a contact traction: in range, free (not fixed) and with at least one load node in the
 /// basis (the loadable region). Never throws.
 bool vertex_loadable(const OrganModel& model, int v);

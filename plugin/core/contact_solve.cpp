@@ -94,8 +94,7 @@ std::vector<Candidate> select_candidates(const OrganModel& model, const std::vec
   for (const Candidate& c : all)
     if (out.empty() || out.back().vertex != c.vertex) out.push_back(c);
   if (!faces.empty() && !any_coulomb(out)) {
-    Eigen::VectorXd own;
-    const Eigen::VectorXd& hat = hat_areas ? *hat_areas : model_vertex_areas(model, own);
+    const Eigen::VectorXd& hat = hat_areas ? *hat_areas : model.vertex_areas;
     // Corners taken by a vertex constraint or an earlier face contact (the rows would be nearly dependent).
     std::vector<int> taken;
     for (const Candidate& c : out) taken.push_back(c.vertex);

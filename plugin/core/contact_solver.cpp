@@ -101,10 +101,8 @@ std::vector<std::pair<const double*, double>> response_terms(const OrganModel& m
   // Face contacts after the vertices (as solve_contact adds them): every corner's columns times its column weight.
   std::vector<std::pair<const double*, double>> face_terms;
   if (!faces.empty()) {
-    Eigen::VectorXd own;
-    const Eigen::VectorXd& hat = hat_areas && hat_areas->size() == model.layout.vertex_count
-                                     ? *hat_areas
-                                     : model_vertex_areas(model, own);
+    const Eigen::VectorXd& hat =
+        hat_areas && hat_areas->size() == model.layout.vertex_count ? *hat_areas : model.vertex_areas;
     std::stable_sort(faces.begin(), faces.end(),
                      [&](int a, int b) { return constraints[a].face < constraints[b].face; });
     for (int i : faces) {
@@ -214,8 +212,6 @@ void ContactSolver::bind(const OrganModel& model) {
   slot_of_.assign(nv, -1);
   ref_index_of_.assign(sites, -1);
   was_active_.assign(sites, -1);
-  Eigen::VectorXd own;
-  hat_area_ = model_vertex_areas(model, own);  // the model's (a copy per state, computed once per model)
 }
 
 int ContactSolver::ensure_slot(int vertex) {
@@ -649,7 +645,7 @@ HapticSnapshot ContactSolver::haptic_snapshot(int tool, const std::vector<Contac
     snap.contacts.push_back(h);
   }
   // The step's force in the constraints' order (as tool_force sums it), so that the pose of the step gives it exactly.
-  snap.force = tool_force(constraints, solution, tool, hat_area_);
+  snap.force = tool_force(constraints, solution, tool, hat_areas());
   return snap;
 }
 
@@ -786,7 +782,7 @@ ContactSolution ContactSolver::solve(const OrganModel& model, const std::vector<
   if (have_last_ && same_constraints(constraints, last_constraints_) && same_vector(base, last_base_)) {
     ++stats_.reused;
     if (response && last_solution_.x.size() != model.layout.size())
-      contact_response(model, constraints, last_solution_, base, last_solution_.x, &hat_area_);
+      contact_response(model, constraints, last_solution_, base, last_solution_.x, &hat_areas());
     ContactSolution out = last_solution_;
     if (!response) out.x.resize(0);
     return out;
@@ -810,7 +806,7 @@ ContactSolution ContactSolver::solve(const OrganModel& model, const std::vector<
     last_set_.clear();
     return finish(std::move(sol));
   }
-  std::vector<detail::Candidate> cand = detail::select_candidates(model, constraints, &hat_area_);
+  std::vector<detail::Candidate> cand = detail::select_candidates(model, constraints, &hat_areas());
   const int k = static_cast<int>(cand.size());
   sol.dropped = nc - k;
   if (k == 0) {
@@ -897,7 +893,7 @@ ContactSolution ContactSolver::solve(const OrganModel& model, const std::vector<
       e.row_weight[a] = cand[i].row_weight[a];
       e.col_weight[a] = cand[i].col_weight[a];
     }
-    e.area = cand[i].corners > 1 ? cand[i].area : hat_area_[cand[i].vertex];
+    e.area = cand[i].corners > 1 ? cand[i].area : hat_areas()[cand[i].vertex];
     e.stick = cand[i].stick;
     e.normal = cand[i].normal;
     e.offset = offset;
@@ -979,7 +975,7 @@ ContactSolution ContactSolver::solve(const OrganModel& model, const std::vector<
     sol.active[cand[i].constraint] = 1;
     sol.traction.row(cand[i].constraint) = t.transpose();
   }
-  if (response) contact_response(model, constraints, sol, base, sol.x, &hat_area_);
+  if (response) contact_response(model, constraints, sol, base, sol.x, &hat_areas());
   return finish(std::move(sol));
 }
 

@@ -529,12 +529,6 @@ void fill_skeleton(OrganModel& model, CornerColumns& cols) {
 }
 }  // namespace
 
-const Eigen::VectorXd& model_vertex_areas(const OrganModel& model, Eigen::VectorXd& scratch) {
-  if (model.vertex_areas.size() == model.layout.vertex_count) return model.vertex_areas;
-  scratch = vertex_hat_areas(model.spec.mesh);
-  return scratch;
-}
-
 std::shared_ptr<const OrganModel> build_organ_model(const OrganModelSpec& spec) {
   validate_spec(spec);
   auto model = std::make_shared<OrganModel>();

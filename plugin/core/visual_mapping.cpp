@@ -125,24 +125,6 @@ void check_displacement(const SurfaceMesh& physics, const Vertices& u) {
                 std::to_string(physics.vertices.rows()) + " vertices");
 }
 
-// Visual vertex v moved with its deformed triangle: the bound point plus the offset in the triangle's frame, and (when
-// `normal` is not null) the rest normal in that frame. The one formula of map_visual and map_visual_into.
-inline void map_one(const SurfaceMesh& physics, const VisualMapping& mapping, const Vertices& u, size_t v,
-                    Eigen::Vector3d& position, Eigen::Vector3d* normal) {
-  const VisualBinding& b = mapping.bindings[v];
-  if (b.triangle < 0 || b.triangle >= physics.triangles.rows())
-    throw Error("visual_mapping: binding " + std::to_string(v) + " names no triangle of this physics mesh");
-  Eigen::Vector3d corner[3];
-  for (int k = 0; k < 3; ++k) {
-    const int i = physics.triangles(b.triangle, k);
-    corner[k] = (physics.vertices.row(i) + u.row(i)).transpose();
-  }
-  const Eigen::Vector3d q = b.weights[0] * corner[0] + b.weights[1] * corner[1] + b.weights[2] * corner[2];
-  const Eigen::Matrix3d frame = triangle_frame(corner[0], corner[1], corner[2]);
-  position = q + frame * b.offset;
-  if (normal) *normal = frame * b.normal;
-}
-
 }  // namespace
 
 VisualMapping bind_visual(const SurfaceMesh& physics, const SurfaceMesh& visual) {
@@ -171,21 +153,10 @@ VisualMapping bind_visual(const SurfaceMesh& physics, const SurfaceMesh& visual)
   return m;
 }
 
-Vertices map_visual(const SurfaceMesh& physics, const VisualMapping& mapping, const Vertices& u) {
-  check_displacement(physics, u);
-  Vertices out(static_cast<Eigen::Index>(mapping.bindings.size()), 3);
-  Eigen::Vector3d p;
-  for (size_t v = 0; v < mapping.bindings.size(); ++v) {
-    map_one(physics, mapping, u, v, p, nullptr);
-    out.row(static_cast<Eigen::Index>(v)) = p.transpose();
-  }
-  return out;
-}
-
 namespace {
 
 // One deformed physics triangle for a frame: its corners and frame, computed once per triangle rather than per visual
-// vertex (100k visual vertices share about 3k triangles), with the same arithmetic as map_one.
+// vertex (100k visual vertices share about 3k triangles).
 struct DeformedTriangle {
   Eigen::Vector3d corner[3];
   Eigen::Matrix3d frame;
@@ -213,7 +184,8 @@ const std::vector<DeformedTriangle>& deformed_triangles(const SurfaceMesh& physi
   return scratch;
 }
 
-// map_one on a precomputed triangle.
+// Visual vertex moved with its deformed triangle: the bound point plus the offset in the triangle's frame, and (when
+// `normal` is not null) the rest normal in that frame.
 inline void map_deformed(const DeformedTriangle& d, const VisualBinding& b, Eigen::Vector3d& position,
                          Eigen::Vector3d* normal) {
   const Eigen::Vector3d q = b.weights[0] * d.corner[0] + b.weights[1] * d.corner[1] + b.weights[2] * d.corner[2];
@@ -239,6 +211,12 @@ void map_visual_into(const SurfaceMesh& physics, const VisualMapping& mapping, c
     positions.row(v) = p.transpose();
     if (normals) normals->row(v) = n.transpose();
   }
+}
+
+Vertices map_visual(const SurfaceMesh& physics, const VisualMapping& mapping, const Vertices& u) {
+  Vertices out(static_cast<Eigen::Index>(mapping.bindings.size()), 3);
+  map_visual_into(physics, mapping, u, out, nullptr);  // one formula: the per-frame triangles of map_visual_into
+  return out;
 }
 
 void map_visual_into(const SurfaceMesh& physics, const VisualMapping& mapping, const Vertices& u,
