@@ -14,5 +14,5 @@ loads:
   - name: squeeze
     pressure: 500                                                           # Pa, along the inward normal
     region: [{half_space: {point: [0.04, 0, 0], normal: [1, 0, 0]}}]
-bem: {feature_angle: 40, threads: 0}
+bem: {feature_angle: 40}
 cache: false

@@ -1,5 +1,6 @@
 #pragma once
 /// @file Preparing a user's organ mesh for the BEM (`organbem prepare-mesh`): safe repairs, then decimation.
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -12,10 +13,11 @@ struct PrepareOptions {
   double weld_tolerance = 1e-9;          ///< Vertices closer than this times the bounding-box diagonal are merged (0: none).
   int max_hole_edges = 20;               ///< Holes with at most this many boundary edges are closed; larger ones refused.
   bool largest_shell = false;            ///< Keep only the shell with the largest area (else every shell is kept).
-  int target_vertices = 0;               ///< Decimate to this many vertices (0: no decimation).
-  double edge_length = 0.0;              ///< Instead of target_vertices: remesh to this edge length (m), decimating first
-                                         ///< to the vertex count it gives (area / (sqrt(3)/2 L^2)); 0: none.
-  double hausdorff = 0.0;                ///< Decimation bound (m) on the distance of removed vertices; <= 0: 1 % of the diagonal.
+  std::optional<int> target_vertices;    ///< Decimate to this many vertices (>= 4); unset: no decimation.
+  std::optional<double> edge_length;     ///< Instead of target_vertices: remesh to this edge length (m, > 0), decimating
+                                         ///< first to the vertex count it gives (area / (sqrt(3)/2 L^2)); unset: none.
+  std::optional<double> hausdorff;       ///< Decimation bound (m, > 0) on the distance of removed vertices; unset: 1 % of
+                                         ///< the bounding-box diagonal.
   double max_normal_deviation_deg = 60;  ///< A collapse may not turn a triangle's normal by more than this (degrees).
   double max_aspect_ratio = 5.0;         ///< A collapse may not make a triangle worse than this unless it improves the ring.
   double feature_angle_deg = 40;         ///< Remeshing keeps vertices on edges whose triangles' normals differ more (degrees).
@@ -52,8 +54,8 @@ struct PrepareReport {
   int dropped_shells = 0;              ///< Shells left out by largest_shell.
   int dropped_shell_triangles = 0;     ///< Their triangles.
   std::vector<std::string> repairs;    ///< The orientation repairs in words (repair_orientation's lines).
-  double hausdorff_bound = 0.0;        ///< Bound given to the decimation (m); 0 if there was none.
-  int target_vertices = 0;             ///< The target (given, or from edge_length; 0: none).
+  std::optional<double> hausdorff_bound;  ///< Bound given to the decimation (m); unset without a target.
+  std::optional<int> target_vertices;  ///< The target (given, or from edge_length); unset: none.
   bool target_reached = true;          ///< False if the bounds stopped the decimation above the target.
   int decimated_vertices = 0;          ///< Vertices after the decimation, before remeshing.
   double hausdorff = 0.0;              ///< max(hausdorff_repaired_to_output, hausdorff_output_to_repaired) (m).
@@ -61,7 +63,7 @@ struct PrepareReport {
   double hausdorff_output_to_repaired = 0.0;  ///< Largest distance of an output vertex or triangle centroid to the repaired surface (m).
   double repair_seconds = 0.0;         ///< Wall time of the repairs (s).
   double decimate_seconds = 0.0;       ///< Wall time of the decimation (s).
-  double edge_length = 0.0;            ///< Target edge length of the isotropic remeshing (m); 0 if none.
+  std::optional<double> edge_length;   ///< Target edge length of the isotropic remeshing (m); unset if none ran.
   bool remeshed = false;               ///< True if the remeshed surface was kept (valid, within the Hausdorff bound).
   bool remesh_valid = false;           ///< The remeshed surface passed check_mesh without crossing itself.
   double remesh_hausdorff = 0.0;       ///< Sampled Hausdorff distance of the remeshed surface (m), kept or not.

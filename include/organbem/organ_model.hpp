@@ -3,7 +3,9 @@
 #include <cstdint>
 #include <filesystem>
 #include <memory>
+#include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
@@ -38,7 +40,7 @@ inline constexpr int kCompressedCrossoverVertices = 10000;
 struct ModelOptions {
   QuadratureOptions quadrature;     ///< Boundary integration settings.
   double feature_angle_deg = 40.0;  ///< Dihedral angle (degrees) above which traction is discontinuous.
-  int threads = 0;                  ///< Assembly threads, 0 = all cores; results do not depend on it.
+  std::optional<int> threads;       ///< Assembly threads (>= 1, capped at the processors); unset: all cores. Results do not depend on it.
   BemSolver solver = BemSolver::dense;  ///< bem.solver.
   double tolerance = 1e-8;          ///< bem.tolerance: relative accuracy eps of the compressed solver (-), [1e-12, 1e-2].
   ProgressCallback progress;        ///< Precompute progress (empty = none); not hashed, not kept in the built model.
@@ -46,7 +48,7 @@ struct ModelOptions {
 
 /// Throws organbem::Error for options out of range (a RangeError naming the field): the quadrature
 /// (validate_quadrature), bem.tolerance in [1e-12, 0.01], bem.solver, bem.feature_angle in (0, 180] degrees and
-/// bem.threads >= 0. build_organ_model checks them so; the scene parser reports them at the scene file's line.
+/// bem.threads >= 1 when set. build_organ_model checks them so; the scene parser reports them at the scene file's line.
 void validate_model_options(const ModelOptions& options);
 
 /// The solver a spec's options select for its mesh (automatic resolved by the vertex count); never automatic.
@@ -73,6 +75,15 @@ struct ModelTimings {
   bool from_cache = false;        ///< True when loaded from a cache file.
 };
 
+/// The part of the surface tools can reach (triangles with a loadable corner, see vertex_loadable) and the rest.
+struct ReachableRegion {
+  std::vector<char> triangles;                    ///< #F: 1 if a corner is loadable.
+  std::vector<int> vertices;                      ///< Vertices of those triangles, sorted.
+  std::vector<int> far_vertices;                  ///< Every other vertex, sorted.
+  std::vector<std::pair<int, int>> rows;          ///< Displacement unknowns of `vertices` as [first, second) ranges.
+  std::vector<std::pair<int, int>> far_rows;      ///< ... and of far_vertices.
+};
+
 /// Immutable precomputed organ; share it as std::shared_ptr<const OrganModel>.
 struct OrganModel {
   OrganModelSpec spec;         ///< Inputs.
@@ -84,6 +95,7 @@ struct OrganModel {
   double traction_scale = 1.0; ///< G (Pa): tractions are divided by it.
   Eigen::VectorXd vertex_areas;  ///< #V hat areas (m^2, a third of each adjacent triangle's area): the area a
                                  ///< vertex's nodal traction acts on (contact forces, reactions, energies).
+  ReachableRegion reachable;   ///< Where contacts can act (the collider's surface; the per-step region update).
   ModelTimings timings;        ///< Precompute timings.
   std::uint64_t key = 0;       ///< Hash of spec and format version.
 };
@@ -103,9 +115,6 @@ std::shared_ptr<const OrganModel> build_organ_model(const OrganModelSpec& spec);
 /// basis (the loadable region). Never throws.
 bool vertex_loadable(const OrganModel& model, int v);
 
-/// Per triangle (#F): 1 if a corner is loadable (vertex_loadable), the part of the surface tools can reach and move.
-/// Never throws.
-std::vector<char> reachable_triangles(const OrganModel& model);
 
 /// 64-bit hash of everything the model depends on (mesh, material, bc, loads, loadable set, options, format version).
 std::uint64_t organ_model_key(const OrganModelSpec& spec);

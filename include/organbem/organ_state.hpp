@@ -140,10 +140,6 @@ struct OrganState {
   OrganStateOptions options;  ///< Resolved options: restoring and every threshold filled in.
   Vertices rest_displacement;  ///< #V by 3 rest shape: response to the prescribed displacements alone (m; zero when
                                ///< none is prescribed).
-  std::vector<int> region_vertices;  ///< surface_interval > 0: the reachable region's vertices, sorted (else empty).
-  std::vector<int> far_vertices;     ///< surface_interval > 0: every other vertex, sorted.
-  std::vector<std::pair<int, int>> region_rows;  ///< Displacement unknowns of region_vertices as [first, second) rows.
-  std::vector<std::pair<int, int>> far_rows;     ///< ... and of far_vertices.
   ContactSolver solver;  ///< Cache of the incremental contact solve (compliance blocks, factor, warm start); the
                          ///< physics does not depend on what it holds, only the cost does.
 };

@@ -1,5 +1,6 @@
 #pragma once
 /// @file Quadrature settings and rules for the boundary integrals.
+#include <optional>
 #include <vector>
 
 #include <Eigen/Core>
@@ -14,7 +15,7 @@ struct QuadratureOptions {
   double subdivide_ratio = 1.5;   ///< distance / size below which an element is split in four.
   int max_depth = 7;              ///< Maximum number of subdivision levels.
   int singular_order = 8;         ///< Points per direction of the Duffy rule on elements containing the collocation point.
-  double lump_ratio = 0.0;        ///< distance / size beyond which an element is lumped onto its vertices (0 = never).
+  std::optional<double> lump_ratio;  ///< distance / size (> 0) beyond which an element is lumped onto its vertices; unset: never.
 };
 
 /// A rule on the reference triangle: barycentric (L1, L2) of each point and weights summing to 1/2.

@@ -43,7 +43,7 @@ std::shared_ptr<const OrganModel> require_model(std::shared_ptr<const OrganModel
 // The triangles with a loadable corner: only their vertices can carry a contact, so the collider covers (and refits)
 // just them: a scene pays for the surface its tools can reach.
 std::vector<char> collider_triangles(const OrganModel& model) {
-  std::vector<char> covered = reachable_triangles(model);
+  std::vector<char> covered = model.reachable.triangles;
   if (std::none_of(covered.begin(), covered.end(), [](char c) { return c != 0; }))
     covered.assign(covered.size(), 1);  // nothing loadable: keep the whole surface (no contact can form)
   return covered;

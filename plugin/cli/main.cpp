@@ -513,10 +513,10 @@ int cmd_prepare_mesh(const std::vector<std::string>& args) {
       o.target_vertices = parse_count(c, "--target-vertices", option_value(c, args, i, "--target-vertices"), 4);
     } else if (option_is(arg, "--edge-length")) {
       o.edge_length = parse_number(c, "--edge-length", option_value(c, args, i, "--edge-length"));
-      if (!(o.edge_length > 0.0)) throw UsageError{c, "--edge-length must be > 0"};
+      if (!(*o.edge_length > 0.0)) throw UsageError{c, "--edge-length must be > 0"};
     } else if (option_is(arg, "--hausdorff")) {
       o.hausdorff = parse_number(c, "--hausdorff", option_value(c, args, i, "--hausdorff"));
-      if (!(o.hausdorff > 0.0)) throw UsageError{c, "--hausdorff must be > 0"};
+      if (!(*o.hausdorff > 0.0)) throw UsageError{c, "--hausdorff must be > 0"};
     } else if (option_is(arg, "--feature-angle")) {
       o.feature_angle_deg = parse_number(c, "--feature-angle", option_value(c, args, i, "--feature-angle"));
       if (!(o.feature_angle_deg > 0 && o.feature_angle_deg <= 180))
@@ -540,7 +540,7 @@ int cmd_prepare_mesh(const std::vector<std::string>& args) {
   }
   if (in.empty()) throw UsageError{c, "missing IN"};
   if (out.empty()) throw UsageError{c, "missing --out OUT"};
-  if (o.target_vertices > 0 && o.edge_length > 0) throw UsageError{c, "give --target-vertices or --edge-length, not both"};
+  if (o.target_vertices && o.edge_length) throw UsageError{c, "give --target-vertices or --edge-length, not both"};
   const organbem::SurfaceMesh mesh = organbem::read_mesh_raw(in, scale);
   organbem::PreparedMesh p;
   try {
@@ -565,13 +565,13 @@ int cmd_prepare_mesh(const std::vector<std::string>& args) {
   if (r.dropped_shells > 0)
     std::cout << ", kept the largest, dropped " << r.dropped_shells << " (" << r.dropped_shell_triangles << " triangles)";
   std::cout << "\n";
-  if (r.target_vertices > 0) {
+  if (r.target_vertices) {
     std::cout << "decimate: " << r.repaired.vertices << " -> " << r.decimated_vertices << " vertices (target "
-              << r.target_vertices << ", Hausdorff bound " << fmt("%.3g", r.hausdorff_bound) << " m)";
+              << *r.target_vertices << ", Hausdorff bound " << fmt("%.3g", r.hausdorff_bound.value_or(0.0)) << " m)";
     if (!r.target_reached) std::cout << "; stopped above the target: the bounds allow no further collapse (raise --hausdorff)";
     std::cout << "\n";
-    if (r.edge_length > 0)
-      std::cout << "remesh: " << o.remesh_iterations << " isotropic passes to edge length " << fmt("%.4g", r.edge_length)
+    if (r.edge_length)
+      std::cout << "remesh: " << o.remesh_iterations << " isotropic passes to edge length " << fmt("%.4g", *r.edge_length)
                 << " m: " << (r.remeshed ? std::to_string(r.output.vertices) + " vertices"
                                          : !r.remesh_valid ? std::string("not kept: the remeshed surface is not valid (check-mesh); the "
                                                                          "decimated mesh is written")

@@ -84,7 +84,7 @@ RuleThresholds make_rule_thresholds(const ScaledGeometry& geo, const Integration
 ElementRule element_rule(const RuleThresholds& r, const ElementGeometry& e, int t, const Eigen::Vector3d& xs,
                          bool singular, bool per_element) {
   if (singular) return ElementRule::singular;
-  if (r.lump_ratio > 0.0 && (xs - e.centroid).norm() >= r.lump_ratio * e.size) return ElementRule::lumped;
+  if (r.lump_ratio && (xs - e.centroid).norm() >= *r.lump_ratio * e.size) return ElementRule::lumped;
   if (per_element || e.far_points.empty()) return ElementRule::regular;
   // ratio = |x - c| / size (1 + 1e-9) >= threshold, squared (thresholds precomputed per element).
   const double d2 = (xs - e.centroid).squaredNorm();
@@ -331,7 +331,7 @@ Eigen::VectorXd assemble_traction_rhs(const ScaledGeometry& geo, const BemLayout
       const ElementGeometry& e = geo.elements[t];
       if (on_element(cp, tri, t, bx)) {
         integrate_singular(xs, bx, e, rules, ei);
-      } else if (rules.options.lump_ratio > 0.0 && (xs - e.centroid).norm() >= rules.options.lump_ratio * e.size) {
+      } else if (rules.options.lump_ratio && (xs - e.centroid).norm() >= *rules.options.lump_ratio * e.size) {
         for (int c = 0; c < 3; ++c) {  // the vertex rule, as in assemble_system
           kernels.displacement(xs, geo.mesh.vertices.row(tri(t, c)).transpose(), ei.g[c]);
           for (int q = 0; q < 9; ++q) ei.g[c][q] *= e.area / 3.0;

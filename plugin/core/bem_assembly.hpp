@@ -47,7 +47,7 @@ enum class ElementRule { singular, lumped, far, near, subdivided, regular };
 struct RuleThresholds {
   std::vector<double> far2;   ///< #F: (far_ratio size)^2.
   std::vector<double> near2;  ///< #F: (subdivide_ratio size)^2.
-  double lump_ratio = 0.0;    ///< As QuadratureOptions.
+  std::optional<double> lump_ratio;  ///< As QuadratureOptions (unset: never lumped).
   int max_depth = 0;          ///< As QuadratureOptions.
 };
 

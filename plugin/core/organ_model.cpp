@@ -64,6 +64,9 @@ constexpr int kPreconditionerPoints = 160;
 
 std::string num(double v) { return detail::format_g(v, 6); }
 
+// bem.threads as a count: the set value capped at the processors, or all of OpenMP's threads when unset.
+int assembly_threads(const ModelOptions& options) { return thread_count(options.threads.value_or(0)); }
+
 // dst = src^T in 64 x 64 tiles, in parallel over the destination's columns (Eigen's plain transpose assignment
 // strides through dst one element per cache line: 0.1 s for the kidney's 3420 x 3882 basis, against 0.02 s here).
 void transpose_into(const Eigen::MatrixXd& src, Eigen::MatrixXd& dst, int threads) {
@@ -71,7 +74,7 @@ void transpose_into(const Eigen::MatrixXd& src, Eigen::MatrixXd& dst, int thread
   dst.resize(rows, cols);
   constexpr Eigen::Index kTile = 64;
   const Eigen::Index tiles = (cols + kTile - 1) / kTile;
-#pragma omp parallel for schedule(static) num_threads(threads > 0 ? threads : omp_get_max_threads())
+#pragma omp parallel for schedule(static) num_threads(threads)
   for (Eigen::Index tj = 0; tj < tiles; ++tj) {
     const Eigen::Index j0 = tj * kTile, j1 = std::min(cols, j0 + kTile);
     for (Eigen::Index i0 = 0; i0 < rows; i0 += kTile) {
@@ -106,8 +109,8 @@ void validate_model_options(const ModelOptions& options) {
   const double angle = options.feature_angle_deg;
   if (!(angle > 0.0 && angle <= 180.0))
     throw RangeError::got("bem.feature_angle", "must be in (0, 180] degrees", error_number(angle));
-  if (options.threads < 0)
-    throw RangeError::got("bem.threads", "must be >= 0 (0 = all cores)", std::to_string(options.threads));
+  if (options.threads && *options.threads < 1)
+    throw RangeError::got("bem.threads", "must be >= 1 (leave it unset for all cores)", std::to_string(*options.threads));
 }
 
 namespace {
@@ -312,7 +315,7 @@ std::shared_ptr<const CompressedSystem> compress_model_system(const OrganModelSp
                                                               const IntegrationRules& rules, const CornerColumns& cols) {
   HMatrixOptions h;
   h.tolerance = spec.options.tolerance;
-  h.threads = spec.options.threads;
+  h.threads = assembly_threads(spec.options);
   return std::make_shared<CompressedSystem>(compress_system(geo, layout, scaled_displacement(spec, length_scale),
                                                             rules, h,
                                                             per_element_flags(cols, static_cast<int>(geo.elements.size())),
@@ -386,7 +389,7 @@ void build_compressed_basis(const OrganModelSpec& spec, const ScaledGeometry& ge
   model.timings.factor_seconds = sys->seconds_preconditioner;
   auto t0 = std::chrono::steady_clock::now();
   const Eigen::MatrixXd b =
-      basis_rhs(geo, model.layout, rules, model.basis, per_element, spec.options.threads, progress);
+      basis_rhs(geo, model.layout, rules, model.basis, per_element, assembly_threads(spec.options), progress);
   model.timings.assembly_seconds = sys->seconds_compress + seconds_since(t0);
   t0 = std::chrono::steady_clock::now();
   const double tol = kGmresFraction * spec.options.tolerance;
@@ -457,13 +460,41 @@ bool vertex_loadable(const OrganModel& model, int v) {
   return static_cast<int>(off.size()) == model.layout.vertex_count + 1 && off[v + 1] > off[v];
 }
 
-std::vector<char> reachable_triangles(const OrganModel& model) {
-  const Triangles& tri = model.spec.mesh.triangles;
-  std::vector<char> reach(static_cast<size_t>(tri.rows()), 0);
-  for (Eigen::Index f = 0; f < tri.rows(); ++f)
-    for (int k = 0; k < 3; ++k) reach[f] |= vertex_loadable(model, tri(f, k)) ? 1 : 0;
-  return reach;
+namespace {
+
+// Row ranges [first, second) of the displacement unknowns of sorted vertices (consecutive unknowns merged).
+std::vector<std::pair<int, int>> unknown_rows(const OrganModel& model, const std::vector<int>& vertices) {
+  std::vector<int> starts;
+  for (int v : vertices)
+    if (model.layout.free_index[v] >= 0) starts.push_back(3 * model.layout.free_index[v]);
+  std::sort(starts.begin(), starts.end());
+  std::vector<std::pair<int, int>> rows;
+  for (int r : starts) {
+    if (!rows.empty() && rows.back().second == r) rows.back().second += 3;
+    else rows.emplace_back(r, r + 3);
+  }
+  return rows;
 }
+
+// The triangles with a loadable corner, their vertices and the rest (needs the layout and the load nodes).
+ReachableRegion make_reachable_region(const OrganModel& model) {
+  ReachableRegion r;
+  const Triangles& tri = model.spec.mesh.triangles;
+  const int nv = model.layout.vertex_count;
+  r.triangles.assign(static_cast<size_t>(tri.rows()), 0);
+  std::vector<char> in(static_cast<size_t>(nv), 0);
+  for (Eigen::Index f = 0; f < tri.rows(); ++f) {
+    for (int k = 0; k < 3; ++k) r.triangles[f] |= vertex_loadable(model, tri(f, k)) ? 1 : 0;
+    if (r.triangles[f])
+      for (int k = 0; k < 3; ++k) in[tri(f, k)] = 1;
+  }
+  for (int v = 0; v < nv; ++v) (in[v] ? r.vertices : r.far_vertices).push_back(v);
+  r.rows = unknown_rows(model, r.vertices);
+  r.far_rows = unknown_rows(model, r.far_vertices);
+  return r;
+}
+
+}  // namespace
 
 std::uint64_t organ_model_key(const OrganModelSpec& spec) {
   Hasher h;
@@ -490,7 +521,7 @@ std::uint64_t organ_model_key(const OrganModelSpec& spec) {
   h.pod(q.subdivide_ratio);
   h.pod(q.max_depth);
   h.pod(q.singular_order);
-  h.pod(q.lump_ratio);
+  h.pod(q.lump_ratio.value_or(0.0));  // unset hashes as the 0 that meant "never", so keys stay what they were
   h.pod(spec.options.feature_angle_deg);
   // Only a compressed model hashes its solver, so that dense keys (and their cache files) stay what they were.
   if (resolved_solver(spec.options, static_cast<int>(spec.mesh.vertices.rows())) == BemSolver::compressed) {
@@ -506,9 +537,7 @@ PrecomputeEstimate estimate_organ_model(const OrganModelSpec& spec) {
   DeformationBasis basis;
   CornerColumns cols;
   make_load_nodes(spec, layout, basis, cols);
-  const int threads = spec.options.threads > 0 ? spec.options.threads
-                                               : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
-  return estimate_precompute(layout.size(), basis.column_count(), threads);
+  return estimate_precompute(layout.size(), basis.column_count(), assembly_threads(spec.options));
 }
 
 BemSolver resolved_solver(const ModelOptions& options, int vertex_count) {
@@ -526,6 +555,7 @@ void fill_skeleton(OrganModel& model, CornerColumns& cols) {
   model.layout = make_bem_layout(spec.mesh, spec.bc, spec.options.feature_angle_deg);
   make_load_nodes(spec, model.layout, model.basis, cols);
   model.vertex_areas = vertex_hat_areas(spec.mesh);
+  model.reachable = make_reachable_region(model);
 }
 }  // namespace
 
@@ -572,14 +602,14 @@ std::shared_ptr<const OrganModel> build_organ_model(const OrganModelSpec& spec) 
   const int n = model->layout.size();
   detail::PhaseProgress assembly(progress, "assembly", double(model->layout.points.size()), "rows");
   AssembledSystem sys = assemble_system(geo, model->layout, scaled_displacement(spec, model->length_scale), rules, &cols,
-                                        model->basis.column_count(), spec.options.threads, &assembly);
+                                        model->basis.column_count(), assembly_threads(spec.options), &assembly);
   assembly.finish();
   model->timings.assembly_seconds = seconds_since(t0);
 
   t0 = std::chrono::steady_clock::now();
   // LAPACK reports nothing while it runs: the factorisation's and the basis solves' done part is the elapsed time at
   // the LU rate the estimate measured (the solves are level-3 BLAS too: 2 n^2 flops per column), held below 99 %.
-  const double gflops = assembly.active() ? estimate_precompute(n, 0, spec.options.threads).gflops : 0.0;
+  const double gflops = assembly.active() ? estimate_precompute(n, 0, assembly_threads(spec.options)).gflops : 0.0;
   {
     detail::PhaseProgress factor(progress, "factorisation", 2.0 / 3.0 * double(n) * n * n / 1e9, "GFLOP", true);
     factor.estimate_with_rate(gflops);
@@ -590,7 +620,7 @@ std::shared_ptr<const OrganModel> build_organ_model(const OrganModelSpec& spec) 
   model->timings.factor_seconds = seconds_since(t0);
 
   t0 = std::chrono::steady_clock::now();
-  transpose_into(sys.bt, model->basis.columns, spec.options.threads);
+  transpose_into(sys.bt, model->basis.columns, assembly_threads(spec.options));
   sys.bt.resize(0, 0);
   detail::PhaseProgress solves(progress, "basis", double(model->basis.columns.cols()), "columns", true);
   solves.estimate_with_rate(gflops * 1e9 / (2.0 * double(n) * n));
@@ -716,7 +746,7 @@ StaticSolution solve_static_direct(const OrganModel& model, const SurfaceLoad& l
   const ScaledGeometry geo = make_scaled_geometry(mesh, model.length_scale, rules);
   Eigen::Matrix<double, Eigen::Dynamic, 3> t = Eigen::Matrix<double, Eigen::Dynamic, 3>::Zero(nf, 3);
   if (load.traction.rows() || load.pressure.size()) t = load_traction(mesh, load) / model.traction_scale;
-  Eigen::MatrixXd rhs = assemble_traction_rhs(geo, model.layout, t, rules, model.spec.options.threads);
+  Eigen::MatrixXd rhs = assemble_traction_rhs(geo, model.layout, t, rules, assembly_threads(model.spec.options));
   if (resolved_solver(model.spec.options, static_cast<int>(mesh.vertices.rows())) == BemSolver::compressed) {
     // A model from the cache holds no compressed system: it is compressed again (the basis is what the cache saves).
     std::shared_ptr<const CompressedSystem> sys = model.compressed;

@@ -74,20 +74,6 @@ void clear_contact_outputs(OrganState& s) {
   for (auto& t : s.tool_torque) t.setZero();
 }
 
-// Row ranges [first, second) of the displacement unknowns of sorted vertices (consecutive unknowns merged).
-std::vector<std::pair<int, int>> unknown_rows(const OrganModel& model, const std::vector<int>& vertices) {
-  std::vector<int> starts;
-  for (int v : vertices)
-    if (model.layout.free_index[v] >= 0) starts.push_back(3 * model.layout.free_index[v]);
-  std::sort(starts.begin(), starts.end());
-  std::vector<std::pair<int, int>> rows;
-  for (int r : starts) {
-    if (!rows.empty() && rows.back().second == r) rows.back().second += 3;
-    else rows.emplace_back(r, r + 3);
-  }
-  return rows;
-}
-
 // Vertex v's BEM displacement from the scaled unknowns x, as vertex_displacement computes it.
 void set_vertex_displacement(const OrganModel& model, const Eigen::VectorXd& x, int v, Vertices& u) {
   const int fi = model.layout.free_index[v];
@@ -108,9 +94,9 @@ void refresh_surface(const OrganModel& model, OrganState& s) {
   const Eigen::Index n = model.layout.size();
   if (s.contact_unknowns.size() != n || s.bem_displacement.rows() != model.layout.vertex_count) return;
   contact_response_rows(model, solved_constraints(s), solved_solution(s, /*with_unknowns=*/false),
-                        model.basis.prescribed_response, s.far_rows, s.contact_unknowns, &s.solver.hat_areas());
+                        model.basis.prescribed_response, model.reachable.far_rows, s.contact_unknowns, &s.solver.hat_areas());
   const double lag = s.time - s.surface_time;
-  for (int v : s.far_vertices) {
+  for (int v : model.reachable.far_vertices) {
     const Eigen::RowVector3d old = s.bem_displacement.row(v);
     set_vertex_displacement(model, s.contact_unknowns, v, s.bem_displacement);
     s.displacement.row(v) = s.restoring_displacement.row(v) + s.bem_displacement.row(v);
@@ -181,17 +167,6 @@ OrganState make_organ_state(const OrganModel& model, const OrganStateOptions& op
   s.velocity = Vertices::Zero(nv, 3);
   s.restoring_displacement = Vertices::Zero(nv, 3);
   s.restoring_velocity = Vertices::Zero(nv, 3);
-  if (options.surface_interval > 0.0) {  // the reachable region: vertices of triangles with a loadable corner
-    std::vector<char> in(nv, 0);
-    const Triangles& tri = model.spec.mesh.triangles;
-    const std::vector<char> reach = reachable_triangles(model);
-    for (Eigen::Index f = 0; f < tri.rows(); ++f)
-      if (reach[f])
-        for (int k = 0; k < 3; ++k) in[tri(f, k)] = 1;
-    for (int v = 0; v < nv; ++v) (in[v] ? s.region_vertices : s.far_vertices).push_back(v);
-    s.region_rows = unknown_rows(model, s.region_vertices);
-    s.far_rows = unknown_rows(model, s.far_vertices);
-  }
   return s;
 }
 
@@ -300,11 +275,11 @@ void commit_step(const OrganModel& model, OrganState& s, StepContext& ctx) {
     if (finite && any_active) {
       if (partial) {
         sol.x = s.contact_unknowns;
-        contact_response_rows(model, contacts, sol, model.basis.prescribed_response, s.region_rows, sol.x,
+        contact_response_rows(model, contacts, sol, model.basis.prescribed_response, model.reachable.rows, sol.x,
                               &s.solver.hat_areas());
         if (sol.x.allFinite()) {
           u_bem = s.bem_displacement;
-          for (int v : s.region_vertices) set_vertex_displacement(model, sol.x, v, u_bem);
+          for (int v : model.reachable.vertices) set_vertex_displacement(model, sol.x, v, u_bem);
         }
       } else {
         contact_response(model, contacts, sol, model.basis.prescribed_response, sol.x,
@@ -334,7 +309,7 @@ void commit_step(const OrganModel& model, OrganState& s, StepContext& ctx) {
       if (bem_before.rows() && t_new - s.surface_time > dt) {
         // The far part caught up over the lag, not over dt: its BEM velocity is the mean over the lag.
         const double w = 1.0 / (t_new - s.surface_time) - 1.0 / dt;
-        for (int v : s.far_vertices) s.velocity.row(v) += w * (s.bem_displacement.row(v) - bem_before.row(v));
+        for (int v : model.reachable.far_vertices) s.velocity.row(v) += w * (s.bem_displacement.row(v) - bem_before.row(v));
       }
       s.displacement = std::move(u_new);
       if (region_mode && finite) {

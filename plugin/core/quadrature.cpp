@@ -104,8 +104,8 @@ void validate_quadrature(const QuadratureOptions& q) {
   if (!(q.far_ratio > 0.0) || !std::isfinite(q.far_ratio)) refuse("far_ratio", "must be a positive number", "");
   if (!(q.subdivide_ratio >= 0.0) || !std::isfinite(q.subdivide_ratio))
     refuse("subdivide_ratio", "must be a number >= 0", "");
-  if (!(q.lump_ratio >= 0.0) || !std::isfinite(q.lump_ratio))
-    refuse("lump_ratio", "must be a number >= 0 (0 = never lump)", "");
+  if (q.lump_ratio && (!(*q.lump_ratio > 0.0) || !std::isfinite(*q.lump_ratio)))
+    refuse("lump_ratio", "must be a positive number (leave it unset never to lump)", "");
   if (q.max_depth < 0 || q.max_depth > 12)
     refuse("max_depth", "must be in 0..12", ", got " + std::to_string(q.max_depth));
 }

@@ -642,12 +642,13 @@ void validate_prepare_options(const PrepareOptions& o) {
   };
   if (!(o.weld_tolerance >= 0 && o.weld_tolerance <= 0.01))
     refuse("weld_tolerance", "the weld tolerance", "must be between 0 and 0.01 of the diagonal", num(o.weld_tolerance));
-  if (o.target_vertices != 0 && o.target_vertices < 4)
-    refuse("target_vertices", "the target vertex count", "must be at least 4", std::to_string(o.target_vertices));
-  if (!std::isfinite(o.hausdorff)) refuse("hausdorff", "the Hausdorff bound", "must be finite", "");
-  if (!(std::isfinite(o.edge_length) && o.edge_length >= 0))
-    refuse("edge_length", "the edge length", "must be >= 0", num(o.edge_length));
-  if (o.edge_length > 0 && o.target_vertices > 0)
+  if (o.target_vertices && *o.target_vertices < 4)
+    refuse("target_vertices", "the target vertex count", "must be at least 4", std::to_string(*o.target_vertices));
+  if (o.hausdorff && !(std::isfinite(*o.hausdorff) && *o.hausdorff > 0))
+    refuse("hausdorff", "the Hausdorff bound", "must be > 0", num(*o.hausdorff));
+  if (o.edge_length && !(std::isfinite(*o.edge_length) && *o.edge_length > 0))
+    refuse("edge_length", "the edge length", "must be > 0", num(*o.edge_length));
+  if (o.edge_length && o.target_vertices)
     throw Error(kRefuse + "give a target vertex count or an edge length, not both");
   if (o.max_hole_edges < 0)
     refuse("max_hole_edges", "the hole size limit", "must be >= 0", std::to_string(o.max_hole_edges));
@@ -807,37 +808,37 @@ PreparedMesh prepare_mesh(const SurfaceMesh& input, const PrepareOptions& o) {
   // 6. Decimation to the target (given, or from the edge length), then isotropic remeshing.
   const auto t1 = Clock::now();
   const double equilateral = std::sqrt(3.0) / 2.0;  // area = 2 V (sqrt(3) / 4) L^2: about two triangles per vertex
-  int target = o.target_vertices;
-  if (o.edge_length > 0) {
-    const double n = mesh_quality(repaired).area / (equilateral * o.edge_length * o.edge_length);
+  std::optional<int> target = o.target_vertices;
+  if (o.edge_length) {
+    const double n = mesh_quality(repaired).area / (equilateral * *o.edge_length * *o.edge_length);
     if (!(n >= 4 && n <= 1e8))
-      throw Error(kRefuse + "the edge length " + num(o.edge_length) + " m gives " + num(n) +
+      throw Error(kRefuse + "the edge length " + num(*o.edge_length) + " m gives " + num(n) +
                   " vertices for the surface's area; expected 4 to 1e8");
     target = static_cast<int>(std::lround(n));
   }
   r.target_vertices = target;
-  r.hausdorff_bound = target > 0 ? (o.hausdorff > 0 ? o.hausdorff : 0.01 * r.diagonal) : 0.0;
-  const bool decimating = target > 0 && target < repaired.vertices.rows();
-  const bool remeshing = target > 0 && o.remesh_iterations > 0;
+  if (target) r.hausdorff_bound = o.hausdorff.value_or(0.01 * r.diagonal);
+  const bool decimating = target && *target < repaired.vertices.rows();
+  const bool remeshing = target && o.remesh_iterations > 0;
   if (decimating || remeshing) {
     OmMesh om = to_openmesh(repaired);
-    if (decimating) decimate(om, target, r.hausdorff_bound, o);
+    if (decimating) decimate(om, *target, *r.hausdorff_bound, o);
     r.decimated_vertices = static_cast<int>(om.n_vertices());
-    r.target_reached = r.decimated_vertices <= target;
+    r.target_reached = r.decimated_vertices <= *target;
     r.decimate_seconds = seconds_since(t1);
     if (remeshing) {
       const auto t3 = Clock::now();
-      r.edge_length = o.edge_length > 0 ? o.edge_length
-                                        : std::sqrt(mesh_quality(from_openmesh(om)).area / (equilateral * target));
+      r.edge_length = o.edge_length ? *o.edge_length
+                                    : std::sqrt(mesh_quality(from_openmesh(om)).area / (equilateral * *target));
       const SurfaceTree reference(repaired);
       OmMesh decimated = om;
-      remesh(om, r.edge_length, o.remesh_iterations, o.feature_angle_deg, reference);
+      remesh(om, *r.edge_length, o.remesh_iterations, o.feature_angle_deg, reference);
       // Kept only if valid and within the Hausdorff bound (remeshing rounds creases sharper than the feature angle).
       const SurfaceMesh remeshed = from_openmesh(om);
       const MeshCheck remesh_check = check_mesh(remeshed);
       r.remesh_valid = remesh_check.ok() && remesh_check.self_intersecting_pairs == 0;
       r.remesh_hausdorff = std::max(sampled_distance(repaired, remeshed, false), sampled_distance(remeshed, repaired, true));
-      r.remeshed = r.remesh_valid && r.remesh_hausdorff <= r.hausdorff_bound;
+      r.remeshed = r.remesh_valid && r.remesh_hausdorff <= *r.hausdorff_bound;
       if (!r.remeshed) om = std::move(decimated);
       r.remesh_seconds = seconds_since(t3);
     }

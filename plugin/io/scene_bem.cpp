@@ -42,16 +42,16 @@ void read_bem(const Reader& r, const YAML::Node& node, Scene& scene) {
     get_double("subdivide_ratio", o.subdivide_ratio);
     get_int("max_depth", o.max_depth);
     get_int("singular_order", o.singular_order);
-    get_double("lump_ratio", o.lump_ratio);
+    if (g.count("lump_ratio")) o.lump_ratio = r.number(g.at("lump_ratio").value, "bem.quadrature.lump_ratio");
     r.validated(q, "bem.quadrature", "quadrature", [&] { validate_quadrature(o); });
   }
   r.validated(node, "bem", "bem", [&] { validate_model_options(options); });  // the ranges, as the library words them
   if (f.count("threads")) {
     // More threads than the hardware has only costs (100000 overflowed libgomp's stacks): capped, with a word.
     const int hardware = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-    if (options.threads > hardware) {
+    if (*options.threads > hardware) {
       scene.warnings.push_back(r.where(f.at("threads").value.Mark()) + ": bem.threads: " +
-                               std::to_string(options.threads) + " capped at the " + std::to_string(hardware) +
+                               std::to_string(*options.threads) + " capped at the " + std::to_string(hardware) +
                                " hardware threads");
       options.threads = hardware;
     }

@@ -70,7 +70,8 @@ OrganMesh read_mesh_file(const Reader& r, const YAML::Node& node, const YAML::No
   const auto count = [&](const char* key, int& value) {
     if (rf.count(key)) value = r.integer(rf.at(key).value, std::string("organ.mesh.remesh.") + key);
   };
-  count("target_vertices", o.target_vertices);
+  if (rf.count("target_vertices"))
+    o.target_vertices = r.integer(rf.at("target_vertices").value, "organ.mesh.remesh.target_vertices");
   if (rf.count("edge_length"))
     o.edge_length = r.positive(rf.at("edge_length").value, "organ.mesh.remesh.edge_length", " m");
   const auto one_of = [&] {
@@ -82,7 +83,6 @@ OrganMesh read_mesh_file(const Reader& r, const YAML::Node& node, const YAML::No
   count("max_hole_edges", o.max_hole_edges);
   if (rf.count("hausdorff")) o.hausdorff = r.positive(rf.at("hausdorff").value, "organ.mesh.remesh.hausdorff", " m");
   r.validated(rn, "organ.mesh.remesh", "", [&] { validate_prepare_options(o); });  // prepare_mesh's ranges
-  if (o.target_vertices == 0 && o.edge_length == 0) one_of();  // target_vertices: 0 (prepare_mesh's "none")
 
   SurfaceMesh input;
   try {
@@ -99,8 +99,10 @@ OrganMesh read_mesh_file(const Reader& r, const YAML::Node& node, const YAML::No
       key.bytes(buf.data(), static_cast<std::size_t>(in.gcount()));
   }
   key.pod(scale);
-  key.pod(o.weld_tolerance), key.pod(o.max_hole_edges), key.pod(o.largest_shell), key.pod(o.target_vertices);
-  key.pod(o.edge_length), key.pod(o.hausdorff), key.pod(o.max_normal_deviation_deg), key.pod(o.max_aspect_ratio);
+  // An unset target, edge length or bound hashes as the 0 that meant "none" before they were optional: same keys.
+  key.pod(o.weld_tolerance), key.pod(o.max_hole_edges), key.pod(o.largest_shell), key.pod(o.target_vertices.value_or(0));
+  key.pod(o.edge_length.value_or(0.0)), key.pod(o.hausdorff.value_or(0.0)), key.pod(o.max_normal_deviation_deg);
+  key.pod(o.max_aspect_ratio);
   key.pod(o.feature_angle_deg), key.pod(o.remesh_iterations);
   const bool cached = !scene.cache_file.empty();
   const fs::path prepared =

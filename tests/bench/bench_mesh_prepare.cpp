@@ -39,7 +39,7 @@ void BM_PrepareMesh500kTo3000(benchmark::State& state) {
   state.counters["remesh_s"] = r.remesh_seconds;
   state.counters["measure_s"] = r.measure_seconds;
   state.counters["hausdorff_m"] = r.hausdorff;
-  state.counters["hausdorff_bound_m"] = r.hausdorff_bound;
+  state.counters["hausdorff_bound_m"] = r.hausdorff_bound.value_or(0.0);
   state.counters["volume_change_pct"] = 100.0 * (r.output.volume - r.repaired.volume) / r.repaired.volume;
   state.counters["min_angle_deg"] = r.output.min_angle_deg;
   state.counters["worst_aspect"] = r.output.worst_aspect_ratio;

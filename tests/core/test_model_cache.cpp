@@ -195,7 +195,7 @@ namespace {
 // Derived facts live on the model (issue 13 §1), made once by the one skeleton builder on both paths: a built model and
 // the same model read from its cache carry the same vertex areas, each a third of its triangles' areas, summing to the
 // surface area of the 0.1 x 0.1 x 0.05 m box (0.04 m^2).
-TEST(ModelDerivedFacts, VertexAreasAreOnTheModelAndTheSameFromTheCache) {
+TEST(ModelDerivedFacts, VertexAreasAndReachableRegionAreOnTheModelAndTheSameFromTheCache) {
   const OrganModelSpec spec = box_patch_spec(2, 1.0e4, 0.3, ModelOptions{});
   const auto built = build_organ_model(spec);
   ASSERT_EQ(built->vertex_areas.size(), spec.mesh.vertices.rows());
@@ -209,6 +209,27 @@ TEST(ModelDerivedFacts, VertexAreasAreOnTheModelAndTheSameFromTheCache) {
   ASSERT_TRUE(cached) << why;
   EXPECT_EQ(cached->vertex_areas, built->vertex_areas);
   EXPECT_EQ(cached->layout.free_index, built->layout.free_index);
+
+  // The reachable region too: the triangles with a loadable corner, their vertices and the rest, a partition.
+  const ReachableRegion& r = built->reachable;
+  ASSERT_EQ(r.triangles.size(), static_cast<size_t>(spec.mesh.triangles.rows()));
+  std::vector<int> in(spec.mesh.vertices.rows(), 0);
+  for (Eigen::Index f = 0; f < spec.mesh.triangles.rows(); ++f) {
+    bool loadable = false;
+    for (int k = 0; k < 3; ++k) loadable |= vertex_loadable(*built, spec.mesh.triangles(f, k));
+    EXPECT_EQ(r.triangles[f] != 0, loadable) << "triangle " << f;
+    if (loadable)
+      for (int k = 0; k < 3; ++k) in[spec.mesh.triangles(f, k)] = 1;
+  }
+  for (int v : r.vertices) EXPECT_EQ(in[v], 1) << v;
+  for (int v : r.far_vertices) EXPECT_EQ(in[v], 0) << v;
+  EXPECT_EQ(r.vertices.size() + r.far_vertices.size(), in.size());
+  EXPECT_FALSE(r.vertices.empty());
+  EXPECT_FALSE(r.far_vertices.empty());  // the patch does not reach the whole box
+  EXPECT_EQ(cached->reachable.triangles, r.triangles);
+  EXPECT_EQ(cached->reachable.vertices, r.vertices);
+  EXPECT_EQ(cached->reachable.rows, r.rows);
+  EXPECT_EQ(cached->reachable.far_rows, r.far_rows);
 }
 
 }  // namespace

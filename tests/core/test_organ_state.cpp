@@ -469,10 +469,10 @@ TEST(OrganState, RegionModeMatchesTheFullSurfaceInTheRegionAndAfterRefresh) {
   OrganStateOptions region_options;
   region_options.surface_interval = 0.035;  // dt = 0.01: a full update every 4th step
   OrganState full = make_organ_state(model), region = make_organ_state(model, region_options);
-  ASSERT_FALSE(region.region_vertices.empty());
-  ASSERT_FALSE(region.far_vertices.empty());
+  ASSERT_FALSE(model.reachable.vertices.empty());
+  ASSERT_FALSE(model.reachable.far_vertices.empty());
   int far_free = 0;
-  for (int v : region.far_vertices) far_free += model.layout.free_index[v] >= 0;
+  for (int v : model.reachable.far_vertices) far_free += model.layout.free_index[v] >= 0;
   ASSERT_GT(far_free, 0);
   const Eigen::RowVector3d c(0.0, 0.0, 0.04);
   const double dt = 0.01;
@@ -500,7 +500,7 @@ TEST(OrganState, RegionModeMatchesTheFullSurfaceInTheRegionAndAfterRefresh) {
     ASSERT_EQ(full.tool_force.size(), region.tool_force.size());
     EXPECT_TRUE(full.tool_force[0] == region.tool_force[0]) << "step " << n;
     EXPECT_TRUE(full.tool_torque[0] == region.tool_torque[0]) << "step " << n;
-    for (int v : region.region_vertices)
+    for (int v : model.reachable.vertices)
       ASSERT_TRUE(full.displacement.row(v) == region.displacement.row(v)) << "step " << n << " vertex " << v;
     const bool same = (full.displacement.array() == region.displacement.array()).all();
     EXPECT_EQ(same, region.surface_current) << "step " << n;
@@ -512,7 +512,7 @@ TEST(OrganState, RegionModeMatchesTheFullSurfaceInTheRegionAndAfterRefresh) {
       EXPECT_TRUE(region.surface_current);
       EXPECT_TRUE((full.displacement.array() == region.displacement.array()).all());
       const double scale = max_row_norm(full.displacement - full_history[5]) / 0.02;
-      for (int v : region.far_vertices) {
+      for (int v : model.reachable.far_vertices) {
         const Eigen::RowVector3d mean = (full.displacement.row(v) - full_history[5].row(v)) / 0.02;
         ASSERT_LE((region.velocity.row(v) - mean).norm(), 1e-9 * scale) << "vertex " << v;
       }

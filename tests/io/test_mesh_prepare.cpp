@@ -79,6 +79,7 @@ TEST(PrepareMesh, WeldsATriangleSoupBackToAClosedOutwardMesh) {
   EXPECT_TRUE(c.ok() && c.closed && c.consistently_oriented && c.outward) << (c.errors.empty() ? "" : c.errors[0]);
   EXPECT_NEAR(c.volume, check_mesh(sphere).volume, 1e-12);
   EXPECT_EQ(r.hausdorff, 0.0);  // nothing decimated
+  EXPECT_FALSE(r.target_vertices || r.hausdorff_bound || r.edge_length);  // no target: no bound, no remeshing
 
   // Without welding the soup is open: refused.
   PrepareOptions no_weld;
@@ -108,12 +109,14 @@ TEST(PrepareMesh, DecimatesASphereWithinTheHausdorffBoundAndOnePercentOfItsVolum
       EXPECT_EQ(p.mesh.vertices.rows(), 1000);
     } else {  // the edge length for about 1000 vertices
       EXPECT_NEAR(static_cast<double>(p.mesh.vertices.rows()), 1000.0, 50.0);
-      EXPECT_NEAR(r.edge_length, std::sqrt(2 * r.input.area / (std::sqrt(3.0) * 1000)), 2e-3 * r.edge_length);
+      ASSERT_TRUE(r.edge_length);
+      EXPECT_NEAR(*r.edge_length, std::sqrt(2 * r.input.area / (std::sqrt(3.0) * 1000)), 2e-3 * *r.edge_length);
     }
     EXPECT_NEAR(r.diagonal, diagonal, 1e-3 * diagonal);
-    EXPECT_NEAR(r.hausdorff_bound, 0.01 * r.diagonal, 1e-15);
+    ASSERT_TRUE(r.hausdorff_bound);  // unset in the options: 1 % of the diagonal
+    EXPECT_NEAR(*r.hausdorff_bound, 0.01 * r.diagonal, 1e-15);
     EXPECT_GT(r.hausdorff, 0.0);
-    EXPECT_LE(r.hausdorff, r.hausdorff_bound);
+    EXPECT_LE(r.hausdorff, *r.hausdorff_bound);
     const double volume_change = (r.output.volume - r.input.volume) / r.input.volume;
     const double area_change = (r.output.area - r.input.area) / r.input.area;
     EXPECT_LT(std::abs(volume_change), 0.01);
@@ -125,7 +128,7 @@ TEST(PrepareMesh, DecimatesASphereWithinTheHausdorffBoundAndOnePercentOfItsVolum
     std::printf("sphere 20480 F -> %d V (%d remeshing passes): hausdorff %.4g m (bound %.4g m; in->out %.4g, out->in "
                 "%.4g), volume %+.3f %%, area %+.3f %%, min angle %.2f deg, worst aspect %.3g, decimation %.3f s, "
                 "remeshing %.3f s\n",
-                r.output.vertices, passes, r.hausdorff, r.hausdorff_bound, r.hausdorff_repaired_to_output,
+                r.output.vertices, passes, r.hausdorff, *r.hausdorff_bound, r.hausdorff_repaired_to_output,
                 r.hausdorff_output_to_repaired, 100 * volume_change, 100 * area_change, r.output.min_angle_deg,
                 r.output.worst_aspect_ratio, r.decimate_seconds, r.remesh_seconds);
   }
@@ -157,7 +160,8 @@ TEST(PrepareMesh, AnEdgeLengthRefinesACoarseSphere) {
   EXPECT_TRUE(r.remeshed);
   EXPECT_NEAR(static_cast<double>(p.mesh.vertices.rows()), expected, 0.1 * expected);
   EXPECT_GT(r.output.min_angle_deg, 25.0);
-  EXPECT_LE(r.hausdorff, r.hausdorff_bound);
+  ASSERT_TRUE(r.hausdorff_bound);
+  EXPECT_LE(r.hausdorff, *r.hausdorff_bound);
   EXPECT_TRUE(check_mesh(p.mesh).ok());
   o.target_vertices = 100;
   EXPECT_EQ(refusal(sphere, o), "cannot prepare the mesh: give a target vertex count or an edge length, not both");
@@ -281,6 +285,12 @@ TEST(PrepareMesh, RefusesBadOptions) {
   PrepareOptions o;
   o.target_vertices = 3;
   EXPECT_EQ(refusal(m, o), "cannot prepare the mesh: the target vertex count must be at least 4 (got 3)");
+  o = {};
+  o.hausdorff = 0.0;  // set means set: 0 is no longer "the default bound"
+  EXPECT_EQ(refusal(m, o), "cannot prepare the mesh: the Hausdorff bound must be > 0 (got 0)");
+  o = {};
+  o.edge_length = -1e-3;
+  EXPECT_EQ(refusal(m, o), "cannot prepare the mesh: the edge length must be > 0 (got -0.001)");
   o = {};
   o.weld_tolerance = -1;
   EXPECT_EQ(refusal(m, o), "cannot prepare the mesh: the weld tolerance must be between 0 and 0.01 of the diagonal (got -1)");

@@ -128,6 +128,7 @@ description: a test scene
   EXPECT_DOUBLE_EQ(o.quadrature.subdivide_ratio, 2.0);
   EXPECT_EQ(o.quadrature.max_depth, 6);
   EXPECT_EQ(o.quadrature.singular_order, 10);
+  EXPECT_FALSE(o.quadrature.lump_ratio.has_value());  // unset: never lumped
   EXPECT_EQ(scene.cache_file, dir_ / "scene.obemcache");
 
   EXPECT_EQ(o.solver, BemSolver::dense);  // the default
@@ -740,10 +741,12 @@ TEST_F(SceneTest, LibraryRangesAreReportedAtTheKey) {
        "7:28: instruments[0].shape.hull.points: a hull needs at least 4 points (got 3)"},
       {replaced(k, "orientation: [1, 0, 0, 0]", "orientation: [0, 0, 0, 0]"),
        "12:56: instruments[0].script[1].orientation: must be a non-zero quaternion"},
-      {kScene + "bem: {threads: -1}\n", "12:16: bem.threads: must be >= 0 (0 = all cores), got '-1'"},
+      {kScene + "bem: {threads: 0}\n", "12:16: bem.threads: must be >= 1 (leave it unset for all cores), got '0'"},
       {kScene + "bem: {quadrature: {near_order: 0}}\n", "12:32: bem.quadrature.near_order: must be in 1..20, got '0'"},
       {kScene + "bem: {quadrature: {far_ratio: 0}}\n",
        "12:31: bem.quadrature.far_ratio: must be a positive number, got '0'"},
+      {kScene + "bem: {quadrature: {lump_ratio: 0}}\n",
+       "12:32: bem.quadrature.lump_ratio: must be a positive number (leave it unset never to lump), got '0'"},
   };
   for (const auto& [text, expected] : cases) EXPECT_EQ(error_of(text), "DIR/scene.yaml:" + expected);
 }
@@ -983,6 +986,8 @@ TEST_F(SceneTest, RemeshOnLoadErrors) {
             "DIR/scene.yaml:2:31: organ.mesh.remesh: give target_vertices or edge_length (one of them)");
   EXPECT_EQ(error_of(replaced(base, "target_vertices: 100", "target_vertices: 100, edge_length: 0.01")),
             "DIR/scene.yaml:2:31: organ.mesh.remesh: give target_vertices or edge_length (one of them)");
+  EXPECT_EQ(error_of(replaced(base, "target_vertices: 100", "target_vertices: 0")),  // 0 is not "none"
+            "DIR/scene.yaml:2:49: organ.mesh.remesh.target_vertices: must be at least 4, got '0'");
   EXPECT_EQ(error_of(replaced(base, "target_vertices: 100", "target_vertices: 3")),
             "DIR/scene.yaml:2:49: organ.mesh.remesh.target_vertices: must be at least 4, got '3'");
   EXPECT_EQ(error_of(replaced(base, "target_vertices: 100", "target_vertices: 100, max_hole_edges: -1")),
