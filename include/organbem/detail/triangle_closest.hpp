@@ -12,25 +12,25 @@ namespace organbem::detail {
 /// Closest point of triangle abc to p as barycentric weights (>= 0, sum 1).
 inline Eigen::Vector3d closest_weights(const Eigen::Vector3d& p, const Eigen::Vector3d& a, const Eigen::Vector3d& b,
                                        const Eigen::Vector3d& c) {
-  const Eigen::Vector3d ab = b - a, ac = c - a, ap = p - a;
-  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
-  if (d1 <= 0 && d2 <= 0) return {1, 0, 0};
-  const Eigen::Vector3d bp = p - b;
-  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
-  if (d3 >= 0 && d4 <= d3) return {0, 1, 0};
-  const double vc = d1 * d4 - d3 * d2;
-  if (vc <= 0 && d1 >= 0 && d3 <= 0) {
-    const double v = d1 / (d1 - d3);
-    return {1 - v, v, 0};
+  // Ericson's regions in his order: corner a; corner b, edge ab; corner c, edge ac (the b tests with b and c
+  // swapped, so one loop); edge bc; the interior. Names as his: d1 = ab.ap, d2 = ac.ap, d3 = ab.bp, d4 = ac.bp,
+  // d5 = ab.cp, d6 = ac.cp; vc and vb are the edge tests of ab and ac.
+  const Eigen::Vector3d edge[2] = {b - a, c - a}, ap = p - a;
+  const double da[2] = {edge[0].dot(ap), edge[1].dot(ap)};  // d1, d2
+  if (da[0] <= 0 && da[1] <= 0) return {1, 0, 0};
+  const Eigen::Vector3d corner_p[2] = {p - b, p - c};
+  double own[2], other[2], side[2];  // b: d3, d4, vc; c: d6, d5, vb
+  for (int k = 0; k < 2; ++k) {
+    own[k] = edge[k].dot(corner_p[k]);
+    other[k] = edge[1 - k].dot(corner_p[k]);
+    if (own[k] >= 0 && other[k] <= own[k]) return k == 0 ? Eigen::Vector3d(0, 1, 0) : Eigen::Vector3d(0, 0, 1);
+    side[k] = da[k] * other[k] - own[k] * da[1 - k];
+    if (side[k] <= 0 && da[k] >= 0 && own[k] <= 0) {
+      const double t = da[k] / (da[k] - own[k]);
+      return k == 0 ? Eigen::Vector3d(1 - t, t, 0) : Eigen::Vector3d(1 - t, 0, t);
+    }
   }
-  const Eigen::Vector3d cp = p - c;
-  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
-  if (d6 >= 0 && d5 <= d6) return {0, 0, 1};
-  const double vb = d5 * d2 - d1 * d6;
-  if (vb <= 0 && d2 >= 0 && d6 <= 0) {
-    const double w = d2 / (d2 - d6);
-    return {1 - w, 0, w};
-  }
+  const double d3 = own[0], d4 = other[0], d5 = other[1], d6 = own[1], vc = side[0], vb = side[1];
   const double va = d3 * d6 - d5 * d4;
   if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) {
     const double w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
@@ -38,8 +38,8 @@ inline Eigen::Vector3d closest_weights(const Eigen::Vector3d& p, const Eigen::Ve
   }
   const double den = va + vb + vc;
   if (!(std::abs(den) > 0)) {  // a degenerate (zero-area) triangle: the nearest corner
-    const double da = ap.squaredNorm(), db = bp.squaredNorm(), dc = cp.squaredNorm();
-    return da <= db && da <= dc ? Eigen::Vector3d(1, 0, 0) : (db <= dc ? Eigen::Vector3d(0, 1, 0) : Eigen::Vector3d(0, 0, 1));
+    const double sa = ap.squaredNorm(), sb = corner_p[0].squaredNorm(), sc = corner_p[1].squaredNorm();
+    return sa <= sb && sa <= sc ? Eigen::Vector3d(1, 0, 0) : (sb <= sc ? Eigen::Vector3d(0, 1, 0) : Eigen::Vector3d(0, 0, 1));
   }
   const double v = vb / den, w = vc / den;
   return {1 - v - w, v, w};
