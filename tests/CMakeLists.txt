@@ -63,7 +63,8 @@ set(ORGANBEM_SANITIZER_SLOW_TESTS
   PoissonRatios/LameSphere.InnerRadialDisplacementConvergesAtSecondOrder/0.45
   PullPush.SameForceGivesDisplacementInverseToTheShearModulus
   BulletOrgan.DynamicPlateSweepRestsOnEveryMassAndModulus
-  VisualMapping.MappedDisplacementAgainstTheVisualMeshsOwnBem)
+  VisualMapping.MappedDisplacementAgainstTheVisualMeshsOwnBem
+  VisualMapping.MappedDisplacementAgainstTheVisualMeshsOwnBem1442To5762)
 set(_organbem_slow_labels "")
 foreach(t IN LISTS ORGANBEM_SANITIZER_SLOW_TESTS)
   string(APPEND _organbem_slow_labels "set_tests_properties([=[${t}]=] PROPERTIES LABELS sanitizer_slow)\n")

@@ -196,20 +196,19 @@ std::pair<double, double> relative_errors(const Vertices& a, const Vertices& b, 
   return {std::sqrt(num / den), worst / scale};
 }
 
-// The physics sphere (frequency 8: 642 vertices) solved by BEM and mapped onto the visual one (frequency 16: 2562
-// vertices, every physics vertex among them), against the visual sphere's own BEM solution of the same problem. The
-// 1.5k / 6k pair of the issue costs 76 s of dense LU for the 6k mesh alone (the suite's budget is ~20 s), so this is
-// the same 1 : 4 pair at the largest size that fits. The reference for the bound is the physics mesh's own
-// discretisation error, measured where the mapping is the identity (at the shared vertices the mapped displacement is
-// the physics solution): mapping adds interpolation error between them, and the test holds it to a fraction of that.
-TEST(VisualMapping, MappedDisplacementAgainstTheVisualMeshsOwnBem) {
-  const SurfaceMesh physics = sphere(8, 0.05), visual = sphere(16, 0.05);
+// Mapping error of a physics sphere of frequency f (10 f^2 + 2 vertices) solved by BEM and mapped onto the visual
+// sphere of frequency 2 f (every physics vertex among its vertices), against the visual sphere's own BEM solution of
+// the same problem. The reference for the bound is the physics mesh's own discretisation error, measured where the
+// mapping is the identity (at the shared vertices the mapped displacement is the physics solution): mapping adds
+// interpolation error between them, and the test holds it to a fraction of that.
+void expect_mapping_error_within_physics_error(int f) {
+  const SurfaceMesh physics = sphere(f, 0.05), visual = sphere(2 * f, 0.05);
   const VisualMapping m = bind_visual(physics, visual.vertices);
   // The same fixed cap on both: the physics vertices below z = -3.5 cm, and on the visual mesh the part of the surface
   // they span (a vertex on a physics edge or corner whose every corner of weight > 5 % is fixed), so that the fixed
-  // region's border is the same polyline on both meshes (99 and 363 fixed vertices). Selecting z < -3.5 cm on each
-  // mesh instead moves the visual cap's border by up to half a physics edge, a first-order difference of the two
-  // problems rather than of the mapping (measured then: mapped L2 2.96e-2, max 1.34e-1, at the border).
+  // region's border is the same polyline on both meshes (99 and 363 fixed vertices at f = 8). Selecting z < -3.5 cm
+  // on each mesh instead moves the visual cap's border by up to half a physics edge, a first-order difference of the
+  // two problems rather than of the mapping (measured then at f = 8: mapped L2 2.96e-2, max 1.34e-1, at the border).
   std::vector<char> fixed_physics(size_t(physics.vertices.rows())), fixed_visual(size_t(visual.vertices.rows()), 1);
   for (Eigen::Index v = 0; v < physics.vertices.rows(); ++v) fixed_physics[size_t(v)] = physics.vertices(v, 2) < -0.035;
   for (Eigen::Index v = 0; v < visual.vertices.rows(); ++v) {
@@ -219,7 +218,7 @@ TEST(VisualMapping, MappedDisplacementAgainstTheVisualMeshsOwnBem) {
   }
   const StaticSolution coarse = pressed_sphere(physics, fixed_physics), fine = pressed_sphere(visual, fixed_visual);
   const Vertices mapped = map_visual(physics, m, coarse.displacement) - visual.vertices;
-  // The visual vertices that are physics vertices (the frequency-16 grid contains the frequency-8 one).
+  // The visual vertices that are physics vertices (the frequency-2f grid contains the frequency-f one).
   std::vector<Eigen::Index> shared;
   for (Eigen::Index v = 0; v < visual.vertices.rows(); ++v)
     if (m.bindings[size_t(v)].weights.maxCoeff() > 1.0 - 1e-9 && m.bindings[size_t(v)].offset.norm() < 1e-12)
@@ -243,8 +242,6 @@ TEST(VisualMapping, MappedDisplacementAgainstTheVisualMeshsOwnBem) {
   const auto [l2_interp, max_interp] = relative_errors(interpolated, fine.displacement, {});
   std::printf("  the visual BEM solution interpolated on the physics triangles: L2 %.3e, max %.3e\n", l2_interp,
               max_interp);
-  // Measured (Release): mapped L2 6.65e-2, max 1.05e-1; physics own error L2 6.32e-2, max 6.15e-2; interpolation
-  // alone L2 1.26e-2, max 7.61e-2 (at the fixed cap's border, where u grows like the square root of the distance).
   // Bounds: in L2 the mapping adds at most a quarter to the physics mesh's own discretisation error; the worst vertex
   // is at most that error plus the interpolation error (mapped - u_fine = I(u_physics - u_fine) + (I u_fine - u_fine)
   // for the linear interpolation I on the physics triangles, whose maximum is at a corner; 2 % for the offsets turned
@@ -253,6 +250,19 @@ TEST(VisualMapping, MappedDisplacementAgainstTheVisualMeshsOwnBem) {
   EXPECT_LE(l2_all, 1.25 * l2_shared);
   EXPECT_LE(max_all, 1.02 * (max_shared + max_interp));
   EXPECT_LT(l2_all, 0.1);
+}
+
+// 642 physics vertices on 2562 visual ones. Measured (Release): mapped L2 6.65e-2, max 1.05e-1; physics own error L2
+// 6.32e-2, max 6.15e-2; interpolation alone L2 1.26e-2, max 7.61e-2 (at the fixed cap's border, where u grows like the
+// square root of the distance).
+TEST(VisualMapping, MappedDisplacementAgainstTheVisualMeshsOwnBem) { expect_mapping_error_within_physics_error(8); }
+
+// The issue's pair: 1442 physics vertices on 5762 visual ones (the visual mesh's own solve is a dense 17286-unknown
+// LU: 2.4 GB peak and 85 s on 2 busy cores). Measured (Release): mapped L2 4.37e-2, max 8.18e-2; physics own error
+// L2 4.16e-2, max 5.38e-2; interpolation alone L2 8.17e-3, max 5.94e-2: both errors fall with the mesh size, and the
+// mapping still adds 5 % to the physics mesh's own L2 error.
+TEST(VisualMapping, MappedDisplacementAgainstTheVisualMeshsOwnBem1442To5762) {
+  expect_mapping_error_within_physics_error(12);
 }
 
 }  // namespace
