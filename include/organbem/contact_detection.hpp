@@ -11,7 +11,8 @@
 ///   `point` = vertex - distance * normal resolves the penetration, up to the compound caveat in tool_shape.hpp).
 /// - Completeness: every vertex with distance <= margin is reported, whatever FCL says (FCL reports nothing for a tool
 ///   entirely inside the organ). The vertices are found with the organ BVH (all vertices inside the tool's world AABB
-///   grown by max(margin, 0)) and evaluated exactly. In addition, the vertices of every triangle FCL reports as
+///   grown by max(margin, 0), less the BVH nodes a sphere or capsule provably does not reach within the margin) and
+///   evaluated exactly; FCL's traversal skips the nodes out of a sphere's or capsule's reach the same way. In addition, the vertices of every triangle FCL reports as
 ///   intersecting the tool are reported (flag on_candidate_triangle) even when their distance is > margin: the tool
 ///   then passes between vertices through a face. Filter by distance for penetrating vertices.
 /// - Results are sorted by vertex index and are deterministic.
@@ -38,7 +39,7 @@ struct VertexContact {
 /// Counters and time of one query (for reports and tests).
 struct ContactQueryStats {
   int fcl_triangles = 0;        ///< Triangles FCL reported intersecting the tool (all children together, distinct).
-  int box_vertices = 0;         ///< Vertices inside the tool's world AABB (grown by the margin).
+  int box_vertices = 0;         ///< Vertices inside the tool's world AABB (grown by the margin) in reachable nodes.
   int evaluated = 0;            ///< Distinct vertices whose exact signed distance was evaluated.
   int penetrating = 0;          ///< Reported vertices with distance < 0.
   int penetrating_off_fcl = 0;  ///< Penetrating vertices on no FCL triangle (e.g. a tool entirely inside).

@@ -48,14 +48,55 @@ std::shared_ptr<fcl::CollisionGeometryd> fcl_convex(const ConvexHull& h) {
   return std::make_shared<fcl::Convexd>(verts, static_cast<int>(h.triangles.size()), faces);
 }
 
+// Where a sphere or capsule tool can be: a BVH node whose box lies farther than `reach` from it is skipped. Without
+// it the tool's own bounding box decides, and that of a large or tilted tool covers far more of the surface than the
+// tool touches (the benchmark's 0.3 m sphere's box holds the whole block, so every triangle went to FCL's narrow
+// phase). Sphere: the exact box-to-centre distance; capsule: its axis' distance to the box centre less the box's
+// half-diagonal (a lower bound: the distance to a segment is 1-Lipschitz). Other shapes: the box test alone.
+struct ToolReach {
+  bool active = false;
+  Eigen::Vector3d a = Eigen::Vector3d::Zero(), b = Eigen::Vector3d::Zero();  // the core segment (a == b: sphere)
+  double radius = 0.0;                                                        // its radius plus the reach (m)
+
+  ToolReach() = default;
+  ToolReach(const ToolShape& s, const Pose& pose, double reach) {
+    if (s.kind() != ToolShapeKind::kSphere && s.kind() != ToolShapeKind::kCapsule) return;
+    const double half = s.kind() == ToolShapeKind::kCapsule ? 0.5 * s.length() : 0.0;
+    active = true;
+    a = pose * Eigen::Vector3d(0.0, 0.0, -half);
+    b = pose * Eigen::Vector3d(0.0, 0.0, half);
+    radius = s.radius() + s.rounding() + reach;
+  }
+
+  bool far_from(const fcl::AABBd& bv) const {
+    if (!active) return false;
+    if (a == b) return (a.cwiseMax(bv.min_).cwiseMin(bv.max_) - a).squaredNorm() > radius * radius;
+    const Eigen::Vector3d c = 0.5 * (bv.min_ + bv.max_), ab = b - a;
+    const double t = std::clamp((c - a).dot(ab) / ab.squaredNorm(), 0.0, 1.0);
+    return (c - a - t * ab).norm() - 0.5 * (bv.max_ - bv.min_).norm() > radius;
+  }
+};
+
+// FCL's mesh-shape traversal node with the reach test after FCL's own box overlap test; the narrow phase (leafTesting)
+// is FCL's, so every triangle it reports is one FCL alone would report.
+template <typename Shape, typename Solver>
+struct ReachMeshShapeNode : fcl::detail::MeshShapeCollisionTraversalNode<fcl::AABBd, Shape, Solver> {
+  using Base = fcl::detail::MeshShapeCollisionTraversalNode<fcl::AABBd, Shape, Solver>;
+  const ToolReach* tool = nullptr;
+  bool BVTesting(int b1, int b2) const override {
+    return Base::BVTesting(b1, b2) || tool->far_from(this->model1->getBV(b1).bv);
+  }
+};
+
 // Mesh (identity transform) vs shape with FCL's own traversal node. fcl::collide() on an AABB BVH would deep-copy the
 // whole BVH on every call (BVHShapeCollider in FCL 0.7); with an identity mesh transform initialize() does not modify
 // the model, so the shared, refitted BVH is used directly.
 template <typename Shape>
 void collide_mesh_shape(Mesh& mesh, const fcl::CollisionGeometryd& geometry, const fcl::Transform3d& tf,
-                        const fcl::CollisionRequestd& request, fcl::CollisionResultd& result) {
+                        const ToolReach& tool, const fcl::CollisionRequestd& request, fcl::CollisionResultd& result) {
   using Solver = fcl::detail::GJKSolver_libccd<double>;
-  fcl::detail::MeshShapeCollisionTraversalNode<fcl::AABBd, Shape, Solver> node;
+  ReachMeshShapeNode<Shape, Solver> node;
+  node.tool = &tool;
   fcl::Transform3d tf_mesh = fcl::Transform3d::Identity();
   Solver solver;
   solver.collision_tolerance = request.gjk_tolerance;
@@ -142,6 +183,7 @@ struct OrganCollider::Impl {
   std::vector<fcl::Vector3d> scratch;
   std::vector<int> tri_index;  // BVH primitive -> mesh triangle (the covered triangles, in mesh order)
   bool partial = false;        // the BVH covers only some triangles
+  double rest_extent = 0.0;    // bounding-box diagonal of the rest mesh (m)
   double refit_seconds = 0.0;
 
   void refit() {
@@ -161,16 +203,19 @@ struct OrganCollider::Impl {
     std::vector<int> tris;
     fcl::CollisionRequestd request(static_cast<std::size_t>(rest.triangles.rows()) + 1, false);
     request.gjk_solver_type = fcl::GST_LIBCCD;
+    // A sphere or capsule is its own FCL geometry (rounding folded into the radius); the reach allows for FCL's
+    // tolerance ten times over.
+    const ToolReach reach(tool.shape(), pose, 10.0 * request.gjk_tolerance + 1e-9 * rest_extent);
     for (const ToolGeometry::Impl::Leaf& leaf : tool.impl_->leaves) {
       const fcl::Transform3d tf = pose * leaf.local;
       fcl::CollisionResultd result;
       const fcl::CollisionGeometryd& g = *leaf.geometry;
       switch (g.getNodeType()) {
-        case fcl::GEOM_SPHERE: collide_mesh_shape<fcl::Sphered>(*mesh, g, tf, request, result); break;
-        case fcl::GEOM_CAPSULE: collide_mesh_shape<fcl::Capsuled>(*mesh, g, tf, request, result); break;
-        case fcl::GEOM_CYLINDER: collide_mesh_shape<fcl::Cylinderd>(*mesh, g, tf, request, result); break;
-        case fcl::GEOM_BOX: collide_mesh_shape<fcl::Boxd>(*mesh, g, tf, request, result); break;
-        case fcl::GEOM_CONVEX: collide_mesh_shape<fcl::Convexd>(*mesh, g, tf, request, result); break;
+        case fcl::GEOM_SPHERE: collide_mesh_shape<fcl::Sphered>(*mesh, g, tf, reach, request, result); break;
+        case fcl::GEOM_CAPSULE: collide_mesh_shape<fcl::Capsuled>(*mesh, g, tf, reach, request, result); break;
+        case fcl::GEOM_CYLINDER: collide_mesh_shape<fcl::Cylinderd>(*mesh, g, tf, reach, request, result); break;
+        case fcl::GEOM_BOX: collide_mesh_shape<fcl::Boxd>(*mesh, g, tf, reach, request, result); break;
+        case fcl::GEOM_CONVEX: collide_mesh_shape<fcl::Convexd>(*mesh, g, tf, reach, request, result); break;
         default: throw Error("organ collider: unexpected FCL node type " + std::to_string(g.getNodeType()));
       }
       for (std::size_t k = 0; k < result.numContacts(); ++k) {
@@ -228,8 +273,9 @@ struct OrganCollider::Impl {
     return crossings % 2 == 1;
   }
 
-  // Marks (flag bit 2) every vertex inside `box`, walking the refitted BVH; returns how many were marked.
-  int box_vertices(const Eigen::AlignedBox3d& box, std::vector<unsigned char>& flags,
+  // Marks (flag bit 2) every vertex inside `box`, walking the refitted BVH past the nodes out of the tool's reach;
+  // returns how many were marked.
+  int box_vertices(const Eigen::AlignedBox3d& box, const ToolReach& tool, std::vector<unsigned char>& flags,
                    std::vector<int>& marked) const {
     const fcl::AABBd query(fcl::Vector3d(box.min()), fcl::Vector3d(box.max()));
     int count = 0;
@@ -238,7 +284,7 @@ struct OrganCollider::Impl {
       const int id = stack.back();
       stack.pop_back();
       const fcl::BVNode<fcl::AABBd>& node = mesh->getBV(id);
-      if (!node.bv.overlap(query)) continue;
+      if (!node.bv.overlap(query) || tool.far_from(node.bv)) continue;
       if (!node.isLeaf()) {
         stack.push_back(node.leftChild());
         stack.push_back(node.rightChild());
@@ -272,6 +318,7 @@ OrganCollider::OrganCollider(const SurfaceMesh& rest, const std::vector<char>& c
   if (rest.triangles.minCoeff() < 0 || rest.triangles.maxCoeff() >= nv)
     throw Error("organ collider: triangle vertex index out of range [0, " + std::to_string(nv) + ")");
   impl_->rest = rest;
+  impl_->rest_extent = (rest.vertices.colwise().maxCoeff() - rest.vertices.colwise().minCoeff()).norm();
   impl_->current = rest.vertices;
   impl_->scratch.resize(nv);
   for (int i = 0; i < nv; ++i) impl_->scratch[i] = rest.vertices.row(i).transpose();
@@ -361,7 +408,8 @@ std::vector<VertexContact> OrganCollider::find_contacts(const ToolGeometry& tool
         if (!flags[v]) marked.push_back(v);
         flags[v] |= 1;
       }
-    st.box_vertices = impl_->box_vertices(box, flags, marked);
+    // Only vertices within the margin of the tool are contacts (besides the corners of FCL's triangles, marked above).
+    st.box_vertices = impl_->box_vertices(box, ToolReach(tool.shape(), pose, grow), flags, marked);
     std::sort(marked.begin(), marked.end());
     st.evaluated = static_cast<int>(marked.size());
     for (int v : marked) {

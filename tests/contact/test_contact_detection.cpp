@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "organbem/contact_detection.hpp"
+#include "organbem/detail/triangle_closest.hpp"
 #include "organbem/error.hpp"
 #include "organbem/mesh_generate.hpp"
 
@@ -253,6 +254,78 @@ TEST(ContactDetection, ThinToolThroughAFaceFlagsTheTriangleVertices) {
     EXPECT_TRUE(k.on_candidate_triangle);
     EXPECT_GT(k.distance, 0.0);
   }
+}
+
+// Distance from segment p0-p1 to triangle abc (0 if they cross): the endpoints to the triangle, the segment to the
+// edges, and the segment's crossing of the triangle's plane (Ericson 5.1.10 by its cases).
+double segment_triangle_distance(const Vector3d& p0, const Vector3d& p1, const Vector3d& a, const Vector3d& b,
+                                 const Vector3d& c) {
+  double d = std::min((p0 - detail::closest_point(p0, a, b, c)).norm(), (p1 - detail::closest_point(p1, a, b, c)).norm());
+  const Vector3d e[3][2] = {{a, b}, {b, c}, {c, a}};
+  for (const auto& edge : e) {
+    double s = 0.0, t = 0.0;
+    detail::closest_segment_params(p0, p1, edge[0], edge[1], s, t);
+    d = std::min(d, ((p0 + s * (p1 - p0)) - (edge[0] + t * (edge[1] - edge[0]))).norm());
+  }
+  const Vector3d n = (b - a).cross(c - a);
+  const double s0 = n.dot(p0 - a), s1 = n.dot(p1 - a);
+  if ((s0 <= 0.0) != (s1 <= 0.0) && s0 != s1) {
+    const Vector3d x = p0 + (s0 / (s0 - s1)) * (p1 - p0);
+    if ((x - detail::closest_point(x, a, b, c)).norm() <= 1e-15) d = 0.0;
+  }
+  return d;
+}
+
+// Issue 9 (collision cost follows the tools): FCL's traversal and the vertex walk skip BVH nodes out of a sphere's or
+// capsule's reach, instead of every node under the tool's bounding box. The answers stay those of brute force: the
+// candidate triangles are exactly the triangles the tool's solid crosses (up to a 1e-9 m band at the surface), the
+// vertices within the margin exactly those by distance. The tools are the benchmark's kind: a sphere much larger than
+// the organ, nearly flat on it, and a long capsule lying tilted across it, whose boxes cover the organ; fewer vertices
+// are visited than lie in the box.
+TEST(ContactDetection, SphereAndCapsuleSkipWhatTheyCannotReachAndStillMatchBruteForce) {
+  const SurfaceMesh m = generate_mesh(MeshRecipe{"kidney", {}});
+  OrganCollider col(m);
+  const Eigen::AlignedBox3d organ = col.bounds();
+  const double margin = 5e-4;
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  int boxed = 0, visited = 0, compared = 0;
+  for (int trial = 0; trial < 40; ++trial) {
+    const int v0 = static_cast<int>(rng() % m.vertices.rows());
+    const Vector3d p = m.vertices.row(v0).transpose();
+    const Vector3d out = (p - organ.center()).normalized();
+    const bool sphere = trial % 2 == 0;
+    const ToolShape shape = sphere ? ToolShape::sphere(0.3) : ToolShape::capsule(0.004, 0.2);
+    // The sphere's surface 0..2 mm into the organ at v0; the capsule's axis through a point 0..3 mm off the surface.
+    const double depth = 1e-3 * (1.0 + u(rng));
+    const Vector3d centre = sphere ? Vector3d(p + (0.3 - depth) * out) : Vector3d(p + (0.004 - 1.5 * depth) * out);
+    const Eigen::Quaterniond q(u(rng), u(rng), u(rng), u(rng));
+    const Pose pose = make_pose(centre, q);
+    ContactQueryStats st;
+    const std::vector<VertexContact> r = col.find_contacts(ToolGeometry(shape), pose, margin, &st);
+    ASSERT_EQ(reported_within(r, margin), brute_force(m.vertices, shape, pose, margin)) << "trial " << trial;
+    // Candidate triangles against the solid's exact distance to each triangle (band of 1e-9 m left out).
+    const std::vector<int> cand = col.candidate_triangles(ToolGeometry(shape), pose);
+    const std::set<int> got(cand.begin(), cand.end());
+    const Vector3d a0 = pose * Vector3d(0, 0, sphere ? 0.0 : -0.1), a1 = pose * Vector3d(0, 0, sphere ? 0.0 : 0.1);
+    const double radius = sphere ? 0.3 : 0.004;
+    for (Eigen::Index f = 0; f < m.triangles.rows(); ++f) {
+      const Vector3d a = m.vertices.row(m.triangles(f, 0)).transpose(), b = m.vertices.row(m.triangles(f, 1)).transpose(),
+                     c = m.vertices.row(m.triangles(f, 2)).transpose();
+      const double d = segment_triangle_distance(a0, a1, a, b, c) - radius;
+      if (std::abs(d) < 1e-9) continue;
+      ++compared;
+      ASSERT_EQ(got.count(static_cast<int>(f)) == 1, d < 0.0) << "trial " << trial << " triangle " << f << " d " << d;
+    }
+    // What the walk visited against what lies in the tool's box grown by the margin.
+    Eigen::AlignedBox3d box = shape.world_bounds(pose);
+    box = Eigen::AlignedBox3d(box.min() - Vector3d::Constant(margin), box.max() + Vector3d::Constant(margin));
+    for (Eigen::Index v = 0; v < m.vertices.rows(); ++v) boxed += box.contains(m.vertices.row(v).transpose());
+    visited += st.box_vertices;
+  }
+  EXPECT_GT(compared, 1000);
+  std::printf("vertices in the tools' boxes %d, visited %d\n", boxed, visited);
+  EXPECT_LT(visited, boxed / 4);  // the large tools' boxes hold most of the organ; their reach a small part of it
 }
 
 TEST(ContactDetection, ErrorsAndRefitTiming) {
