@@ -186,13 +186,29 @@ struct OrganCollider::Impl {
   double rest_extent = 0.0;    // bounding-box diagonal of the rest mesh (m)
   double refit_seconds = 0.0;
 
+  // The BVH refitted to `current`: the boxes of FCL's bottom-up refit (endReplaceModel(refit = true, bottomup =
+  // true): each leaf the box of its triangle, each inner node the union of its children's, all exact minima and
+  // maxima), in one backward pass over the nodes with inlined arithmetic instead of FCL's recursion through its
+  // out-of-line box operators after copying every vertex twice (replaceSubModel, and prev_vertices). FCL's builder
+  // numbers the children of a node after it (first_child = num_bvs; num_bvs += 2), so walking the array backwards
+  // meets both children before their parent.
   void refit() {
     const auto t0 = Clock::now();
     const int n = static_cast<int>(current.rows());
-    for (int i = 0; i < n; ++i) scratch[i] = current.row(i).transpose();
-    check_fcl(mesh->beginReplaceModel(), "beginReplaceModel");
-    check_fcl(mesh->replaceSubModel(scratch), "replaceSubModel");
-    check_fcl(mesh->endReplaceModel(true, true), "endReplaceModel(refit)");
+    for (int i = 0; i < n; ++i) mesh->vertices[i] = current.row(i).transpose();
+    for (int id = mesh->getNumBVs() - 1; id >= 0; --id) {
+      fcl::BVNode<fcl::AABBd>& node = mesh->getBV(id);
+      if (node.first_child < 0) {  // a leaf: primitive -(first_child + 1)
+        const fcl::Triangle& t = mesh->tri_indices[-(node.first_child + 1)];
+        const fcl::Vector3d &a = mesh->vertices[t[0]], &b = mesh->vertices[t[1]], &c = mesh->vertices[t[2]];
+        node.bv.min_ = a.cwiseMin(b).cwiseMin(c);
+        node.bv.max_ = a.cwiseMax(b).cwiseMax(c);
+      } else {
+        const fcl::AABBd &l = mesh->getBV(node.first_child).bv, &r = mesh->getBV(node.first_child + 1).bv;
+        node.bv.min_ = l.min_.cwiseMin(r.min_);
+        node.bv.max_ = l.max_.cwiseMax(r.max_);
+      }
+    }
     mesh->computeLocalAABB();
     object->computeAABB();
     refit_seconds = seconds_since(t0);
@@ -351,10 +367,21 @@ void OrganCollider::update(const Vertices& displacement) {
     throw Error("organ collider: displacement has " + std::to_string(displacement.rows()) + " rows, the mesh " +
                 std::to_string(impl_->rest.vertices.rows()) + " vertices");
   if (!displacement.allFinite()) throw Error("organ collider: displacement must be finite");
-  // Same surface (an organ at rest): the BVH is fitted already.
-  if (((impl_->rest.vertices + displacement).array() == impl_->current.array()).all()) return;
-  impl_->current = impl_->rest.vertices + displacement;
-  impl_->refit();
+  // current = rest + displacement in one pass per coordinate; the same surface (an organ at rest) needs no refit.
+  Impl& m = *impl_;
+  const Eigen::Index n = m.rest.vertices.rows();
+  bool same = true;
+  for (int d = 0; d < 3; ++d) {
+    const double* r = m.rest.vertices.col(d).data();
+    const double* u = displacement.col(d).data();
+    double* x = m.current.col(d).data();
+    for (Eigen::Index i = 0; i < n; ++i) {
+      const double v = r[i] + u[i];
+      same = same && v == x[i];
+      x[i] = v;
+    }
+  }
+  if (!same) m.refit();
 }
 
 void OrganCollider::set_positions(const Vertices& positions) {

@@ -130,6 +130,8 @@ void contact_step(benchmark::State& state, Mode mode) {
     state.counters["factor_per_step"] = static_cast<double>(solver.stats().factorizations - f0) / n;
     state.counters["sweeps_per_step"] = static_cast<double>(solver.stats().refinement_iterations) / n;
     state.counters["pivots_per_step"] = static_cast<double>(solver.stats().active_set_iterations) / n;
+    state.counters["compactions"] = static_cast<double>(solver.stats().compactions);
+    state.counters["gathered_per_step"] = static_cast<double>(solver.stats().gathered_vertices) / n;
   }
 }
 
@@ -271,9 +273,26 @@ void BM_HapticForce(benchmark::State& state) {
 
 }  // namespace
 
+// The collider's refit after a full-surface update (OrganCollider::update: the BVH of the loadable top face and its
+// ring, as BulletOrgan covers it, refitted to a new displacement every iteration: two fields alternating, so that
+// every call refits). The other half of a step's collision cost, besides the query in BM_ContactStep.
+void BM_ColliderUpdate(benchmark::State& state) {
+  ContactCase& c = contact_case();
+  const OrganModel& m = *c.model;
+  OrganCollider collider(m.spec.mesh, m.reachable.triangles);
+  Vertices u[2] = {Vertices::Zero(m.spec.mesh.vertices.rows(), 3), Vertices::Zero(m.spec.mesh.vertices.rows(), 3)};
+  for (Eigen::Index v = 0; v < u[1].rows(); ++v) u[1](v, 2) = -1e-4 * std::exp(-m.spec.mesh.vertices.row(v).squaredNorm() / 1e-3);
+  long i = 0;
+  for (auto _ : state) collider.update(u[i++ % 2]);
+  state.counters["vertices"] = static_cast<double>(u[0].rows());
+  state.counters["covered_triangles"] =
+      static_cast<double>(std::count(m.reachable.triangles.begin(), m.reachable.triangles.end(), 1));
+}
+
 BENCHMARK(BM_HapticForce)->Arg(20)->Arg(250)->Arg(1000)->Unit(benchmark::kMicrosecond)->Iterations(20000);
 BENCHMARK(BM_ContactStep)->Arg(20)->Arg(100)->Arg(250)->Arg(1000)->Unit(benchmark::kMicrosecond)->Iterations(500);
 BENCHMARK(BM_ContactStepReference)->Arg(20)->Arg(100)->Arg(250)->Arg(1000)->Unit(benchmark::kMicrosecond)->Iterations(100);
 BENCHMARK(BM_ContactStepCoulomb)->Arg(20)->Arg(100)->Arg(250)->Unit(benchmark::kMicrosecond)->Iterations(100);
 BENCHMARK(BM_SurfaceUpdate)->Arg(20)->Arg(250)->Arg(1000)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_ColliderUpdate)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_BasisRead)->Arg(20)->Arg(250)->Arg(1000)->Unit(benchmark::kMicrosecond);
