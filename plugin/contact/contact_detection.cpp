@@ -184,6 +184,7 @@ struct OrganCollider::Impl {
   std::vector<int> tri_index;  // BVH primitive -> mesh triangle (the covered triangles, in mesh order)
   bool partial = false;        // the BVH covers only some triangles
   double rest_extent = 0.0;    // bounding-box diagonal of the rest mesh (m)
+  bool children_after_parents = false;  // every inner node's children have larger indices (checked once)
   double refit_seconds = 0.0;
 
   // The BVH refitted to `current`: the boxes of FCL's bottom-up refit (endReplaceModel(refit = true, bottomup =
@@ -195,8 +196,15 @@ struct OrganCollider::Impl {
   void refit() {
     const auto t0 = Clock::now();
     const int n = static_cast<int>(current.rows());
-    for (int i = 0; i < n; ++i) mesh->vertices[i] = current.row(i).transpose();
-    for (int id = mesh->getNumBVs() - 1; id >= 0; --id) {
+    if (!children_after_parents) {  // a tree numbered otherwise (not FCL 0.7's builder): FCL's own refit
+      for (int i = 0; i < n; ++i) scratch[i] = current.row(i).transpose();
+      check_fcl(mesh->beginReplaceModel(), "beginReplaceModel");
+      check_fcl(mesh->replaceSubModel(scratch), "replaceSubModel");
+      check_fcl(mesh->endReplaceModel(true, true), "endReplaceModel(refit)");
+    } else {
+      for (int i = 0; i < n; ++i) mesh->vertices[i] = current.row(i).transpose();
+    }
+    for (int id = children_after_parents ? mesh->getNumBVs() - 1 : -1; id >= 0; --id) {
       fcl::BVNode<fcl::AABBd>& node = mesh->getBV(id);
       if (node.first_child < 0) {  // a leaf: primitive -(first_child + 1)
         const fcl::Triangle& t = mesh->tri_indices[-(node.first_child + 1)];
@@ -354,6 +362,11 @@ OrganCollider::OrganCollider(const SurfaceMesh& rest, const std::vector<char>& c
   check_fcl(impl_->mesh->addSubModel(impl_->scratch, tris), "addSubModel");
   check_fcl(impl_->mesh->endModel(), "endModel");
   impl_->mesh->computeLocalAABB();
+  impl_->children_after_parents = true;
+  for (int id = 0; id < impl_->mesh->getNumBVs(); ++id) {
+    const int c = impl_->mesh->getBV(id).first_child;
+    if (c >= 0 && !(c > id && c + 1 < impl_->mesh->getNumBVs())) impl_->children_after_parents = false;
+  }
   impl_->object = std::make_unique<fcl::CollisionObjectd>(impl_->mesh, fcl::Transform3d::Identity());
   impl_->object->computeAABB();
 }
