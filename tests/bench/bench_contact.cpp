@@ -1,6 +1,6 @@
 // Contact step at realistic contact sizes (issue 9): BM_ContactStep/<k> for k = 20, 100, 250, 1000 contact vertices.
 //
-// Organ: a 100 x 100 x 40 mm block, 40 x 40 x 3 cells (2.5 mm on top; 3842 vertices, 11526 unknowns), bottom fixed,
+// Organ: a 100 x 100 x 40 mm block, 40 x 40 x 3 cells (2.5 mm on top; 3682 vertices, 11526 unknowns), bottom fixed,
 // the whole top face loadable (1681 vertices, 5043 basis columns), G = 10 kPa, nu = 0.45. The model is cached in
 // $ORGANBEM_BENCH_CACHE or /tmp/organbem_bench_contact.obemcache (first run: about a minute to build).
 // Tool: a rigid sphere R = 0.3 m pressed to the depth d = a^2 / R whose Hertz contact radius a covers k top vertices,

@@ -1,7 +1,7 @@
 // BulletOrgan::pre_tick (issue 9): one Bullet step = one organ substep with one instrument, kinematic or dynamic.
 //   ./build/tests/bench/organbem_bench_bullet [--benchmark_filter=PreTick]
 //
-// Organ: the block of bench_contact.cpp (100 x 100 x 40 mm, 40 x 40 x 3 cells, 2.5 mm on top, 3842 vertices, the
+// Organ: the block of bench_contact.cpp (100 x 100 x 40 mm, 40 x 40 x 3 cells, 2.5 mm on top, 3682 vertices, the
 // whole top face loadable, G = 10 kPa, nu = 0.45), cached in $ORGANBEM_BENCH_CACHE or
 // /tmp/organbem_bench_contact.obemcache (shared with organbem_bench). Tool: a btSphereShape R = 0.3 m whose Hertz
 // contact radius a covers about k top vertices (d = a^2 / R).
@@ -12,7 +12,7 @@
 //                     backward-Euler coupling (Newton on the contact force, stiffness from the factor) every step.
 //   BM_PreTick/<k>/2  the dynamic sphere free in rotation: rotation solved with the translation (6 x 6 stiffness).
 //   BM_PreTick/<k>/<d>/16  the same with surface_interval = 16 ms: every step updates the region the tool can reach
-//                     (here the whole top face and its ring, 1 813 of 3 842 vertices), the rest of the surface every
+//                     (here the whole top face and its ring, 1 813 of 3 682 vertices), the rest of the surface every
 //                     16th step (a 60 Hz display).
 // One iteration = world.stepSimulation(1 ms, 0): one substep. Counters: median / p99 of the whole step (us), and
 // the medians of BulletOrgan's split (collision = FCL queries + refit, solve = contact solve(s) and forces,
