@@ -77,7 +77,8 @@ endfunction()
 set(_core plugin/core)
 organbem_library(organbem_core core
   ${_core}/bem_assembly.cpp ${_core}/bem_blocks.cpp ${_core}/bem_compressed.cpp ${_core}/bem_integrals.cpp
-  ${_core}/bem_layout.cpp ${_core}/boundary_conditions.cpp ${_core}/cluster_tree.cpp ${_core}/contact_friction.cpp
+  ${_core}/bem_layout.cpp ${_core}/boundary_conditions.cpp ${_core}/cluster_tree.cpp ${_core}/compressed_basis.cpp
+  ${_core}/contact_friction.cpp
   ${_core}/contact_solve.cpp ${_core}/contact_solver.cpp ${_core}/dense_lu.cpp ${_core}/face_contact.cpp ${_core}/gmres.cpp
   ${_core}/hmatrix.cpp
   ${_core}/implicit_coupling.cpp ${_core}/instrument_script.cpp ${_core}/kelvin.cpp ${_core}/material.cpp

@@ -1,10 +1,15 @@
 #pragma once
 /// @file Deformation basis: precomputed response of every unknown to unit tractions at loadable vertices (columns of A^-1 B).
+#include <memory>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
 
 namespace organbem {
+
+/// Internal (detail/compressed_basis.hpp): the basis columns as a hierarchical matrix.
+struct CompressedBasis;
 
 /// Columns of A^-1 B for the loadable vertices; each load node owns 3 traction columns (x, y, z) and maybe 1 pressure column.
 ///
@@ -16,7 +21,9 @@ struct DeformationBasis {
   std::vector<int> corner_node;         ///< 3 #F: load node of a free (triangle, corner), -1 if not loadable.
   std::vector<int> vertex_node_offset;  ///< #V + 1 offsets into vertex_nodes (CSR).
   std::vector<int> vertex_nodes;        ///< Load nodes of each vertex.
-  Eigen::MatrixXd columns;              ///< n unknowns by m: scaled response to 1 Pa (traction) or 1 Pa (pressure).
+  Eigen::MatrixXd columns;              ///< n unknowns by m: scaled response to 1 Pa (traction) or 1 Pa (pressure);
+                                        ///< 0 by m when the basis is compressed.
+  std::shared_ptr<const CompressedBasis> compressed;  ///< The columns compressed (bem.basis: compressed), else null.
   Eigen::VectorXd prescribed_response;  ///< n: scaled response to the prescribed displacements.
   /// Number of basis columns.
   int column_count() const { return static_cast<int>(columns.cols()); }
@@ -27,6 +34,19 @@ struct BasisLoad {
   std::vector<int> columns;   ///< Basis column indices.
   std::vector<double> values; ///< Traction component or pressure (Pa) of each column.
 };
+
+/// (column, factor) pairs of a sparse load on the basis columns (factor: traction or pressure / G, scaled).
+using BasisTerms = std::vector<std::pair<int, double>>;
+
+/// Rows 3 b .. 3 b + 2 (unknown block b) of basis column `column`, scaled: a pointer into `columns` (dense basis) or
+/// into buf (3 doubles) filled from the compressed form (within its tolerance). No bounds checks; never throws.
+const double* basis_rows(const DeformationBasis& basis, int column, int block, double* buf);
+
+/// x += sum of factor * column over the terms, on the scalar row ranges [first, second) of x (every row when
+/// `ranges` is empty); x has n entries. Dense: column by column in term order; compressed: O((n + m) r) through the
+/// blocks. No bounds checks on the columns; never throws.
+void add_basis_columns(const DeformationBasis& basis, const BasisTerms& terms,
+                       const std::vector<std::pair<Eigen::Index, Eigen::Index>>& ranges, Eigen::VectorXd& x);
 
 /// Scaled unknowns x = prescribed_response + sum of columns * values / traction_scale (n entries, resized).
 void apply_basis(const DeformationBasis& basis, double traction_scale, const BasisLoad& load, Eigen::VectorXd& x);

@@ -34,23 +34,40 @@ enum class BemSolver {
 /// (1.7 GB vs 1.2 GB at 4842 V; 2.6 GB at 10242 V against the dense 7.5 GB).
 inline constexpr int kCompressedCrossoverVertices = 10000;
 
+/// How the deformation basis is stored (bem.basis).
+enum class BasisStorage {
+  dense,       ///< n x m doubles, exact: a full-surface update reads n entries per loaded column.
+  compressed,  ///< Hierarchical matrix to ModelOptions::tolerance: O((n + m) r) memory and full-surface update.
+  automatic,   ///< compressed for a compressed solver or from kCompressedBasisVertices vertices, else dense.
+};
+
+/// Vertex count from which BasisStorage::automatic compresses the basis of a dense model (see the README's bem.basis
+/// section for the measurement).
+inline constexpr int kCompressedBasisVertices = 4000;
+
 /// Numerical settings of a model.
 struct ModelOptions {
   QuadratureOptions quadrature;     ///< Boundary integration settings.
   double feature_angle_deg = 40.0;  ///< Dihedral angle (degrees) above which traction is discontinuous.
   int threads = 0;                  ///< Assembly threads, 0 = all cores; results do not depend on it.
   BemSolver solver = BemSolver::dense;  ///< bem.solver.
-  double tolerance = 1e-8;          ///< bem.tolerance: relative accuracy eps of the compressed solver (-), [1e-12, 1e-2].
+  double tolerance = 1e-8;          ///< bem.tolerance: relative accuracy eps of the compressed solver and of a
+                                    ///< compressed basis (-), [1e-12, 1e-2].
+  BasisStorage basis = BasisStorage::dense;  ///< bem.basis.
   ProgressCallback progress;        ///< Precompute progress (empty = none); not hashed, not kept in the built model.
 };
 
 /// Throws organbem::Error for options out of range (a RangeError naming the field): the quadrature
-/// (validate_quadrature), bem.tolerance in [1e-12, 0.01], bem.solver, bem.feature_angle in (0, 180] degrees and
-/// bem.threads >= 0. build_organ_model checks them so; the scene parser reports them at the scene file's line.
+/// (validate_quadrature), bem.tolerance in [1e-12, 0.01], bem.solver, bem.basis, bem.feature_angle in (0, 180] degrees
+/// and bem.threads >= 0. build_organ_model checks them so; the scene parser reports them at the scene file's line.
 void validate_model_options(const ModelOptions& options);
 
 /// The solver a spec's options select for its mesh (automatic resolved by the vertex count); never automatic.
 BemSolver resolved_solver(const ModelOptions& options, int vertex_count);
+
+/// The basis storage a spec's options select for its mesh (automatic resolved by the solver and the vertex count);
+/// never automatic. Never throws.
+BasisStorage resolved_basis(const ModelOptions& options, int vertex_count);
 
 /// Internal (bem_compressed.hpp): A as a hierarchical matrix with its GMRES solver.
 struct CompressedSystem;

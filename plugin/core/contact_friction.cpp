@@ -91,9 +91,10 @@ class FrictionProblem {
     const DeformationBasis& basis = model_.basis;
     const int v = cand_[j].vertex, fi = cand_[i].free_index;
     Eigen::Matrix3d b = Eigen::Matrix3d::Zero();
+    double buf[3];
     for (int q = basis.vertex_node_offset[v]; q < basis.vertex_node_offset[v + 1]; ++q) {
       const int c0 = basis.node_column[basis.vertex_nodes[q]];
-      for (int d = 0; d < 3; ++d) b.col(d) += basis.columns.col(c0 + d).segment<3>(3 * fi);
+      for (int d = 0; d < 3; ++d) b.col(d) += Eigen::Map<const Eigen::Vector3d>(basis_rows(basis, c0 + d, fi, buf));
     }
     return (model_.length_scale / model_.traction_scale) * b;
   }
@@ -306,6 +307,7 @@ void solve_friction(const OrganModel& model, const std::vector<ContactConstraint
   const DeformationBasis& basis = model.basis;
   const double s = 1.0 / model.traction_scale;
   if (response) sol.x = base;
+  BasisTerms terms;  // a compressed basis adds them at the end, through its blocks
   for (int i = 0; i < k; ++i) {
     const Piece& pc = pieces[i];
     if (pc.state == kOpen) continue;
@@ -324,10 +326,14 @@ void solve_friction(const OrganModel& model, const std::vector<ContactConstraint
     const int v = cand[i].vertex;
     for (int q = basis.vertex_node_offset[v]; q < basis.vertex_node_offset[v + 1]; ++q) {
       const int c0 = basis.node_column[basis.vertex_nodes[q]];
-      for (int d = 0; d < 3; ++d)
-        if (t[d] != 0.0) sol.x.noalias() += (t[d] * s) * basis.columns.col(c0 + d);
+      for (int d = 0; d < 3; ++d) {
+        if (t[d] == 0.0) continue;
+        if (basis.compressed) terms.emplace_back(c0 + d, t[d] * s);
+        else sol.x.noalias() += (t[d] * s) * basis.columns.col(c0 + d);
+      }
     }
   }
+  if (response && basis.compressed) add_basis_columns(basis, terms, {}, sol.x);
 }
 
 }  // namespace organbem::detail

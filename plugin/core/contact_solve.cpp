@@ -166,12 +166,12 @@ void gather_compliance(const OrganModel& model, const std::vector<Candidate>& ca
       for (int q = basis.vertex_node_offset[v]; q < basis.vertex_node_offset[v + 1]; ++q) {
         const int node = basis.vertex_nodes[q];
         for (int d = 0; d < 3; ++d) {
-          const double* col = basis.columns.col(basis.node_column[node] + d).data();
           double* hd = h.col(d).data();
           for (int i = 0; i < k; ++i)
             for (int a = 0; a < cand[i].corners; ++a) {
               const double f = cand[i].row_weight[a] * cj.col_weight[b];
-              const double* src = col + 3 * cand[i].corner_free[a];
+              double buf[3];
+              const double* src = basis_rows(basis, basis.node_column[node] + d, cand[i].corner_free[a], buf);
               hd[3 * i] += f * src[0];
               hd[3 * i + 1] += f * src[1];
               hd[3 * i + 2] += f * src[2];
@@ -186,10 +186,10 @@ void gather_compliance(const OrganModel& model, const std::vector<Candidate>& ca
   for (int q = basis.vertex_node_offset[v]; q < basis.vertex_node_offset[v + 1]; ++q) {
     const int node = basis.vertex_nodes[q];
     for (int d = 0; d < 3; ++d) {
-      const double* col = basis.columns.col(basis.node_column[node] + d).data();
       double* hd = h.col(d).data();
       for (int i = 0; i < k; ++i) {
-        const double* src = col + 3 * cand[i].free_index;
+        double buf[3];
+        const double* src = basis_rows(basis, basis.node_column[node] + d, cand[i].free_index, buf);
         hd[3 * i] += src[0];
         hd[3 * i + 1] += src[1];
         hd[3 * i + 2] += src[2];
@@ -334,6 +334,7 @@ ContactSolution solve_contact(const OrganModel& model, const std::vector<Contact
   // iteration cap it may still hold a pulling or a penetrating vertex, and converged = false says so).
   on = used;
   const double s = 1.0 / G;
+  BasisTerms terms;  // a compressed basis adds them at the end, through its blocks
   for (int i = 0; i < k; ++i) {
     const int o = cand[i].offset;
     const Eigen::Vector3d t = cand[i].stick ? Eigen::Vector3d(z.segment<3>(o)) : Eigen::Vector3d(z[o] * cand[i].normal);
@@ -345,11 +346,15 @@ ContactSolution solve_contact(const OrganModel& model, const std::vector<Contact
       const double f = cand[i].corners > 1 ? s * cand[i].col_weight[b] : s;
       for (int q = basis.vertex_node_offset[v]; q < basis.vertex_node_offset[v + 1]; ++q) {
         const int c0 = basis.node_column[basis.vertex_nodes[q]];
-        for (int d = 0; d < 3; ++d)
-          if (t[d] != 0.0) sol.x.noalias() += (t[d] * f) * basis.columns.col(c0 + d);
+        for (int d = 0; d < 3; ++d) {
+          if (t[d] == 0.0) continue;
+          if (basis.compressed) terms.emplace_back(c0 + d, t[d] * f);
+          else sol.x.noalias() += (t[d] * f) * basis.columns.col(c0 + d);
+        }
       }
     }
   }
+  if (basis.compressed) add_basis_columns(basis, terms, {}, sol.x);
   return sol;
 }
 

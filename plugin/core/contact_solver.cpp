@@ -82,11 +82,11 @@ Eigen::Vector3d tool_force(const std::vector<ContactConstraint>& constraints, co
 namespace {
 
 // The (column, factor) terms of a solution's response, in the order solve_contact adds them (vertex order).
-std::vector<std::pair<const double*, double>> response_terms(const OrganModel& model,
+BasisTerms response_terms(const OrganModel& model,
                                                              const std::vector<ContactConstraint>& constraints,
                                                              const ContactSolution& solution,
                                                              const Eigen::VectorXd* hat_areas) {
-  std::vector<std::pair<const double*, double>> terms;
+  BasisTerms terms;
   const size_t nc = constraints.size();
   std::vector<int> order, faces;
   for (size_t i = 0; i < nc; ++i) {
@@ -99,7 +99,7 @@ std::vector<std::pair<const double*, double>> response_terms(const OrganModel& m
   const DeformationBasis& basis = model.basis;
   const double s = 1.0 / model.traction_scale;
   // Face contacts after the vertices (as solve_contact adds them): every corner's columns times its column weight.
-  std::vector<std::pair<const double*, double>> face_terms;
+  BasisTerms face_terms;
   if (!faces.empty()) {
     const Eigen::VectorXd& hat =
         hat_areas && hat_areas->size() == model.layout.vertex_count ? *hat_areas : model.vertex_areas;
@@ -114,7 +114,7 @@ std::vector<std::pair<const double*, double>> response_terms(const OrganModel& m
         for (int q = basis.vertex_node_offset[v]; q < basis.vertex_node_offset[v + 1]; ++q) {
           const int c0 = basis.node_column[basis.vertex_nodes[q]];
           for (int d = 0; d < 3; ++d)
-            if (t[d] != 0.0) face_terms.emplace_back(basis.columns.col(c0 + d).data(), t[d] * (s * c.col_weight[b]));
+            if (t[d] != 0.0) face_terms.emplace_back(c0 + d, t[d] * (s * c.col_weight[b]));
         }
       }
     }
@@ -125,26 +125,31 @@ std::vector<std::pair<const double*, double>> response_terms(const OrganModel& m
     for (int q = basis.vertex_node_offset[v]; q < basis.vertex_node_offset[v + 1]; ++q) {
       const int c0 = basis.node_column[basis.vertex_nodes[q]];
       for (int d = 0; d < 3; ++d)
-        if (t[d] != 0.0) terms.emplace_back(basis.columns.col(c0 + d).data(), t[d] * s);
+        if (t[d] != 0.0) terms.emplace_back(c0 + d, t[d] * s);
     }
   }
   terms.insert(terms.end(), face_terms.begin(), face_terms.end());
   return terms;
 }
 
-// x[r] += f * col[r] for every term, on the row ranges given: eight columns per pass over x, each x[r] kept in a
-// register across the eight, so x is read and written once per eight columns instead of once per column and the
-// columns stream sequentially (eight prefetch streams). The additions happen in the same order and are rounded one
-// by one (no FMA contraction: the build does not enable it), so the result is bit-identical to column-by-column
-// axpys.
-void accumulate_rows(const std::vector<std::pair<const double*, double>>& terms,
-                     const std::vector<std::pair<Eigen::Index, Eigen::Index>>& ranges, double* x) {
+// x[r] += f * col[r] for every term, on the row ranges given (none: no row). A compressed basis goes through its
+// blocks; a dense one eight columns per pass over x, each x[r] kept in a register across the eight, so x is read and
+// written once per eight columns instead of once per column and the columns stream sequentially (eight prefetch
+// streams). The additions happen in the same order and are rounded one by one (no FMA contraction: the build does
+// not enable it), so the result is bit-identical to column-by-column axpys.
+void accumulate_rows(const DeformationBasis& basis, const BasisTerms& terms,
+                     const std::vector<std::pair<Eigen::Index, Eigen::Index>>& ranges, Eigen::VectorXd& xv) {
+  if (basis.compressed) {  // through the blocks: O((n + m) r)
+    if (!ranges.empty()) add_basis_columns(basis, terms, ranges, xv);
+    return;
+  }
+  double* x = xv.data();
   constexpr size_t kGroup = 8;
   size_t j = 0;
   for (; j + kGroup <= terms.size(); j += kGroup) {
     const double* c[kGroup];
     double f[kGroup];
-    for (size_t g = 0; g < kGroup; ++g) c[g] = terms[j + g].first, f[g] = terms[j + g].second;
+    for (size_t g = 0; g < kGroup; ++g) c[g] = basis.columns.col(terms[j + g].first).data(), f[g] = terms[j + g].second;
     for (const auto& [b, e] : ranges)
       for (Eigen::Index r = b; r < e; ++r) {
         double acc = x[r];
@@ -160,7 +165,7 @@ void accumulate_rows(const std::vector<std::pair<const double*, double>>& terms,
       }
   }
   for (; j < terms.size(); ++j) {
-    const double* c = terms[j].first;
+    const double* c = basis.columns.col(terms[j].first).data();
     const double f = terms[j].second;
     for (const auto& [b, e] : ranges)
       for (Eigen::Index r = b; r < e; ++r) x[r] += f * c[r];
@@ -181,7 +186,7 @@ void contact_response(const OrganModel& model, const std::vector<ContactConstrai
                       const Eigen::VectorXd* hat_areas) {
   x = base;
   if (!response_sizes_match(model, constraints, solution, base)) return;
-  accumulate_rows(response_terms(model, constraints, solution, hat_areas), {{0, x.size()}}, x.data());
+  accumulate_rows(model.basis, response_terms(model, constraints, solution, hat_areas), {{0, x.size()}}, x);
 }
 
 void contact_response_rows(const OrganModel& model, const std::vector<ContactConstraint>& constraints,
@@ -197,7 +202,7 @@ void contact_response_rows(const OrganModel& model, const std::vector<ContactCon
     x.segment(b, e - b) = base.segment(b, e - b);
     ranges.emplace_back(b, e);
   }
-  accumulate_rows(response_terms(model, constraints, solution, hat_areas), ranges, x.data());
+  accumulate_rows(model.basis, response_terms(model, constraints, solution, hat_areas), ranges, x);
 }
 
 void ContactSolver::reset() { *this = ContactSolver(); }
@@ -238,9 +243,10 @@ int ContactSolver::ensure_slot(int vertex) {
     if (!column_ready_[j]) continue;
     const int v = slot_vertex_[j];
     Eigen::Matrix3d b = Eigen::Matrix3d::Zero();
+    double buf[3];
     for (int q = basis.vertex_node_offset[v]; q < basis.vertex_node_offset[v + 1]; ++q) {
       const int c0 = basis.node_column[basis.vertex_nodes[q]];
-      for (int d = 0; d < 3; ++d) b.col(d) += basis.columns.col(c0 + d).segment<3>(3 * fi);
+      for (int d = 0; d < 3; ++d) b.col(d) += Eigen::Map<const Eigen::Vector3d>(basis_rows(basis, c0 + d, fi, buf));
     }
     block(s, j) = lg * b;
   }
@@ -255,12 +261,12 @@ void ContactSolver::ensure_column(int slot) {
   const double lg = model.length_scale / model.traction_scale;
   double* col = hb_.data() + 9 * static_cast<size_t>(slot) * cap_;  // blocks (i, slot), i = 0, 1, ...
   std::fill_n(col, 9 * static_cast<size_t>(slots_), 0.0);
+  double buf[3];
   for (int q = basis.vertex_node_offset[v]; q < basis.vertex_node_offset[v + 1]; ++q) {
     const int c0 = basis.node_column[basis.vertex_nodes[q]];
     for (int d = 0; d < 3; ++d) {
-      const double* src = basis.columns.col(c0 + d).data();
       for (int i = 0; i < slots_; ++i) {
-        const double* p = src + 3 * model.layout.free_index[slot_vertex_[i]];
+        const double* p = basis_rows(basis, c0 + d, model.layout.free_index[slot_vertex_[i]], buf);
         double* dst = col + 9 * static_cast<size_t>(i) + 3 * d;  // column d of the 3x3 block
         dst[0] += p[0];
         dst[1] += p[1];

@@ -25,6 +25,7 @@
 #include "organbem/error.hpp"
 #include "organbem/detail/range_error.hpp"
 #include "organbem/contact_solver.hpp"
+#include "organbem/detail/compressed_basis.hpp"
 #include "organbem/detail/hash.hpp"
 #include "organbem/support_check.hpp"
 
@@ -103,6 +104,9 @@ void validate_model_options(const ModelOptions& options) {
   const int solver = static_cast<int>(options.solver);
   if (solver < 0 || solver > static_cast<int>(BemSolver::automatic))
     throw Error("bem.solver: must be dense, compressed or auto, got " + std::to_string(solver));
+  const int basis = static_cast<int>(options.basis);
+  if (basis < 0 || basis > static_cast<int>(BasisStorage::automatic))
+    throw Error("bem.basis: must be dense, compressed or auto, got " + std::to_string(basis));
   const double angle = options.feature_angle_deg;
   if (!(angle > 0.0 && angle <= 180.0))
     throw RangeError::got("bem.feature_angle", "must be in (0, 180] degrees", error_number(angle));
@@ -448,7 +452,32 @@ std::filesystem::path temporary_path(const std::filesystem::path& file) {
 void apply_basis(const DeformationBasis& basis, double traction_scale, const BasisLoad& load, Eigen::VectorXd& x) {
   x = basis.prescribed_response;
   const double s = 1.0 / traction_scale;
+  if (basis.compressed) {
+    BasisTerms terms;
+    for (size_t j = 0; j < load.columns.size(); ++j) terms.emplace_back(load.columns[j], load.values[j] * s);
+    basis.compressed->add(terms, {}, x);
+    return;
+  }
   for (size_t j = 0; j < load.columns.size(); ++j) x.noalias() += (load.values[j] * s) * basis.columns.col(load.columns[j]);
+}
+
+const double* basis_rows(const DeformationBasis& basis, int column, int block, double* buf) {
+  if (!basis.compressed) return basis.columns.col(column).data() + 3 * static_cast<Eigen::Index>(block);
+  const Eigen::Vector3d e = basis.compressed->entries(column, block);
+  buf[0] = e[0], buf[1] = e[1], buf[2] = e[2];
+  return buf;
+}
+
+void add_basis_columns(const DeformationBasis& basis, const BasisTerms& terms,
+                       const std::vector<std::pair<Eigen::Index, Eigen::Index>>& ranges, Eigen::VectorXd& x) {
+  if (basis.compressed) {
+    basis.compressed->add(terms, ranges, x);
+    return;
+  }
+  for (const auto& [c, f] : terms) {
+    if (ranges.empty()) x.noalias() += f * basis.columns.col(c);
+    for (const auto& [b, e] : ranges) x.segment(b, e - b).noalias() += f * basis.columns.col(c).segment(b, e - b);
+  }
 }
 
 bool vertex_loadable(const OrganModel& model, int v) {
@@ -497,6 +526,11 @@ std::uint64_t organ_model_key(const OrganModelSpec& spec) {
     h.string("compressed");
     h.pod(spec.options.tolerance);
   }
+  // Likewise a compressed basis (its blocks are stored instead of the columns).
+  if (resolved_basis(spec.options, static_cast<int>(spec.mesh.vertices.rows())) == BasisStorage::compressed) {
+    h.string("compressed basis");
+    h.pod(spec.options.tolerance);
+  }
   return h.h;
 }
 
@@ -516,9 +550,49 @@ BemSolver resolved_solver(const ModelOptions& options, int vertex_count) {
   return vertex_count >= kCompressedCrossoverVertices ? BemSolver::compressed : BemSolver::dense;
 }
 
+BasisStorage resolved_basis(const ModelOptions& options, int vertex_count) {
+  if (options.basis != BasisStorage::automatic) return options.basis;
+  return resolved_solver(options, vertex_count) == BemSolver::compressed || vertex_count >= kCompressedBasisVertices
+             ? BasisStorage::compressed
+             : BasisStorage::dense;
+}
+
 namespace {
 // What a built and a cached model both derive from the spec alone (model.spec set): scales, layout, load nodes and
 // the vertex areas; the one place they are made.
+// The point of each basis column: its load node's vertex (m).
+std::vector<Eigen::Vector3d> column_points(const OrganModel& model) {
+  const DeformationBasis& b = model.basis;
+  std::vector<Eigen::Vector3d> out(static_cast<size_t>(b.column_count()), Eigen::Vector3d::Zero());
+  for (size_t node = 0; node < b.node_vertex.size(); ++node) {
+    const Eigen::Vector3d p = model.spec.mesh.vertices.row(b.node_vertex[node]).transpose();
+    for (int k = 0; k < 3; ++k) out[b.node_column[node] + k] = p;
+    if (b.node_pressure_column[node] >= 0) out[b.node_pressure_column[node]] = p;
+  }
+  return out;
+}
+
+// bem.basis resolved to compressed: the dense columns become a CompressedBasis at bem.tolerance and are freed (the
+// phase "basis compression"; its time counts as basis time).
+void compress_model_basis(OrganModel& model, const ProgressCallback* progress) {
+  const OrganModelSpec& spec = model.spec;
+  if (resolved_basis(spec.options, static_cast<int>(spec.mesh.vertices.rows())) != BasisStorage::compressed) return;
+  const auto t0 = std::chrono::steady_clock::now();
+  detail::PhaseProgress phase(progress, "basis compression", 1.0, "steps");
+  std::vector<Eigen::Vector3d> rows;
+  rows.reserve(model.layout.points.size());
+  for (const CollocationPoint& p : model.layout.points) rows.push_back(p.position);
+  CompressedBasisOptions o;
+  o.tolerance = spec.options.tolerance;
+  o.threads = spec.options.threads;
+  const Eigen::Index m = model.basis.columns.cols();
+  model.basis.compressed =
+      std::make_shared<const CompressedBasis>(compress_basis(model.basis.columns, rows, column_points(model), o));
+  model.basis.columns.resize(0, m);
+  phase.finish();
+  model.timings.basis_seconds += seconds_since(t0);
+}
+
 void fill_skeleton(OrganModel& model, CornerColumns& cols) {
   const OrganModelSpec& spec = model.spec;
   model.length_scale = length_scale_of(spec.mesh);
@@ -566,6 +640,7 @@ std::shared_ptr<const OrganModel> build_organ_model(const OrganModelSpec& spec) 
     build_compressed_basis(spec, geo, rules, cols, &guarded, *model);
     // Assembly: everything but the preconditioner and the solves (the geometry, the H-matrix, B).
     model->timings.assembly_seconds = seconds_since(t0) - model->timings.factor_seconds - model->timings.basis_seconds;
+    compress_model_basis(*model, &guarded);
     return model;
   }
   const ProgressCallback* progress = &guarded;
@@ -604,6 +679,7 @@ std::shared_ptr<const OrganModel> build_organ_model(const OrganModelSpec& spec) 
   if (!model->basis.columns.allFinite())
     throw Error("organ: the deformation basis is not finite (a double overflowed in the solve)");
   model->timings.basis_seconds = seconds_since(t0);
+  compress_model_basis(*model, progress);
   return model;
 }
 
@@ -781,7 +857,7 @@ void save_organ_model(const OrganModel& model, const std::filesystem::path& file
     write_pod(o, kFormatVersion);
     write_pod(o, model.key);
     // A compressed model stores its basis only (lu_n = 0): its factors are not an n x n matrix.
-    const std::int64_t n = model.layout.size(), m = model.basis.columns.cols(), lu_n = model.lu.lu.rows();
+    const std::int64_t n = model.layout.size(), m = model.basis.column_count(), lu_n = model.lu.lu.rows();
     write_pod(o, n);
     write_pod(o, m);
     write_pod(o, model.lu.rcond);
@@ -794,7 +870,21 @@ void save_organ_model(const OrganModel& model, const std::filesystem::path& file
     };
     payload(model.lu.lu.data(), sizeof(double) * lu_n * lu_n);
     payload(model.lu.pivots.data(), sizeof(int) * lu_n);
-    payload(model.basis.columns.data(), sizeof(double) * n * m);
+    if (const CompressedBasis* cb = model.basis.compressed.get()) {
+      // A compressed basis: its structure (count, then the integers of CompressedBasis::structure), then each
+      // block's entries (dense, or u then vt).
+      const std::vector<std::int64_t> st = cb->structure();
+      const std::int64_t count = static_cast<std::int64_t>(st.size());
+      payload(&count, sizeof(count));
+      payload(st.data(), sizeof(std::int64_t) * st.size());
+      for (const BasisBlock& b : cb->blocks) {
+        payload(b.dense.data(), sizeof(double) * b.dense.size());
+        payload(b.u.data(), sizeof(double) * b.u.size());
+        payload(b.vt.data(), sizeof(double) * b.vt.size());
+      }
+    } else {
+      payload(model.basis.columns.data(), sizeof(double) * n * m);
+    }
     payload(model.basis.prescribed_response.data(), sizeof(double) * n);
     write_pod(o, check.h);
     o.close();
@@ -852,9 +942,11 @@ std::shared_ptr<const OrganModel> load_organ_model(const OrganModelSpec& spec, c
   const bool compressed =
       resolved_solver(spec.options, static_cast<int>(spec.mesh.vertices.rows())) == BemSolver::compressed;
   const std::int64_t lu_n = compressed ? 0 : n;
+  const bool compressed_basis =
+      resolved_basis(spec.options, static_cast<int>(spec.mesh.vertices.rows())) == BasisStorage::compressed;
   model->lu.lu.resize(lu_n, lu_n);
   model->lu.pivots.resize(lu_n);
-  model->basis.columns.resize(n, m);
+  model->basis.columns.resize(compressed_basis ? 0 : n, m);
   model->basis.prescribed_response.resize(n);
   Hasher check;
   auto payload = [&](void* p, size_t bytes) {
@@ -863,15 +955,44 @@ std::shared_ptr<const OrganModel> load_organ_model(const OrganModelSpec& spec, c
   };
   payload(model->lu.lu.data(), sizeof(double) * lu_n * lu_n);
   payload(model->lu.pivots.data(), sizeof(int) * lu_n);
-  payload(model->basis.columns.data(), sizeof(double) * n * m);
+  std::shared_ptr<CompressedBasis> cb;
+  if (compressed_basis) {
+    std::int64_t count = 0;
+    payload(&count, sizeof(count));
+    // The structure must fit in what is left of the file before anything is allocated for it.
+    std::error_code size_error;
+    const std::uintmax_t file_bytes = std::filesystem::file_size(file, size_error);
+    const std::streamoff at = in.tellg();
+    if (!in || size_error || at < 0 || count < 3 ||
+        static_cast<std::uintmax_t>(count) > (file_bytes - static_cast<std::uintmax_t>(at)) / sizeof(std::int64_t))
+      return fail("corrupt cache (checksum mismatch or truncated)");
+    std::vector<std::int64_t> st(static_cast<size_t>(count));
+    payload(st.data(), sizeof(std::int64_t) * st.size());
+    cb = std::make_shared<CompressedBasis>();
+    std::string bad;
+    if (!in || !CompressedBasis::from_structure(st, static_cast<int>(n), static_cast<int>(m), *cb, &bad))
+      return fail("corrupt cache (compressed basis: " + (in ? bad : std::string("truncated")) + ")");
+    for (BasisBlock& b : cb->blocks) {
+      payload(b.dense.data(), sizeof(double) * b.dense.size());
+      payload(b.u.data(), sizeof(double) * b.u.size());
+      payload(b.vt.data(), sizeof(double) * b.vt.size());
+      if (!in) break;
+    }
+  } else {
+    payload(model->basis.columns.data(), sizeof(double) * n * m);
+  }
   payload(model->basis.prescribed_response.data(), sizeof(double) * n);
   std::uint64_t stored = 0;
   if (!in || !read_pod(in, stored) || stored != check.h) return fail("corrupt cache (checksum mismatch or truncated)");
   if (in.peek() != std::char_traits<char>::eof()) return fail("corrupt cache (trailing bytes)");
   for (int p : model->lu.pivots)
     if (p < 1 || p > n) return fail("corrupt cache (pivot out of range)");
-  if (!model->lu.lu.allFinite() || !model->basis.columns.allFinite() || !model->basis.prescribed_response.allFinite())
-    return fail("corrupt cache (NaN or infinity in the factors or the basis)");
+  bool finite = model->lu.lu.allFinite() && model->basis.columns.allFinite() &&
+                model->basis.prescribed_response.allFinite();
+  if (cb)
+    for (const BasisBlock& blk : cb->blocks) finite = finite && blk.dense.allFinite() && blk.u.allFinite() && blk.vt.allFinite();
+  if (!finite) return fail("corrupt cache (NaN or infinity in the factors or the basis)");
+  model->basis.compressed = std::move(cb);
   model->timings.from_cache = true;
   return model;
 }

@@ -3,6 +3,7 @@
 #include <chrono>
 #include <algorithm>
 #include <cmath>
+#include <numeric>
 
 #include "mesh_topology.hpp"
 #include "organbem/mesh_generate.hpp"
@@ -181,6 +182,21 @@ OrganModelSpec top_loadable_box_spec(const Eigen::Vector3d& size, const Eigen::V
     spec.bc.fixed[i] = v(i, 2) < 1e-9 * size.z();
     spec.loadable[i] = v(i, 2) > size.z() * (1.0 - 1e-9);
   }
+  return spec;
+}
+
+OrganModelSpec pole_loadable_sphere_spec(int frequency, int loadable, double G, double nu) {
+  OrganModelSpec spec;
+  spec.mesh = generate_mesh({"icosphere", {{"radius", {0.05}}, {"frequency", {double(frequency)}}}});
+  const int nv = static_cast<int>(spec.mesh.vertices.rows());
+  spec.material = Material{G, nu};
+  spec.bc.fixed.assign(nv, 0);
+  for (int v = 0; v < nv; ++v) spec.bc.fixed[v] = spec.mesh.vertices(v, 2) < -0.025 ? 1 : 0;
+  std::vector<int> order(nv);
+  std::iota(order.begin(), order.end(), 0);
+  std::sort(order.begin(), order.end(), [&](int a, int b) { return spec.mesh.vertices(a, 2) > spec.mesh.vertices(b, 2); });
+  spec.loadable.assign(nv, 0);
+  for (int k = 0; k < std::min(std::max(loadable, 0), nv); ++k) spec.loadable[order[k]] = 1;
   return spec;
 }
 

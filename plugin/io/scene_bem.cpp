@@ -1,4 +1,4 @@
-/// @file Scene sections bem (the model's numerics: solver, tolerance, feature angle, threads, quadrature) and cache.
+/// @file Scene sections bem (the model's numerics: solver, basis, tolerance, feature angle, threads, quadrature) and cache.
 #include <algorithm>
 #include <iterator>
 #include <thread>
@@ -9,18 +9,23 @@ namespace organbem::scene_io {
 
 void read_bem(const Reader& r, const YAML::Node& node, Scene& scene) {
   ModelOptions& options = scene.spec.options;
-  const Fields f = r.fields(node, "bem", {"feature_angle", "threads", "quadrature", "solver", "tolerance"});
-  if (f.count("solver")) {
-    const YAML::Node& value = f.at("solver").value;
-    static const std::pair<const char*, BemSolver> kSolvers[] = {
-        {"dense", BemSolver::dense}, {"compressed", BemSolver::compressed}, {"auto", BemSolver::automatic}};
+  const Fields f = r.fields(node, "bem", {"feature_angle", "threads", "quadrature", "solver", "basis", "tolerance"});
+  // bem.solver and bem.basis: dense, compressed or auto.
+  const auto choice = [&](const char* key, const auto& table, auto& out) {
+    if (!f.count(key)) return;
+    const YAML::Node& value = f.at(key).value;
     const std::string name = value.IsScalar() ? value.Scalar() : std::string();
-    const auto* it =
-        std::find_if(std::begin(kSolvers), std::end(kSolvers), [&](const auto& s) { return name == s.first; });
-    if (it == std::end(kSolvers))
-      r.fail(value.Mark(), "bem.solver", "expected dense, compressed or auto, got " + describe(value));
-    options.solver = it->second;
-  }
+    const auto* it = std::find_if(std::begin(table), std::end(table), [&](const auto& s) { return name == s.first; });
+    if (it == std::end(table))
+      r.fail(value.Mark(), child_path("bem", key), "expected dense, compressed or auto, got " + describe(value));
+    out = it->second;
+  };
+  static const std::pair<const char*, BemSolver> kSolvers[] = {
+      {"dense", BemSolver::dense}, {"compressed", BemSolver::compressed}, {"auto", BemSolver::automatic}};
+  static const std::pair<const char*, BasisStorage> kBases[] = {
+      {"dense", BasisStorage::dense}, {"compressed", BasisStorage::compressed}, {"auto", BasisStorage::automatic}};
+  choice("solver", kSolvers, options.solver);
+  choice("basis", kBases, options.basis);
   if (f.count("tolerance")) options.tolerance = r.number(f.at("tolerance").value, "bem.tolerance");
   if (f.count("feature_angle")) options.feature_angle_deg = r.number(f.at("feature_angle").value, "bem.feature_angle");
   if (f.count("threads")) options.threads = r.integer(f.at("threads").value, "bem.threads");

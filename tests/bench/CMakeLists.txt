@@ -1,8 +1,9 @@
 # Benchmarks (Google Benchmark); built with the project, run by hand, not a ctest test:
 #   ./build/tests/bench/organbem_bench [--benchmark_filter=BasisUpdate]  (PrepareMesh: prepare-mesh, 500k triangles;
-#   VisualMap: the visual map per frame, 100k visual vertices)
+#   VisualMap: the visual map per frame, 100k visual vertices; CompressedBasis: the full-surface update from a dense
+#   and a compressed basis, 5k vertices)
 find_package(benchmark REQUIRED)
-add_executable(organbem_bench bench_bem.cpp bench_contact.cpp bench_mesh_prepare.cpp bench_visual_map.cpp)
+add_executable(organbem_bench bench_basis.cpp bench_bem.cpp bench_contact.cpp bench_mesh_prepare.cpp bench_visual_map.cpp)
 target_link_libraries(organbem_bench PRIVATE organbem benchmark::benchmark OpenMP::OpenMP_CXX ${OpenBLAS_LIBRARIES})  # dgemm
 # Compressed (H-matrix) against dense BEM on 2k and 5k-vertex icospheres (issue 14), about 5 minutes:
 #   ./build/tests/bench/organbem_bench_hmatrix [--benchmark_filter=/14]

@@ -27,6 +27,7 @@
 #include "../../plugin/core/bem_assembly.hpp"
 #include "../../plugin/core/bem_compressed.hpp"
 #include "organbem/detail/dense_lu.hpp"
+#include "organbem/detail/verification.hpp"
 #include "organbem/mesh_generate.hpp"
 #include "organbem/organ_model.hpp"
 
@@ -166,18 +167,7 @@ void BM_CompressedMatvec(benchmark::State& state) {
 // nu 0.3).
 constexpr int kLoadable = 100;
 OrganModelSpec build_spec(int frequency, BemSolver solver) {
-  OrganModelSpec spec;
-  spec.mesh = generate_mesh({"icosphere", {{"radius", {0.05}}, {"frequency", {double(frequency)}}}});
-  const int nv = static_cast<int>(spec.mesh.vertices.rows());
-  spec.material.shear_modulus = 1e4;
-  spec.material.poisson_ratio = 0.3;
-  spec.bc.fixed.assign(nv, 0);
-  for (int v = 0; v < nv; ++v) spec.bc.fixed[v] = spec.mesh.vertices(v, 2) < -0.025 ? 1 : 0;
-  std::vector<int> order(nv);
-  std::iota(order.begin(), order.end(), 0);
-  std::sort(order.begin(), order.end(), [&](int a, int b) { return spec.mesh.vertices(a, 2) > spec.mesh.vertices(b, 2); });
-  spec.loadable.assign(nv, 0);
-  for (int k = 0; k < std::min(kLoadable, nv); ++k) spec.loadable[order[k]] = 1;
+  OrganModelSpec spec = pole_loadable_sphere_spec(frequency, kLoadable, 1e4, 0.3);
   spec.options.solver = solver;
   return spec;
 }

@@ -137,6 +137,10 @@ description: a test scene
   EXPECT_DOUBLE_EQ(c.tolerance, 1e-6);
   EXPECT_EQ(parse(kScene + "bem: {solver: auto}\n").spec.options.solver, BemSolver::automatic);
   EXPECT_EQ(parse(kScene + "bem: {solver: dense}\n").spec.options.solver, BemSolver::dense);
+  EXPECT_EQ(parse(kScene).spec.options.basis, BasisStorage::dense);  // bem.basis: dense unless asked
+  EXPECT_EQ(parse(kScene + "bem: {basis: compressed}\n").spec.options.basis, BasisStorage::compressed);
+  EXPECT_EQ(parse(kScene + "bem: {basis: auto}\n").spec.options.basis, BasisStorage::automatic);
+  EXPECT_EQ(parse(kScene + "bem: {basis: dense}\n").spec.options.basis, BasisStorage::dense);
 
   EXPECT_EQ(parse(kScene + "cache: false\n").cache_file, fs::path());
   EXPECT_EQ(parse(kScene + "cache: caches/box.bin\n").cache_file, dir_ / "caches/box.bin");
@@ -287,6 +291,8 @@ TEST_F(SceneTest, OutOfRangeNumbers) {
             "DIR/scene.yaml:12:15: bem.solver: expected dense, compressed or auto, got 'lu'");
   EXPECT_EQ(error_of(kScene + "bem: {solver: [dense]}\n"),
             "DIR/scene.yaml:12:15: bem.solver: expected dense, compressed or auto, got a list");
+  EXPECT_EQ(error_of(kScene + "bem: {basis: hmatrix}\n"),
+            "DIR/scene.yaml:12:14: bem.basis: expected dense, compressed or auto, got 'hmatrix'");
 }
 
 TEST_F(SceneTest, VertexListErrors) {

@@ -46,6 +46,11 @@ OrganModelSpec box_patch_spec(int divisions, double shear_modulus, double poisso
 OrganModelSpec top_loadable_box_spec(const Eigen::Vector3d& size, const Eigen::Vector3i& divisions, double shear_modulus,
                                      double poisson_ratio);
 
+/// The compressed-BEM benchmarks' organ: a 50 mm icosphere of `frequency` (10 f^2 + 2 vertices), its bottom quarter
+/// (z < -25 mm) fixed and the `loadable` vertices nearest the top pole loadable (the highest); material
+/// G (Pa), nu; no loads. Throws Error as generate_mesh does for a bad frequency.
+OrganModelSpec pole_loadable_sphere_spec(int frequency, int loadable, double shear_modulus, double poisson_ratio);
+
 /// Downward traction on the triangles nearest the top vertex, taken by centroid distance while their corners number
 /// at most `max_vertices` (Pa); `loaded_vertices` (optional) receives the corner count.
 SurfaceLoad top_patch_load(const SurfaceMesh& mesh, int max_vertices, double traction, int* loaded_vertices = nullptr);
