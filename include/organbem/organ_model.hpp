@@ -41,9 +41,10 @@ enum class BasisStorage {
   automatic,   ///< compressed for a compressed solver or from kCompressedBasisVertices vertices, else dense.
 };
 
-/// Vertex count from which BasisStorage::automatic compresses the basis of a dense model (see the README's bem.basis
-/// section for the measurement).
-inline constexpr int kCompressedBasisVertices = 4000;
+/// Vertex count from which BasisStorage::automatic compresses the basis of a dense model: the solver's crossover. At
+/// 4842 vertices and 3000 columns (BM_CompressedBasisUpdate) the compressed basis at 1e-8 holds a third of the dense
+/// one's memory, but its full-surface update at 250 contacts is no faster (1.5x at 1e-6, 2.4x at 1e-4).
+inline constexpr int kCompressedBasisVertices = kCompressedCrossoverVertices;
 
 /// Numerical settings of a model.
 struct ModelOptions {
@@ -51,19 +52,24 @@ struct ModelOptions {
   double feature_angle_deg = 40.0;  ///< Dihedral angle (degrees) above which traction is discontinuous.
   int threads = 0;                  ///< Assembly threads, 0 = all cores; results do not depend on it.
   BemSolver solver = BemSolver::dense;  ///< bem.solver.
-  double tolerance = 1e-8;          ///< bem.tolerance: relative accuracy eps of the compressed solver and of a
-                                    ///< compressed basis (-), [1e-12, 1e-2].
+  double tolerance = 1e-8;          ///< bem.tolerance: relative accuracy eps of the compressed solver (and of a
+                                    ///< compressed basis unless basis_tolerance is set) (-), [1e-12, 1e-2].
   BasisStorage basis = BasisStorage::dense;  ///< bem.basis.
+  double basis_tolerance = 0.0;     ///< bem.basis_tolerance: relative accuracy eps of a compressed basis (-),
+                                    ///< [1e-12, 1e-2]; 0 = bem.tolerance.
   ProgressCallback progress;        ///< Precompute progress (empty = none); not hashed, not kept in the built model.
 };
 
 /// Throws organbem::Error for options out of range (a RangeError naming the field): the quadrature
-/// (validate_quadrature), bem.tolerance in [1e-12, 0.01], bem.solver, bem.basis, bem.feature_angle in (0, 180] degrees
-/// and bem.threads >= 0. build_organ_model checks them so; the scene parser reports them at the scene file's line.
+/// (validate_quadrature), bem.tolerance in [1e-12, 0.01], bem.solver, bem.basis, bem.basis_tolerance 0 or in
+/// [1e-12, 0.01], bem.feature_angle in (0, 180] degrees and bem.threads >= 0. build_organ_model checks them so; the scene parser reports them at the scene file's line.
 void validate_model_options(const ModelOptions& options);
 
 /// The solver a spec's options select for its mesh (automatic resolved by the vertex count); never automatic.
 BemSolver resolved_solver(const ModelOptions& options, int vertex_count);
+
+/// The tolerance of a compressed basis: basis_tolerance, or tolerance when it is 0. Never throws.
+double resolved_basis_tolerance(const ModelOptions& options);
 
 /// The basis storage a spec's options select for its mesh (automatic resolved by the solver and the vertex count);
 /// never automatic. Never throws.

@@ -51,7 +51,8 @@ void split(ClusterTree& tree, const std::vector<Eigen::AlignedBox3d>& items, int
   }
 }
 
-void partition(const ClusterTree& rows, const ClusterTree& cols, int r, int c, double eta, std::vector<BlockPair>& out) {
+void partition(const ClusterTree& rows, const ClusterTree& cols, int r, int c, double eta, BlockSplit split,
+               std::vector<BlockPair>& out) {
   const Cluster& a = rows.nodes[r];
   const Cluster& b = cols.nodes[c];
   if (admissible(a.box, b.box, eta)) {
@@ -62,13 +63,14 @@ void partition(const ClusterTree& rows, const ClusterTree& cols, int r, int c, d
     out.push_back({r, c, false});
     return;
   }
-  if (b.leaf()) {
-    for (const int rc : a.child) partition(rows, cols, rc, c, eta, out);
-  } else if (a.leaf()) {
-    for (const int cc : b.child) partition(rows, cols, r, cc, eta, out);
+  const bool larger_rows = a.box.diagonal().norm() >= b.box.diagonal().norm();
+  if (b.leaf() || (split == BlockSplit::larger && !a.leaf() && larger_rows)) {
+    for (const int rc : a.child) partition(rows, cols, rc, c, eta, split, out);
+  } else if (a.leaf() || split == BlockSplit::larger) {
+    for (const int cc : b.child) partition(rows, cols, r, cc, eta, split, out);
   } else {
     for (const int rc : a.child)
-      for (const int cc : b.child) partition(rows, cols, rc, cc, eta, out);
+      for (const int cc : b.child) partition(rows, cols, rc, cc, eta, split, out);
   }
 }
 
@@ -96,12 +98,13 @@ bool admissible(const Eigen::AlignedBox3d& a, const Eigen::AlignedBox3d& b, doub
   return dist > 0.0 && diam <= eta * dist;
 }
 
-std::vector<BlockPair> build_block_partition(const ClusterTree& rows, const ClusterTree& cols, double eta) {
+std::vector<BlockPair> build_block_partition(const ClusterTree& rows, const ClusterTree& cols, double eta,
+                                             BlockSplit split) {
   if (!(eta > 0.0 && std::isfinite(eta)))
     throw Error("block partition: admissibility eta must be positive and finite, got " + error_number(eta));
   if (rows.nodes.empty() || cols.nodes.empty()) throw Error("block partition: empty cluster tree");
   std::vector<BlockPair> out;
-  partition(rows, cols, 0, 0, eta, out);
+  partition(rows, cols, 0, 0, eta, split, out);
   return out;
 }
 

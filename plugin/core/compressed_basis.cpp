@@ -9,9 +9,10 @@
 #include <string>
 
 #include <Eigen/QR>
+#include <Eigen/SVD>
 
 #include "organbem/detail/cluster_tree.hpp"
-#include "organbem/detail/hmatrix.hpp"
+#include "organbem/detail/column_sum.hpp"
 #include "organbem/error.hpp"
 
 namespace organbem {
@@ -21,20 +22,20 @@ namespace {
 // Columns added per round of the low-rank search: the residual's largest columns, orthonormalised together.
 constexpr int kStep = 8;
 
-// u vt ~ m with |m - u vt|_F <= eps |m|_F, or false when the rank would pass max_rank. The residual e = (I - Q Q^T) m
-// is kept explicitly: each round takes its kStep largest columns as new directions (orthogonalised twice against Q),
-// deflates e by them and stops once |e|_F <= eps |m|_F / 2; vt = Q^T m, then an SVD of the factors drops the
-// directions that the other half of eps allows.
-bool low_rank(const Eigen::MatrixXd& m, double eps, int max_rank, Eigen::MatrixXd& u, Eigen::MatrixXd& vt) {
+// q vt ~ m, q orthonormal (rows x rank), vt = q^T m, with |m - q vt|_F <= eps |m|_F; false when the rank would pass
+// max_rank. The residual e = (I - Q Q^T) m is kept explicitly: each round takes its kStep largest columns as new
+// directions (orthogonalised twice against Q), deflates e by them and stops once |e|_F <= eps |m|_F / 2; an SVD of
+// Q^T m then drops the directions that the other half of eps allows.
+bool low_rank(const Eigen::MatrixXd& m, double eps, int max_rank, Eigen::MatrixXd& q, Eigen::MatrixXd& vt) {
   const Eigen::Index rows = m.rows(), cols = m.cols();
   const double norm = m.norm();
+  q.resize(rows, 0);
   if (norm == 0.0) {
-    u.resize(rows, 0);
     vt.resize(0, cols);
     return true;
   }
   const double target = 0.5 * eps * norm;
-  Eigen::MatrixXd e = m, q(rows, 0);
+  Eigen::MatrixXd e = m;
   Eigen::VectorXd col2 = e.colwise().squaredNorm().transpose();
   std::vector<int> idx(static_cast<size_t>(cols));
   while (std::sqrt(col2.sum()) > target) {
@@ -56,37 +57,22 @@ bool low_rank(const Eigen::MatrixXd& m, double eps, int max_rank, Eigen::MatrixX
     q.rightCols(step) = qn;
     col2 = e.colwise().squaredNorm().transpose();
   }
-  Eigen::MatrixXd v = m.transpose() * q;  // cols x k: m ~ q v^T
-  recompress(q, v, 0.0, target);
-  u = std::move(q);
-  vt = v.transpose();
+  const Eigen::MatrixXd core = q.transpose() * m;  // k x cols
+  const Eigen::BDCSVD<Eigen::MatrixXd> svd(core, Eigen::ComputeThinU | Eigen::ComputeThinV);
+  const Eigen::VectorXd sv = svd.singularValues();
+  Eigen::Index rank = sv.size();
+  double tail = 0.0;
+  while (rank > 0 && tail + sv[rank - 1] * sv[rank - 1] <= target * target) {
+    tail += sv[rank - 1] * sv[rank - 1];
+    --rank;
+  }
+  q = q * svd.matrixU().leftCols(rank);
+  vt = sv.head(rank).asDiagonal() * svd.matrixV().leftCols(rank).transpose();
   return true;
 }
 
 int basis_threads(int threads) {
   return threads > 0 ? std::min(threads, std::max(1, omp_get_num_procs())) : omp_get_max_threads();
-}
-
-// Leaves of the block tree of rows x cols under (r, c): an admissible pair is kept whole; an inadmissible one splits
-// its larger cluster only (by box diagonal; the other when the larger is a leaf), so that a small row cluster next to
-// the load meets the largest column cluster it is far from, and a row sees a footprint through few blocks.
-void split_larger(const ClusterTree& rows, const ClusterTree& cols, int r, int c, double eta, std::vector<BlockPair>& out) {
-  const Cluster& a = rows.nodes[r];
-  const Cluster& b = cols.nodes[c];
-  if (admissible(a.box, b.box, eta)) {
-    out.push_back({r, c, true});
-    return;
-  }
-  if (a.leaf() && b.leaf()) {
-    out.push_back({r, c, false});
-    return;
-  }
-  const bool split_rows = b.leaf() || (!a.leaf() && a.box.diagonal().norm() >= b.box.diagonal().norm());
-  if (split_rows) {
-    for (const int rc : a.child) split_larger(rows, cols, rc, c, eta, out);
-  } else {
-    for (const int cc : b.child) split_larger(rows, cols, r, cc, eta, out);
-  }
 }
 
 bool is_permutation(const std::vector<int>& order, size_t n) {
@@ -153,8 +139,8 @@ Eigen::Vector3d CompressedBasis::entries(int column, int point) const {
   const int* it = std::upper_bound(first, last, r, [&](int row, int b) { return row < blocks[b].row_begin; }) - 1;
   const BasisBlock& b = blocks[*it];
   const int i = r - b.row_begin, j = cp - b.col_begin;
-  if (!b.low_rank) return b.dense.block<3, 1>(i, j);
-  return b.u.middleRows<3>(i) * b.vt.col(j);
+  if (!b.low_rank()) return b.dense.block<3, 1>(i, j);
+  return row_bases[b.basis].q.middleRows<3>(i) * b.vt.col(j);
 }
 
 namespace {
@@ -204,11 +190,19 @@ double CompressedBasis::add_cost(const Terms& terms) const {
   if (terms.empty() || cols == 0) return 0.0;
   const std::vector<std::pair<int, double>> load = tree_load(*this, terms);
   double cost = 0.0;
+  std::vector<char> touched(row_bases.size(), 0);
   for (int k : loaded_blocks(*this, load)) {
     const BasisBlock& b = blocks[k];
     const auto [lo, hi] = block_load(b, load);
     const double loaded = static_cast<double>(hi - lo);
-    cost += b.low_rank ? static_cast<double>(b.vt.rows()) * (b.rows + loaded) : b.rows * loaded;
+    if (loaded == 0.0) continue;
+    if (!b.low_rank()) {
+      cost += b.rows * loaded;
+      continue;
+    }
+    cost += static_cast<double>(b.vt.rows()) * loaded;
+    if (!touched[b.basis]) cost += static_cast<double>(b.vt.rows()) * b.rows;
+    touched[b.basis] = 1;
   }
   return cost;
 }
@@ -217,44 +211,77 @@ void CompressedBasis::add(const Terms& terms, const Ranges& ranges, Eigen::Vecto
   if (terms.empty() || cols == 0) return;
   const std::vector<std::pair<int, double>> load = tree_load(*this, terms);
   // Rows wanted, counted along the row tree order (prefix sums), so that a block with none is skipped.
+  const bool all_rows = ranges.empty() || (ranges.size() == 1 && ranges[0].first <= 0 && ranges[0].second >= rows);
   std::vector<char> want;
   std::vector<int> count;
-  if (!ranges.empty()) {
+  if (!all_rows) {
     want.assign(rows, 0);
     for (const auto& [b, e] : ranges)
       for (Eigen::Index r = std::max<Eigen::Index>(b, 0); r < std::min<Eigen::Index>(e, rows); ++r) want[r] = 1;
     count.assign(static_cast<size_t>(rows) + 1, 0);
     for (int t = 0; t < rows; ++t) count[t + 1] = count[t] + want[3 * row_order[t / 3] + t % 3];
   }
+  // Per block, the load on the span of its loaded columns (zeros between): one matrix-vector product per block.
+  Eigen::VectorXd span_all(load.back().first - load.front().first + 1);  // one allocation
+  const auto gather = [&](size_t first, size_t last) {
+    auto span = span_all.head(load[last - 1].first - load[first].first + 1);
+    span.setZero();
+    for (size_t q = first; q < last; ++q) span[load[q].first - load[first].first] = load[q].second;
+    return span;
+  };
   Eigen::VectorXd y = Eigen::VectorXd::Zero(rows);  // row tree order
-  Eigen::VectorXd z_all(std::max(1, max_rank()));  // one allocation: the rank-space image of the load per block
-  for (int k : loaded_blocks(*this, load)) {
+  // Low-rank blocks add their load's image in the rank space of their row basis (zs), each basis then once.
+  std::vector<int> z_at(row_bases.size(), -1), touched;
+  const std::vector<int> used = loaded_blocks(*this, load);
+  int z_size = 0;
+  for (int k : used) {
     const BasisBlock& b = blocks[k];
-    if (!count.empty() && count[b.row_begin + b.rows] == count[b.row_begin]) continue;
+    if (b.low_rank() && z_at[b.basis] < 0) {
+      z_at[b.basis] = z_size;
+      z_size += static_cast<int>(b.vt.rows());
+      touched.push_back(b.basis);
+    }
+  }
+  Eigen::VectorXd zs = Eigen::VectorXd::Zero(z_size);
+  std::vector<std::pair<const double*, double>> scaled;  // columns of one block times their factors
+  for (int k : used) {
+    const BasisBlock& b = blocks[k];
+    if (!all_rows && count[b.row_begin + b.rows] == count[b.row_begin]) continue;
     const auto [first, last] = block_load(b, load);
     if (first == last) continue;
-    const auto lo = load.begin() + static_cast<std::ptrdiff_t>(first), hi = load.begin() + static_cast<std::ptrdiff_t>(last);
-    auto out = y.segment(b.row_begin, b.rows);
-    if (b.low_rank) {
-      auto z = z_all.head(b.vt.rows());
-      z.setZero();
-      for (auto it = lo; it != hi; ++it) z.noalias() += it->second * b.vt.col(it->first - b.col_begin);
-      out.noalias() += b.u * z;
-    } else {
-      for (auto it = lo; it != hi; ++it) out.noalias() += it->second * b.dense.col(it->first - b.col_begin);
+    if (b.low_rank()) {  // short columns: z += vt(:, loaded) f
+      auto out = zs.segment(z_at[b.basis], b.vt.rows());
+      const Eigen::Index width = load[last - 1].first - load[first].first + 1;
+      if (width <= 2 * static_cast<Eigen::Index>(last - first)) {  // dense enough: one product over the span
+        out.noalias() += b.vt.middleCols(load[first].first - b.col_begin, width) * gather(first, last);
+      } else {
+        for (size_t q = first; q < last; ++q) out.noalias() += load[q].second * b.vt.col(load[q].first - b.col_begin);
+      }
+      continue;
     }
+    scaled.clear();
+    for (size_t q = first; q < last; ++q) scaled.emplace_back(b.dense.col(load[q].first - b.col_begin).data(), load[q].second);
+    detail::add_scaled_columns(scaled.data(), scaled.size(), {{0, b.rows}}, y.data() + b.row_begin);
+  }
+  for (int g : touched) {  // tall: y += q z
+    const RowBasis& rb = row_bases[g];
+    if (!all_rows && count[rb.row_begin + rb.rows] == count[rb.row_begin]) continue;
+    scaled.clear();
+    for (Eigen::Index j = 0; j < rb.q.cols(); ++j) scaled.emplace_back(rb.q.col(j).data(), zs[z_at[g] + j]);
+    detail::add_scaled_columns(scaled.data(), scaled.size(), {{0, rb.rows}}, y.data() + rb.row_begin);
   }
   for (int t = 0; t < rows / 3; ++t) {
     const int r = 3 * row_order[t];
     for (int c = 0; c < 3; ++c)
-      if (want.empty() || want[r + c]) x[r + c] += y[3 * t + c];
+      if (all_rows || want[r + c]) x[r + c] += y[3 * t + c];
   }
 }
 
 Eigen::MatrixXd CompressedBasis::to_dense() const {
   Eigen::MatrixXd tree(rows, cols), out(rows, cols);
   for (const BasisBlock& b : blocks)
-    tree.block(b.row_begin, b.col_begin, b.rows, b.cols) = b.low_rank ? Eigen::MatrixXd(b.u * b.vt) : b.dense;
+    tree.block(b.row_begin, b.col_begin, b.rows, b.cols) =
+        b.low_rank() ? Eigen::MatrixXd(row_bases[b.basis].q * b.vt) : b.dense;
   for (int c = 0; c < cols; ++c)
     for (int t = 0; t < rows / 3; ++t) out.col(col_order[c]).segment<3>(3 * row_order[t]) = tree.col(c).segment<3>(3 * t);
   return out;
@@ -262,31 +289,30 @@ Eigen::MatrixXd CompressedBasis::to_dense() const {
 
 std::size_t CompressedBasis::memory_bytes() const {
   std::size_t n = 0;
-  for (const BasisBlock& b : blocks) n += b.dense.size() + b.u.size() + b.vt.size();
+  for (const BasisBlock& b : blocks) n += b.dense.size() + b.vt.size();
+  for (const RowBasis& r : row_bases) n += r.q.size();
   return n * sizeof(double);
 }
 
 int CompressedBasis::max_rank() const {
   int r = 0;
-  for (const BasisBlock& b : blocks)
-    if (b.low_rank) r = std::max(r, static_cast<int>(b.u.cols()));
+  for (const RowBasis& b : row_bases) r = std::max(r, static_cast<int>(b.q.cols()));
   return r;
 }
 
 int CompressedBasis::low_rank_blocks() const {
   int k = 0;
-  for (const BasisBlock& b : blocks) k += b.low_rank ? 1 : 0;
+  for (const BasisBlock& b : blocks) k += b.low_rank() ? 1 : 0;
   return k;
 }
 
 std::vector<std::int64_t> CompressedBasis::structure() const {
-  std::vector<std::int64_t> s = {rows, cols, static_cast<std::int64_t>(blocks.size())};
+  std::vector<std::int64_t> s = {rows, cols, static_cast<std::int64_t>(row_bases.size()),
+                                  static_cast<std::int64_t>(blocks.size())};
   s.insert(s.end(), row_order.begin(), row_order.end());
   s.insert(s.end(), col_order.begin(), col_order.end());
-  for (const BasisBlock& b : blocks) {
-    s.insert(s.end(), {b.row_begin, b.rows, b.col_begin, b.cols});
-    s.push_back(b.low_rank ? b.u.cols() : -1);
-  }
+  for (const RowBasis& r : row_bases) s.insert(s.end(), {r.row_begin, r.rows, r.q.cols()});
+  for (const BasisBlock& b : blocks) s.insert(s.end(), {b.row_begin, b.rows, b.col_begin, b.cols, b.basis});
   return s;
 }
 
@@ -296,14 +322,16 @@ bool CompressedBasis::from_structure(const std::vector<std::int64_t>& s, int n, 
     if (why) *why = reason;
     return false;
   };
-  if (s.size() < 3 || s[0] != n || s[1] != m || n % 3 != 0) return fail("sizes do not match");
-  const std::int64_t count = s[2];
-  if (count < 0 || s.size() != 3 + static_cast<size_t>(n / 3) + static_cast<size_t>(m) + 5 * static_cast<size_t>(count))
+  if (s.size() < 4 || s[0] != n || s[1] != m || n % 3 != 0) return fail("sizes do not match");
+  const std::int64_t bases = s[2], count = s[3];
+  if (bases < 0 || count < 0 || bases > static_cast<std::int64_t>(s.size()) || count > static_cast<std::int64_t>(s.size()) ||
+      s.size() != 4 + static_cast<size_t>(n / 3) + static_cast<size_t>(m) + 3 * static_cast<size_t>(bases) +
+                      5 * static_cast<size_t>(count))
     return fail("structure length");
   out = CompressedBasis{};
   out.rows = n;
   out.cols = m;
-  size_t at = 3;
+  size_t at = 4;
   const auto small = [](std::int64_t v) { return v >= -1 && v <= (std::int64_t{1} << 30); };
   for (int k = 0; k < n / 3; ++k, ++at) {
     if (!small(s[at])) return fail("bad row order");
@@ -313,6 +341,16 @@ bool CompressedBasis::from_structure(const std::vector<std::int64_t>& s, int n, 
     if (!small(s[at])) return fail("bad column order");
     out.col_order.push_back(static_cast<int>(s[at]));
   }
+  out.row_bases.resize(static_cast<size_t>(bases));
+  for (RowBasis& r : out.row_bases) {
+    const std::int64_t begin = s[at], size = s[at + 1], rank = s[at + 2];
+    at += 3;
+    if (begin < 0 || size <= 0 || begin % 3 || size % 3 || begin + size > n || rank < 0 || rank > size)
+      return fail("a row basis outside the matrix");
+    r.row_begin = static_cast<int>(begin);
+    r.rows = static_cast<int>(size);
+    r.q.resize(r.rows, rank);
+  }
   out.blocks.resize(static_cast<size_t>(count));
   for (BasisBlock& b : out.blocks) {
     for (int k = 0; k < 5; ++k)
@@ -321,14 +359,14 @@ bool CompressedBasis::from_structure(const std::vector<std::int64_t>& s, int n, 
     b.rows = static_cast<int>(s[at + 1]);
     b.col_begin = static_cast<int>(s[at + 2]);
     b.cols = static_cast<int>(s[at + 3]);
-    const std::int64_t rank = s[at + 4];
+    b.basis = static_cast<int>(s[at + 4]);
     at += 5;
     if (b.rows <= 0 || b.cols <= 0 || b.rows > n || b.cols > m) return fail("a block outside the matrix");
-    if (rank > std::min(b.rows, b.cols)) return fail("a rank above the block's size");
-    b.low_rank = rank >= 0;
-    if (b.low_rank) {
-      b.u.resize(b.rows, rank);
-      b.vt.resize(rank, b.cols);
+    if (b.basis >= bases) return fail("a block with no row basis");
+    if (b.low_rank()) {
+      const RowBasis& r = out.row_bases[b.basis];
+      if (r.row_begin != b.row_begin || r.rows != b.rows) return fail("a block with no row basis");
+      b.vt.resize(r.q.cols(), b.cols);
     } else {
       b.dense.resize(b.rows, b.cols);
     }
@@ -374,47 +412,85 @@ CompressedBasis compress_basis(const Eigen::MatrixXd& columns, const std::vector
   const ClusterTree ct = build_cluster_tree(boxes(col_points), o.col_leaf);
   h.row_order = rt.order;
   h.col_order = ct.order;
-  if (!(o.eta > 0.0 && std::isfinite(o.eta)))
-    throw Error("compressed basis: admissibility eta must be positive and finite, got " + error_number(o.eta));
-  std::vector<BlockPair> pairs;
-  split_larger(rt, ct, 0, 0, o.eta, pairs);
+  const std::vector<BlockPair> pairs = build_block_partition(rt, ct, o.eta, BlockSplit::larger);
   h.blocks.resize(pairs.size());
-  std::vector<int> order(pairs.size());
+  // Tasks: an inadmissible pair (a dense block), or a row cluster with all its admissible pairs (one row basis).
+  std::vector<std::vector<int>> tasks;
+  std::vector<int> group_of(rt.nodes.size(), -1);
+  for (size_t k = 0; k < pairs.size(); ++k) {
+    const BlockPair& p = pairs[k];
+    BasisBlock& b = h.blocks[k];
+    b.row_begin = 3 * rt.nodes[p.row].begin;
+    b.rows = 3 * rt.nodes[p.row].size();
+    b.col_begin = ct.nodes[p.col].begin;
+    b.cols = ct.nodes[p.col].size();
+    if (!p.admissible) {
+      tasks.push_back({static_cast<int>(k)});
+    } else {
+      if (group_of[p.row] < 0) {
+        group_of[p.row] = static_cast<int>(tasks.size());
+        tasks.emplace_back();
+      }
+      tasks[group_of[p.row]].push_back(static_cast<int>(k));
+    }
+  }
+  std::vector<RowBasis> bases(tasks.size());
+  std::vector<long> work(tasks.size(), 0);
+  for (size_t t = 0; t < tasks.size(); ++t)
+    for (int k : tasks[t]) work[t] += static_cast<long>(h.blocks[k].rows) * h.blocks[k].cols;
+  std::vector<int> order(tasks.size());
   std::iota(order.begin(), order.end(), 0);
-  const auto size = [&](int k) { return static_cast<long>(rt.nodes[pairs[k].row].size()) * ct.nodes[pairs[k].col].size(); };
-  std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return size(a) > size(b); });  // big ones first
+  std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return work[a] > work[b]; });  // big ones first
 #pragma omp parallel for schedule(dynamic, 1) num_threads(basis_threads(o.threads))
-  for (size_t k = 0; k < order.size(); ++k) {
-    const BlockPair& p = pairs[order[k]];
-    BasisBlock& b = h.blocks[order[k]];
-    const Cluster& rc = rt.nodes[p.row];
-    const Cluster& cc = ct.nodes[p.col];
-    b.row_begin = 3 * rc.begin;
-    b.rows = 3 * rc.size();
-    b.col_begin = cc.begin;
-    b.cols = cc.size();
-    Eigen::MatrixXd m(b.rows, b.cols);
-    for (int j = 0; j < b.cols; ++j) {
-      const double* src = columns.col(ct.order[cc.begin + j]).data();
-      double* dst = m.col(j).data();
-      for (int a = 0; a < rc.size(); ++a) {
-        const double* s = src + 3 * rt.order[rc.begin + a];
-        dst[3 * a] = s[0];
-        dst[3 * a + 1] = s[1];
-        dst[3 * a + 2] = s[2];
+  for (size_t q = 0; q < order.size(); ++q) {
+    const std::vector<int>& task = tasks[order[q]];
+    const BlockPair& first = pairs[task[0]];
+    const Cluster& rc = rt.nodes[first.row];
+    const int rows = 3 * rc.size();
+    int cols = 0;
+    for (int k : task) cols += h.blocks[k].cols;
+    Eigen::MatrixXd m(rows, cols);  // the task's blocks side by side
+    int at = 0;
+    for (int k : task) {
+      const BasisBlock& b = h.blocks[k];
+      for (int j = 0; j < b.cols; ++j, ++at) {
+        const double* src = columns.col(ct.order[b.col_begin + j]).data();
+        double* dst = m.col(at).data();
+        for (int a = 0; a < rc.size(); ++a) {
+          const double* e = src + 3 * rt.order[rc.begin + a];
+          dst[3 * a] = e[0];
+          dst[3 * a + 1] = e[1];
+          dst[3 * a + 2] = e[2];
+        }
       }
     }
     // Low rank pays while rank (rows + cols) < rows cols.
-    const int max_rank = b.rows * b.cols / (b.rows + b.cols);
-    if (p.admissible && low_rank(m, o.tolerance, max_rank, b.u, b.vt) &&
-        b.u.cols() * (b.rows + b.cols) < static_cast<Eigen::Index>(b.rows) * b.cols) {
-      b.low_rank = true;
-    } else {
-      b.u.resize(0, 0);
-      b.vt.resize(0, 0);
-      b.dense = std::move(m);
+    Eigen::MatrixXd basis, vt;
+    const bool far = first.admissible &&
+                     low_rank(m, o.tolerance, static_cast<int>(static_cast<long>(rows) * cols / (rows + cols)), basis, vt) &&
+                     basis.cols() * (rows + cols) < static_cast<Eigen::Index>(rows) * cols;
+    at = 0;
+    for (int k : task) {
+      BasisBlock& b = h.blocks[k];
+      if (far) {
+        b.basis = order[q];
+        b.vt = vt.middleCols(at, b.cols);
+      } else {
+        b.dense = m.middleCols(at, b.cols);
+      }
+      at += b.cols;
     }
+    if (far) bases[order[q]] = {3 * rc.begin, rows, std::move(basis)};
   }
+  // The bases in task order, numbered without the tasks that stayed dense.
+  std::vector<int> number(tasks.size(), -1);
+  for (size_t t = 0; t < tasks.size(); ++t)
+    if (bases[t].rows > 0) {
+      number[t] = static_cast<int>(h.row_bases.size());
+      h.row_bases.push_back(std::move(bases[t]));
+    }
+  for (BasisBlock& b : h.blocks)
+    if (b.basis >= 0) b.basis = number[b.basis];
   h.index();
   return h;
 }

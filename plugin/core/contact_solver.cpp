@@ -19,6 +19,7 @@
 #include <Eigen/Geometry>
 
 #include "contact_candidates.hpp"
+#include "organbem/detail/column_sum.hpp"
 #include "organbem/error.hpp"
 
 namespace organbem {
@@ -132,44 +133,18 @@ BasisTerms response_terms(const OrganModel& model,
   return terms;
 }
 
-// x[r] += f * col[r] for every term, on the row ranges given (none: no row). A compressed basis goes through its
-// blocks; a dense one eight columns per pass over x, each x[r] kept in a register across the eight, so x is read and
-// written once per eight columns instead of once per column and the columns stream sequentially (eight prefetch
-// streams). The additions happen in the same order and are rounded one by one (no FMA contraction: the build does
-// not enable it), so the result is bit-identical to column-by-column axpys.
+// x[r] += f * col[r] for every term, on the row ranges given (none: no row): a compressed basis through its blocks,
+// a dense one by detail::add_scaled_columns (bit-identical to column-by-column axpys).
 void accumulate_rows(const DeformationBasis& basis, const BasisTerms& terms,
                      const std::vector<std::pair<Eigen::Index, Eigen::Index>>& ranges, Eigen::VectorXd& xv) {
   if (basis.compressed) {  // through the blocks: O((n + m) r)
     if (!ranges.empty()) add_basis_columns(basis, terms, ranges, xv);
     return;
   }
-  double* x = xv.data();
-  constexpr size_t kGroup = 8;
-  size_t j = 0;
-  for (; j + kGroup <= terms.size(); j += kGroup) {
-    const double* c[kGroup];
-    double f[kGroup];
-    for (size_t g = 0; g < kGroup; ++g) c[g] = basis.columns.col(terms[j + g].first).data(), f[g] = terms[j + g].second;
-    for (const auto& [b, e] : ranges)
-      for (Eigen::Index r = b; r < e; ++r) {
-        double acc = x[r];
-        acc += f[0] * c[0][r];
-        acc += f[1] * c[1][r];
-        acc += f[2] * c[2][r];
-        acc += f[3] * c[3][r];
-        acc += f[4] * c[4][r];
-        acc += f[5] * c[5][r];
-        acc += f[6] * c[6][r];
-        acc += f[7] * c[7][r];
-        x[r] = acc;
-      }
-  }
-  for (; j < terms.size(); ++j) {
-    const double* c = basis.columns.col(terms[j].first).data();
-    const double f = terms[j].second;
-    for (const auto& [b, e] : ranges)
-      for (Eigen::Index r = b; r < e; ++r) x[r] += f * c[r];
-  }
+  std::vector<std::pair<const double*, double>> columns;
+  columns.reserve(terms.size());
+  for (const auto& [c, f] : terms) columns.emplace_back(basis.columns.col(c).data(), f);
+  detail::add_scaled_columns(columns.data(), columns.size(), ranges, xv.data());
 }
 
 bool response_sizes_match(const OrganModel& model, const std::vector<ContactConstraint>& constraints,

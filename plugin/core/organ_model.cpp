@@ -104,6 +104,11 @@ void validate_model_options(const ModelOptions& options) {
   const int solver = static_cast<int>(options.solver);
   if (solver < 0 || solver > static_cast<int>(BemSolver::automatic))
     throw Error("bem.solver: must be dense, compressed or auto, got " + std::to_string(solver));
+  const double basis_eps = options.basis_tolerance;
+  if (!(basis_eps == 0.0 || (basis_eps >= kMinTolerance && basis_eps <= kMaxTolerance)))
+    throw RangeError::got("bem.basis_tolerance",
+                          "must be 0 (bem.tolerance) or in [1e-12, 0.01] (relative accuracy of the compressed basis)",
+                          error_number(basis_eps));
   const int basis = static_cast<int>(options.basis);
   if (basis < 0 || basis > static_cast<int>(BasisStorage::automatic))
     throw Error("bem.basis: must be dense, compressed or auto, got " + std::to_string(basis));
@@ -529,7 +534,7 @@ std::uint64_t organ_model_key(const OrganModelSpec& spec) {
   // Likewise a compressed basis (its blocks are stored instead of the columns).
   if (resolved_basis(spec.options, static_cast<int>(spec.mesh.vertices.rows())) == BasisStorage::compressed) {
     h.string("compressed basis");
-    h.pod(spec.options.tolerance);
+    h.pod(resolved_basis_tolerance(spec.options));
   }
   return h.h;
 }
@@ -548,6 +553,10 @@ PrecomputeEstimate estimate_organ_model(const OrganModelSpec& spec) {
 BemSolver resolved_solver(const ModelOptions& options, int vertex_count) {
   if (options.solver != BemSolver::automatic) return options.solver;
   return vertex_count >= kCompressedCrossoverVertices ? BemSolver::compressed : BemSolver::dense;
+}
+
+double resolved_basis_tolerance(const ModelOptions& options) {
+  return options.basis_tolerance > 0.0 ? options.basis_tolerance : options.tolerance;
 }
 
 BasisStorage resolved_basis(const ModelOptions& options, int vertex_count) {
@@ -572,7 +581,7 @@ std::vector<Eigen::Vector3d> column_points(const OrganModel& model) {
   return out;
 }
 
-// bem.basis resolved to compressed: the dense columns become a CompressedBasis at bem.tolerance and are freed (the
+// bem.basis resolved to compressed: the dense columns become a CompressedBasis at the basis tolerance and are freed (the
 // phase "basis compression"; its time counts as basis time).
 void compress_model_basis(OrganModel& model, const ProgressCallback* progress) {
   const OrganModelSpec& spec = model.spec;
@@ -583,7 +592,7 @@ void compress_model_basis(OrganModel& model, const ProgressCallback* progress) {
   rows.reserve(model.layout.points.size());
   for (const CollocationPoint& p : model.layout.points) rows.push_back(p.position);
   CompressedBasisOptions o;
-  o.tolerance = spec.options.tolerance;
+  o.tolerance = resolved_basis_tolerance(spec.options);
   o.threads = spec.options.threads;
   const Eigen::Index m = model.basis.columns.cols();
   model.basis.compressed =
@@ -879,9 +888,9 @@ void save_organ_model(const OrganModel& model, const std::filesystem::path& file
       payload(st.data(), sizeof(std::int64_t) * st.size());
       for (const BasisBlock& b : cb->blocks) {
         payload(b.dense.data(), sizeof(double) * b.dense.size());
-        payload(b.u.data(), sizeof(double) * b.u.size());
         payload(b.vt.data(), sizeof(double) * b.vt.size());
       }
+      for (const RowBasis& r : cb->row_bases) payload(r.q.data(), sizeof(double) * r.q.size());
     } else {
       payload(model.basis.columns.data(), sizeof(double) * n * m);
     }
@@ -974,10 +983,11 @@ std::shared_ptr<const OrganModel> load_organ_model(const OrganModelSpec& spec, c
       return fail("corrupt cache (compressed basis: " + (in ? bad : std::string("truncated")) + ")");
     for (BasisBlock& b : cb->blocks) {
       payload(b.dense.data(), sizeof(double) * b.dense.size());
-      payload(b.u.data(), sizeof(double) * b.u.size());
       payload(b.vt.data(), sizeof(double) * b.vt.size());
       if (!in) break;
     }
+    for (RowBasis& r : cb->row_bases)
+      if (in) payload(r.q.data(), sizeof(double) * r.q.size());
   } else {
     payload(model->basis.columns.data(), sizeof(double) * n * m);
   }
@@ -989,8 +999,10 @@ std::shared_ptr<const OrganModel> load_organ_model(const OrganModelSpec& spec, c
     if (p < 1 || p > n) return fail("corrupt cache (pivot out of range)");
   bool finite = model->lu.lu.allFinite() && model->basis.columns.allFinite() &&
                 model->basis.prescribed_response.allFinite();
-  if (cb)
-    for (const BasisBlock& blk : cb->blocks) finite = finite && blk.dense.allFinite() && blk.u.allFinite() && blk.vt.allFinite();
+  if (cb) {
+    for (const BasisBlock& blk : cb->blocks) finite = finite && blk.dense.allFinite() && blk.vt.allFinite();
+    for (const RowBasis& r : cb->row_bases) finite = finite && r.q.allFinite();
+  }
   if (!finite) return fail("corrupt cache (NaN or infinity in the factors or the basis)");
   model->basis.compressed = std::move(cb);
   model->timings.from_cache = true;

@@ -9,7 +9,8 @@ namespace organbem::scene_io {
 
 void read_bem(const Reader& r, const YAML::Node& node, Scene& scene) {
   ModelOptions& options = scene.spec.options;
-  const Fields f = r.fields(node, "bem", {"feature_angle", "threads", "quadrature", "solver", "basis", "tolerance"});
+  const Fields f = r.fields(node, "bem", {"feature_angle", "threads", "quadrature", "solver", "basis", "tolerance",
+                                                   "basis_tolerance"});
   // bem.solver and bem.basis: dense, compressed or auto.
   const auto choice = [&](const char* key, const auto& table, auto& out) {
     if (!f.count(key)) return;
@@ -27,6 +28,8 @@ void read_bem(const Reader& r, const YAML::Node& node, Scene& scene) {
   choice("solver", kSolvers, options.solver);
   choice("basis", kBases, options.basis);
   if (f.count("tolerance")) options.tolerance = r.number(f.at("tolerance").value, "bem.tolerance");
+  if (f.count("basis_tolerance"))
+    options.basis_tolerance = r.number(f.at("basis_tolerance").value, "bem.basis_tolerance");
   if (f.count("feature_angle")) options.feature_angle_deg = r.number(f.at("feature_angle").value, "bem.feature_angle");
   if (f.count("threads")) options.threads = r.integer(f.at("threads").value, "bem.threads");
   if (f.count("quadrature")) {

@@ -194,7 +194,7 @@ void BM_CompressedBasisContactSolve(benchmark::State& state) {
 
 BENCHMARK(BM_CompressedBasisUpdate)
     ->ArgNames({"form", "contacts"})
-    ->Args({0, 250})->Args({8, 250})->Args({6, 250})->Args({0, 20})->Args({8, 20})
+    ->Args({0, 250})->Args({8, 250})->Args({6, 250})->Args({4, 250})->Args({0, 20})->Args({8, 20})
     ->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_CompressedBasisContactSolve)
     ->ArgNames({"form", "contacts"})

@@ -29,7 +29,8 @@ namespace fs = std::filesystem;
 double rel(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b) { return (a - b).norm() / b.norm(); }
 
 // A 100 x 100 x 50 mm box (16 x 16 x 6 cells, 898 vertices), bottom fixed, the whole top face loadable (867
-// columns), with the dense basis and with the compressed one at the default bem.tolerance; built once.
+// columns), with the dense basis and with the compressed one at bem.basis_tolerance 1e-5 (at the default 1e-8 this
+// small organ keeps almost every block dense, and the contact rows would be exact); built once.
 struct Pair {
   std::shared_ptr<const OrganModel> dense, compressed;
 };
@@ -39,6 +40,7 @@ const Pair& box_pair() {
     for (int form = 0; form < 2; ++form) {
       OrganModelSpec spec = top_loadable_box_spec({0.1, 0.1, 0.05}, {16, 16, 6}, 1.0e4, 0.45);
       spec.options.basis = form ? BasisStorage::compressed : BasisStorage::dense;
+      spec.options.basis_tolerance = form ? 1e-5 : 0.0;
       (form ? out.compressed : out.dense) = build_organ_model(spec);
     }
     return out;
@@ -135,7 +137,7 @@ TEST(CompressedBasis, SparseLoadsEqualTheDenseProductWithinTenEps) {
 
 TEST(CompressedBasis, TheModelKeepsNoDenseColumnsAndItsBasisIsWithinEps) {
   const Pair& p = box_pair();
-  const double eps = p.compressed->spec.options.tolerance;
+  const double eps = resolved_basis_tolerance(p.compressed->spec.options);
   ASSERT_TRUE(p.compressed->basis.compressed != nullptr);
   EXPECT_TRUE(p.dense->basis.compressed == nullptr);
   EXPECT_EQ(p.compressed->basis.columns.size(), 0);
@@ -177,7 +179,7 @@ std::vector<ContactConstraint> sphere_contacts(const OrganModel& m, const Eigen:
 
 TEST(CompressedBasis, ContactSolvesAndStepsEqualTheDenseOnesWithinTenEps) {
   const Pair& p = box_pair();
-  const double eps = p.compressed->spec.options.tolerance;
+  const double eps = resolved_basis_tolerance(p.compressed->spec.options);
   const OrganModel& d = *p.dense;
   const OrganModel& c = *p.compressed;
   const Eigen::Vector3d at(0.004, -0.002, 0.05 + 0.015 - 0.003);
@@ -266,15 +268,23 @@ TEST(CompressedBasis, AStructureThatDoesNotTileIsRefused) {
   std::string why;
   ASSERT_TRUE(CompressedBasis::from_structure(s, a.rows, a.cols, out, &why)) << why;
   EXPECT_EQ(out.blocks.size(), a.blocks.size());
-  const size_t first_block = 3 + a.row_order.size() + a.col_order.size();
+  const size_t first_block = 4 + a.row_order.size() + a.col_order.size() + 3 * a.row_bases.size();
+  size_t dense = 0;
+  while (a.blocks[dense].low_rank()) ++dense;
   std::vector<std::int64_t> t = s;
-  t[first_block] += 3;  // the first block moved down one point: a gap and an overlap
+  t[first_block + 5 * dense] += 3;  // a dense block moved down one point: a gap and an overlap
   EXPECT_FALSE(CompressedBasis::from_structure(t, a.rows, a.cols, out, &why));
   EXPECT_EQ(why, "the blocks do not tile the matrix");
   t = s;
-  t[3] = t[4];  // the row order is no permutation
+  t[4] = t[5];  // the row order is no permutation
   EXPECT_FALSE(CompressedBasis::from_structure(t, a.rows, a.cols, out, &why));
   EXPECT_EQ(why, "bad row order");
+  t = s;
+  size_t low = 0;
+  while (!a.blocks[low].low_rank()) ++low;
+  t[first_block + 5 * low + 1] -= 3;  // a low-rank block shorter than its row basis
+  EXPECT_FALSE(CompressedBasis::from_structure(t, a.rows, a.cols, out, &why));
+  EXPECT_EQ(why, "a block with no row basis");
   EXPECT_FALSE(CompressedBasis::from_structure(s, a.rows + 3, a.cols, out, &why));
   EXPECT_EQ(why, "sizes do not match");
 }
@@ -294,8 +304,21 @@ TEST(CompressedBasis, OptionsKeysAndErrors) {
   spec.options.basis = BasisStorage::compressed;
   const std::uint64_t key = organ_model_key(spec);
   EXPECT_NE(key, dense_key);
-  spec.options.tolerance = 1e-6;  // the basis tolerance
+  spec.options.tolerance = 1e-6;  // the basis tolerance, unless bem.basis_tolerance is set
   EXPECT_NE(organ_model_key(spec), key);
+  EXPECT_EQ(resolved_basis_tolerance(spec.options), 1e-6);
+  spec.options.basis_tolerance = 1e-8;
+  EXPECT_EQ(organ_model_key(spec), key);  // the same basis as bem.tolerance 1e-8
+  EXPECT_EQ(resolved_basis_tolerance(spec.options), 1e-8);
+  spec.options.basis_tolerance = 0.1;
+  try {
+    build_organ_model(spec);
+    ADD_FAILURE() << "no error";
+  } catch (const Error& e) {
+    EXPECT_EQ(std::string(e.what()), "bem.basis_tolerance: must be 0 (bem.tolerance) or in [1e-12, 0.01] (relative "
+                                     "accuracy of the compressed basis), got 0.10000000000000001");
+  }
+  spec.options.basis_tolerance = 0.0;
 
   spec.options.basis = static_cast<BasisStorage>(7);
   try {

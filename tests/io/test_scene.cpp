@@ -141,6 +141,9 @@ description: a test scene
   EXPECT_EQ(parse(kScene + "bem: {basis: compressed}\n").spec.options.basis, BasisStorage::compressed);
   EXPECT_EQ(parse(kScene + "bem: {basis: auto}\n").spec.options.basis, BasisStorage::automatic);
   EXPECT_EQ(parse(kScene + "bem: {basis: dense}\n").spec.options.basis, BasisStorage::dense);
+  EXPECT_EQ(parse(kScene).spec.options.basis_tolerance, 0.0);  // bem.tolerance
+  EXPECT_DOUBLE_EQ(parse(kScene + "bem: {basis: compressed, basis_tolerance: 1e-6}\n").spec.options.basis_tolerance,
+                   1e-6);
 
   EXPECT_EQ(parse(kScene + "cache: false\n").cache_file, fs::path());
   EXPECT_EQ(parse(kScene + "cache: caches/box.bin\n").cache_file, dir_ / "caches/box.bin");
@@ -293,6 +296,9 @@ TEST_F(SceneTest, OutOfRangeNumbers) {
             "DIR/scene.yaml:12:15: bem.solver: expected dense, compressed or auto, got a list");
   EXPECT_EQ(error_of(kScene + "bem: {basis: hmatrix}\n"),
             "DIR/scene.yaml:12:14: bem.basis: expected dense, compressed or auto, got 'hmatrix'");
+  EXPECT_EQ(error_of(kScene + "bem: {basis_tolerance: 0.5}\n"),
+            "DIR/scene.yaml:12:24: bem.basis_tolerance: must be 0 (bem.tolerance) or in [1e-12, 0.01] (relative "
+            "accuracy of the compressed basis), got '0.5'");
 }
 
 TEST_F(SceneTest, VertexListErrors) {

@@ -40,9 +40,16 @@ struct BlockPair {
 /// Standard admissibility of two boxes: min(diam a, diam b) <= eta * dist(a, b) and dist(a, b) > 0.
 bool admissible(const Eigen::AlignedBox3d& a, const Eigen::AlignedBox3d& b, double eta);
 
-/// Leaves of the block cluster tree of rows x cols: admissible pairs are kept whole, the others are split (both
-/// clusters while both have children) down to dense leaf x leaf blocks; they tile the matrix exactly once.
-/// Throws Error if eta is not positive and finite.
-std::vector<BlockPair> build_block_partition(const ClusterTree& rows, const ClusterTree& cols, double eta);
+/// How an inadmissible pair of clusters is split.
+enum class BlockSplit {
+  both,    ///< Both clusters while both have children (the H-matrix of A).
+  larger,  ///< The one with the larger box diagonal (the other when it is a leaf): a small cluster meets the largest
+           ///< cluster it is far from (the compressed basis: a row sees a footprint of columns through few blocks).
+};
+
+/// Leaves of the block cluster tree of rows x cols: admissible pairs are kept whole, the others are split (`split`)
+/// down to dense leaf x leaf blocks; they tile the matrix exactly once. Throws Error if eta is not positive and finite.
+std::vector<BlockPair> build_block_partition(const ClusterTree& rows, const ClusterTree& cols, double eta,
+                                             BlockSplit split = BlockSplit::both);
 
 }  // namespace organbem

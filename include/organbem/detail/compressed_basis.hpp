@@ -13,16 +13,25 @@
 
 namespace organbem {
 
-/// One block in tree order: dense (rows x cols) or u vt (u: rows x rank, vt: rank x cols).
+/// One block in tree order: dense (rows x cols) or q vt, q the orthonormal far-field basis of its row cluster (shared
+/// by every low-rank block of that cluster), vt = q^T block (rank x cols).
 struct BasisBlock {
   int row_begin = 0;       ///< First scalar row in row tree order (3 per point).
   int rows = 0;            ///< Scalar rows (a multiple of 3).
   int col_begin = 0;       ///< First column in column tree order.
   int cols = 0;            ///< Columns.
-  bool low_rank = false;   ///< u vt when true, else dense.
+  int basis = -1;          ///< Low rank: index into CompressedBasis::row_bases (same rows); -1: dense.
   Eigen::MatrixXd dense;   ///< rows x cols when dense.
-  Eigen::MatrixXd u;       ///< rows x rank when low rank.
   Eigen::MatrixXd vt;      ///< rank x cols when low rank.
+  /// True for q vt.
+  bool low_rank() const { return basis >= 0; }
+};
+
+/// The far-field basis of one row cluster: orthonormal columns spanning its admissible blocks to the tolerance.
+struct RowBasis {
+  int row_begin = 0;       ///< First scalar row in row tree order.
+  int rows = 0;            ///< Scalar rows.
+  Eigen::MatrixXd q;       ///< rows x rank, orthonormal columns.
 };
 
 /// Compression settings of a basis.
@@ -41,6 +50,7 @@ struct CompressedBasis {
   std::vector<int> row_order;      ///< Row tree position -> point (n / 3 entries).
   std::vector<int> col_order;      ///< Column tree position -> column (m entries).
   std::vector<BasisBlock> blocks;  ///< Tile the n x m matrix once.
+  std::vector<RowBasis> row_bases; ///< Far-field bases of the row clusters with low-rank blocks.
 
   /// (column, factor) pairs: a sparse load on the columns.
   using Terms = std::vector<std::pair<int, double>>;
@@ -55,19 +65,20 @@ struct CompressedBasis {
   /// x += sum of factor * column over the terms, on the row ranges (every row when `ranges` is empty); x has n entries.
   /// Single-threaded, deterministic. No bounds checks on the columns.
   void add(const Terms& terms, const Ranges& ranges, Eigen::VectorXd& x) const;
-  /// Multiply-adds add(terms, {}, x) does: rank (rows + loaded columns) per low-rank block it touches, rows per
-  /// loaded column of a dense one (the dense basis: n per term). Diagnostics; no bounds checks.
+  /// Multiply-adds add(terms, {}, x) does: rank x rows per row basis it touches, rank per loaded column of a low-rank
+  /// block, rows per loaded column of a dense one (the dense basis: n per term). Diagnostics; no bounds checks.
   double add_cost(const Terms& terms) const;
   /// The dense n x m matrix (tests and diagnostics).
   Eigen::MatrixXd to_dense() const;
   /// Bytes held by the blocks' entries.
   std::size_t memory_bytes() const;
-  /// Largest rank of a low-rank block (0 if none).
+  /// Largest rank of a row basis (0 if none).
   int max_rank() const;
   /// Number of low-rank blocks.
   int low_rank_blocks() const;
 
-  /// The structure as integers (sizes, orders, per block its place and rank, -1 for dense), for the model cache.
+  /// The structure as integers (sizes, orders, per row basis its rows and rank, per block its place and row basis,
+  /// -1 for dense), for the model cache.
   std::vector<std::int64_t> structure() const;
   /// The basis of a structure with unset entries (blocks sized), index() done; false (why set) if it is not one that
   /// structure() could have written for an n x m basis. Never throws.
@@ -83,8 +94,10 @@ struct CompressedBasis {
 };
 
 /// Compresses a dense basis (n x m, n = 3 row_points.size(), m = col_points.size()): cluster trees over the points
-/// (m) and the columns' points, admissible blocks by adaptive blocked column-pivoted projection and SVD truncation to
-/// options.tolerance of their Frobenius norm (kept dense where low rank does not save memory), the rest dense (exact).
+/// and the columns' points, a block partition that splits the larger cluster of an inadmissible pair, per row cluster
+/// one far-field basis of its admissible blocks side by side (adaptive blocked column-pivoted projection, then SVD
+/// truncation) to options.tolerance of their Frobenius norm (kept dense where that does not save memory), the rest
+/// dense (exact): |B - C|_F <= tolerance |B|_F.
 /// Throws Error on bad options, sizes that do not match, or non-finite points or entries.
 CompressedBasis compress_basis(const Eigen::MatrixXd& columns, const std::vector<Eigen::Vector3d>& row_points,
                                const std::vector<Eigen::Vector3d>& col_points, const CompressedBasisOptions& options);
