@@ -1,5 +1,5 @@
 #pragma once
-/// @file Scene files (YAML): organ, static load cases and numerics, parsed into an OrganModelSpec.
+/// @file Scene files (YAML): organ (or organs), static load cases and numerics, parsed into OrganModelSpecs.
 #include <filesystem>
 #include <optional>
 #include <string>
@@ -52,11 +52,21 @@ struct SimulationSpec {
                                   ///< 0 = every organ step; output frames always see the whole surface.
 };
 
+/// Which surface the VTK frames and PNG snapshots show (`output.mesh`).
+enum class OutputMesh {
+  kPhysics,  ///< The physics (BEM) surface: frames/frame_NNNNN.vtp, snapshot_T.png.
+  kVisual,   ///< The visual surface mapped onto it: frames/visual_NNNNN.vtp, snapshot_T.png of the visual surface.
+  kBoth,     ///< Both: frame_ (part 0) and visual_ (part 1) frames, snapshot_T.png (physics) and
+             ///< snapshot_T_visual.png.
+};
+
 /// `output:` settings.
 struct OutputSpec {
   int every = 10;                  ///< Write a frame (VTK, forces.csv rows) every this many dt steps (>= 1).
   bool vtk = true;                 ///< Write frames/frame_NNNNN.vtp and the .pvd index.
   std::vector<double> snapshots;   ///< Times (s) of PNG snapshots, increasing, within [0, duration].
+  std::optional<OutputMesh> mesh;  ///< `output.mesh: physics | visual | both`; empty = per organ: both when it has a
+                                   ///< visual mesh, else physics (output_mesh()).
 };
 
 /// `haptics:` settings: a haptic device polling one instrument's force between world steps.
@@ -71,24 +81,41 @@ struct SceneVariant {
   Material material;   ///< The organ material of this variant.
 };
 
-/// A parsed scene: static (organ, loads) and, optionally, instruments with their scripts.
-struct Scene {
-  std::filesystem::path file;            ///< Scene file (relative paths resolve against its folder).
+/// One organ of a scene: the `organ:` section, or one entry of the `organs:` list.
+struct SceneOrgan {
+  std::string name;                      ///< `organs[i].name` (output subfolder DIR/NAME, summary key); empty for the
+                                         ///< one-organ `organ:` form.
   OrganModelSpec spec;                   ///< Mesh, material, boundary conditions, load cases, loadable set, numerics.
   std::string mesh_source;               ///< "generate: KIND" or the mesh file path.
-  std::optional<SurfaceMesh> visual;     ///< `organ.visual: FILE` (scaled by mesh_scale): the rendered surface, bound
+  std::optional<SurfaceMesh> visual;     ///< `visual: FILE` (scaled by mesh_scale): the rendered surface, bound
                                          ///< to the physics mesh (visual_mapping.hpp); empty = render the physics mesh.
   std::filesystem::path cache_file;      ///< Basis cache file, empty when caching is off.
+  std::optional<RestoringOptions> restoring;  ///< `restoring:`; empty = default_restoring(model).
+};
+
+/// A parsed scene: static (organ, loads) and, optionally, instruments with their scripts. With `organ:` the scene is
+/// its one organ (the SceneOrgan part, name empty); with `organs:` the organs are in `organs` and the SceneOrgan
+/// part is unused (scene_organs() gives either).
+struct Scene : SceneOrgan {
+  std::filesystem::path file;            ///< Scene file (relative paths resolve against its folder).
   std::vector<std::string> warnings;     ///< Repairs done while loading (e.g. flipped normals).
+  std::vector<SceneOrgan> organs;        ///< `organs:`: every organ, in file order, each named; empty for `organ:`.
 
   std::vector<InstrumentSpec> instruments;  ///< Scripted instruments; empty for a static scene.
-  std::optional<RestoringOptions> restoring;  ///< `restoring:`; empty = default_restoring(model).
   SimulationSpec simulation;                ///< `simulation:` (defaults when absent).
   OutputSpec output;                        ///< `output:` (defaults when absent).
   std::vector<SceneVariant> variants;       ///< `variants:`; empty = the scene runs as written.
   std::optional<HapticsSpec> haptics;       ///< `haptics: {instrument: NAME, rate_hz: R}`; empty = none.
   std::string variant;                      ///< Name of the variant this scene is (scene_variant), else empty.
 };
+
+/// The organs of a scene: those of `organs:`, or the scene itself for the one-organ form (pointers into `scene`).
+/// Never throws (but bad_alloc).
+std::vector<const SceneOrgan*> scene_organs(const Scene& scene);
+
+/// The surface the outputs of `organ` show: output.mesh when given, else both when the organ has a visual mesh, else
+/// physics. Never throws.
+OutputMesh output_mesh(const OutputSpec& output, const SceneOrgan& organ);
 
 /// The scene with variant i's material (cache file suffixed by its name, no variants left); throws Error for a bad i.
 Scene scene_variant(const Scene& scene, std::size_t i);

@@ -1,10 +1,10 @@
-/// @file Scene section output: frame interval, VTK frames and PNG snapshot times.
+/// @file Scene section output: frame interval, VTK frames, PNG snapshot times and the surface they show.
 #include "scene_reader.hpp"
 
 namespace organbem::scene_io {
 
 void read_output(const Reader& r, const YAML::Node& node, Scene& scene) {
-  const Fields f = r.fields(node, "output", {"every", "vtk", "snapshots"});
+  const Fields f = r.fields(node, "output", {"every", "vtk", "snapshots", "mesh"});
   OutputSpec& out = scene.output;
   if (f.count("every")) {
     const YAML::Node& n = f.at("every").value;
@@ -23,6 +23,23 @@ void read_output(const Reader& r, const YAML::Node& node, Scene& scene) {
         r.fail(s[i].Mark(), sp, "times must be increasing");
       }
       out.snapshots.push_back(t);
+    }
+  }
+  if (f.count("mesh")) {
+    const YAML::Node& m = f.at("mesh").value;
+    const std::string name = m.IsScalar() ? m.Scalar() : std::string();
+    if (name == "physics") {
+      out.mesh = OutputMesh::kPhysics;
+    } else if (name == "visual" || name == "both") {
+      out.mesh = name == "visual" ? OutputMesh::kVisual : OutputMesh::kBoth;
+      for (const SceneOrgan* o : scene_organs(scene)) {
+        if (o->visual) continue;
+        r.fail(m.Mark(), "output.mesh",
+               "'" + name + "' needs a visual mesh, and " + (o->name.empty() ? "the organ" : "organ '" + o->name + "'") +
+                   " has none (give it `visual: FILE` or `mesh: {file, remesh}`, or write physics)");
+      }
+    } else {
+      r.fail(m.Mark(), "output.mesh", "expected physics, visual or both, got " + describe(m));
     }
   }
 }

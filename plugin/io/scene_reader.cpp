@@ -155,6 +155,14 @@ bool Reader::boolean(const YAML::Node& node, const std::string& path) const {
   return flag;
 }
 
+void Reader::non_empty_list(const YAML::Node& node, const std::string& path, const std::string& what) const {
+  if (!node.IsSequence() || node.size() == 0) {
+    fail(node.Mark(), path,
+         "expected a non-empty list of " + what + ", got " +
+             (node.IsSequence() ? std::string("an empty list") : describe(node)));
+  }
+}
+
 double Reader::positive(const YAML::Node& node, const std::string& path, const char* unit) const {
   const double value = number(node, path);
   if (!(value > 0.0)) fail(node.Mark(), path, std::string("must be > 0") + unit + ", got " + describe(node));
@@ -201,6 +209,10 @@ void Reader::range_failure(const RangeError& e, const YAML::Node& node, const st
 void Reader::other_failure(const Error& e, const YAML::Node& node, const std::string& path) const {
   const std::string what = e.what();
   fail(node.Mark(), what.rfind(path, 0) == 0 ? std::string() : path, what);  // the path once
+}
+
+fs::path named_cache(const fs::path& cache, const std::string& name) {
+  return cache.parent_path() / (cache.stem().string() + "." + name + cache.extension().string());
 }
 
 bool good_folder_name(const std::string& name) {

@@ -54,6 +54,8 @@ class Reader {
   std::string string_value(const YAML::Node& node, const std::string& path) const;  ///< non-empty
   Eigen::Vector3d vec3(const YAML::Node& node, const std::string& path) const;
   bool boolean(const YAML::Node& node, const std::string& path) const;
+  /// Errors "expected a non-empty list of WHAT, got ..." unless `node` is a list with an item.
+  void non_empty_list(const YAML::Node& node, const std::string& path, const std::string& what) const;
   double positive(const YAML::Node& node, const std::string& path, const char* unit) const;
 
   /// A path relative to the scene file's folder.
@@ -100,6 +102,8 @@ class Reader {
 /// list (`names` collects them).
 std::string unique_name(const Reader& r, const Fields& f, const YAML::Node& item, const std::string& path,
                         const char* list, const char* kind, std::size_t i, std::map<std::string, std::size_t>& names);
+/// `cache` with `.NAME` before its extension (SCENE.NAME.obemcache: one cache per variant or organ).
+std::filesystem::path named_cache(const std::filesystem::path& cache, const std::string& name);
 /// Letters, digits, '_', '-', '.'; not starting with '.' or '-'; at most 100 characters.
 bool good_folder_name(const std::string& name);
 
@@ -122,16 +126,26 @@ struct OrganMesh {
   std::optional<SurfaceMesh> remeshed_input;
 };
 void read_cache(const Reader& r, const YAML::Node& node, Scene& scene);             ///< `cache:` (scene_bem.cpp)
-/// `organ.mesh` with its options `mesh_scale` and `allow_self_intersection` (null when absent) (scene_mesh.cpp).
+/// `AT.mesh` (AT: "organ" or "organs[i]") with its options `mesh_scale` and `allow_self_intersection` (null when
+/// absent) into `organ`; repairs and size warnings go to `warnings` (scene_mesh.cpp).
 OrganMesh read_mesh(const Reader& r, const YAML::Node& node, const YAML::Node* scale_node,
-                    const YAML::Node* allow_node, Scene& scene);
+                    const YAML::Node* allow_node, const std::string& at, SceneOrgan& organ,
+                    std::vector<std::string>& warnings);
 Material read_material(const Reader& r, const YAML::Node& node, const std::string& path, const Material& base,
                        bool require_all);                                             ///< (scene_organ.cpp)
-void read_organ(const Reader& r, const Entry& organ, Scene& scene);                 ///< `organ:` (scene_organ.cpp)
+/// One organ mapping at `at` ("organ", or "organs[i]" with its `name` and `restoring` keys when `listed`); `key` is
+/// where an error about the whole organ points (scene_organ.cpp).
+void read_organ(const Reader& r, const YAML::Node& key, const YAML::Node& node, const std::string& at, bool listed,
+                SceneOrgan& organ, std::vector<std::string>& warnings);
+/// `organs:` (a non-empty list of uniquely named organs) into scene.organs, each with the scene's cache file
+/// suffixed by its name (scene_organ.cpp).
+void read_organs(const Reader& r, const YAML::Node& node, Scene& scene);
 void read_loads(const Reader& r, const YAML::Node& node, Scene& scene);             ///< `loads:` (scene_loads.cpp)
 void read_bem(const Reader& r, const YAML::Node& node, Scene& scene);               ///< `bem:` (scene_bem.cpp)
 void read_instruments(const Reader& r, const YAML::Node& node, Scene& scene);       ///< (scene_instruments.cpp)
-void read_restoring(const Reader& r, const YAML::Node& node, Scene& scene);         ///< (scene_simulation.cpp)
+/// `restoring:` at `path` (scene_simulation.cpp).
+void read_restoring(const Reader& r, const YAML::Node& node, const std::string& path,
+                    std::optional<RestoringOptions>& out);
 void read_simulation(const Reader& r, const YAML::Node& node, Scene& scene);        ///< (scene_simulation.cpp)
 void read_output(const Reader& r, const YAML::Node& node, Scene& scene);            ///< (scene_output.cpp)
 void read_variants(const Reader& r, const YAML::Node& node, Scene& scene);          ///< (scene_organ.cpp)

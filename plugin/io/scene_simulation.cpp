@@ -8,28 +8,29 @@
 
 namespace organbem::scene_io {
 
-void read_restoring(const Reader& r, const YAML::Node& node, Scene& scene) {
-  const Fields f = r.fields(node, "restoring", {"frequency_hz", "damping_ratio", "stiffness", "damping"});
+void read_restoring(const Reader& r, const YAML::Node& node, const std::string& path,
+                    std::optional<RestoringOptions>& out) {
+  const Fields f = r.fields(node, path, {"frequency_hz", "damping_ratio", "stiffness", "damping"});
   const bool by_frequency = f.count("frequency_hz") || f.count("damping_ratio");
   const bool by_constants = f.count("stiffness") || f.count("damping");
   if (by_frequency && by_constants) {
-    r.fail(node.Mark(), "restoring", "give either {frequency_hz, damping_ratio} or {stiffness, damping}, not both");
+    r.fail(node.Mark(), path, "give either {frequency_hz, damping_ratio} or {stiffness, damping}, not both");
   }
   if (!by_frequency && !by_constants) {
-    r.fail(node.Mark(), "restoring", "expected {frequency_hz, damping_ratio} or {stiffness, damping}");
+    r.fail(node.Mark(), path, "expected {frequency_hz, damping_ratio} or {stiffness, damping}");
   }
   // The ranges are restoring_from_frequency's and validate_restoring's, reported at the key.
   if (by_frequency) {
-    const double freq = r.number(r.require(f, "frequency_hz", node, "restoring").value, "restoring.frequency_hz");
+    const double freq = r.number(r.require(f, "frequency_hz", node, path).value, child_path(path, "frequency_hz"));
     const double zeta =
-        f.count("damping_ratio") ? r.number(f.at("damping_ratio").value, "restoring.damping_ratio") : 1.0;
-    r.validated(node, "restoring", "restoring", [&] { scene.restoring = restoring_from_frequency(freq, zeta); });
+        f.count("damping_ratio") ? r.number(f.at("damping_ratio").value, child_path(path, "damping_ratio")) : 1.0;
+    r.validated(node, path, "restoring", [&] { out = restoring_from_frequency(freq, zeta); });
   } else {
     RestoringOptions o;
-    o.stiffness = r.number(r.require(f, "stiffness", node, "restoring").value, "restoring.stiffness");
-    o.damping = r.number(r.require(f, "damping", node, "restoring").value, "restoring.damping");
-    r.validated(node, "restoring", "restoring", [&] { validate_restoring(o); });
-    scene.restoring = o;
+    o.stiffness = r.number(r.require(f, "stiffness", node, path).value, child_path(path, "stiffness"));
+    o.damping = r.number(r.require(f, "damping", node, path).value, child_path(path, "damping"));
+    r.validated(node, path, "restoring", [&] { validate_restoring(o); });
+    out = o;
   }
 }
 

@@ -221,8 +221,8 @@ TEST_F(SceneTest, UnknownKey) {
             "DIR/scene.yaml:4:12: organ.fixed[0].cube: unknown key (expected one of: box, sphere, half_space, "
             "vertices, not)");
   EXPECT_EQ(error_of(kScene + "solver: lu\n"),
-            "DIR/scene.yaml:12:1: solver: unknown key (expected one of: description, organ, loads, bem, cache, "
-            "instruments, restoring, simulation, output, variants, haptics)");
+            "DIR/scene.yaml:12:1: solver: unknown key (expected one of: description, organ, organs, loads, bem, "
+            "cache, instruments, restoring, simulation, output, variants, haptics)");
 }
 
 TEST_F(SceneTest, WrongType) {
@@ -334,8 +334,8 @@ TEST_F(SceneTest, UnsupportedSections) {
   EXPECT_EQ(error_of("simulation: {dt: fast}\n" + kScene),
             "DIR/scene.yaml:1:18: simulation.dt: expected a number, got 'fast'");
   EXPECT_EQ(error_of("script: []\n" + kScene),
-            "DIR/scene.yaml:1:1: script: unknown key (expected one of: description, organ, loads, bem, cache, "
-            "instruments, restoring, simulation, output, variants, haptics)");
+            "DIR/scene.yaml:1:1: script: unknown key (expected one of: description, organ, organs, loads, bem, "
+            "cache, instruments, restoring, simulation, output, variants, haptics)");
 }
 
 TEST_F(SceneTest, DuplicatesAndNames) {
@@ -999,6 +999,139 @@ TEST_F(SceneTest, RemeshOnLoadErrors) {
             "DIR/scene.yaml:3:15: organ.mesh_scale: give the scale once: organ.mesh.scale is set too");
   const std::string missing = error_of(replaced(base, "file: s.obj", "file: nothere.obj"));
   EXPECT_EQ(missing.rfind("DIR/scene.yaml:2:9: organ.mesh.file: ", 0), 0u) << missing;
+}
+
+// `organs:`: a list of named organs, each read by the `organ:` parser (paths organs[i]....), with the scene's numerics
+// and restoring unless it gives its own, and a cache file per organ.
+const std::string kTwoOrgans = R"(organs:
+  - name: block
+    mesh: {generate: box, size: [0.1, 0.1, 0.05], divisions: [4, 4, 2]}
+    material: {shear_modulus: 1.0e4, poisson_ratio: 0.45}
+    fixed: [{box: {min: [-1, -1, -1], max: [1, 1, 0.0005]}}]
+  - name: mass
+    mesh: {generate: icosphere, radius: 0.02, center: [0.1, 0, 0.02], subdivisions: 1}
+    material: {shear_modulus: 3.0e4, poisson_ratio: 0.4}
+    fixed: {half_space: {point: [0, 0, 0.005], normal: [0, 0, -1]}}
+    restoring: {frequency_hz: 5}
+restoring: {frequency_hz: 8}
+bem: {threads: 1}
+cache: true
+)";
+
+TEST_F(SceneTest, OrgansListReadsEachOrganLikeOrgan) {
+  const Scene s = parse(kTwoOrgans);
+  ASSERT_EQ(s.organs.size(), 2u);
+  const SceneOrgan& block = s.organs[0];
+  const SceneOrgan& mass = s.organs[1];
+  EXPECT_EQ(block.name, "block");
+  EXPECT_EQ(mass.name, "mass");
+  // The block is exactly the tiny box scene's organ.
+  const Scene one = parse(kScene);
+  EXPECT_EQ(block.spec.mesh.vertices, one.spec.mesh.vertices);
+  EXPECT_EQ(block.spec.bc.fixed, one.spec.bc.fixed);
+  EXPECT_EQ(block.spec.loadable, one.spec.loadable);
+  EXPECT_EQ(block.mesh_source, "generate: box");
+  EXPECT_DOUBLE_EQ(mass.spec.material.shear_modulus, 3.0e4);
+  EXPECT_DOUBLE_EQ(mass.spec.material.poisson_ratio, 0.4);
+  EXPECT_GT(count(mass.spec.bc.fixed), 0);
+  EXPECT_GT(count(mass.spec.loadable), 0);
+  for (const SceneOrgan* o : {&block, &mass}) EXPECT_EQ(o->spec.options.threads, 1) << o->name;  // the scene's bem
+  ASSERT_TRUE(block.restoring && mass.restoring);
+  EXPECT_NEAR(restoring_frequency_hz(*block.restoring), 8.0, 1e-12);  // the scene's restoring
+  EXPECT_NEAR(restoring_frequency_hz(*mass.restoring), 5.0, 1e-12);   // its own
+  EXPECT_EQ(block.cache_file, dir_ / "scene.block.obemcache");        // one cache per organ
+  EXPECT_EQ(mass.cache_file, dir_ / "scene.mass.obemcache");
+  EXPECT_TRUE(s.cache_file.empty());
+  const std::vector<const SceneOrgan*> list = scene_organs(s);
+  ASSERT_EQ(list.size(), 2u);
+  EXPECT_EQ(list[0], &block);
+  EXPECT_EQ(list[1], &mass);
+  // The one-organ form: the scene is its organ.
+  ASSERT_EQ(scene_organs(one).size(), 1u);
+  EXPECT_EQ(scene_organs(one)[0], static_cast<const SceneOrgan*>(&one));
+  EXPECT_TRUE(one.organs.empty());
+  EXPECT_EQ(one.name, "");
+}
+
+TEST_F(SceneTest, OrgansErrors) {
+  const std::string organ = "organ:\n  mesh: {generate: box}\n  material: {shear_modulus: 1.0e4, poisson_ratio: 0.45}\n"
+                            "  fixed: {box: {min: [-1, -1, -1], max: [1, 1, 0.0005]}}\n";
+  EXPECT_EQ(error_of(organ + kTwoOrgans),
+            "DIR/scene.yaml:5:1: organs: give `organ` (one organ) or `organs` (a list of named organs), not both "
+            "(organ is given at line 1)");
+  EXPECT_EQ(error_of("organs: []\n"),
+            "DIR/scene.yaml:1:9: organs: expected a non-empty list of organs ({name, mesh, material, fixed, ...}), got "
+            "an empty list");
+  EXPECT_EQ(error_of("organs: {name: a}\n"),
+            "DIR/scene.yaml:1:9: organs: expected a non-empty list of organs ({name, mesh, material, fixed, ...}), got "
+            "a mapping");
+  EXPECT_EQ(error_of("organs: [3]\n"),
+            "DIR/scene.yaml:1:10: organs[0]: expected a mapping with the keys name, mesh, mesh_scale, material, fixed, "
+            "displaced, loadable, allow_self_intersection, visual, restoring, got '3'");
+  EXPECT_EQ(error_of(replaced(kTwoOrgans, "  - name: block\n", "  -\n")),
+            "DIR/scene.yaml:3:5: organs[0].name: required field is missing");
+  EXPECT_EQ(error_of(replaced(kTwoOrgans, "name: mass", "name: ../mass")),
+            "DIR/scene.yaml:6:11: organs[1].name: '../mass' is not a usable name (use letters, digits, '_', '-', '.'; "
+            "not starting with '.' or '-')");
+  EXPECT_EQ(error_of(replaced(kTwoOrgans, "name: mass", "name: block")),
+            "DIR/scene.yaml:6:11: organs[1].name: duplicate organ name 'block' (also organs[0])");
+  EXPECT_EQ(error_of(replaced(kTwoOrgans, "shear_modulus: 3.0e4", "shear_modulus: soft")),
+            "DIR/scene.yaml:8:31: organs[1].material.shear_modulus: expected a number, got 'soft'");
+  EXPECT_EQ(error_of(replaced(kTwoOrgans, "    restoring: {frequency_hz: 5}\n", "    loads: []\n")),
+            "DIR/scene.yaml:10:5: organs[1].loads: unknown key (expected one of: name, mesh, mesh_scale, material, "
+            "fixed, displaced, loadable, allow_self_intersection, visual, restoring)");
+  EXPECT_EQ(error_of(replaced(kTwoOrgans, "frequency_hz: 5", "frequency_hz: -5")),
+            "DIR/scene.yaml:10:31: organs[1].restoring.frequency_hz: must be finite and > 0 (Hz), got '-5'");
+  EXPECT_EQ(error_of(replaced(kTwoOrgans, "normal: [0, 0, -1]", "normal: [0, 0, 1]}}\n    fixed: {box: {min: [9, 9, 9], "
+                                                                 "max: [9, 9, 9]")),
+            "DIR/scene.yaml:10:5: organs[1].fixed: duplicate key (first given at line 9)");
+  EXPECT_EQ(error_of(replaced(kTwoOrgans, "{half_space: {point: [0, 0, 0.005], normal: [0, 0, -1]}}",
+                              "{box: {min: [9, 9, 9], max: [9, 9, 9]}}")),
+            "DIR/scene.yaml:9:12: organs[1].fixed: selects no vertex (the mesh spans x [0.08, 0.12], y [-0.02, 0.02], "
+            "z [0, 0.04])");
+  EXPECT_EQ(error_of(replaced(kTwoOrgans, "    fixed: {half_space: {point: [0, 0, 0.005], normal: [0, 0, -1]}}\n", "")),
+            "DIR/scene.yaml:6:5: organs[1]: no vertex has a prescribed displacement (the body can move freely): add a "
+            "`fixed` region");
+  EXPECT_EQ(error_of(replaced(kTwoOrgans, "    restoring: {frequency_hz: 5}\n", "    mesh_scale: 0.001\n")),
+            "DIR/scene.yaml:10:17: organs[1].mesh_scale: only applies to a mesh file (generator lengths are in metres)");
+  EXPECT_EQ(error_of(kTwoOrgans + "loads: []\n"),
+            "DIR/scene.yaml:14:1: loads: static load cases need the one-organ `organ:` form (this scene has "
+            "`organs:`)");
+  EXPECT_EQ(error_of(kTwoOrgans + "variants: [{name: soft, material: {shear_modulus: 1}}]\n"),
+            "DIR/scene.yaml:14:1: variants: material variants need the one-organ `organ:` form (this scene has "
+            "`organs:`)");
+}
+
+// `output.mesh`: physics, visual or both; by default both for an organ with a visual mesh (what the VTK frames
+// always wrote), else physics. visual and both need every organ to have a visual mesh.
+TEST_F(SceneTest, OutputMeshKey) {
+  save_mesh(generate_mesh({"icosphere", {{"radius", {0.02}}, {"center", {0.1, 0, 0.02}}, {"subdivisions", {2}}}}),
+            dir_ / "mass_visual.obj");
+  const std::string with_visual =
+      replaced(kTwoOrgans, "    restoring: {frequency_hz: 5}\n", "    visual: mass_visual.obj\n");
+  const Scene s = parse(with_visual);
+  ASSERT_TRUE(s.organs[1].visual.has_value());
+  EXPECT_EQ(s.organs[1].visual->vertices.rows(), 162);
+  EXPECT_FALSE(s.output.mesh.has_value());
+  EXPECT_EQ(output_mesh(s.output, s.organs[0]), OutputMesh::kPhysics);  // no visual mesh
+  EXPECT_EQ(output_mesh(s.output, s.organs[1]), OutputMesh::kBoth);
+  const Scene p = parse(with_visual + "output: {mesh: physics}\n");
+  EXPECT_EQ(output_mesh(p.output, p.organs[1]), OutputMesh::kPhysics);
+  const Scene one = parse(replaced(kScene, "  material:", "  visual: mass_visual.obj\n  material:") +
+                          "output: {mesh: visual}\n");
+  EXPECT_EQ(output_mesh(one.output, one), OutputMesh::kVisual);
+  EXPECT_EQ(error_of(with_visual + "output: {mesh: rendered}\n"),
+            "DIR/scene.yaml:14:16: output.mesh: expected physics, visual or both, got 'rendered'");
+  EXPECT_EQ(error_of(with_visual + "output: {mesh: [visual]}\n"),
+            "DIR/scene.yaml:14:16: output.mesh: expected physics, visual or both, got a list");
+  EXPECT_EQ(error_of(with_visual + "output: {mesh: both}\n"),
+            "DIR/scene.yaml:14:16: output.mesh: 'both' needs a visual mesh, and organ 'block' has none (give it "
+            "`visual: FILE` or `mesh: {file, remesh}`, or write physics)");
+  EXPECT_EQ(error_of(kScene + "output: {mesh: visual}\n"),
+            "DIR/scene.yaml:12:16: output.mesh: 'visual' needs a visual mesh, and the organ has none (give it "
+            "`visual: FILE` or `mesh: {file, remesh}`, or write physics)");
+  EXPECT_EQ(error_of(replaced(with_visual, "visual: mass_visual.obj", "visual: [a.obj]")),
+            "DIR/scene.yaml:10:13: organs[1].visual: expected a mesh file, got a list");
 }
 
 }  // namespace
