@@ -5,8 +5,9 @@
 /// Registration (constructor): a btActionInterface (world->addAction) and a pre-tick callback
 /// (setInternalTickCallback(cb, world->getWorldUserInfo(), true)). A pre-tick callback the user had installed is kept
 /// and called first, and the world user info is left untouched (the user's post-tick callback still sees its own);
-/// several organs may share one world. The destructor removes the action and, when the last organ of the world goes
-/// and our callback is still the installed one, puts the user's callback back.
+/// several organs may share one world (see "Several organs on one world" below). The destructor removes the action
+/// and, when the last organ of the world goes and our callback is still the installed one, puts the user's callback
+/// back.
 ///
 /// Order inside every Bullet substep (btDiscreteDynamicsWorld::internalSingleStepSimulation):
 /// 1. pre-tick (ours): read every instrument's pose, find the organ vertices near or inside each tool
@@ -52,6 +53,15 @@
 /// coupling between them, and block Gauss-Seidel with the one-body safeguard if that does not converge. Single precision: the position used for the organ is a double shadow of Bullet's
 /// (advanced with the velocity Bullet integrated), resynchronised when Bullet's float position differs from it by
 /// more than shadow_tolerance (the user moved the body): the organ force is then not quantised by float positions.
+///
+/// Several organs on one world: their pre-ticks run one after the other, in creation order, each with its own
+/// contacts; organs do not touch each other. A kinematic instrument's force from each organ is exact (the pose is
+/// given) and the forces add. For a dynamic instrument the organs' implicit couplings form one block Gauss-Seidel
+/// sweep per substep: organ k's balance has, in B, the forces organs 1..k-1 applied in this substep (exactly, as Bullet
+/// holds them) and the forces organs k+1..n applied in the last substep (the predictor for theirs, not known yet:
+/// applied_force / applied_torque). Exact while at most one organ touches the instrument, and at rest; while it
+/// touches several, organ k evaluates its contact at an end-of-substep position that is off by h^2 / m times the
+/// change of the later organs' force over the substep.
 #include <optional>
 #include <memory>
 #include <mutex>
@@ -189,6 +199,9 @@ class BulletOrgan {
   /// The force handed to Bullet (applyCentralForce, before narrowing to btScalar) in the last substep (N); zero for
   /// kinematic instruments. Throws Error for a bad index.
   Eigen::Vector3d applied_force(int i) const;
+  /// The torque handed to Bullet (applyTorque) in the last substep (N m, about the centre of mass); zero for
+  /// kinematic instruments. Throws Error for a bad index.
+  Eigen::Vector3d applied_torque(int i) const;
   /// Constraints of instrument i kept active by the last contact solve; throws Error for a bad index.
   int contact_vertices(int i) const;
   /// Vertices of instrument i currently anchored (stick or grasp); throws Error for a bad index.

@@ -15,6 +15,7 @@
 
 #include "organbem/result_io.hpp"
 #include "organbem/run_summary.hpp"
+#include "organbem/scene.hpp"
 #include "organbem/surface_mesh.hpp"
 #include "organbem/surface_png.hpp"
 #include "organbem/visual_mapping.hpp"
@@ -27,8 +28,11 @@ struct RecorderOptions {
   std::vector<int> sampled_vertices;     ///< Vertices whose displacement goes to samples.csv (each < #V).
   bool vtk = false;                      ///< Write frames/frame_NNNNN.vtp and frames.pvd.
   bool haptics = false;                  ///< Write haptics.csv.
-  const SurfaceMesh* visual = nullptr;   ///< Visual surface (organ.visual) written as part 1 of each VTK frame,
-                                         ///< bound to the physics surface once; must outlive the recorder.
+  const SurfaceMesh* visual = nullptr;   ///< Visual surface (organ.visual), bound to the physics surface once (when
+                                         ///< first shown); must outlive the recorder. Null: `mesh` is physics.
+  OutputMesh mesh = OutputMesh::kBoth;   ///< What frames and snapshots show when there is a visual surface: physics
+                                         ///< (frame_), visual (visual_, part 0) or both (frame_ part 0, visual_ part 1;
+                                         ///< snapshot_T.png and snapshot_T_visual.png).
 };
 
 /// One instrument at an output frame.
@@ -71,18 +75,26 @@ class RunRecorder {
   void haptic(double t, const Eigen::Vector3d& force);
 
   /// Writes snapshot_W.png (W = `when`, s, 3 decimals) of the surface displaced by `displacement` (m), titled with
-  /// `now` (s) and max |u| (mm), the markers labelled. Returns "" on success, else the warning "snapshot at t = W s
-  /// skipped: WHY" (gnuplot missing or failing). Never throws.
+  /// `now` (s) and max |u| (mm), the markers labelled: the physics surface, or the visual one (mapped) for visual,
+  /// and both (the visual one as snapshot_W_visual.png) for both. Returns "" on success, else the warning "snapshot
+  /// at t = W s skipped: WHY" (gnuplot missing or failing). Never throws.
   std::string snapshot(double when, double now, const Vertices& displacement, const std::vector<PictureMarker>& markers);
 
   /// Closes the CSVs, writes frames.pvd (with vtk) and summary.json. Throws Error if a file cannot be written.
   void finish(const SceneRunSummary& summary);
+  /// The same without summary.json (an organ's folder of a several-organ run). Throws Error like finish.
+  void close();
 
  private:
   std::filesystem::path out_dir_;            ///< The run's folder.
   const SurfaceMesh& mesh_;                  ///< Physics surface at rest (m).
   RecorderOptions options_;                  ///< What is written.
-  std::optional<VisualMapping> visual_map_;  ///< Binding of options_.visual (with vtk).
+  /// The binding of options_.visual, made on first use (bind_visual's Error for a surface that cannot be bound).
+  const VisualMapping& visual_map();
+  /// The visual surface's displacement (m, #visual V by 3) for the physics one.
+  Vertices visual_displacement(const Vertices& displacement);
+
+  std::optional<VisualMapping> visual_map_;  ///< Binding of options_.visual (when shown).
   std::ofstream forces_, poses_, samples_, haptics_;  ///< The open CSV traces.
   std::vector<PvdDataSet> pvd_;              ///< The frames written so far, for frames.pvd.
 };

@@ -62,13 +62,22 @@ struct SceneRunSummary {
   double final_max_displacement = 0.0;        ///< Largest |u| at the end (m).
   std::string hash;                           ///< Determinism hash of the run (16 hex digits).
   std::string final_hash;                     ///< Hash of the final displacement (16 hex digits).
+  std::string name;                           ///< An entry of `organs`: the organ's name.
+  std::vector<SceneRunSummary> organs;        ///< A run of several organs: one entry per organ (its name, mesh_source,
+                                              ///< vertices, triangles, model_*, cache_note, states_visited,
+                                              ///< transitions, warnings, instruments with this organ's peak force,
+                                              ///< equilibrium_residual, final_max_displacement, final_hash); empty
+                                              ///< for one organ.
 };
 
 /// Writes `summary` as JSON (nlohmann-json, 2-space indent, UTF-8 kept, invalid UTF-8 bytes replaced by U+FFFD)
 /// with the keys scene, mesh_source, vertices, triangles, dt, substeps, duration, steps, frames, model_seconds,
 /// model_from_cache, cache_note, run_seconds, timings {NAME: {samples, median_s, p99_s}}, timings_note, events,
 /// states_visited, transitions [{time, from, to, cause}], warnings {NAME: count}, messages, instruments [{name,
-/// peak_force, final_position}], equilibrium_residual, final_max_displacement, hash, final_hash. Doubles are written
+/// peak_force, final_position}], equilibrium_residual, final_max_displacement, hash, final_hash and, for several
+/// organs, organs [{name, mesh_source, vertices, triangles, model_seconds, model_from_cache, cache_note,
+/// states_visited, transitions, warnings, instruments, equilibrium_residual, final_max_displacement, final_hash}]
+/// (SceneRunSummary::organs). Doubles are written
 /// so that they read back to the same bits; non-finite ones as null (JSON has no NaN). Creates parent folders; throws
 /// Error if the file cannot be written.
 void write_run_summary_json(const std::filesystem::path& path, const SceneRunSummary& summary);

@@ -22,6 +22,14 @@
 ///   displacement, the determinism hash of the run (every output frame) and the hash of the final displacement;
 /// - snapshot_T.png at the requested output.snapshots times (gnuplot, vertices coloured by |u|), skipped with a
 ///   warning when gnuplot fails.
+/// output.mesh (output_mesh()) picks the surface of the frames and snapshots: physics (frame_NNNNN.vtp), visual
+/// (visual_NNNNN.vtp, the visual mesh mapped onto the physics one) or both (both frames, and snapshot_T_visual.png).
+///
+/// Several organs (`organs:`): one BulletOrgan per organ on the one world, every instrument added to each (organs do
+/// not touch one another; bullet_organ.hpp "Several organs on one world" for dynamic instruments). Each organ's files
+/// above except summary.json go to out_dir/NAME/ (forces.csv: the force of THAT organ on each instrument; the force
+/// on an instrument is their sum); out_dir/summary.json is the run's, with an `organs` section (per organ: states,
+/// warnings, peak forces, equilibrium, final displacement). The one-organ `organ:` form writes into out_dir itself.
 #include <cstdint>
 #include <filesystem>
 #include <string>
@@ -68,6 +76,15 @@ struct SceneRunResult {
   std::vector<std::string> event_log;           ///< Script events as they happened ("jaw grasp at t = 0.2 s: 12
                                                 ///< vertices").
   std::string cache_note;                       ///< What happened with the basis cache, empty when off.
+  std::string name;                             ///< An entry of `organs`: the organ's name.
+  std::vector<SceneRunResult> organs;           ///< Several organs: per organ, its states_visited, events,
+                                                ///< peak_force (its own force), final_max_displacement,
+                                                ///< equilibrium_residual, final_hash, organ_warnings,
+                                                ///< model_seconds, cache_note; the run's peak_force is then of the
+                                                ///< summed force, final_max_displacement and equilibrium_residual
+                                                ///< the largest over the organs, final_hash of all the organs'
+                                                ///< final displacements, organ_warnings their sum, states_visited
+                                                ///< and events empty. Empty for one organ.
 };
 
 /// Hash of a displacement field: 16 hex digits of FNV-1a 64 over its bits.

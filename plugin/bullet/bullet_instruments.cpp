@@ -148,6 +148,10 @@ Eigen::Vector3d BulletOrgan::applied_force(int i) const {
   check_index(i);
   return instruments_[i]->applied;
 }
+Eigen::Vector3d BulletOrgan::applied_torque(int i) const {
+  check_index(i);
+  return instruments_[i]->last_torque;
+}
 int BulletOrgan::contact_vertices(int i) const {
   check_index(i);
   return instruments_[i]->active;

@@ -285,6 +285,10 @@ void BulletOrgan::pre_tick(double h) {
     }
     d.b = from_bt(in.body->getTotalForce());
     d.linear_factor = from_bt(in.body->getLinearFactor()).asDiagonal();  // b is already factored by Bullet
+    // Organs after this one on the world: their last substep's load on the body stands in for this one's.
+    Eigen::Vector3d later_force, later_torque;
+    const bool later = detail::later_organs_load(world_, this, in.body, later_force, later_torque);
+    if (later) d.b += d.linear_factor * later_force;
     d.have_last = in.have_last;
     d.last_force = in.last_force;
     d.last_y = in.last_y;
@@ -301,6 +305,7 @@ void BulletOrgan::pre_tick(double h) {
       d.w0 = from_bt(in.body->getAngularVelocity());
       d.torque_b = from_bt(in.body->getTotalTorque());  // already factored by Bullet, as b
       d.angular_factor = af.asDiagonal();
+      if (later) d.torque_b += d.angular_factor * later_torque;
       d.last_torque = in.last_torque;
       btVector3 centre;
       btScalar radius = 0;

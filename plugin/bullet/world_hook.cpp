@@ -73,4 +73,28 @@ void detach_from_world(btDiscreteDynamicsWorld* world, BulletOrgan* organ) {
   }
 }
 
+bool later_organs_load(btDiscreteDynamicsWorld* world, const BulletOrgan* organ, const btRigidBody* body,
+                       Eigen::Vector3d& force, Eigen::Vector3d& torque) {
+  force.setZero();
+  torque.setZero();
+  std::vector<BulletOrgan*> later;
+  {
+    std::lock_guard<std::mutex> lock(registry_mutex());
+    const auto it = registry().find(world);
+    if (it == registry().end()) return false;
+    const auto& organs = it->second.organs;
+    const auto self = std::find(organs.begin(), organs.end(), organ);
+    if (self != organs.end()) later.assign(self + 1, organs.end());
+  }
+  bool any = false;
+  for (const BulletOrgan* o : later)
+    for (int i = 0; i < o->instrument_count(); ++i) {
+      if (o->body(i) != body) continue;
+      force += o->applied_force(i);
+      torque += o->applied_torque(i);
+      any = true;
+    }
+  return any;
+}
+
 }  // namespace organbem::detail

@@ -202,6 +202,8 @@ int solve_scene(const SolveArgs& a) {
   const fs::path out = a.out.empty() ? fs::path("out") / fs::path(a.scene).stem() : fs::path(a.out);
   for (const std::string& w : scene.warnings) std::cerr << "warning: " << w << "\n";
 
+  if (!scene.organs.empty())
+    throw Error(a.scene + ": organs: `organbem solve` solves the static load cases of one organ (`organ:`)");
   const organbem::OrganModelSpec& spec = scene.spec;
   std::cout << "scene: " << a.scene << "\n";
   print_estimate(spec);
@@ -265,8 +267,19 @@ int solve_scene(const SolveArgs& a) {
   return kOk;
 }
 
+/// "states: rest -> deforming -> ..." and the transitions of one organ's run.
+void print_states(const organbem::SceneRunResult& r, const std::string& indent) {
+  std::string states;
+  for (std::size_t i = 0; i < r.states_visited.size(); ++i) states += (i ? " -> " : "") + r.states_visited[i];
+  std::cout << indent << "states: " << states << "\n";
+  for (const organbem::PhaseEvent& e : r.events) {
+    std::cout << indent << "  t = " << fmt("%.4f", e.time) << " s: " << organbem::organ_phase_name(e.from) << " -> "
+              << organbem::organ_phase_name(e.to) << " (" << e.cause << ")\n";
+  }
+}
+
 int simulate_one(const organbem::Scene& scene, const fs::path& out, bool quiet) {
-  print_estimate(scene.spec);
+  for (const organbem::SceneOrgan* o : organbem::scene_organs(scene)) print_estimate(o->spec);
   organbem::RunOptions options;
   options.progress = !quiet;
   const organbem::SceneRunResult r = organbem::run_scene(scene, out, options);
@@ -275,12 +288,10 @@ int simulate_one(const organbem::Scene& scene, const fs::path& out, bool quiet) 
   std::cout << "model: " << fmt("%.3f", r.model_seconds) << " s; simulation: " << r.steps << " steps in "
             << fmt("%.3f", r.run_seconds) << " s, " << r.frames << " frames\n";
   for (const std::string& e : r.event_log) std::cout << "event: " << e << "\n";
-  std::string states;
-  for (std::size_t i = 0; i < r.states_visited.size(); ++i) states += (i ? " -> " : "") + r.states_visited[i];
-  std::cout << "states: " << states << "\n";
-  for (const organbem::PhaseEvent& e : r.events) {
-    std::cout << "  t = " << fmt("%.4f", e.time) << " s: " << organbem::organ_phase_name(e.from) << " -> "
-              << organbem::organ_phase_name(e.to) << " (" << e.cause << ")\n";
+  if (r.organs.empty()) print_states(r, "");
+  for (const organbem::SceneRunResult& o : r.organs) {
+    std::cout << "organ '" << o.name << "':\n";
+    print_states(o, "  ");
   }
   for (std::size_t i = 0; i < r.instruments.size(); ++i) {
     std::cout << "peak force '" << r.instruments[i] << "': " << fmt("%.4g", r.peak_force[i]) << " N\n";
@@ -307,8 +318,10 @@ int simulate_scene(const organbem::Scene& scene, const SolveArgs& a) {
               << "instruments (use `organbem solve`)\n";
   }
   std::cout << "scene: " << a.scene << "\n";
-  std::cout << "mesh: " << scene.mesh_source << ": " << scene.spec.mesh.vertices.rows() << " vertices, "
-            << scene.spec.mesh.triangles.rows() << " triangles\n";
+  for (const organbem::SceneOrgan* o : organbem::scene_organs(scene)) {
+    std::cout << (o->name.empty() ? "" : "organ '" + o->name + "': ") << "mesh: " << o->mesh_source << ": "
+              << o->spec.mesh.vertices.rows() << " vertices, " << o->spec.mesh.triangles.rows() << " triangles\n";
+  }
   const fs::path out = a.out;
   if (scene.variants.empty()) return simulate_one(scene, out, a.quiet);
   for (std::size_t i = 0; i < scene.variants.size(); ++i) {
@@ -405,7 +418,10 @@ int cmd_run(const std::vector<std::string>& args, const char* argv0) {
   if (a.out.empty()) a.out = (fs::path("out") / fs::path(a.scene).stem()).string();
   organbem::Scene scene = organbem::load_scene(a.scene);
   if (scene.instruments.empty()) return solve_scene(a);
-  if (!a.quiet) scene.spec.options.progress = organbem::cli::stderr_progress_printer();
+  if (!a.quiet) {
+    scene.spec.options.progress = organbem::cli::stderr_progress_printer();
+    for (organbem::SceneOrgan& o : scene.organs) o.spec.options.progress = scene.spec.options.progress;
+  }
   return simulate_scene(scene, a);
 }
 

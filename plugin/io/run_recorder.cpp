@@ -7,6 +7,7 @@
 #include <utility>
 
 #include "organbem/detail/output_file.hpp"
+#include "organbem/error.hpp"
 
 namespace organbem {
 namespace fs = std::filesystem;
@@ -47,8 +48,9 @@ RunRecorder::RunRecorder(const fs::path& out_dir, const SurfaceMesh& mesh, Recor
   poses_ = open_csv(out_dir_, "poses.csv", "t,instrument,x,y,z,qw,qx,qy,qz", 12);
   samples_ = open_csv(out_dir_, "samples.csv", "t,vertex,ux,uy,uz", 10);
   if (options_.vtk) fs::create_directories(out_dir_ / "frames");
-  // organ.visual: the rendered surface follows the physics one (bound once, written beside each frame as part 1).
-  if (options_.visual && options_.vtk) visual_map_ = bind_visual(mesh_, options_.visual->vertices);
+  if (!options_.visual) options_.mesh = OutputMesh::kPhysics;
+  // organ.visual: the rendered surface follows the physics one (bound once, written beside each frame).
+  if (options_.vtk && options_.mesh != OutputMesh::kPhysics) visual_map();
   if (options_.haptics) haptics_ = open_csv(out_dir_, "haptics.csv", "t,fx,fy,fz", 10);
 }
 
@@ -74,15 +76,26 @@ void RunRecorder::frame(const FrameRecord& record, const Vertices& displacement)
   }
   if (!options_.vtk) return;
   char name[64];
-  std::snprintf(name, sizeof(name), "frames/frame_%05ld.vtp", record.step);
-  write_frame_vtp(out_dir_ / name, mesh_, displacement, record.traction, record.contact);
-  pvd_.push_back({t, 0, name});
-  if (visual_map_) {  // the visual surface's displacement; no contact fields
-    const Vertices shown = map_visual(mesh_, *visual_map_, displacement) - options_.visual->vertices;
-    std::snprintf(name, sizeof(name), "frames/visual_%05ld.vtp", record.step);
-    write_frame_vtp(out_dir_ / name, *options_.visual, shown, Vertices(), {});
-    pvd_.push_back({t, 1, name});
+  int part = 0;
+  if (options_.mesh != OutputMesh::kVisual) {
+    std::snprintf(name, sizeof(name), "frames/frame_%05ld.vtp", record.step);
+    write_frame_vtp(out_dir_ / name, mesh_, displacement, record.traction, record.contact);
+    pvd_.push_back({t, part++, name});
   }
+  if (options_.mesh != OutputMesh::kPhysics) {  // the visual surface's displacement; no contact fields
+    std::snprintf(name, sizeof(name), "frames/visual_%05ld.vtp", record.step);
+    write_frame_vtp(out_dir_ / name, *options_.visual, visual_displacement(displacement), Vertices(), {});
+    pvd_.push_back({t, part, name});
+  }
+}
+
+const VisualMapping& RunRecorder::visual_map() {
+  if (!visual_map_) visual_map_ = bind_visual(mesh_, options_.visual->vertices);
+  return *visual_map_;
+}
+
+Vertices RunRecorder::visual_displacement(const Vertices& displacement) {
+  return map_visual(mesh_, visual_map(), displacement) - options_.visual->vertices;
 }
 
 void RunRecorder::haptic(double t, const Eigen::Vector3d& force) {
@@ -92,19 +105,35 @@ void RunRecorder::haptic(double t, const Eigen::Vector3d& force) {
 
 std::string RunRecorder::snapshot(double when, double now, const Vertices& displacement,
                                   const std::vector<PictureMarker>& markers) {
-  const fs::path png = out_dir_ / ("snapshot_" + fixed3(when) + ".png");
-  const std::string why = write_surface_png(
-      png, mesh_, displacement, "t = " + fixed3(now) + " s, max |u| = " + fixed3(1000.0 * max_displacement(displacement)) + " mm",
-      markers);
+  const std::string title =
+      "t = " + fixed3(now) + " s, max |u| = " + fixed3(1000.0 * max_displacement(displacement)) + " mm";
+  const std::string stem = "snapshot_" + fixed3(when);
+  std::string why;
+  if (options_.mesh != OutputMesh::kVisual)
+    why = write_surface_png(out_dir_ / (stem + ".png"), mesh_, displacement, title, markers);
+  if (why.empty() && options_.mesh != OutputMesh::kPhysics) {
+    Vertices shown;
+    try {
+      shown = visual_displacement(displacement);
+    } catch (const Error& e) {
+      why = e.what();
+    }
+    const std::string name = stem + (options_.mesh == OutputMesh::kBoth ? "_visual.png" : ".png");
+    if (why.empty()) why = write_surface_png(out_dir_ / name, *options_.visual, shown, title, markers);
+  }
   return why.empty() ? std::string() : "snapshot at t = " + fixed3(when) + " s skipped: " + why;
 }
 
-void RunRecorder::finish(const SceneRunSummary& summary) {
+void RunRecorder::close() {
   finish_output(forces_, out_dir_ / "forces.csv");
   finish_output(poses_, out_dir_ / "poses.csv");
   finish_output(samples_, out_dir_ / "samples.csv");
   if (options_.haptics) finish_output(haptics_, out_dir_ / "haptics.csv");
   if (options_.vtk) write_pvd(out_dir_ / "frames.pvd", pvd_);
+}
+
+void RunRecorder::finish(const SceneRunSummary& summary) {
+  close();
   write_run_summary_json(out_dir_ / "summary.json", summary);
 }
 

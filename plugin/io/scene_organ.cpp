@@ -123,6 +123,10 @@ void read_organs(const Reader& r, const YAML::Node& node, Scene& scene) {
       for (auto it = item.begin(); it != item.end(); ++it)
         if (it->first.IsScalar() && it->first.Scalar() == "name") named.try_emplace("name", Entry{it->first, it->second});
       organ.name = unique_name(r, named, item, at, "organs", "organ", i, names);
+      if (organ.name == "summary.json") {  // the output folder DIR/NAME beside DIR/summary.json
+        r.fail(named.at("name").value.Mark(), child_path(at, "name"),
+               "'summary.json' is the run's summary file beside the organs' folders: name the organ otherwise");
+      }
     }
     // The scene's cache, one file per organ: SCENE.NAME.obemcache (a remeshed organ's mesh is cached beside it).
     if (!scene.cache_file.empty()) organ.cache_file = named_cache(scene.cache_file, organ.name);

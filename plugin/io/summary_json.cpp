@@ -27,6 +27,32 @@ void write_json_file(const fs::path& path, const Json& value) {
   finish_output(out, path);
 }
 
+Json transitions_json(const std::vector<PhaseEvent>& events) {
+  Json transitions = Json::array();
+  for (const PhaseEvent& e : events) {
+    transitions.push_back({{"time", e.time},
+                           {"from", organ_phase_name(e.from)},
+                           {"to", organ_phase_name(e.to)},
+                           {"cause", e.cause}});
+  }
+  return transitions;
+}
+
+Json warnings_json(const std::vector<NamedCount>& counts) {
+  Json warnings = Json::object();
+  for (const NamedCount& w : counts) warnings[w.name] = w.count;
+  return warnings;
+}
+
+Json instruments_json(const std::vector<InstrumentSummary>& list) {
+  Json instruments = Json::array();
+  for (const InstrumentSummary& i : list) {
+    instruments.push_back(
+        {{"name", i.name}, {"peak_force", i.peak_force}, {"final_position", vec3(i.final_position)}});
+  }
+  return instruments;
+}
+
 }  // namespace
 
 void write_summary_json(const fs::path& path, const RunSummary& summary, const std::vector<StaticSolution>& solutions) {
@@ -78,28 +104,27 @@ void write_run_summary_json(const fs::path& path, const SceneRunSummary& s) {
       "while deforming; restoring = organ step while restoring";
   j["events"] = s.events;
   j["states_visited"] = s.states_visited;
-  Json transitions = Json::array();
-  for (const PhaseEvent& e : s.transitions) {
-    transitions.push_back({{"time", e.time},
-                           {"from", organ_phase_name(e.from)},
-                           {"to", organ_phase_name(e.to)},
-                           {"cause", e.cause}});
-  }
-  j["transitions"] = std::move(transitions);
-  Json warnings = Json::object();
-  for (const NamedCount& w : s.warnings) warnings[w.name] = w.count;
-  j["warnings"] = std::move(warnings);
+  j["transitions"] = transitions_json(s.transitions);
+  j["warnings"] = warnings_json(s.warnings);
   j["messages"] = s.messages;
-  Json instruments = Json::array();
-  for (const InstrumentSummary& i : s.instruments) {
-    instruments.push_back(
-        {{"name", i.name}, {"peak_force", i.peak_force}, {"final_position", vec3(i.final_position)}});
-  }
-  j["instruments"] = std::move(instruments);
+  j["instruments"] = instruments_json(s.instruments);
   j["equilibrium_residual"] = s.equilibrium_residual;
   j["final_max_displacement"] = s.final_max_displacement;
   j["hash"] = s.hash;
   j["final_hash"] = s.final_hash;
+  if (!s.organs.empty()) {
+    Json organs = Json::array();
+    for (const SceneRunSummary& o : s.organs) {
+      organs.push_back({{"name", o.name}, {"mesh_source", o.mesh_source}, {"vertices", o.vertices},
+                        {"triangles", o.triangles}, {"model_seconds", o.model_seconds},
+                        {"model_from_cache", o.model_from_cache}, {"cache_note", o.cache_note},
+                        {"states_visited", o.states_visited}, {"transitions", transitions_json(o.transitions)},
+                        {"warnings", warnings_json(o.warnings)}, {"instruments", instruments_json(o.instruments)},
+                        {"equilibrium_residual", o.equilibrium_residual},
+                        {"final_max_displacement", o.final_max_displacement}, {"final_hash", o.final_hash}});
+    }
+    j["organs"] = std::move(organs);
+  }
   write_json_file(path, j);
 }
 

@@ -369,16 +369,21 @@ TEST_F(SceneRun, ReusedOutputFolderKeepsNothingStale) {
 // organ.visual: a finer box bound to the physics box is written beside every frame (part 1 of frames.pvd); at rest it
 // is where the file puts it, pressed it moves with the physics surface (its largest displacement within the physics
 // one's, and nonzero), and it costs the run nothing else (same forces).
-TEST_F(SceneRun, VisualMeshFollowsThePhysicsSurfaceInTheFrames) {
+/// kRunScene with `visual: fine.obj`, a box of the organ's size and n x n x n/2 divisions written to `dir`.
+std::string with_fine_visual(const fs::path& dir, double n) {
   MeshRecipe fine;
   fine.kind = "box";
   fine.params["size"] = {0.1, 0.1, 0.05};
-  fine.params["divisions"] = {12, 12, 6};
-  save_mesh(generate_mesh(fine), dir_ / "fine.obj");
+  fine.params["divisions"] = {n, n, n / 2};
+  save_mesh(generate_mesh(fine), dir / "fine.obj");
+  return replaced(kRunScene, "  material: {shear_modulus", "  visual: fine.obj\n  material: {shear_modulus");
+}
+
+TEST_F(SceneRun, VisualMeshFollowsThePhysicsSurfaceInTheFrames) {
+  const std::string with_visual = with_fine_visual(dir_, 12);
   RunOptions options;
   options.progress = false;
   options.snapshots = false;
-  const std::string with_visual = replaced(kRunScene, "  material: {shear_modulus", "  visual: fine.obj\n  material: {shear_modulus");
   const Scene sv = scene(with_visual);
   ASSERT_TRUE(sv.visual.has_value());
   const SceneRunResult rv = run_scene(sv, dir_ / "visual", options);
@@ -399,6 +404,45 @@ TEST_F(SceneRun, VisualMeshFollowsThePhysicsSurfaceInTheFrames) {
   const double pressed = max_u(read_text(dir_ / "visual" / "frames" / "frame_00030.vtp"));
   EXPECT_GT(pressed_visual, 0.1 * pressed);
   EXPECT_LE(pressed_visual, pressed * (1 + 1e-9));
+}
+
+// output.mesh: visual writes the visual surface only (frames and snapshots), physics the physics surface only, both
+// (the default with a visual mesh) both, the visual snapshot as snapshot_T_visual.png; the physics never changes.
+TEST_F(SceneRun, OutputMeshPicksTheSurfaceOfFramesAndSnapshots) {
+  const std::string with_visual = with_fine_visual(dir_, 8);
+  RunOptions options;
+  options.progress = false;
+  const auto run = [&](const std::string& mesh) {
+    const std::string text =
+        mesh.empty() ? with_visual : replaced(with_visual, "output: {", "output: {mesh: " + mesh + ", ");
+    return run_scene(scene(text), dir_ / (mesh.empty() ? "default" : mesh), options);
+  };
+  const SceneRunResult both = run(""), visual = run("visual"), physics = run("physics");
+  EXPECT_EQ(visual.hash, both.hash);
+  EXPECT_EQ(physics.hash, both.hash);
+  const fs::path frame = fs::path("frames") / "frame_00030.vtp", shown = fs::path("frames") / "visual_00030.vtp";
+  EXPECT_TRUE(fs::exists(dir_ / "default" / frame));
+  EXPECT_TRUE(fs::exists(dir_ / "default" / shown));
+  EXPECT_FALSE(fs::exists(dir_ / "visual" / frame));
+  EXPECT_EQ(read_text(dir_ / "visual" / shown), read_text(dir_ / "default" / shown));
+  EXPECT_TRUE(fs::exists(dir_ / "physics" / frame));
+  EXPECT_FALSE(fs::exists(dir_ / "physics" / shown));
+  EXPECT_EQ(read_text(dir_ / "physics" / frame), read_text(dir_ / "default" / frame));
+  // frames.pvd: one part per surface shown, the visual one part 0 when alone.
+  EXPECT_EQ(count_of(read_text(dir_ / "default" / "frames.pvd"), "part=\"1\""), both.frames);
+  EXPECT_EQ(count_of(read_text(dir_ / "visual" / "frames.pvd"), "part=\"1\""), 0);
+  EXPECT_EQ(count_of(read_text(dir_ / "visual" / "frames.pvd"), "visual_"), visual.frames);
+  EXPECT_EQ(count_of(read_text(dir_ / "physics" / "frames.pvd"), "visual_"), 0);
+  // Snapshots (when gnuplot can draw them): the visual surface's picture is not the physics one's.
+  if (both.snapshots_written == 0) GTEST_SKIP() << "no snapshots here (gnuplot): " << both.warnings.back();
+  EXPECT_EQ(both.snapshots_written, 2);
+  EXPECT_EQ(visual.snapshots_written, 1);
+  EXPECT_EQ(physics.snapshots_written, 1);
+  EXPECT_EQ(read_text(dir_ / "default" / "snapshot_0.050.png"), read_text(dir_ / "physics" / "snapshot_0.050.png"));
+  EXPECT_EQ(read_text(dir_ / "default" / "snapshot_0.050_visual.png"),
+            read_text(dir_ / "visual" / "snapshot_0.050.png"));
+  EXPECT_NE(read_text(dir_ / "visual" / "snapshot_0.050.png"), read_text(dir_ / "physics" / "snapshot_0.050.png"));
+  EXPECT_FALSE(fs::exists(dir_ / "visual" / "snapshot_0.050_visual.png"));
 }
 
 }  // namespace

@@ -376,6 +376,41 @@ TEST_F(Cli, RunWritesOneFolderPerVariant) {
   EXPECT_NEAR(peak("stiff") / peak("soft"), 4.0, 1e-6);
 }
 
+// `organs:` (here the probe scene's box, and a small sphere the probe never reaches): a folder per organ, one
+// summary.json, the states per organ; `solve` refuses it (static loads are for one organ).
+TEST_F(Cli, RunWritesOneFolderPerOrgan) {
+  const std::string organs = replaced(
+      replaced(replaced(kProbeScene, "organ:\n  mesh:", "organs:\n  - name: box\n    mesh:"), "  material:",
+               "    material:"),
+      "  fixed: [{box: {min: [-1, -1, -1], max: [1, 1, 0.0005]}}]\n",
+      "    fixed: [{box: {min: [-1, -1, -1], max: [1, 1, 0.0005]}}]\n"
+      "  - name: ball\n    mesh: {generate: icosphere, radius: 0.01, center: [0.2, 0, 0.01], subdivisions: 1}\n"
+      "    material: {shear_modulus: 1.0e4, poisson_ratio: 0.45}\n"
+      "    fixed: {half_space: {point: [0, 0, 0.002], normal: [0, 0, -1]}}\n");
+  const std::string haptics = "haptics: {instrument: probe, rate_hz: 1000}\n";  // each organ's force: its haptics.csv
+  write("scene.yaml", organs + haptics);
+  ASSERT_EQ(run("run scene.yaml --out results"), 0) << out_ << err_;
+  EXPECT_TRUE(contains(out_, "organ 'box': mesh: generate: box: 66 vertices, 128 triangles\n")) << out_;
+  EXPECT_TRUE(contains(out_, "organ 'ball': mesh: generate: icosphere: 42 vertices, 80 triangles\n")) << out_;
+  EXPECT_TRUE(contains(out_, "organ 'box':\n  states: rest -> deforming -> restoring -> rest\n")) << out_;
+  EXPECT_TRUE(contains(out_, "organ 'ball':\n  states: rest\n")) << out_;
+  for (const char* organ : {"box", "ball"}) {
+    EXPECT_TRUE(fs::exists(dir_ / "results" / organ / "forces.csv")) << organ;
+    EXPECT_TRUE(fs::exists(dir_ / "results" / organ / "frames.pvd")) << organ;
+    EXPECT_TRUE(fs::exists(dir_ / "results" / organ / "haptics.csv")) << organ;
+  }
+  EXPECT_FALSE(fs::exists(dir_ / "results" / "forces.csv"));
+  EXPECT_TRUE(contains(read_text(dir_ / "results" / "summary.json"), "\"organs\": [")) << out_;
+  // The box's traces are the one-organ scene's; the ball, never touched, gives nothing.
+  ASSERT_EQ(run("run " + quoted(write("one.yaml", kProbeScene + haptics)) + " --out one"), 0) << err_;
+  for (const char* file : {"forces.csv", "haptics.csv", "samples.csv"})
+    EXPECT_EQ(read_text(dir_ / "results" / "box" / file), read_text(dir_ / "one" / file)) << file;
+  for (const auto& row : organbem::testing_support::csv_rows(read_text(dir_ / "results" / "ball" / "haptics.csv")))
+    if (row[0] != "t") EXPECT_EQ(row[1] + row[2] + row[3], "000") << row[0];
+  EXPECT_EQ(run("solve scene.yaml --out static"), 1);
+  EXPECT_EQ(err_, "scene.yaml: organs: `organbem solve` solves the static load cases of one organ (`organ:`)\n");
+}
+
 TEST_F(Cli, RunDefaultsToThePalpationDemo) {
   write("myscenes/kidney_palpation.yaml", kProbeScene);
   write("myscenes/kidney_static.yaml", kTinyScene);

@@ -1073,6 +1073,9 @@ TEST_F(SceneTest, OrgansErrors) {
   EXPECT_EQ(error_of(replaced(kTwoOrgans, "name: mass", "name: ../mass")),
             "DIR/scene.yaml:6:11: organs[1].name: '../mass' is not a usable name (use letters, digits, '_', '-', '.'; "
             "not starting with '.' or '-')");
+  EXPECT_EQ(error_of(replaced(kTwoOrgans, "name: mass", "name: summary.json")),
+            "DIR/scene.yaml:6:11: organs[1].name: 'summary.json' is the run's summary file beside the organs' "
+            "folders: name the organ otherwise");
   EXPECT_EQ(error_of(replaced(kTwoOrgans, "name: mass", "name: block")),
             "DIR/scene.yaml:6:11: organs[1].name: duplicate organ name 'block' (also organs[0])");
   EXPECT_EQ(error_of(replaced(kTwoOrgans, "shear_modulus: 3.0e4", "shear_modulus: soft")),
