@@ -5,5 +5,5 @@ set -euo pipefail
 export ORGANBEM_UPDATE_GOLDENS=1
 ./build/tests/organbem_io_tests --gtest_filter='Golden*'                       # static scenes' solutions
 ./build/tests/organbem_core_tests --gtest_filter='Hertz.Shipped*'              # scenes/meshes/hertz_block.obj
-./build/tests/organbem_bullet_tests --gtest_filter='Palpation*:PullPush*:Compressibility*:HertzScene*:KidneyDrag*'  # run traces
+./build/tests/organbem_bullet_tests --gtest_filter='Palpation*:PullPush*:Compressibility*:HertzScene*:KidneyDrag*:Organs.KidneyAndMass*'  # run traces
 git status --short tests/golden scenes/meshes
