@@ -1097,6 +1097,11 @@ TEST_F(SceneTest, OrgansErrors) {
             "`fixed` region");
   EXPECT_EQ(error_of(replaced(kTwoOrgans, "    restoring: {frequency_hz: 5}\n", "    mesh_scale: 0.001\n")),
             "DIR/scene.yaml:10:17: organs[1].mesh_scale: only applies to a mesh file (generator lengths are in metres)");
+  const std::string sphere = "mesh: {generate: icosphere, radius: 0.02, center: [0.1, 0, 0.02], subdivisions: 1}";
+  EXPECT_EQ(error_of(replaced(kTwoOrgans, sphere, "mesh: {file: mass.stl, remesh: {largest_shell: true}}")),
+            "DIR/scene.yaml:7:36: organs[1].mesh.remesh: give target_vertices or edge_length (one of them)");
+  EXPECT_EQ(error_of(replaced(kTwoOrgans, sphere, "mesh: {file: mass.stl, scale: 0}")),
+            "DIR/scene.yaml:7:35: organs[1].mesh.scale: must be a positive finite number, got '0'");
   EXPECT_EQ(error_of(kTwoOrgans + "loads: []\n"),
             "DIR/scene.yaml:14:1: loads: static load cases need the one-organ `organ:` form (this scene has "
             "`organs:`)");
