@@ -63,8 +63,10 @@ Scene parse_scene(const std::string& text, const fs::path& file) {
   if (!listed) r.require(top, "organ", root, "");
   // Sections that belong to one organ's mesh: with `organs:` they would not say which.
   for (const auto& [key, what] : {std::pair{"loads", "static load cases"}, {"variants", "material variants"}}) {
-    if (listed && top.count(key))
-      r.fail(top.at(key).key.Mark(), key, std::string(what) + " need the one-organ `organ:` form (this scene has `organs:`)");
+    if (listed && top.count(key)) {
+      r.fail(top.at(key).key.Mark(), key,
+             std::string(what) + " need the one-organ `organ:` form (this scene has `organs:`)");
+    }
   }
   if (top.count("cache")) read_cache(r, top.at("cache").value, scene);  // first: a remeshed organ is cached beside it
   if (listed) {

@@ -120,8 +120,10 @@ void read_organs(const Reader& r, const YAML::Node& node, Scene& scene) {
     SceneOrgan organ;
     if (item.IsMap()) {  // the name first: the organ's cache file is named by it (its other keys: read_organ)
       Fields named;
-      for (auto it = item.begin(); it != item.end(); ++it)
-        if (it->first.IsScalar() && it->first.Scalar() == "name") named.try_emplace("name", Entry{it->first, it->second});
+      for (auto it = item.begin(); it != item.end(); ++it) {
+        if (it->first.IsScalar() && it->first.Scalar() == "name")
+          named.try_emplace("name", Entry{it->first, it->second});
+      }
       organ.name = unique_name(r, named, item, at, "organs", "organ", i, names);
       if (organ.name == "summary.json") {  // the output folder DIR/NAME beside DIR/summary.json
         r.fail(named.at("name").value.Mark(), child_path(at, "name"),

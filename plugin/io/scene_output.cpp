@@ -34,8 +34,9 @@ void read_output(const Reader& r, const YAML::Node& node, Scene& scene) {
       out.mesh = name == "visual" ? OutputMesh::kVisual : OutputMesh::kBoth;
       for (const SceneOrgan* o : scene_organs(scene)) {
         if (o->visual) continue;
+        const std::string organ = o->name.empty() ? "the organ" : "organ '" + o->name + "'";
         r.fail(m.Mark(), "output.mesh",
-               "'" + name + "' needs a visual mesh, and " + (o->name.empty() ? "the organ" : "organ '" + o->name + "'") +
+               "'" + name + "' needs a visual mesh, and " + organ +
                    " has none (give it `visual: FILE` or `mesh: {file, remesh}`, or write physics)");
       }
     } else {

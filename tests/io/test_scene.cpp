@@ -1085,8 +1085,8 @@ TEST_F(SceneTest, OrgansErrors) {
             "fixed, displaced, loadable, allow_self_intersection, visual, restoring)");
   EXPECT_EQ(error_of(replaced(kTwoOrgans, "frequency_hz: 5", "frequency_hz: -5")),
             "DIR/scene.yaml:10:31: organs[1].restoring.frequency_hz: must be finite and > 0 (Hz), got '-5'");
-  EXPECT_EQ(error_of(replaced(kTwoOrgans, "normal: [0, 0, -1]", "normal: [0, 0, 1]}}\n    fixed: {box: {min: [9, 9, 9], "
-                                                                 "max: [9, 9, 9]")),
+  EXPECT_EQ(error_of(replaced(kTwoOrgans, "normal: [0, 0, -1]",
+                              "normal: [0, 0, 1]}}\n    fixed: {box: {min: [9, 9, 9], max: [9, 9, 9]")),
             "DIR/scene.yaml:10:5: organs[1].fixed: duplicate key (first given at line 9)");
   EXPECT_EQ(error_of(replaced(kTwoOrgans, "{half_space: {point: [0, 0, 0.005], normal: [0, 0, -1]}}",
                               "{box: {min: [9, 9, 9], max: [9, 9, 9]}}")),
@@ -1096,7 +1096,8 @@ TEST_F(SceneTest, OrgansErrors) {
             "DIR/scene.yaml:6:5: organs[1]: no vertex has a prescribed displacement (the body can move freely): add a "
             "`fixed` region");
   EXPECT_EQ(error_of(replaced(kTwoOrgans, "    restoring: {frequency_hz: 5}\n", "    mesh_scale: 0.001\n")),
-            "DIR/scene.yaml:10:17: organs[1].mesh_scale: only applies to a mesh file (generator lengths are in metres)");
+            "DIR/scene.yaml:10:17: organs[1].mesh_scale: only applies to a mesh file (generator lengths are in "
+            "metres)");
   const std::string sphere = "mesh: {generate: icosphere, radius: 0.02, center: [0.1, 0, 0.02], subdivisions: 1}";
   EXPECT_EQ(error_of(replaced(kTwoOrgans, sphere, "mesh: {file: mass.stl, remesh: {largest_shell: true}}")),
             "DIR/scene.yaml:7:36: organs[1].mesh.remesh: give target_vertices or edge_length (one of them)");
