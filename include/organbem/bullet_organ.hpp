@@ -237,7 +237,8 @@ class BulletOrgan {
   struct Instrument;
   class Action;
 
-  void check_index(int i) const;
+  /// Instrument i; throws Error for an index out of range.
+  const Instrument& check_index(int i) const;
   /// Instrument i, checked to be a grasp instrument; throws Error otherwise.
   Instrument& grasp_instrument(int i);
   /// Pose of instrument i as the organ sees it: set_pose while valid, the double shadow of a dynamic one, else Bullet.

@@ -48,6 +48,12 @@ const double* basis_rows(const DeformationBasis& basis, int column, int block, d
 void add_basis_columns(const DeformationBasis& basis, const BasisTerms& terms,
                        const std::vector<std::pair<Eigen::Index, Eigen::Index>>& ranges, Eigen::VectorXd& x);
 
+/// The response of traction t (3, Pa) at vertex v's load nodes, times f (1 / G, times a corner weight): a dense basis
+/// adds f t_d column(node, d) to x at once, column by column; a compressed one appends the (column, f t_d) terms for
+/// one add_basis_columns call at the end. Zero components add nothing. No bounds checks; never throws.
+void add_vertex_load(const DeformationBasis& basis, int v, const Eigen::Vector3d& t, double f, BasisTerms& terms,
+                     Eigen::VectorXd& x);
+
 /// Scaled unknowns x = prescribed_response + sum of columns * values / traction_scale (n entries, resized).
 void apply_basis(const DeformationBasis& basis, double traction_scale, const BasisLoad& load, Eigen::VectorXd& x);
 

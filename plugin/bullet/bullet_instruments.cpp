@@ -13,10 +13,11 @@ namespace organbem {
 
 using detail::from_bt;
 
-void BulletOrgan::check_index(int i) const {
+const BulletOrgan::Instrument& BulletOrgan::check_index(int i) const {
   if (i < 0 || i >= instrument_count())
     throw Error("bullet_organ.instrument: index " + std::to_string(i) + " out of range [0, " +
                 std::to_string(instrument_count()) + ")");
+  return *instruments_[i];
 }
 
 int BulletOrgan::add_instrument(btRigidBody* body, InstrumentContact contact) {
@@ -137,36 +138,28 @@ void BulletOrgan::release(int i) {
 }
 
 Eigen::Vector3d BulletOrgan::force(int i) const {
-  check_index(i);
-  return instruments_[i]->force;
+  return check_index(i).force;
 }
 Eigen::Vector3d BulletOrgan::torque(int i) const {
-  check_index(i);
-  return instruments_[i]->torque;
+  return check_index(i).torque;
 }
 Eigen::Vector3d BulletOrgan::applied_force(int i) const {
-  check_index(i);
-  return instruments_[i]->applied;
+  return check_index(i).applied;
 }
 Eigen::Vector3d BulletOrgan::applied_torque(int i) const {
-  check_index(i);
-  return instruments_[i]->last_torque;
+  return check_index(i).last_torque;
 }
 int BulletOrgan::contact_vertices(int i) const {
-  check_index(i);
-  return instruments_[i]->active;
+  return check_index(i).active;
 }
 int BulletOrgan::anchored_vertices(int i) const {
-  check_index(i);
-  return static_cast<int>(instruments_[i]->anchors.size());
+  return static_cast<int>(check_index(i).anchors.size());
 }
 Eigen::Vector3d BulletOrgan::organ_side_position(int i) const {
-  check_index(i);
-  return instruments_[i]->organ_position;
+  return check_index(i).organ_position;
 }
 btRigidBody* BulletOrgan::body(int i) const {
-  check_index(i);
-  return instruments_[i]->body;
+  return check_index(i).body;
 }
 
 std::vector<ContactConstraint> BulletOrgan::build_constraints(

@@ -322,16 +322,7 @@ void solve_friction(const OrganModel& model, const std::vector<ContactConstraint
       sol.sliding[ci] = 1;
       sol.slip.row(ci) = (r.rightCols<2>() * g.segment<2>(3 * i + 1)).transpose();
     }
-    if (!response) continue;
-    const int v = cand[i].vertex;
-    for (int q = basis.vertex_node_offset[v]; q < basis.vertex_node_offset[v + 1]; ++q) {
-      const int c0 = basis.node_column[basis.vertex_nodes[q]];
-      for (int d = 0; d < 3; ++d) {
-        if (t[d] == 0.0) continue;
-        if (basis.compressed) terms.emplace_back(c0 + d, t[d] * s);
-        else sol.x.noalias() += (t[d] * s) * basis.columns.col(c0 + d);
-      }
-    }
+    if (response) add_vertex_load(basis, cand[i].vertex, t, s, terms, sol.x);
   }
   if (response && basis.compressed) add_basis_columns(basis, terms, {}, sol.x);
 }

@@ -341,18 +341,8 @@ ContactSolution solve_contact(const OrganModel& model, const std::vector<Contact
     if (!on[i]) continue;
     sol.active[cand[i].constraint] = 1;
     sol.traction.row(cand[i].constraint) = t.transpose();
-    for (int b = 0; b < cand[i].corners; ++b) {
-      const int v = cand[i].corner[b];
-      const double f = cand[i].corners > 1 ? s * cand[i].col_weight[b] : s;
-      for (int q = basis.vertex_node_offset[v]; q < basis.vertex_node_offset[v + 1]; ++q) {
-        const int c0 = basis.node_column[basis.vertex_nodes[q]];
-        for (int d = 0; d < 3; ++d) {
-          if (t[d] == 0.0) continue;
-          if (basis.compressed) terms.emplace_back(c0 + d, t[d] * f);
-          else sol.x.noalias() += (t[d] * f) * basis.columns.col(c0 + d);
-        }
-      }
-    }
+    for (int b = 0; b < cand[i].corners; ++b)
+      add_vertex_load(basis, cand[i].corner[b], t, cand[i].corners > 1 ? s * cand[i].col_weight[b] : s, terms, sol.x);
   }
   if (basis.compressed) add_basis_columns(basis, terms, {}, sol.x);
   return sol;

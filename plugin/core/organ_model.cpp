@@ -476,6 +476,18 @@ const double* basis_rows(const DeformationBasis& basis, int column, int block, d
   return buf;
 }
 
+void add_vertex_load(const DeformationBasis& basis, int v, const Eigen::Vector3d& t, double f, BasisTerms& terms,
+                     Eigen::VectorXd& x) {
+  for (int q = basis.vertex_node_offset[v]; q < basis.vertex_node_offset[v + 1]; ++q) {
+    const int c0 = basis.node_column[basis.vertex_nodes[q]];
+    for (int d = 0; d < 3; ++d) {
+      if (t[d] == 0.0) continue;
+      if (basis.compressed) terms.emplace_back(c0 + d, t[d] * f);
+      else x.noalias() += (t[d] * f) * basis.columns.col(c0 + d);
+    }
+  }
+}
+
 void add_basis_columns(const DeformationBasis& basis, const BasisTerms& terms,
                        const std::vector<std::pair<Eigen::Index, Eigen::Index>>& ranges, Eigen::VectorXd& x) {
   if (basis.compressed) {

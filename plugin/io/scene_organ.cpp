@@ -112,11 +112,9 @@ void read_organ(const Reader& r, const YAML::Node& key, const YAML::Node& node, 
 }
 
 void read_organs(const Reader& r, const YAML::Node& node, Scene& scene) {
-  r.non_empty_list(node, "organs", "organs ({name, mesh, material, fixed, ...})");
   std::map<std::string, std::size_t> names;
-  for (std::size_t i = 0; i < node.size(); ++i) {
-    const YAML::Node item = node[i];
-    const std::string at = index_path("organs", i);
+  r.each_item(node, "organs", "organs ({name, mesh, material, fixed, ...})", [&](const YAML::Node& item,
+                                                                                const std::string& at, std::size_t i) {
     SceneOrgan organ;
     if (item.IsMap()) {  // the name first: the organ's cache file is named by it (its other keys: read_organ)
       Fields named;
@@ -134,22 +132,19 @@ void read_organs(const Reader& r, const YAML::Node& node, Scene& scene) {
     if (!scene.cache_file.empty()) organ.cache_file = named_cache(scene.cache_file, organ.name);
     read_organ(r, item, item, at, true, organ, scene.warnings);
     scene.organs.push_back(std::move(organ));
-  }
+  });
 }
 
 void read_variants(const Reader& r, const YAML::Node& node, Scene& scene) {
-  r.non_empty_list(node, "variants", "{name, material}");
   std::map<std::string, std::size_t> names;
-  for (std::size_t i = 0; i < node.size(); ++i) {
-    const YAML::Node item = node[i];
-    const std::string path = index_path("variants", i);
+  r.each_item(node, "variants", "{name, material}", [&](const YAML::Node& item, const std::string& path, std::size_t i) {
     const Fields f = r.fields(item, path, {"name", "material"});
     SceneVariant v;
     v.name = unique_name(r, f, item, path, "variants", "variant", i, names);
     v.material = read_material(r, r.require(f, "material", item, path).value, child_path(path, "material"),
                                scene.spec.material, false);
     scene.variants.push_back(v);
-  }
+  });
 }
 
 }  // namespace organbem::scene_io

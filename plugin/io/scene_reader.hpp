@@ -56,6 +56,12 @@ class Reader {
   bool boolean(const YAML::Node& node, const std::string& path) const;
   /// Errors "expected a non-empty list of WHAT, got ..." unless `node` is a list with an item.
   void non_empty_list(const YAML::Node& node, const std::string& path, const std::string& what) const;
+  /// f(item, its path "path[i]", i) for every item of `node`, a non-empty list (else fails as non_empty_list).
+  template <typename F>
+  void each_item(const YAML::Node& node, const std::string& path, const std::string& what, F&& f) const {
+    non_empty_list(node, path, what);
+    for (std::size_t i = 0; i < node.size(); ++i) f(node[i], index_path(path, i), i);
+  }
   double positive(const YAML::Node& node, const std::string& path, const char* unit) const;
 
   /// A path relative to the scene file's folder.
