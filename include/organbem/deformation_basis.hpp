@@ -38,9 +38,16 @@ struct BasisLoad {
 /// (column, factor) pairs of a sparse load on the basis columns (factor: traction or pressure / G, scaled).
 using BasisTerms = std::vector<std::pair<int, double>>;
 
+/// basis_rows of a compressed basis: buf (3 doubles) filled from its blocks. No bounds checks; never throws.
+const double* compressed_basis_rows(const DeformationBasis& basis, int column, int block, double* buf);
+
 /// Rows 3 b .. 3 b + 2 (unknown block b) of basis column `column`, scaled: a pointer into `columns` (dense basis) or
 /// into buf (3 doubles) filled from the compressed form (within its tolerance). No bounds checks; never throws.
-const double* basis_rows(const DeformationBasis& basis, int column, int block, double* buf);
+/// Inline: the compliance gathers call it in their innermost loops.
+inline const double* basis_rows(const DeformationBasis& basis, int column, int block, double* buf) {
+  if (!basis.compressed) return basis.columns.col(column).data() + 3 * static_cast<Eigen::Index>(block);
+  return compressed_basis_rows(basis, column, block, buf);
+}
 
 /// x += sum of factor * column over the terms, on the scalar row ranges [first, second) of x (every row when
 /// `ranges` is empty); x has n entries. Dense: column by column in term order; compressed: O((n + m) r) through the

@@ -56,7 +56,8 @@ void write_frame_vtp(const std::filesystem::path& path, const SurfaceMesh& mesh,
 /// One file of a ParaView collection (.pvd).
 struct PvdDataSet {
   double timestep = 0.0;  ///< Time (s).
-  int part = 0;           ///< Part number (0: the organ, 1: its visual surface).
+  int part = 0;           ///< Part number (0: the first surface written, 1: the second: with output.mesh both, the
+                          ///< physics surface and the visual one; with visual, the visual one alone is part 0).
   std::string file;       ///< File name relative to the .pvd.
 };
 

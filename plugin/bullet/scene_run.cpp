@@ -139,6 +139,9 @@ struct OrganRun {
   const SceneOrgan* organ = nullptr;
   std::shared_ptr<const OrganModel> model;
   std::unique_ptr<BulletOrgan> bullet;
+  // Its state as the loop reads it (phase, events, timings): a reference kept from the start, so that reading does not
+  // bring a lagging far part of the surface up to date (BulletOrgan::state() does that: outputs only).
+  const OrganState* state = nullptr;
   std::unique_ptr<RunRecorder> recorder;
   SceneRunResult result;        // its states, events, peak forces, equilibrium, final displacement
   std::size_t events_seen = 0;  // of its state.events
@@ -252,6 +255,7 @@ SceneRunResult run_scene(const Scene& scene, const fs::path& out_dir, const RunO
     organ_options.state.restoring = run.organ->restoring;
     organ_options.state.surface_interval = sim.surface_interval;
     run.bullet = std::make_unique<BulletOrgan>(&world, run.model, organ_options);
+    run.state = &run.bullet->state();
     BulletOrgan& organ = *run.bullet;
     for (int i = 0; i < tools; ++i) {
       const InstrumentSpec& inst = scene.instruments[static_cast<std::size_t>(i)];
@@ -406,11 +410,11 @@ SceneRunResult run_scene(const Scene& scene, const fs::path& out_dir, const RunO
         }
       }
       std::vector<OrganPhase> before;
-      for (const OrganRun& run : runs) before.push_back(run.bullet->state().phase);
+      for (const OrganRun& run : runs) before.push_back(run.state->phase);
       world.stepSimulation(btScalar(sub_dt), 0);  // one Bullet step = one organ step (each BulletOrgan's pre-tick)
       for (std::size_t o = 0; o < runs.size(); ++o) {
         OrganRun& run = runs[o];
-        const OrganState& state = run.bullet->state();
+        const OrganState& state = *run.state;
         const BulletOrganTimes& times = run.bullet->stats().last;
         t_collision.push_back(times.collision);
         if (has_dynamic) t_coupling.push_back(times.coupling);
@@ -455,7 +459,7 @@ SceneRunResult run_scene(const Scene& scene, const fs::path& out_dir, const RunO
         peak = std::max(peak, sum.norm());  // one organ: its own force (0 + f is f)
       }
       for (OrganRun& run : runs) {
-        const OrganState& state = run.bullet->state();
+        const OrganState& state = *run.state;
         for (; run.events_seen < state.events.size(); ++run.events_seen)
           run.result.states_visited.push_back(organ_phase_name(state.events[run.events_seen].to));
       }
@@ -470,7 +474,7 @@ SceneRunResult run_scene(const Scene& scene, const fs::path& out_dir, const RunO
         last_percent = percent;
         const int filled = percent * 30 / 100;
         std::fprintf(stderr, "\r[%.*s%*s] %3d%%  t = %.3f s  %s   ", filled, "##############################",
-                     30 - filled, "", percent, now, organ_phase_name(runs.front().bullet->state().phase));
+                     30 - filled, "", percent, now, organ_phase_name(runs.front().state->phase));
         std::fflush(stderr);
       }
     }

@@ -77,21 +77,19 @@ bool later_organs_load(btDiscreteDynamicsWorld* world, const BulletOrgan* organ,
                        Eigen::Vector3d& force, Eigen::Vector3d& torque) {
   force.setZero();
   torque.setZero();
-  std::vector<BulletOrgan*> later;
-  {
-    std::lock_guard<std::mutex> lock(registry_mutex());
-    const auto it = registry().find(world);
-    if (it == registry().end()) return false;
-    const auto& organs = it->second.organs;
-    const auto self = std::find(organs.begin(), organs.end(), organ);
-    if (self != organs.end()) later.assign(self + 1, organs.end());
-  }
+  // Under the registry's lock, without copying the list (every dynamic instrument asks on every substep); the indices
+  // are the organs' own, so the accessors' range checks never throw.
+  std::lock_guard<std::mutex> lock(registry_mutex());
+  const auto it = registry().find(world);
+  if (it == registry().end()) return false;
+  const auto& organs = it->second.organs;
+  const auto self = std::find(organs.begin(), organs.end(), organ);
   bool any = false;
-  for (const BulletOrgan* o : later)
-    for (int i = 0; i < o->instrument_count(); ++i) {
-      if (o->body(i) != body) continue;
-      force += o->applied_force(i);
-      torque += o->applied_torque(i);
+  for (auto o = self == organs.end() ? organs.end() : self + 1; o != organs.end(); ++o)
+    for (int i = 0; i < (*o)->instrument_count(); ++i) {
+      if ((*o)->body(i) != body) continue;
+      force += (*o)->applied_force(i);
+      torque += (*o)->applied_torque(i);
       any = true;
     }
   return any;

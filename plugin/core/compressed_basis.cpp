@@ -11,6 +11,7 @@
 #include <Eigen/QR>
 #include <Eigen/SVD>
 
+#include "bem_assembly.hpp"
 #include "organbem/detail/cluster_tree.hpp"
 #include "organbem/detail/column_sum.hpp"
 #include "organbem/error.hpp"
@@ -69,10 +70,6 @@ bool low_rank(const Eigen::MatrixXd& m, double eps, int max_rank, Eigen::MatrixX
   q = q * svd.matrixU().leftCols(rank);
   vt = sv.head(rank).asDiagonal() * svd.matrixV().leftCols(rank).transpose();
   return true;
-}
-
-int basis_threads(int threads) {
-  return threads > 0 ? std::min(threads, std::max(1, omp_get_num_procs())) : omp_get_max_threads();
 }
 
 bool is_permutation(const std::vector<int>& order, size_t n) {
@@ -341,17 +338,23 @@ bool CompressedBasis::from_structure(const std::vector<std::int64_t>& s, int n, 
     if (!small(s[at])) return fail("bad column order");
     out.col_order.push_back(static_cast<int>(s[at]));
   }
+  // Sizes first, storage after they are checked: a corrupt entry must be refused, not allocated (memory bounded by
+  // the dense basis, n m doubles: the blocks tile the matrix, and a row basis' rank is at most the columns of the
+  // blocks that share it).
   out.row_bases.resize(static_cast<size_t>(bases));
-  for (RowBasis& r : out.row_bases) {
+  std::vector<std::int64_t> rank_of(static_cast<size_t>(bases)), shared_columns(static_cast<size_t>(bases), 0);
+  for (size_t k = 0; k < out.row_bases.size(); ++k) {
+    RowBasis& r = out.row_bases[k];
     const std::int64_t begin = s[at], size = s[at + 1], rank = s[at + 2];
     at += 3;
     if (begin < 0 || size <= 0 || begin % 3 || size % 3 || begin + size > n || rank < 0 || rank > size)
       return fail("a row basis outside the matrix");
     r.row_begin = static_cast<int>(begin);
     r.rows = static_cast<int>(size);
-    r.q.resize(r.rows, rank);
+    rank_of[k] = rank;
   }
   out.blocks.resize(static_cast<size_t>(count));
+  double area = 0.0;
   for (BasisBlock& b : out.blocks) {
     for (int k = 0; k < 5; ++k)
       if (!small(s[at + k])) return fail("a block outside the matrix");
@@ -363,13 +366,21 @@ bool CompressedBasis::from_structure(const std::vector<std::int64_t>& s, int n, 
     at += 5;
     if (b.rows <= 0 || b.cols <= 0 || b.rows > n || b.cols > m) return fail("a block outside the matrix");
     if (b.basis >= bases) return fail("a block with no row basis");
+    area += double(b.rows) * double(b.cols);
     if (b.low_rank()) {
       const RowBasis& r = out.row_bases[b.basis];
       if (r.row_begin != b.row_begin || r.rows != b.rows) return fail("a block with no row basis");
-      b.vt.resize(r.q.cols(), b.cols);
-    } else {
-      b.dense.resize(b.rows, b.cols);
+      shared_columns[b.basis] += b.cols;
     }
+  }
+  if (area != double(n) * double(m)) return fail("the blocks do not tile the matrix");
+  for (size_t k = 0; k < out.row_bases.size(); ++k) {
+    if (rank_of[k] > shared_columns[k]) return fail("a row basis of a rank above its blocks' columns");
+    out.row_bases[k].q.resize(out.row_bases[k].rows, rank_of[k]);
+  }
+  for (BasisBlock& b : out.blocks) {
+    if (b.low_rank()) b.vt.resize(out.row_bases[b.basis].q.cols(), b.cols);
+    else b.dense.resize(b.rows, b.cols);
   }
   try {
     out.index();
@@ -441,7 +452,7 @@ CompressedBasis compress_basis(const Eigen::MatrixXd& columns, const std::vector
   std::vector<int> order(tasks.size());
   std::iota(order.begin(), order.end(), 0);
   std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return work[a] > work[b]; });  // big ones first
-#pragma omp parallel for schedule(dynamic, 1) num_threads(basis_threads(o.threads))
+#pragma omp parallel for schedule(dynamic, 1) num_threads(thread_count(o.threads))
   for (size_t q = 0; q < order.size(); ++q) {
     const std::vector<int>& task = tasks[order[q]];
     const BlockPair& first = pairs[task[0]];

@@ -9,13 +9,12 @@
 #include <Eigen/QR>
 #include <Eigen/SVD>
 
+#include "bem_assembly.hpp"
 #include "organbem/error.hpp"
 
 namespace organbem {
 
 namespace {
-
-int hm_threads(int threads) { return threads > 0 ? std::min(threads, std::max(1, omp_get_num_procs())) : omp_get_max_threads(); }
 
 // Items of a cluster in tree order.
 std::vector<int> cluster_items(const ClusterTree& tree, int node) {
@@ -174,7 +173,7 @@ HMatrix build_hmatrix(const std::vector<Eigen::AlignedBox3d>& row_items, const s
   const double entries = static_cast<double>(h.rows) * static_cast<double>(h.cols);
   for (int pass = 0; pass < 2; ++pass) {
     const double absolute = o.tolerance * std::sqrt(near2 / entries);
-#pragma omp parallel for schedule(dynamic, 1) num_threads(hm_threads(o.threads)) reduction(+ : near2)
+#pragma omp parallel for schedule(dynamic, 1) num_threads(thread_count(o.threads)) reduction(+ : near2)
     for (size_t k = 0; k < order.size(); ++k) {
       const BlockPair& p = pairs[order[k]];
       if (p.admissible != (pass == 1)) continue;
@@ -231,7 +230,7 @@ Eigen::MatrixXd HMatrix::apply(const Eigen::MatrixXd& x, int threads) const {
   const Eigen::Index k = x.cols();
   Eigen::MatrixXd xp(cols, k);
   for (size_t p = 0; p < col_tree.order.size(); ++p) xp.middleRows(d * p, d) = x.middleRows(d * col_tree.order[p], d);
-  const int nt = hm_threads(threads);
+  const int nt = thread_count(threads);
   std::vector<Eigen::MatrixXd> part(nt, Eigen::MatrixXd::Zero(rows, k));
 #pragma omp parallel num_threads(nt)
   {

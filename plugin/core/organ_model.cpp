@@ -469,8 +469,7 @@ void apply_basis(const DeformationBasis& basis, double traction_scale, const Bas
   for (size_t j = 0; j < load.columns.size(); ++j) x.noalias() += (load.values[j] * s) * basis.columns.col(load.columns[j]);
 }
 
-const double* basis_rows(const DeformationBasis& basis, int column, int block, double* buf) {
-  if (!basis.compressed) return basis.columns.col(column).data() + 3 * static_cast<Eigen::Index>(block);
+const double* compressed_basis_rows(const DeformationBasis& basis, int column, int block, double* buf) {
   const Eigen::Vector3d e = basis.compressed->entries(column, block);
   buf[0] = e[0], buf[1] = e[1], buf[2] = e[2];
   return buf;
@@ -608,8 +607,6 @@ BasisStorage resolved_basis(const ModelOptions& options, int vertex_count) {
 }
 
 namespace {
-// What a built and a cached model both derive from the spec alone (model.spec set): scales, layout, load nodes and
-// the vertex areas; the one place they are made.
 // The point of each basis column: its load node's vertex (m).
 std::vector<Eigen::Vector3d> column_points(const OrganModel& model) {
   const DeformationBasis& b = model.basis;
@@ -643,6 +640,8 @@ void compress_model_basis(OrganModel& model, const ProgressCallback* progress) {
   model.timings.basis_seconds += seconds_since(t0);
 }
 
+// What a built and a cached model both derive from the spec alone (model.spec set): scales, layout, load nodes, the
+// vertex areas and the reachable region; the one place they are made.
 void fill_skeleton(OrganModel& model, CornerColumns& cols) {
   const OrganModelSpec& spec = model.spec;
   model.length_scale = length_scale_of(spec.mesh);

@@ -276,6 +276,10 @@ TEST(CompressedBasis, AStructureThatDoesNotTileIsRefused) {
   EXPECT_FALSE(CompressedBasis::from_structure(t, a.rows, a.cols, out, &why));
   EXPECT_EQ(why, "the blocks do not tile the matrix");
   t = s;
+  t[first_block + 5 * dense + 3] = a.cols;  // a block as wide as the matrix: refused before anything is allocated
+  EXPECT_FALSE(CompressedBasis::from_structure(t, a.rows, a.cols, out, &why));
+  EXPECT_EQ(why, "the blocks do not tile the matrix");
+  t = s;
   t[4] = t[5];  // the row order is no permutation
   EXPECT_FALSE(CompressedBasis::from_structure(t, a.rows, a.cols, out, &why));
   EXPECT_EQ(why, "bad row order");

@@ -40,7 +40,8 @@ struct CompressedBasisOptions {
   double eta = 2.0;         ///< Admissibility min(diam) <= eta dist (-), > 0.
   int row_leaf = 32;        ///< Points per row leaf cluster, >= 1.
   int col_leaf = 64;        ///< Columns per column leaf cluster, >= 1.
-  int threads = 0;          ///< OpenMP threads of the compression (0 = default); the result does not depend on it.
+  int threads = 1;          ///< OpenMP threads of the compression (>= 1, capped at the processors: bem.threads
+                            ///< resolved); the result does not depend on it.
 };
 
 /// A basis of n scaled unknowns (rows) by m columns as a hierarchical matrix.
