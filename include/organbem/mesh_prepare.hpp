@@ -8,6 +8,19 @@
 
 namespace organbem {
 
+/// Where the remeshing is finer (`--refine REGION --edge-length-in H2`): a box, or a ball when radius is set (m).
+struct PrepareRefinement {
+  Eigen::Vector3d min = Eigen::Vector3d::Zero();     ///< Box corner (m).
+  Eigen::Vector3d max = Eigen::Vector3d::Zero();     ///< Opposite corner (m), above min in every coordinate.
+  Eigen::Vector3d center = Eigen::Vector3d::Zero();  ///< Ball centre (m), with radius.
+  std::optional<double> radius;                      ///< Ball radius (m, > 0); unset: the box.
+  double edge_length = 0.0;                          ///< Edge length inside (m, > 0, below the outside one).
+  bool contains(const Eigen::Vector3d& p) const {    ///< p (m) in the region.
+    return radius ? (p - center).squaredNorm() <= *radius * *radius
+                  : (p.array() >= min.array()).all() && (p.array() <= max.array()).all();
+  }
+};
+
 /// What prepare_mesh does; lengths in metres (the mesh's units after any --scale).
 struct PrepareOptions {
   double weld_tolerance = 1e-9;          ///< Vertices closer than this times the bounding-box diagonal are merged (0: none).
@@ -21,6 +34,7 @@ struct PrepareOptions {
   double max_normal_deviation_deg = 60;  ///< A collapse may not turn a triangle's normal by more than this (degrees).
   double max_aspect_ratio = 5.0;         ///< A collapse may not make a triangle worse than this unless it improves the ring.
   double feature_angle_deg = 40;         ///< Remeshing keeps vertices on edges whose triangles' normals differ more (degrees).
+  std::optional<PrepareRefinement> refine;  ///< Remesh finer inside a region (needs a target and remeshing passes).
   int remesh_iterations = 5;             ///< Isotropic remeshing passes after decimation (0: none; only with a target,
                                          ///< also when the input has fewer vertices than the target: it refines).
 };

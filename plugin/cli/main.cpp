@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <iostream>
 #include <optional>
+#include <sstream>
 #include <string>
 #include <system_error>
 #include <vector>
@@ -102,7 +103,7 @@ const char* const kCheckMeshHelp =
 
 const char* const kPrepareMeshHelp =
     "usage: organbem prepare-mesh IN --out OUT [--scale S] [--target-vertices N | --edge-length L]\n"
-    "                             [--hausdorff H]\n"
+    "                             [--hausdorff H] [--refine REGION --edge-length-in H2]\n"
     "                             [--remesh-iterations K] [--weld-tolerance R] [--max-hole-edges M]\n"
     "                             [--feature-angle A] [--largest-shell]\n"
     "\n"
@@ -132,6 +133,9 @@ const char* const kPrepareMeshHelp =
     "                         decimation goes to the vertex count it gives (area / (sqrt(3)/2 L^2))\n"
     "  --hausdorff H          bound (m, after --scale) on the distance of removed vertices to the\n"
     "                         decimated surface (default 1 % of the bounding-box diagonal)\n"
+    "  --refine REGION        remesh finer inside REGION (m, after --scale): box:X0,Y0,Z0,X1,Y1,Z1 or\n"
+    "                         ball:X,Y,Z,R; with --edge-length-in H2, the edge length there (below L);\n"
+    "                         the remeshing grades from H2 inside to L (or the length for N) outside\n"
     "  --remesh-iterations K  isotropic remeshing passes after the decimation (default 5; 0: none)\n"
     "  --feature-angle A      the remeshing keeps vertices on creases sharper than A degrees (default 40;\n"
     "                         larger: better angles, rounder creases)\n"
@@ -509,6 +513,7 @@ int cmd_prepare_mesh(const std::vector<std::string>& args) {
   std::string in, out;
   double scale = 1.0;
   organbem::PrepareOptions o;
+  std::optional<double> refine_length;  // --edge-length-in
   for (std::size_t i = 0; i < args.size(); ++i) {
     const std::string& arg = args[i];
     if (is_help(arg)) {
@@ -533,6 +538,30 @@ int cmd_prepare_mesh(const std::vector<std::string>& args) {
     } else if (option_is(arg, "--hausdorff")) {
       o.hausdorff = parse_number(c, "--hausdorff", option_value(c, args, i, "--hausdorff"));
       if (!(*o.hausdorff > 0.0)) throw UsageError{c, "--hausdorff must be > 0"};
+    } else if (option_is(arg, "--refine")) {
+      const std::string spec = option_value(c, args, i, "--refine");
+      const auto colon = spec.find(':');
+      const std::string kind = spec.substr(0, colon);
+      std::vector<double> v;
+      if (colon != std::string::npos) {
+        std::stringstream list(spec.substr(colon + 1));
+        for (std::string item; std::getline(list, item, ',');) v.push_back(parse_number(c, "--refine", item));
+      }
+      organbem::PrepareRefinement f = o.refine.value_or(organbem::PrepareRefinement{});
+      if (kind == "box" && v.size() == 6) {
+        f.min = Eigen::Vector3d(v[0], v[1], v[2]);
+        f.max = Eigen::Vector3d(v[3], v[4], v[5]);
+        f.radius.reset();
+      } else if (kind == "ball" && v.size() == 4) {
+        f.center = Eigen::Vector3d(v[0], v[1], v[2]);
+        f.radius = v[3];
+      } else {
+        throw UsageError{c, "--refine expects box:X0,Y0,Z0,X1,Y1,Z1 or ball:X,Y,Z,R, got '" + spec + "'"};
+      }
+      o.refine = f;
+    } else if (option_is(arg, "--edge-length-in")) {
+      refine_length = parse_number(c, "--edge-length-in", option_value(c, args, i, "--edge-length-in"));
+      if (!(*refine_length > 0.0)) throw UsageError{c, "--edge-length-in must be > 0"};
     } else if (option_is(arg, "--feature-angle")) {
       o.feature_angle_deg = parse_number(c, "--feature-angle", option_value(c, args, i, "--feature-angle"));
       if (!(o.feature_angle_deg > 0 && o.feature_angle_deg <= 180))
@@ -556,6 +585,9 @@ int cmd_prepare_mesh(const std::vector<std::string>& args) {
   }
   if (in.empty()) throw UsageError{c, "missing IN"};
   if (out.empty()) throw UsageError{c, "missing --out OUT"};
+  if (o.refine.has_value() != refine_length.has_value())
+    throw UsageError{c, "give --refine REGION and --edge-length-in H2 together"};
+  if (o.refine) o.refine->edge_length = *refine_length;
   if (o.target_vertices && o.edge_length) throw UsageError{c, "give --target-vertices or --edge-length, not both"};
   const organbem::SurfaceMesh mesh = organbem::read_mesh_raw(in, scale);
   organbem::PreparedMesh p;
@@ -588,6 +620,7 @@ int cmd_prepare_mesh(const std::vector<std::string>& args) {
     std::cout << "\n";
     if (r.edge_length)
       std::cout << "remesh: " << o.remesh_iterations << " isotropic passes to edge length " << fmt("%.4g", *r.edge_length)
+                << (o.refine ? " (" + fmt("%.4g", o.refine->edge_length) + " inside the refined region)" : std::string())
                 << " m: " << (r.remeshed ? std::to_string(r.output.vertices) + " vertices"
                                          : !r.remesh_valid ? std::string("not kept: the remeshed surface is not valid (check-mesh); the "
                                                                          "decimated mesh is written")

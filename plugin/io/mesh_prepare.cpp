@@ -494,9 +494,17 @@ void mark_feature_vertices(OmMesh& om, double cos_feature) {
 /// 4/5 L (not creating edges over 4/3 L or turning triangles), flip edges towards valence 6, tangential smoothing;
 /// every moved vertex is projected back onto the reference surface. Vertices on creases (mark_feature_vertices)
 /// stay.
-void remesh(OmMesh& om, double length, int iterations, double feature_angle_deg, const SurfaceTree& reference) {
+void remesh(OmMesh& om, double length, int iterations, double feature_angle_deg, const SurfaceTree& reference,
+            const std::optional<PrepareRefinement>& refine) {
   const double cos_feature = std::cos(feature_angle_deg * kPi / 180.0);
-  const double hi2 = std::pow(4.0 / 3.0 * length, 2), lo2 = std::pow(4.0 / 5.0 * length, 2);
+  // The target edge length at a point: the refinement's inside its region, else `length`; an edge takes the smaller
+  // of its ends' (Botsch and Kobbelt's split above 4/3 and collapse below 4/5 of it).
+  const auto target = [&](const Vec3& p) { return refine && refine->contains(p) ? refine->edge_length : length; };
+  const auto edge_target2 = [&](const Vec3& a, const Vec3& b) {
+    const double t = std::min(target(a), target(b));
+    return t * t;
+  };
+  const double hi = 16.0 / 9.0, lo = 16.0 / 25.0;  // (4/3)^2 and (4/5)^2
   const auto project = [&reference](const Vec3& p) {
     Vec3 q;
     reference.nearest(p, &q);
@@ -513,7 +521,7 @@ void remesh(OmMesh& om, double length, int iterations, double feature_angle_deg,
       const OmMesh::EdgeHandle e(static_cast<int>(i));
       const auto h = om.halfedge_handle(e, 0);
       const Vec3 a = vec(om.point(om.from_vertex_handle(h))), b = vec(om.point(om.to_vertex_handle(h)));
-      if ((b - a).squaredNorm() <= hi2) continue;
+      if ((b - a).squaredNorm() <= hi * edge_target2(a, b)) continue;
       const bool crease = feature(om.from_vertex_handle(h)) && feature(om.to_vertex_handle(h)) && is_feature_edge(om, e, cos_feature);
       const auto v = om.split(e, point(crease ? Vec3(0.5 * (a + b)) : project(0.5 * (a + b))));
       if (crease) om.status(v).set_feature(true);
@@ -529,12 +537,14 @@ void remesh(OmMesh& om, double length, int iterations, double feature_angle_deg,
       const auto v0 = om.from_vertex_handle(h), v1 = om.to_vertex_handle(h);
       const Vec3 a = vec(om.point(v0)), b = vec(om.point(v1));
       if (feature(v0) || feature(v1)) continue;
-      if ((b - a).squaredNorm() >= lo2 || !om.is_collapse_ok(h)) continue;
+      if ((b - a).squaredNorm() >= lo * edge_target2(a, b) || !om.is_collapse_ok(h)) continue;
       const Vec3 m = project(0.5 * (a + b));
       bool ok = true;
       for (const auto v : {v0, v1})
-        for (const auto w : om.vv_range(v))
-          if (w != v0 && w != v1 && (vec(om.point(w)) - m).squaredNorm() > hi2) ok = false;
+        for (const auto w : om.vv_range(v)) {
+          const Vec3 pw = vec(om.point(w));
+          if (w != v0 && w != v1 && (pw - m).squaredNorm() > hi * edge_target2(pw, m)) ok = false;
+        }
       const auto f0 = om.face_handle(h), f1 = om.face_handle(om.opposite_halfedge_handle(h));
       if (!ok || !move_keeps_normals(om, v0, m, f0, f1) || !move_keeps_normals(om, v1, m, f0, f1)) continue;
       om.collapse(h);
@@ -654,6 +664,20 @@ void validate_prepare_options(const PrepareOptions& o) {
     refuse("max_hole_edges", "the hole size limit", "must be >= 0", std::to_string(o.max_hole_edges));
   if (!(o.feature_angle_deg > 0 && o.feature_angle_deg <= 180))
     refuse("feature_angle_deg", "the feature angle", "must be in (0, 180] degrees", num(o.feature_angle_deg));
+  if (o.refine) {
+    const PrepareRefinement& f = *o.refine;
+    if (!(std::isfinite(f.edge_length) && f.edge_length > 0))
+      refuse("refine", "the edge length inside the refined region", "must be > 0", num(f.edge_length));
+    if (f.radius && !(std::isfinite(*f.radius) && *f.radius > 0))
+      refuse("refine", "the refined ball's radius", "must be > 0", num(*f.radius));
+    if (!f.radius && !(f.min.allFinite() && f.max.allFinite() && (f.min.array() < f.max.array()).all()))
+      refuse("refine", "the refined box", "must have its max corner above its min corner in every coordinate", "");
+    if (!o.target_vertices && !o.edge_length)
+      throw Error(kRefuse + "a refined region needs a remeshing target (a target vertex count or an edge length)");
+    if (o.edge_length && !(f.edge_length < *o.edge_length))
+      throw Error(kRefuse + "the edge length inside the refined region (" + num(f.edge_length) +
+                  " m) must be below the edge length (" + num(*o.edge_length) + " m)");
+  }
   if (o.remesh_iterations < 0 || o.remesh_iterations > 100)
     refuse("remesh_iterations", "the remeshing passes", "must be between 0 and 100", std::to_string(o.remesh_iterations));
 }
@@ -832,7 +856,7 @@ PreparedMesh prepare_mesh(const SurfaceMesh& input, const PrepareOptions& o) {
                                     : std::sqrt(mesh_quality(from_openmesh(om)).area / (equilateral * *target));
       const SurfaceTree reference(repaired);
       OmMesh decimated = om;
-      remesh(om, *r.edge_length, o.remesh_iterations, o.feature_angle_deg, reference);
+      remesh(om, *r.edge_length, o.remesh_iterations, o.feature_angle_deg, reference, o.refine);
       // Kept only if valid and within the Hausdorff bound (remeshing rounds creases sharper than the feature angle).
       const SurfaceMesh remeshed = from_openmesh(om);
       const MeshCheck remesh_check = check_mesh(remeshed);

@@ -457,6 +457,18 @@ TEST_F(Cli, PrepareMeshWeldsAnStlSoupAndDecimatesIt) {
   EXPECT_TRUE(contains(out_, "\nvertices: 500\n")) << out_;
   EXPECT_EQ(run("prepare-mesh ico.stl --out same.off --scale 1000"), 0) << out_ << err_;
   EXPECT_TRUE(contains(out_, "decimate: none (no --target-vertices or --edge-length)\n")) << out_;
+  // Graded: 3 mm edges in a ball at the top pole, 6 mm elsewhere.
+  EXPECT_EQ(run("prepare-mesh ico.stl --out graded.obj --edge-length 0.006 --refine ball:0,0,0.05,0.02 "
+                "--edge-length-in 0.003"), 0) << out_ << err_;
+  EXPECT_TRUE(contains(out_, "\nremesh: 5 isotropic passes to edge length 0.006 (0.003 inside the refined region) m: "))
+      << out_;
+  EXPECT_EQ(run("check-mesh graded.obj"), 0) << out_;
+  EXPECT_EQ(run("prepare-mesh ico.stl --out g.obj --edge-length 0.006 --refine ball:0,0,0.05"), 2);
+  EXPECT_EQ(err_, "organbem prepare-mesh: --refine expects box:X0,Y0,Z0,X1,Y1,Z1 or ball:X,Y,Z,R, got "
+                  "'ball:0,0,0.05' (see organbem prepare-mesh --help)\n");
+  EXPECT_EQ(run("prepare-mesh ico.stl --out g.obj --edge-length 0.006 --refine box:0,0,0,1,1,1"), 2);
+  EXPECT_EQ(err_, "organbem prepare-mesh: give --refine REGION and --edge-length-in H2 together (see organbem "
+                  "prepare-mesh --help)\n");
 }
 
 TEST_F(Cli, PrepareMeshCommandLineAndRefusals) {

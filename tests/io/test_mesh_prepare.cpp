@@ -280,6 +280,41 @@ TEST(PrepareMesh, ClosesSmallHolesRefusesLargeOnesAndFlipsAnInwardSphere) {
   EXPECT_LT(p.report.input.volume, 0.0);
 }
 
+// Graded remeshing (issue 12 §1: --refine REGION --edge-length-in H2): edges about H2 inside the region and the
+// outer length away from it, on the same valid, well-shaped surface.
+TEST(PrepareMesh, RefinedRegionGetsItsEdgeLength) {
+  const SurfaceMesh sphere = icosphere(0.05, 16);  // 2562 V
+  PrepareOptions o;
+  o.edge_length = 0.006;
+  PrepareRefinement f;
+  f.center = Eigen::Vector3d(0.0, 0.0, 0.05);  // the top pole
+  f.radius = 0.02;
+  f.edge_length = 0.003;
+  o.refine = f;
+  const PreparedMesh p = prepare_mesh(sphere, o);
+  ASSERT_TRUE(p.report.remeshed);
+  const MeshCheck c = check_mesh(p.mesh);
+  EXPECT_TRUE(c.ok() && c.closed && c.outward && c.self_intersecting_pairs == 0);
+  EXPECT_GT(c.smallest_angle_deg, 20.0);
+  double in = 0.0, out = 0.0;
+  int n_in = 0, n_out = 0;
+  for (Eigen::Index t = 0; t < p.mesh.triangles.rows(); ++t)
+    for (int k = 0; k < 3; ++k) {
+      const Eigen::Vector3d a = p.mesh.vertices.row(p.mesh.triangles(t, k)).transpose();
+      const Eigen::Vector3d b = p.mesh.vertices.row(p.mesh.triangles(t, (k + 1) % 3)).transpose();
+      const double ra = (a - f.center).norm(), rb = (b - f.center).norm();
+      if (ra < 0.012 && rb < 0.012) in += (b - a).norm(), ++n_in;  // well inside the ball
+      if (ra > 0.035 && rb > 0.035) out += (b - a).norm(), ++n_out;  // well away from it
+    }
+  ASSERT_GT(n_in, 20);
+  ASSERT_GT(n_out, 200);
+  in /= n_in, out /= n_out;
+  std::printf("refined: mean edge %.3g mm inside, %.3g mm outside, %d vertices, min angle %.1f deg\n", 1e3 * in,
+              1e3 * out, int(p.mesh.vertices.rows()), c.smallest_angle_deg);
+  EXPECT_NEAR(in, 0.003, 0.25 * 0.003);
+  EXPECT_NEAR(out, 0.006, 0.25 * 0.006);
+}
+
 TEST(PrepareMesh, RefusesBadOptions) {
   const SurfaceMesh m = icosphere(1.0, 2);
   PrepareOptions o;
@@ -291,6 +326,15 @@ TEST(PrepareMesh, RefusesBadOptions) {
   o = {};
   o.edge_length = -1e-3;
   EXPECT_EQ(refusal(m, o), "cannot prepare the mesh: the edge length must be > 0 (got -0.001)");
+  o = {};
+  o.refine = PrepareRefinement{};
+  o.refine->radius = 0.1;
+  o.refine->edge_length = 0.01;
+  EXPECT_EQ(refusal(m, o), "cannot prepare the mesh: a refined region needs a remeshing target (a target vertex count or "
+                           "an edge length)");
+  o.edge_length = 0.005;
+  EXPECT_EQ(refusal(m, o), "cannot prepare the mesh: the edge length inside the refined region (0.01 m) must be below the "
+                           "edge length (0.005 m)");
   o = {};
   o.weld_tolerance = -1;
   EXPECT_EQ(refusal(m, o), "cannot prepare the mesh: the weld tolerance must be between 0 and 0.01 of the diagonal (got -1)");
