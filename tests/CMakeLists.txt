@@ -64,7 +64,8 @@ set(ORGANBEM_SANITIZER_SLOW_TESTS
   PullPush.SameForceGivesDisplacementInverseToTheShearModulus
   BulletOrgan.DynamicPlateSweepRestsOnEveryMassAndModulus
   VisualMapping.MappedDisplacementAgainstTheVisualMeshsOwnBem
-  VisualMapping.MappedDisplacementAgainstTheVisualMeshsOwnBem1442To5762)
+  VisualMapping.MappedDisplacementAgainstTheVisualMeshsOwnBem1442To5762
+  PrepareMesh.HalfAMillionTrianglesToThreeThousandVertices)
 set(_organbem_slow_labels "")
 foreach(t IN LISTS ORGANBEM_SANITIZER_SLOW_TESTS)
   string(APPEND _organbem_slow_labels "set_tests_properties([=[${t}]=] PROPERTIES LABELS sanitizer_slow)\n")

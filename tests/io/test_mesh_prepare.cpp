@@ -280,6 +280,25 @@ TEST(PrepareMesh, ClosesSmallHolesRefusesLargeOnesAndFlipsAnInwardSphere) {
   EXPECT_LT(p.report.input.volume, 0.0);
 }
 
+// Issue 12 §1 "any size (test with >= 500k triangles)": a 512000-triangle sphere to 3000 vertices, a valid surface
+// of BEM quality within the Hausdorff bound (its speed is BM_PrepareMesh500kTo3000's: 12.3 s here).
+TEST(PrepareMesh, HalfAMillionTrianglesToThreeThousandVertices) {
+  const SurfaceMesh big = icosphere(0.05, 160);  // 256002 V, 512000 F
+  ASSERT_EQ(big.triangles.rows(), 512000);
+  PrepareOptions o;
+  o.target_vertices = 3000;
+  const PreparedMesh p = prepare_mesh(big, o);
+  const PrepareReport& r = p.report;
+  EXPECT_TRUE(r.remeshed);
+  EXPECT_NEAR(double(r.output.vertices), 3000.0, 150.0);
+  const MeshCheck c = check_mesh(p.mesh);
+  EXPECT_TRUE(c.ok() && c.closed && c.outward && c.self_intersecting_pairs == 0);
+  EXPECT_GE(c.smallest_angle_deg, 25.0);
+  ASSERT_TRUE(r.hausdorff_bound);
+  EXPECT_LE(r.hausdorff, *r.hausdorff_bound);
+  EXPECT_LT(std::abs(r.output.volume / r.input.volume - 1.0), 0.01);
+}
+
 // Graded remeshing (issue 12 §1: --refine REGION --edge-length-in H2): edges about H2 inside the region and the
 // outer length away from it, on the same valid, well-shaped surface.
 TEST(PrepareMesh, RefinedRegionGetsItsEdgeLength) {
