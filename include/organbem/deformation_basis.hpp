@@ -50,8 +50,8 @@ inline const double* basis_rows(const DeformationBasis& basis, int column, int b
 }
 
 /// x += sum of factor * column over the terms, on the scalar row ranges [first, second) of x (every row when
-/// `ranges` is empty); x has n entries. Dense: column by column in term order; compressed: O((n + m) r) through the
-/// blocks. No bounds checks on the columns; never throws.
+/// `ranges` is empty); x has n entries. Dense: detail::add_scaled_columns (eight columns per pass, in term order,
+/// bit-identical to column-by-column axpys); compressed: O((n + m) r) through the blocks. No bounds checks on the columns; never throws.
 void add_basis_columns(const DeformationBasis& basis, const BasisTerms& terms,
                        const std::vector<std::pair<Eigen::Index, Eigen::Index>>& ranges, Eigen::VectorXd& x);
 

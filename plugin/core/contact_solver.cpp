@@ -133,18 +133,10 @@ BasisTerms response_terms(const OrganModel& model,
   return terms;
 }
 
-// x[r] += f * col[r] for every term, on the row ranges given (none: no row): a compressed basis through its blocks,
-// a dense one by detail::add_scaled_columns (bit-identical to column-by-column axpys).
+// x[r] += f * col[r] for every term, on the row ranges given (none: no row; add_basis_columns reads "none" as all).
 void accumulate_rows(const DeformationBasis& basis, const BasisTerms& terms,
                      const std::vector<std::pair<Eigen::Index, Eigen::Index>>& ranges, Eigen::VectorXd& xv) {
-  if (basis.compressed) {  // through the blocks: O((n + m) r)
-    if (!ranges.empty()) add_basis_columns(basis, terms, ranges, xv);
-    return;
-  }
-  std::vector<std::pair<const double*, double>> columns;
-  columns.reserve(terms.size());
-  for (const auto& [c, f] : terms) columns.emplace_back(basis.columns.col(c).data(), f);
-  detail::add_scaled_columns(columns.data(), columns.size(), ranges, xv.data());
+  if (!ranges.empty()) add_basis_columns(basis, terms, ranges, xv);
 }
 
 bool response_sizes_match(const OrganModel& model, const std::vector<ContactConstraint>& constraints,

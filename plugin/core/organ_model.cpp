@@ -26,6 +26,7 @@
 #include "organbem/detail/range_error.hpp"
 #include "organbem/contact_solver.hpp"
 #include "organbem/detail/compressed_basis.hpp"
+#include "organbem/detail/column_sum.hpp"
 #include "organbem/detail/hash.hpp"
 #include "organbem/support_check.hpp"
 
@@ -493,9 +494,14 @@ void add_basis_columns(const DeformationBasis& basis, const BasisTerms& terms,
     basis.compressed->add(terms, ranges, x);
     return;
   }
-  for (const auto& [c, f] : terms) {
-    if (ranges.empty()) x.noalias() += f * basis.columns.col(c);
-    for (const auto& [b, e] : ranges) x.segment(b, e - b).noalias() += f * basis.columns.col(c).segment(b, e - b);
+  // Dense: the eight-column kernel, reading the columns by index (no pointer array per call).
+  const auto term = [&](std::size_t j) {
+    return std::pair<const double*, double>(basis.columns.col(terms[j].first).data(), terms[j].second);
+  };
+  if (ranges.empty()) {
+    detail::add_scaled_columns_of(terms.size(), term, {{0, x.size()}}, x.data());
+  } else {
+    detail::add_scaled_columns_of(terms.size(), term, ranges, x.data());
   }
 }
 

@@ -15,14 +15,19 @@ namespace organbem::detail {
 /// matrix-vector product on tall matrices here). The additions happen in the same order and are rounded one by one
 /// (no FMA contraction: the build does not enable it), so the result is bit-identical to column-by-column axpys.
 /// No bounds checks; never throws.
-inline void add_scaled_columns(const std::pair<const double*, double>* terms, std::size_t count,
-                               const std::vector<std::pair<Eigen::Index, Eigen::Index>>& ranges, double* x) {
+/// `term(j)` gives the j-th (col, f) pair, so that a caller with column indices needs no pointer array.
+template <typename Term>
+inline void add_scaled_columns_of(std::size_t count, Term&& term,
+                                  const std::vector<std::pair<Eigen::Index, Eigen::Index>>& ranges, double* x) {
   constexpr std::size_t kGroup = 8;
   std::size_t j = 0;
   for (; j + kGroup <= count; j += kGroup) {
     const double* c[kGroup];
     double f[kGroup];
-    for (std::size_t g = 0; g < kGroup; ++g) c[g] = terms[j + g].first, f[g] = terms[j + g].second;
+    for (std::size_t g = 0; g < kGroup; ++g) {
+      const std::pair<const double*, double> t = term(j + g);
+      c[g] = t.first, f[g] = t.second;
+    }
     for (const auto& [b, e] : ranges)
       for (Eigen::Index r = b; r < e; ++r) {
         double acc = x[r];
@@ -38,11 +43,16 @@ inline void add_scaled_columns(const std::pair<const double*, double>* terms, st
       }
   }
   for (; j < count; ++j) {
-    const double* c = terms[j].first;
-    const double f = terms[j].second;
+    const auto [c, f] = term(j);
     for (const auto& [b, e] : ranges)
       for (Eigen::Index r = b; r < e; ++r) x[r] += f * c[r];
   }
+}
+
+/// add_scaled_columns_of over an array of (col, f) terms.
+inline void add_scaled_columns(const std::pair<const double*, double>* terms, std::size_t count,
+                               const std::vector<std::pair<Eigen::Index, Eigen::Index>>& ranges, double* x) {
+  add_scaled_columns_of(count, [terms](std::size_t j) { return terms[j]; }, ranges, x);
 }
 
 }  // namespace organbem::detail
