@@ -118,12 +118,25 @@ class ContactSolver {
   Eigen::Map<Eigen::Matrix3d> block(int a, int b) {
     return Eigen::Map<Eigen::Matrix3d>(hb_.data() + 9 * (static_cast<size_t>(b) * cap_ + a));
   }
-  void build_system(const std::vector<Entry>& rows, const std::vector<Entry>& cols, Eigen::MatrixXd& s);
-  bool factor_reference(const std::vector<Entry>& set);
+  // Frictionless vertex entries (one corner, one unknown): every entry of the list.
+  static bool plain(const std::vector<Entry>& entries);
+  struct PlainRows {  // plain row entries in slot order: slot, row of s, normal (3 per row)
+    std::vector<int> slot, out;
+    std::vector<double> normal;
+  };
+  PlainRows plain_rows(const std::vector<Entry>& rows) const;
+  // The columns `cols` (plain entries, at their offsets) of s over the plain rows; s already sized.
+  void build_plain_columns(const PlainRows& rows, const std::vector<Entry>& cols, Eigen::MatrixXd& s);
+  // s(rows, cols) of the entries' offsets; resize false: s is already large enough (the other columns are kept).
+  void build_system(const std::vector<Entry>& rows, const std::vector<Entry>& cols, Eigen::MatrixXd& s,
+                    bool resize = true);
+  bool factor_reference(const std::vector<Entry>& set, const Eigen::MatrixXd& system);  // system: S_set
   bool setup_preconditioner(const std::vector<Entry>& set);
   bool apply_preconditioner(const Eigen::VectorXd& b, Eigen::VectorXd& y) const;  // false: a solve failed
-  // Solves (S_set + shift I) z = r for the entries `set` (columns of r); false if not finite.
-  bool solve_set(const std::vector<Entry>& set, const Eigen::MatrixXd& r, Eigen::MatrixXd& z);
+  // Solves (S_set + shift I) z = r for the entries `set` with s = S_set (m x m; columns of r); false if not finite.
+  bool solve_set(const std::vector<Entry>& set, const Eigen::MatrixXd& s, const Eigen::MatrixXd& r, Eigen::MatrixXd& z);
+  // S of the last solved set: every candidate's system when all were active, else its gathered rows and columns.
+  const Eigen::MatrixXd& last_system() const { return last_all_ ? s_all_ : last_s_; }
 
   const OrganModel* model_ = nullptr;
   std::uint64_t key_ = 0;
@@ -167,7 +180,9 @@ class ContactSolver {
   std::vector<char> was_active_;  // per vertex (warm start)
   std::vector<int> warm_vertices_;
   std::vector<Entry> last_set_;
-  Eigen::MatrixXd last_s_;
+  Eigen::MatrixXd last_s_;   // S of the last set when not every candidate was active
+  Eigen::MatrixXd s_all_;    // S of every candidate of the last solve (unknowns in candidate order)
+  bool last_all_ = false;
   std::vector<Eigen::Vector3d> friction_warm_;  // per vertex: traction (Pa) of the last Coulomb solve, else zero
   std::vector<int> friction_warm_vertices_;     // the vertices with a nonzero entry there
   ContactSolverStats stats_;

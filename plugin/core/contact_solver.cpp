@@ -45,6 +45,22 @@ bool same_constraints(const std::vector<ContactConstraint>& a, const std::vector
   return true;
 }
 
+// out = s(index, index), copying runs of consecutive indices at once (an active set is mostly such runs).
+void gather_rows_columns(const Eigen::MatrixXd& s, const std::vector<int>& index, Eigen::MatrixXd& out) {
+  const Eigen::Index m = static_cast<Eigen::Index>(index.size());
+  out.resize(m, m);
+  std::vector<std::pair<Eigen::Index, Eigen::Index>> runs;  // (first position, length)
+  for (Eigen::Index p = 0; p < m; ++p) {
+    if (!runs.empty() && index[p] == index[runs.back().first] + runs.back().second) ++runs.back().second;
+    else runs.emplace_back(p, 1);
+  }
+  for (Eigen::Index q = 0; q < m; ++q) {
+    const double* src = s.data() + static_cast<Eigen::Index>(index[q]) * s.rows();
+    double* dst = out.data() + q * m;
+    for (const auto& [p, len] : runs) std::copy_n(src + index[p], len, dst + p);
+  }
+}
+
 bool same_vector(const Eigen::VectorXd& a, const Eigen::VectorXd& b) {
   return a.size() == b.size() && (a.size() == 0 || std::memcmp(a.data(), b.data(), sizeof(double) * a.size()) == 0);
 }
@@ -274,10 +290,61 @@ void ContactSolver::compact(const std::vector<int>& keep_vertices) {
   ++stats_.compactions;
 }
 
-void ContactSolver::build_system(const std::vector<Entry>& rows, const std::vector<Entry>& cols, Eigen::MatrixXd& s) {
+bool ContactSolver::plain(const std::vector<Entry>& entries) {
+  return std::all_of(entries.begin(), entries.end(), [](const Entry& e) { return e.corners == 1 && !e.stick; });
+}
+
+ContactSolver::PlainRows ContactSolver::plain_rows(const std::vector<Entry>& rows) const {
+  // In slot order, so that each column's blocks are read forward (the hardware prefetch follows).
+  const size_t nr = rows.size();
+  std::vector<std::pair<int, int>> by_slot(nr);  // (slot, entry)
+  for (size_t i = 0; i < nr; ++i) by_slot[i] = {slot_of_[rows[i].corner[0]], static_cast<int>(i)};
+  std::sort(by_slot.begin(), by_slot.end());
+  PlainRows t;
+  t.slot.resize(nr);
+  t.out.resize(nr);
+  t.normal.resize(3 * nr);
+  for (size_t q = 0; q < nr; ++q) {
+    const Entry& e = rows[by_slot[q].second];
+    t.slot[q] = by_slot[q].first;
+    t.out[q] = e.offset;
+    for (int d = 0; d < 3; ++d) t.normal[3 * q + d] = e.normal[d];
+  }
+  return t;
+}
+
+void ContactSolver::build_plain_columns(const PlainRows& rows, const std::vector<Entry>& cols, Eigen::MatrixXd& s) {
+  // s(i, j) = n_i . (H_ij n_j): the same products in the same order as build_system's general case (the same bits).
+  const size_t nr = rows.slot.size();
+  for (const Entry& cj : cols) {
+    const int sj = slot_of_[cj.corner[0]];
+    ensure_column(sj);
+    const double* col = hb_.data() + 9 * static_cast<size_t>(sj) * cap_;
+    const double n0 = cj.normal[0], n1 = cj.normal[1], n2 = cj.normal[2];
+    double* out = s.data() + static_cast<size_t>(cj.offset) * s.rows();
+    const int* slot = rows.slot.data();
+    const int* at = rows.out.data();
+    const double* ni = rows.normal.data();
+    for (size_t i = 0; i < nr; ++i, ni += 3) {
+      // Eigen's association for Matrix3d * Vector3d and Vector3d.dot (SSE2 packets: rows 0-1 together, row 2 alone).
+      const double* b = col + 9 * static_cast<size_t>(slot[i]);
+      const double c0 = b[0] * n0 + b[3] * n1 + b[6] * n2;
+      const double c1 = b[1] * n0 + b[4] * n1 + b[7] * n2;
+      const double c2 = b[2] * n0 + (b[5] * n1 + b[8] * n2);
+      out[at[i]] = ni[0] * c0 + ni[1] * c1 + ni[2] * c2;
+    }
+  }
+}
+
+void ContactSolver::build_system(const std::vector<Entry>& rows, const std::vector<Entry>& cols, Eigen::MatrixXd& s,
+                                 bool resize) {
   const int mr = rows.empty() ? 0 : rows.back().offset + (rows.back().stick ? 3 : 1);
   const int mc = cols.empty() ? 0 : cols.back().offset + (cols.back().stick ? 3 : 1);
-  s.resize(mr, mc);
+  if (resize) s.resize(mr, mc);
+  if (plain(rows) && plain(cols)) {
+    build_plain_columns(plain_rows(rows), cols, s);
+    return;
+  }
   for (const Entry& cj : cols) {
     for (int c = 0; c < cj.corners; ++c) ensure_column(slot_of_[cj.corner[c]]);
     const int sj = slot_of_[cj.corner[0]];
@@ -310,19 +377,18 @@ void ContactSolver::build_system(const std::vector<Entry>& rows, const std::vect
   }
 }
 
-bool ContactSolver::factor_reference(const std::vector<Entry>& set) {
+bool ContactSolver::factor_reference(const std::vector<Entry>& set, const Eigen::MatrixXd& system) {
   have_ref_ = false;
   pre_valid_ = false;
   for (const Entry& e : ref_) ref_index_of_[e.vertex] = -1;
   ref_.clear();
   ext_.clear();
   inv_col_.clear();
-  Eigen::MatrixXd s;
-  build_system(set, set, s);
+  Eigen::MatrixXd s = system;
   ++stats_.factorizations;
   bool ok = false;
   shift_ = 0.0;
-  ok = dense_lu_try_factor(Eigen::MatrixXd(s), ref_lu_) == LuStatus::kOk && ref_lu_.rcond > 1e-13;
+  ok = dense_lu_try_factor(Eigen::MatrixXd(system), ref_lu_) == LuStatus::kOk && ref_lu_.rcond > 1e-13;
   if (!ok) {  // as solve_contact: a tiny Tikhonov shift for dependent constraints (coincident vertices)
     double d = s.rows() ? s.diagonal().cwiseAbs().maxCoeff() : 1.0;
     if (!(d > 0.0) || !std::isfinite(d)) d = 1.0;
@@ -477,27 +543,23 @@ bool ContactSolver::apply_preconditioner(const Eigen::VectorXd& b, Eigen::Vector
   return true;
 }
 
-bool ContactSolver::solve_set(const std::vector<Entry>& set, const Eigen::MatrixXd& r, Eigen::MatrixXd& z) {
+bool ContactSolver::solve_set(const std::vector<Entry>& set, const Eigen::MatrixXd& s, const Eigen::MatrixXd& r,
+                              Eigen::MatrixXd& z) {
   const int m = static_cast<int>(r.rows());
   z.setZero(m, r.cols());
   last_set_ = set;  // the set the stiffness is taken on (empty: nothing active)
-  if (m == 0) {
-    last_s_.resize(0, 0);
-    return true;
-  }
+  if (m == 0) return true;
   auto same = [](const std::vector<Entry>& a, const std::vector<Entry>& b) {
     if (a.size() != b.size()) return false;
     for (size_t i = 0; i < a.size(); ++i)
       if (a[i].vertex != b[i].vertex || a[i].stick != b[i].stick) return false;
     return true;
   };
-  Eigen::MatrixXd& s = last_s_;
-  build_system(set, set, s);
   Eigen::MatrixXd shifted;
   for (int attempt = 0; attempt < 2; ++attempt) {
     bool ready = false;
     if (attempt == 0 && have_ref_ && !stale_) ready = (pre_valid_ && same(pre_set_, set)) || setup_preconditioner(set);
-    if (!ready && (!factor_reference(set) || !setup_preconditioner(set))) return false;
+    if (!ready && (!factor_reference(set, s) || !setup_preconditioner(set))) return false;
     const Eigen::MatrixXd* sp = &s;
     if (shift_ > 0.0) {  // the regularised system of the reference
       shifted = s;
@@ -542,7 +604,7 @@ bool ContactSolver::solve_set(const std::vector<Entry>& set, const Eigen::Matrix
 Eigen::Matrix3d ContactSolver::stiffness(int tool) {
   Eigen::Matrix3d k = Eigen::Matrix3d::Zero();
   if (!have_last_ || last_set_.empty() || !model_) return k;
-  const int m = static_cast<int>(last_s_.rows());
+  const int m = static_cast<int>(last_system().rows());
   Eigen::MatrixXd dr = Eigen::MatrixXd::Zero(m, 3);
   bool any = false;
   for (const Entry& e : last_set_) {
@@ -557,7 +619,7 @@ Eigen::Matrix3d ContactSolver::stiffness(int tool) {
   // The same system as the last solve (its matrix and preconditioner are still in place).
   const std::vector<Entry> set = last_set_;
   Eigen::MatrixXd dz;
-  if (!solve_set(set, dr, dz)) return k;
+  if (!solve_set(set, last_system(), dr, dz)) return k;
   for (const Entry& e : set) {
     if (e.tool != tool) continue;
     const double w = e.area;
@@ -578,7 +640,7 @@ HapticSnapshot ContactSolver::haptic_snapshot(int tool, const std::vector<Contac
   if (!have_last_ || last_set_.empty() || !model_ || solution.active.size() != nc ||
       static_cast<size_t>(solution.traction.rows()) != nc || static_cast<size_t>(points.rows()) != nc)
     return snap;
-  const int m = static_cast<int>(last_s_.rows());
+  const int m = static_cast<int>(last_system().rows());
   const Eigen::Vector3d c = pose.translation();
   Eigen::MatrixXd dr = Eigen::MatrixXd::Zero(m, 6);
   bool any = false;
@@ -600,7 +662,7 @@ HapticSnapshot ContactSolver::haptic_snapshot(int tool, const std::vector<Contac
   if (!any) return snap;
   const std::vector<Entry> set = last_set_;
   Eigen::MatrixXd dz;
-  if (!solve_set(set, dr, dz)) return snap;
+  if (!solve_set(set, last_system(), dr, dz)) return snap;
   for (const Entry& e : set) {
     if (e.tool != tool || e.constraint < 0 || static_cast<size_t>(e.constraint) >= nc || !solution.active[e.constraint])
       continue;
@@ -672,7 +734,7 @@ Eigen::MatrixXd ContactSolver::rigid_motion_stiffness(const std::vector<ContactC
            slot(e.tool) >= 0;
   };
   // Right-hand sides: 6 per tool, each moving only that tool's targets (as haptic_snapshot).
-  const int m = static_cast<int>(last_s_.rows());
+  const int m = static_cast<int>(last_system().rows());
   Eigen::MatrixXd dr = Eigen::MatrixXd::Zero(m, 6 * nt);
   bool any = false;
   for (const Entry& e : last_set_) {
@@ -691,7 +753,7 @@ Eigen::MatrixXd ContactSolver::rigid_motion_stiffness(const std::vector<ContactC
   if (!any) return k;
   const std::vector<Entry> set = last_set_;
   Eigen::MatrixXd dz;
-  if (!solve_set(set, dr, dz)) return k;
+  if (!solve_set(set, last_system(), dr, dz)) return k;
   Eigen::MatrixXd d = Eigen::MatrixXd::Zero(6 * nt, 6 * nt);
   for (const Entry& e : set) {
     if (!used(e)) continue;
@@ -854,7 +916,6 @@ ContactSolution ContactSolver::solve(const OrganModel& model, const std::vector<
   std::vector<Entry> set;
   std::vector<int> set_of_cand(k, -1);
   Eigen::MatrixXd za;
-  Eigen::VectorXd u_all;
   Eigen::VectorXd z = Eigen::VectorXd::Zero(m);
   sol.converged = false;
   auto entry_of = [&](int i, int offset) {
@@ -874,14 +935,36 @@ ContactSolution ContactSolver::solve(const OrganModel& model, const std::vector<
     e.constraint = cand[i].constraint;
     return e;
   };
+  // The system of every candidate, built once per call, a column when its candidate is first active (one pass over
+  // the cached compliance blocks): an active set's system is its rows and columns (the same products, so the same
+  // bits), and a released candidate's gap is its row times the active tractions.
+  std::vector<Entry> all;
+  all.reserve(k);
+  for (int i = 0; i < k; ++i) all.push_back(entry_of(i, cand[i].offset));
+  s_all_.resize(m, m);
+  std::vector<char> column_built(k, 0);
+  std::vector<int> index;  // per unknown of the active set: its unknown among all candidates
+  std::vector<Entry> new_columns;
+  const bool all_plain = plain(all);
+  const PlainRows all_rows = all_plain ? plain_rows(all) : PlainRows();
   for (int it = 0; it < max_iterations; ++it) {
+    new_columns.clear();
+    for (int i = 0; i < k; ++i) {
+      if (!on[i] || column_built[i]) continue;
+      new_columns.push_back(all[i]);
+      column_built[i] = 1;
+    }
+    if (all_plain) build_plain_columns(all_rows, new_columns, s_all_);
+    else if (!new_columns.empty()) build_system(all, new_columns, s_all_, false);
     set.clear();
+    index.clear();
     Eigen::Index ma = 0;
     for (int i = 0; i < k; ++i) {
       set_of_cand[i] = -1;
       if (!on[i]) continue;
       set_of_cand[i] = static_cast<int>(ma);
       set.push_back(entry_of(i, static_cast<int>(ma)));
+      for (int a = 0; a < (cand[i].stick ? 3 : 1); ++a) index.push_back(cand[i].offset + a);
       ma += cand[i].stick ? 3 : 1;
     }
     Eigen::MatrixXd ra(ma, 1);
@@ -889,7 +972,9 @@ ContactSolution ContactSolver::solve(const OrganModel& model, const std::vector<
       if (on[i]) ra.middleRows(set_of_cand[i], cand[i].stick ? 3 : 1) = r.segment(cand[i].offset, cand[i].stick ? 3 : 1);
     used = on;
     sol.iterations = it + 1;
-    if (!solve_set(set, ra, za)) {
+    last_all_ = ma == m;
+    if (!last_all_) gather_rows_columns(s_all_, index, last_s_);
+    if (!solve_set(set, last_system(), ra, za)) {
       z.setZero();
       sol.regularized = sol.regularized || shift_ > 0.0;
       break;
@@ -899,34 +984,11 @@ ContactSolution ContactSolver::solve(const OrganModel& model, const std::vector<
     for (int i = 0; i < k; ++i)
       if (on[i]) z.segment(cand[i].offset, cand[i].stick ? 3 : 1) = za.col(0).segment(set_of_cand[i], cand[i].stick ? 3 : 1);
     const double tol_p = 1e-10 * (za.size() ? za.cwiseAbs().maxCoeff() : 0.0);
-    // Displacements the tractions cause at every cached vertex: u = H(:, A) t, streaming the active columns (the
-    // gaps of the released candidates need it; column order keeps the reads contiguous).
-    bool any_released = false;
-    for (int i = 0; i < k && !any_released; ++i) any_released = !on[i] && !cand[i].stick;
-    if (any_released) {
-      u_all.setZero(3 * slots_);
-      for (int j = 0; j < k; ++j) {
-        if (!on[j]) continue;
-        const Eigen::Vector3d t = cand[j].stick ? Eigen::Vector3d(z.segment<3>(cand[j].offset))
-                                                : Eigen::Vector3d(z[cand[j].offset] * cand[j].normal);
-        for (int b = 0; b < cand[j].corners; ++b) {  // a face contact spreads its traction over its corners
-          const Eigen::Vector3d tb = cand[j].corners > 1 ? Eigen::Vector3d(cand[j].col_weight[b] * t) : t;
-          const int sb = cand[j].corners > 1 ? slot_of_[cand[j].corner[b]] : slot[j];
-          const double* col = hb_.data() + 9 * static_cast<size_t>(sb) * cap_;
-          for (int a = 0; a < slots_; ++a)
-            u_all.segment<3>(3 * a).noalias() += Eigen::Map<const Eigen::Matrix3d>(col + 9 * a) * tb;
-        }
-      }
-    }
     const std::vector<int> bad = detail::violations(cand, on, z, tol_p, tol_w, [&](int i) {
-      // Gap of a released candidate under the current tractions: n_i . sum_j H_ij t_j - r_i.
-      Eigen::Vector3d ui = u_all.segment<3>(3 * slot[i]);
-      if (cand[i].corners > 1) {
-        ui.setZero();
-        for (int a = 0; a < cand[i].corners; ++a)
-          ui += cand[i].row_weight[a] * u_all.segment<3>(3 * slot_of_[cand[i].corner[a]]);
-      }
-      return cand[i].normal.dot(ui) - r[cand[i].offset];
+      // Gap of a released candidate under the current tractions: n_i . sum_j H_ij t_j - r_i (its row, active columns).
+      double u = 0.0;
+      for (size_t p = 0; p < index.size(); ++p) u += s_all_(cand[i].offset, index[p]) * za(p, 0);
+      return u - r[cand[i].offset];
     });
     ++stats_.active_set_iterations;
     if (bad.empty()) {
