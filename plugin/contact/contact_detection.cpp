@@ -253,6 +253,63 @@ struct OrganCollider::Impl {
     return tris;
   }
 
+  // fcl_triangles and box_vertices in one walk, for a tool that is one FCL sphere: a node is entered while either
+  // walk would enter it; at a leaf, FCL's own tests (its box overlap, the reach, then its solver's sphere-triangle
+  // test, as its traversal runs them) give the triangle, and the box and reach the vertices. Both tests only shrink
+  // from a node to its children (boxes nest; the sphere's reach is an exact distance), so a leaf whose own tests pass
+  // is one FCL's traversal reaches: the same triangles and vertices. False (nothing done) for any other tool.
+  bool sphere_walk(const ToolGeometry& tool, const Pose& pose, const Eigen::AlignedBox3d& box, double grow,
+                   std::vector<int>& tris, std::vector<unsigned char>& flags, std::vector<int>& marked,
+                   int& count) const {
+    const auto& leaves = tool.impl_->leaves;
+    if (leaves.size() != 1 || leaves[0].geometry->getNodeType() != fcl::GEOM_SPHERE ||
+        tool.shape().kind() != ToolShapeKind::kSphere)
+      return false;
+    const fcl::Sphered& sphere = static_cast<const fcl::Sphered&>(*leaves[0].geometry);
+    const fcl::Transform3d tf = pose * leaves[0].local;
+    const fcl::CollisionRequestd request(static_cast<std::size_t>(rest.triangles.rows()) + 1, false);
+    const ToolReach narrow(tool.shape(), pose, 10.0 * request.gjk_tolerance + 1e-9 * rest_extent);
+    const ToolReach broad(tool.shape(), pose, grow);
+    fcl::AABBd shape_box;
+    fcl::computeBV(sphere, tf, shape_box);
+    const fcl::AABBd query(fcl::Vector3d(box.min()), fcl::Vector3d(box.max()));
+    fcl::detail::GJKSolver_libccd<double> solver;
+    solver.collision_tolerance = request.gjk_tolerance;
+    count = 0;
+    std::vector<int> stack{0};
+    while (!stack.empty()) {
+      const int id = stack.back();
+      stack.pop_back();
+      const fcl::BVNode<fcl::AABBd>& node = mesh->getBV(id);
+      const bool in_fcl = node.bv.overlap(shape_box) && !narrow.far_from(node.bv);
+      const bool in_box = node.bv.overlap(query) && !broad.far_from(node.bv);
+      if (!in_fcl && !in_box) continue;
+      if (!node.isLeaf()) {
+        stack.push_back(node.leftChild());
+        stack.push_back(node.rightChild());
+        continue;
+      }
+      const int prim = node.primitiveId();
+      const int tri = tri_index[prim];
+      if (in_fcl) {
+        const fcl::Triangle& t = mesh->tri_indices[prim];
+        if (solver.shapeTriangleIntersect(sphere, tf, mesh->vertices[t[0]], mesh->vertices[t[1]],
+                                          mesh->vertices[t[2]], nullptr, nullptr, nullptr)) {
+          tris.push_back(tri);
+          for (int k = 0; k < 3; ++k) {
+            const int v = rest.triangles(tri, k);
+            if (!flags[v]) marked.push_back(v);
+            flags[v] |= 1;
+          }
+        }
+      }
+      if (in_box) count += mark_in_box(tri, box, flags, marked);
+    }
+    std::sort(tris.begin(), tris.end());
+    tris.erase(std::unique(tris.begin(), tris.end()), tris.end());
+    return true;
+  }
+
   // Ray parity (odd number of crossings = inside), walking the BVH with a slab test; skewed direction so that ties on
   // edges and vertices practically never happen.
   bool crosses(const Eigen::Vector3d& p, const Eigen::Vector3d& dir, int tri) const {
@@ -314,16 +371,23 @@ struct OrganCollider::Impl {
         stack.push_back(node.rightChild());
         continue;
       }
-      const int tri = tri_index[node.primitiveId()];
-      for (int k = 0; k < 3; ++k) {
-        const int v = rest.triangles(tri, k);
-        if (flags[v] & 2) continue;
-        const Eigen::Vector3d x = current.row(v).transpose();
-        if (!box.contains(x)) continue;
-        if (!flags[v]) marked.push_back(v);
-        flags[v] |= 2;
-        ++count;
-      }
+      count += mark_in_box(tri_index[node.primitiveId()], box, flags, marked);
+    }
+    return count;
+  }
+
+  // Marks (flag bit 2) the corners of triangle `tri` inside the box not marked yet; returns how many.
+  int mark_in_box(int tri, const Eigen::AlignedBox3d& box, std::vector<unsigned char>& flags,
+                  std::vector<int>& marked) const {
+    int count = 0;
+    for (int k = 0; k < 3; ++k) {
+      const int v = rest.triangles(tri, k);
+      if (flags[v] & 2) continue;
+      const Eigen::Vector3d x = current.row(v).transpose();
+      if (!box.contains(x)) continue;
+      if (!flags[v]) marked.push_back(v);
+      flags[v] |= 2;
+      ++count;
     }
     return count;
   }
@@ -440,20 +504,29 @@ std::vector<VertexContact> OrganCollider::find_contacts(const ToolGeometry& tool
   if (box.intersects(bounds())) {
     std::vector<unsigned char> flags(impl_->rest.vertices.rows(), 0);  // bit 1: FCL triangle, bit 2: in the box
     std::vector<int> marked;
-    const std::vector<int> tris = impl_->fcl_triangles(tool, pose);
-    st.fcl_triangles = static_cast<int>(tris.size());
-    for (int t : tris)
-      for (int k = 0; k < 3; ++k) {
-        const int v = impl_->rest.triangles(t, k);
-        if (!flags[v]) marked.push_back(v);
-        flags[v] |= 1;
-      }
-    // Only vertices within the margin of the tool are contacts (besides the corners of FCL's triangles, marked above).
-    st.box_vertices = impl_->box_vertices(box, ToolReach(tool.shape(), pose, grow), flags, marked);
+    std::vector<int> tris;
+    if (impl_->sphere_walk(tool, pose, box, grow, tris, flags, marked, st.box_vertices)) {
+      st.fcl_triangles = static_cast<int>(tris.size());
+    } else {
+      tris = impl_->fcl_triangles(tool, pose);
+      st.fcl_triangles = static_cast<int>(tris.size());
+      for (int t : tris)
+        for (int k = 0; k < 3; ++k) {
+          const int v = impl_->rest.triangles(t, k);
+          if (!flags[v]) marked.push_back(v);
+          flags[v] |= 1;
+        }
+      // Only vertices within the margin of the tool are contacts (besides the corners of FCL's triangles).
+      st.box_vertices = impl_->box_vertices(box, ToolReach(tool.shape(), pose, grow), flags, marked);
+    }
     std::sort(marked.begin(), marked.end());
     st.evaluated = static_cast<int>(marked.size());
+    // ToolShape::distance with the pose inverted once (the same products, so the same bits).
+    const Pose inverse = pose.inverse(Eigen::Isometry);
     for (int v : marked) {
-      const ShapeDistance d = tool.shape().distance(pose, impl_->current.row(v).transpose());
+      ShapeDistance d = tool.shape().local_distance(inverse * impl_->current.row(v).transpose());
+      d.point = pose * d.point;
+      d.normal = pose.linear() * d.normal;
       const bool on_tri = flags[v] & 1;
       if (!(d.distance <= margin) && !on_tri) continue;
       out.push_back({v, d.distance, d.point, d.normal, on_tri});

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdio>
 #include <random>
+#include <map>
 #include <set>
 #include <vector>
 
@@ -326,6 +327,50 @@ TEST(ContactDetection, SphereAndCapsuleSkipWhatTheyCannotReachAndStillMatchBrute
   EXPECT_GT(compared, 1000);
   std::printf("vertices in the tools' boxes %d, visited %d\n", boxed, visited);
   EXPECT_LT(visited, boxed / 4);  // the large tools' boxes hold most of the organ; their reach a small part of it
+}
+
+// A sphere's one-walk query (FCL's triangles and the vertices in reach together) against FCL's own traversal
+// (candidate_triangles) and exact distances: the same contacts, the same triangle flags, the same triangle count.
+TEST(ContactDetection, SphereOneWalkEqualsFclTraversalAndExactDistances) {
+  const SurfaceMesh m = generate_mesh(MeshRecipe{"kidney", {}});
+  OrganCollider col(m);
+  const Eigen::AlignedBox3d organ = col.bounds();
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  int flagged = 0, in_band = 0;
+  for (int trial = 0; trial < 60; ++trial) {
+    const int v0 = static_cast<int>(rng() % m.vertices.rows());
+    const Vector3d p = m.vertices.row(v0).transpose();
+    const Vector3d out = (p - organ.center()).normalized();
+    const double radius = trial % 3 == 0 ? 0.3 : (trial % 3 == 1 ? 0.01 : 0.002);
+    const double margin = trial % 2 == 0 ? 0.0 : 5e-4;
+    const double depth = 1e-3 * (1.0 + u(rng));  // 0..2 mm in at v0
+    const Pose pose = make_pose(Vector3d(p + (radius - depth) * out), Eigen::Quaterniond(u(rng), u(rng), u(rng), u(rng)));
+    const ToolShape shape = ToolShape::sphere(radius);
+    const ToolGeometry tool(shape);
+    ContactQueryStats st;
+    const std::vector<VertexContact> r = col.find_contacts(tool, pose, margin, &st);
+    const std::vector<int> tris = col.candidate_triangles(tool, pose);  // FCL's traversal with the reach prune
+    std::set<int> corners;
+    for (int t : tris)
+      for (int k = 0; k < 3; ++k) corners.insert(m.triangles(t, k));
+    std::map<int, bool> expected;  // vertex -> on an FCL triangle
+    for (int v = 0; v < m.vertices.rows(); ++v) {
+      const bool on = corners.count(v) == 1;
+      if (on || shape.distance(pose, m.vertices.row(v).transpose()).distance <= margin) expected[v] = on;
+    }
+    std::map<int, bool> got;
+    for (const VertexContact& k : r) {
+      got[k.vertex] = k.on_candidate_triangle;
+      in_band += k.distance > 0.0 && k.distance <= margin;
+      EXPECT_EQ(k.distance, shape.distance(pose, m.vertices.row(k.vertex).transpose()).distance);
+    }
+    ASSERT_EQ(got, expected) << "trial " << trial << " radius " << radius << " margin " << margin;
+    EXPECT_EQ(st.fcl_triangles, static_cast<int>(tris.size())) << "trial " << trial;
+    flagged += static_cast<int>(corners.size());
+  }
+  EXPECT_GT(flagged, 500);  // FCL's triangles were tested
+  EXPECT_GT(in_band, 50);   // and vertices outside the tool but within the margin found
 }
 
 TEST(ContactDetection, ErrorsAndRefitTiming) {
