@@ -23,6 +23,8 @@ struct DeformationBasis {
   std::vector<int> vertex_nodes;        ///< Load nodes of each vertex.
   Eigen::MatrixXd columns;              ///< n unknowns by m: scaled response to 1 Pa (traction) or 1 Pa (pressure);
                                         ///< 0 by m when the basis is compressed.
+  Eigen::MatrixXf single_columns;       ///< n by m: `columns` in float for the full-surface update
+                                        ///< (bem.surface_precision: single, dense basis), else 0 by 0.
   std::shared_ptr<const CompressedBasis> compressed;  ///< The columns compressed (bem.basis: compressed), else null.
   Eigen::VectorXd prescribed_response;  ///< n: scaled response to the prescribed displacements.
   /// Number of basis columns.
@@ -49,9 +51,26 @@ inline const double* basis_rows(const DeformationBasis& basis, int column, int b
   return compressed_basis_rows(basis, column, block, buf);
 }
 
+/// Marks the full-surface update on this thread while it lives: add_basis_columns then reads a dense basis'
+/// single_columns when it has them (the region update and the contact solve, outside it, read the double columns).
+/// Nests (restores what it found); never throws.
+class FullSurfaceUpdate {
+ public:
+  /// Marks this thread.
+  FullSurfaceUpdate();
+  /// Restores the thread's previous mark.
+  ~FullSurfaceUpdate();
+  FullSurfaceUpdate(const FullSurfaceUpdate&) = delete;             ///< Not copyable.
+  FullSurfaceUpdate& operator=(const FullSurfaceUpdate&) = delete;  ///< Not assignable.
+
+ private:
+  bool previous_;  ///< The mark it found.
+};
+
 /// x += sum of factor * column over the terms, on the scalar row ranges [first, second) of x (every row when
 /// `ranges` is empty); x has n entries. Dense: detail::add_scaled_columns (eight columns per pass, in term order,
-/// bit-identical to column-by-column axpys); compressed: O((n + m) r) through the blocks. No bounds checks on the columns; never throws.
+/// bit-identical to column-by-column axpys), on single_columns inside a FullSurfaceUpdate when the basis has them
+/// (accumulated in double); compressed: O((n + m) r) through the blocks. No bounds checks on the columns; never throws.
 void add_basis_columns(const DeformationBasis& basis, const BasisTerms& terms,
                        const std::vector<std::pair<Eigen::Index, Eigen::Index>>& ranges, Eigen::VectorXd& x);
 

@@ -48,6 +48,12 @@ enum class BasisStorage {
 /// one's memory, but its full-surface update at 250 contacts is no faster (1.5x at 1e-6, 2.4x at 1e-4).
 inline constexpr int kCompressedBasisVertices = kCompressedCrossoverVertices;
 
+/// Which copy of a dense basis the full-surface update reads (bem.surface_precision).
+enum class SurfacePrecision {
+  double_precision,  ///< The double columns, as the contact solve and the region update.
+  single_precision,  ///< A float copy of the columns (half the bytes), accumulated in double: adds < 1e-6 relative.
+};
+
 /// Numerical settings of a model.
 struct ModelOptions {
   QuadratureOptions quadrature;     ///< Boundary integration settings.
@@ -59,13 +65,16 @@ struct ModelOptions {
   BasisStorage basis = BasisStorage::dense;  ///< bem.basis.
   std::optional<double> basis_tolerance;  ///< bem.basis_tolerance: relative accuracy eps of a compressed basis (-),
                                           ///< [1e-12, 1e-2]; unset: bem.tolerance.
+  /// bem.surface_precision: what the full-surface update reads (a dense basis only; not hashed: the float copy is
+  /// derived from the double columns at build and load, so the cache file is the same).
+  SurfacePrecision surface_precision = SurfacePrecision::double_precision;
   ProgressCallback progress;        ///< Precompute progress (empty = none); not hashed, not kept in the built model.
 };
 
 /// Throws organbem::Error for options out of range (a RangeError naming the field): the quadrature
 /// (validate_quadrature), bem.tolerance in [1e-12, 0.01], bem.solver, bem.basis, bem.basis_tolerance in
-/// [1e-12, 0.01] when set, bem.feature_angle in (0, 180] degrees and bem.threads >= 1 when set. build_organ_model
-/// checks them so; the scene parser reports them at the scene file's line.
+/// [1e-12, 0.01] when set, bem.surface_precision, bem.feature_angle in (0, 180] degrees and bem.threads >= 1 when
+/// set. build_organ_model checks them so; the scene parser reports them at the scene file's line.
 void validate_model_options(const ModelOptions& options);
 
 /// The solver a spec's options select for its mesh (automatic resolved by the vertex count); never automatic.

@@ -185,13 +185,14 @@ void evaluate_step(const OrganModel& model, OrganState& state, StepContext& ctx)
 /// -dF/dy (N/m) of `tool` at the last evaluation (ContactSolver::stiffness). Never throws.
 Eigen::Matrix3d step_stiffness(OrganState& state, int tool);
 
-/// Writes the state from the last evaluation (evaluating first if needed): phase, surface (one full-surface update),
-/// velocity, tool forces and torques, warnings; time advances by dt. Never throws.
+/// Writes the state from the last evaluation (evaluating first if needed): phase, surface (one full-surface update,
+/// from the float basis with bem.surface_precision: single), velocity, tool forces and torques, warnings; time
+/// advances by dt. Never throws.
 void commit_step(const OrganModel& model, OrganState& state, StepContext& ctx);
 
 /// Brings the far part of the surface (displacement, BEM part, velocity: the mean over the lag) up to date from the
-/// last contact solution: one O(far rows x k) update when state.surface_current is false, nothing otherwise.
-/// Never throws.
+/// last contact solution: one O(far rows x k) update (a full-surface one: bem.surface_precision applies) when
+/// state.surface_current is false, nothing otherwise. Never throws.
 void refresh_surface(const OrganModel& model, OrganState& state);
 
 /// Throws Error (a RangeError naming the field) for an option out of range: restoring (validate_restoring),

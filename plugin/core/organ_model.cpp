@@ -116,6 +116,9 @@ void validate_model_options(const ModelOptions& options) {
   const int basis = static_cast<int>(options.basis);
   if (basis < 0 || basis > static_cast<int>(BasisStorage::automatic))
     throw Error("bem.basis: must be dense, compressed or auto, got " + std::to_string(basis));
+  const int precision = static_cast<int>(options.surface_precision);
+  if (precision < 0 || precision > static_cast<int>(SurfacePrecision::single_precision))
+    throw Error("bem.surface_precision: must be double or single, got " + std::to_string(precision));
   const double angle = options.feature_angle_deg;
   if (!(angle > 0.0 && angle <= 180.0))
     throw RangeError::got("bem.feature_angle", "must be in (0, 180] degrees", error_number(angle));
@@ -488,21 +491,46 @@ void add_vertex_load(const DeformationBasis& basis, int v, const Eigen::Vector3d
   }
 }
 
-void add_basis_columns(const DeformationBasis& basis, const BasisTerms& terms,
-                       const std::vector<std::pair<Eigen::Index, Eigen::Index>>& ranges, Eigen::VectorXd& x) {
-  if (basis.compressed) {
-    basis.compressed->add(terms, ranges, x);
-    return;
-  }
-  // Dense: the eight-column kernel, reading the columns by index (no pointer array per call).
-  const auto term = [&](std::size_t j) {
-    return std::pair<const double*, double>(basis.columns.col(terms[j].first).data(), terms[j].second);
-  };
+namespace {
+thread_local bool full_surface_update = false;  // set by FullSurfaceUpdate
+
+using RowRanges = std::vector<std::pair<Eigen::Index, Eigen::Index>>;
+
+// Dense: the eight-column kernel on `columns` (double or float), reading them by index (no pointer array per call).
+template <typename Matrix>
+inline __attribute__((always_inline)) void add_dense_columns(const Matrix& columns, const BasisTerms& terms,
+                                                             const RowRanges& ranges, Eigen::VectorXd& x) {
+  const auto term = [&](std::size_t j) { return std::pair(columns.col(terms[j].first).data(), terms[j].second); };
   if (ranges.empty()) {
     detail::add_scaled_columns_of(terms.size(), term, {{0, x.size()}}, x.data());
   } else {
     detail::add_scaled_columns_of(terms.size(), term, ranges, x.data());
   }
+}
+
+// The float copy's kernel compiled for AVX2 too, picked once by the CPU (no FMA: the same roundings, so the same
+// bits): SSE2 widens two floats per instruction, which makes the update compute bound (BM_SurfaceUpdateSingle/1000
+// 7.9 ms with SSE2, 5.6 ms with AVX2, double 10.1 ms).
+__attribute__((target("avx2"))) void add_single_avx2(const Eigen::MatrixXf& columns, const BasisTerms& terms,
+                                                     const RowRanges& ranges, Eigen::VectorXd& x) {
+  add_dense_columns(columns, terms, ranges, x);
+}
+using AddSingleFn = void (*)(const Eigen::MatrixXf&, const BasisTerms&, const RowRanges&, Eigen::VectorXd&);
+const AddSingleFn kAddSingle = [] {
+  __builtin_cpu_init();
+  return __builtin_cpu_supports("avx2") ? &add_single_avx2 : &add_dense_columns<Eigen::MatrixXf>;
+}();
+}  // namespace
+
+FullSurfaceUpdate::FullSurfaceUpdate() : previous_(full_surface_update) { full_surface_update = true; }
+
+FullSurfaceUpdate::~FullSurfaceUpdate() { full_surface_update = previous_; }
+
+void add_basis_columns(const DeformationBasis& basis, const BasisTerms& terms, const RowRanges& ranges,
+                       Eigen::VectorXd& x) {
+  if (basis.compressed) basis.compressed->add(terms, ranges, x);
+  else if (full_surface_update && basis.single_columns.size()) kAddSingle(basis.single_columns, terms, ranges, x);
+  else add_dense_columns(basis.columns, terms, ranges, x);
 }
 
 bool vertex_loadable(const OrganModel& model, int v) {
@@ -646,6 +674,12 @@ void compress_model_basis(OrganModel& model, const ProgressCallback* progress) {
   model.timings.basis_seconds += seconds_since(t0);
 }
 
+// The float copy of a dense basis' columns when bem.surface_precision asks for it (built and cached models alike).
+void make_single_columns(OrganModel& model) {
+  if (model.spec.options.surface_precision == SurfacePrecision::single_precision && !model.basis.compressed)
+    model.basis.single_columns = model.basis.columns.cast<float>();
+}
+
 // What a built and a cached model both derive from the spec alone (model.spec set): scales, layout, load nodes, the
 // vertex areas and the reachable region; the one place they are made.
 void fill_skeleton(OrganModel& model, CornerColumns& cols) {
@@ -697,6 +731,7 @@ std::shared_ptr<const OrganModel> build_organ_model(const OrganModelSpec& spec) 
     // Assembly: everything but the preconditioner and the solves (the geometry, the H-matrix, B).
     model->timings.assembly_seconds = seconds_since(t0) - model->timings.factor_seconds - model->timings.basis_seconds;
     compress_model_basis(*model, &guarded);
+    make_single_columns(*model);
     return model;
   }
   const ProgressCallback* progress = &guarded;
@@ -736,6 +771,7 @@ std::shared_ptr<const OrganModel> build_organ_model(const OrganModelSpec& spec) 
     throw Error("organ: the deformation basis is not finite (a double overflowed in the solve)");
   model->timings.basis_seconds = seconds_since(t0);
   compress_model_basis(*model, progress);
+  make_single_columns(*model);
   return model;
 }
 
@@ -1052,6 +1088,7 @@ std::shared_ptr<const OrganModel> load_organ_model(const OrganModelSpec& spec, c
   }
   if (!finite) return fail("corrupt cache (NaN or infinity in the factors or the basis)");
   model->basis.compressed = std::move(cb);
+  make_single_columns(*model);
   model->timings.from_cache = true;
   return model;
 }

@@ -1,6 +1,8 @@
-/// @file Scene sections bem (the model's numerics: solver, basis, tolerance, feature angle, threads, quadrature) and cache.
+/// @file Scene sections bem (the model's numerics: solver, basis, tolerance, surface precision, feature angle, threads,
+/// quadrature) and cache.
 #include <algorithm>
 #include <iterator>
+#include <string>
 #include <thread>
 
 #include "scene_reader.hpp"
@@ -10,23 +12,26 @@ namespace organbem::scene_io {
 void read_bem(const Reader& r, const YAML::Node& node, Scene& scene) {
   ModelOptions& options = scene.spec.options;
   const Fields f = r.fields(node, "bem", {"feature_angle", "threads", "quadrature", "solver", "basis", "tolerance",
-                                                   "basis_tolerance"});
-  // bem.solver and bem.basis: dense, compressed or auto.
-  const auto choice = [&](const char* key, const auto& table, auto& out) {
+                                                   "basis_tolerance", "surface_precision"});
+  // bem.solver and bem.basis: dense, compressed or auto; bem.surface_precision: double or single.
+  const auto choice = [&](const char* key, const auto& table, auto& out, const char* expected) {
     if (!f.count(key)) return;
     const YAML::Node& value = f.at(key).value;
     const std::string name = value.IsScalar() ? value.Scalar() : std::string();
     const auto* it = std::find_if(std::begin(table), std::end(table), [&](const auto& s) { return name == s.first; });
     if (it == std::end(table))
-      r.fail(value.Mark(), child_path("bem", key), "expected dense, compressed or auto, got " + describe(value));
+      r.fail(value.Mark(), child_path("bem", key), std::string("expected ") + expected + ", got " + describe(value));
     out = it->second;
   };
   static const std::pair<const char*, BemSolver> kSolvers[] = {
       {"dense", BemSolver::dense}, {"compressed", BemSolver::compressed}, {"auto", BemSolver::automatic}};
   static const std::pair<const char*, BasisStorage> kBases[] = {
       {"dense", BasisStorage::dense}, {"compressed", BasisStorage::compressed}, {"auto", BasisStorage::automatic}};
-  choice("solver", kSolvers, options.solver);
-  choice("basis", kBases, options.basis);
+  static const std::pair<const char*, SurfacePrecision> kPrecisions[] = {
+      {"double", SurfacePrecision::double_precision}, {"single", SurfacePrecision::single_precision}};
+  choice("solver", kSolvers, options.solver, "dense, compressed or auto");
+  choice("basis", kBases, options.basis, "dense, compressed or auto");
+  choice("surface_precision", kPrecisions, options.surface_precision, "double or single");
   if (f.count("tolerance")) options.tolerance = r.number(f.at("tolerance").value, "bem.tolerance");
   if (f.count("basis_tolerance"))
     options.basis_tolerance = r.number(f.at("basis_tolerance").value, "bem.basis_tolerance");

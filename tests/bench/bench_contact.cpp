@@ -17,6 +17,7 @@
 //                                 from step to step (moved with the tool, then by the slip); ContactSolver hands
 //                                 the set to solve_contact (Newton on the Alart-Curnier equations), tractions only
 //   BM_SurfaceUpdate/<k>          the full-surface response of the step's tractions (basis columns x tractions)
+//   BM_SurfaceUpdateSingle/<k>    the same from the float copy of the basis (bem.surface_precision: single)
 //   BM_BasisRead/<k>              reading the same columns once (the memory-bandwidth bound of BM_SurfaceUpdate)
 //   BM_HapticForce/<k>            one haptic force query from the step's snapshot (haptic_probe.hpp)
 #include <algorithm>
@@ -47,15 +48,21 @@ struct ContactCase {
   std::shared_ptr<const OrganModel> model;
   std::unique_ptr<OrganCollider> collider;
   std::unique_ptr<ToolGeometry> tool;
+  std::shared_ptr<const OrganModel> single;  ///< With bem.surface_precision: single (BM_SurfaceUpdateSingle loads it).
 };
+
+// The contact benchmarks' model cache: ORGANBEM_BENCH_CACHE, else /tmp/organbem_bench_contact.obemcache.
+std::string bench_cache() {
+  const char* env = std::getenv("ORGANBEM_BENCH_CACHE");
+  return env ? env : "/tmp/organbem_bench_contact.obemcache";
+}
 
 ContactCase& contact_case() {
   static ContactCase c = [] {
     ContactCase cc;
     const OrganModelSpec spec = top_loadable_box_spec({0.1, 0.1, kTop}, {40, 40, 3}, 1.0e4, 0.45);
-    const char* env = std::getenv("ORGANBEM_BENCH_CACHE");
     std::string note;
-    cc.model = load_or_build_organ_model(spec, env ? env : "/tmp/organbem_bench_contact.obemcache", &note);
+    cc.model = load_or_build_organ_model(spec, bench_cache(), &note);
     cc.collider = std::make_unique<OrganCollider>(cc.model->spec.mesh);
     cc.tool = std::make_unique<ToolGeometry>(ToolShape::sphere(kRadius));
     return cc;
@@ -213,17 +220,33 @@ SurfaceCase surface_case(int k) {
   return s;
 }
 
-void BM_SurfaceUpdate(benchmark::State& state) {
-  ContactCase& c = contact_case();
+// The full-surface update of `model` (the step's, in a FullSurfaceUpdate); GB/s of the columns it reads.
+void surface_update(benchmark::State& state, const OrganModel& model, double bytes_per_entry) {
   const SurfaceCase s = surface_case(static_cast<int>(state.range(0)));
   Eigen::VectorXd x;
   for (auto _ : state) {
-    contact_response(*c.model, s.cons, s.sol, c.model->basis.prescribed_response, x);
+    const FullSurfaceUpdate full;
+    contact_response(model, s.cons, s.sol, model.basis.prescribed_response, x);
     benchmark::DoNotOptimize(x.data());
   }
-  const double bytes = 8.0 * static_cast<double>(c.model->layout.size()) * static_cast<double>(s.columns.size());
+  const double bytes =
+      bytes_per_entry * static_cast<double>(model.layout.size()) * static_cast<double>(s.columns.size());
   state.counters["columns"] = static_cast<double>(s.columns.size());
   state.counters["GB_per_s"] = benchmark::Counter(bytes * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
+}
+
+void BM_SurfaceUpdate(benchmark::State& state) { surface_update(state, *contact_case().model, 8.0); }
+
+// The contact case's model loaded again from its cache with bem.surface_precision: single (the key is the same).
+void BM_SurfaceUpdateSingle(benchmark::State& state) {
+  ContactCase& c = contact_case();
+  if (!c.single) {
+    OrganModelSpec spec = c.model->spec;
+    spec.options.surface_precision = SurfacePrecision::single_precision;
+    std::string note;
+    c.single = load_or_build_organ_model(spec, bench_cache(), &note);
+  }
+  surface_update(state, *c.single, 4.0);
 }
 
 void BM_BasisRead(benchmark::State& state) {
@@ -294,5 +317,6 @@ BENCHMARK(BM_ContactStep)->Arg(20)->Arg(100)->Arg(250)->Arg(1000)->Unit(benchmar
 BENCHMARK(BM_ContactStepReference)->Arg(20)->Arg(100)->Arg(250)->Arg(1000)->Unit(benchmark::kMicrosecond)->Iterations(100);
 BENCHMARK(BM_ContactStepCoulomb)->Arg(20)->Arg(100)->Arg(250)->Unit(benchmark::kMicrosecond)->Iterations(100);
 BENCHMARK(BM_SurfaceUpdate)->Arg(20)->Arg(250)->Arg(1000)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_SurfaceUpdateSingle)->Arg(20)->Arg(250)->Arg(1000)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_ColliderUpdate)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_BasisRead)->Arg(20)->Arg(250)->Arg(1000)->Unit(benchmark::kMicrosecond);

@@ -456,15 +456,36 @@ TEST(OrganState, OptionsAreResolvedAndValidated) {
   EXPECT_NEAR(restoring_frequency_hz(*custom.options.restoring), 5.0, 1e-12);
 }
 
+// A 100 x 100 x 40 mm block, bottom fixed, only the top face loadable: the region is the top and its ring.
+std::shared_ptr<const OrganModel> top_block(SurfacePrecision precision) {
+  OrganModelSpec spec = top_loadable_box_spec({0.1, 0.1, 0.04}, {8, 8, 3}, 1.0e4, 0.45);
+  spec.options.surface_precision = precision;
+  return build_organ_model(spec);
+}
+
+// A flat punch of radius 20 mm on the block's top, pressed 0.2 mm deeper per step n.
+std::vector<ContactConstraint> punch_at(const OrganModel& model, int n) {
+  const Eigen::RowVector3d c(0.0, 0.0, 0.04);
+  std::vector<ContactConstraint> out;
+  for (int v = 0; v < model.layout.vertex_count; ++v) {
+    const Eigen::RowVector3d x = model.spec.mesh.vertices.row(v);
+    if (x(2) < c(2) - 1e-9 || (x - c).head<2>().norm() > 0.02) continue;
+    ContactConstraint k;
+    k.vertex = v;
+    k.normal = Eigen::Vector3d(0, 0, -1);
+    k.target = Eigen::Vector3d(0, 0, -2e-4 * n);
+    out.push_back(k);
+  }
+  return out;
+}
+
 // Region mode (surface_interval > 0, issue 9 section 4): every step solves the same contacts and updates the reachable
 // region with the same arithmetic as the full-surface update, so forces and region displacements are bit-identical to
 // the full mode's; the far part lags by at most the interval, and refresh_surface (or the next full update) makes the
 // whole surface bit-identical again, with the far velocity the mean over the lag (the restoring part is zero here:
 // contact starts from rest, so the BEM part is the whole displacement).
 TEST(OrganState, RegionModeMatchesTheFullSurfaceInTheRegionAndAfterRefresh) {
-  // A 100 x 100 x 40 mm block, bottom fixed, only the top face loadable: the region is the top and its ring.
-  static const std::shared_ptr<const OrganModel> block =
-      build_organ_model(top_loadable_box_spec({0.1, 0.1, 0.04}, {8, 8, 3}, 1.0e4, 0.45));
+  static const std::shared_ptr<const OrganModel> block = top_block(SurfacePrecision::double_precision);
   const OrganModel& model = *block;
   OrganStateOptions region_options;
   region_options.surface_interval = 0.035;  // dt = 0.01: a full update every 4th step
@@ -474,25 +495,11 @@ TEST(OrganState, RegionModeMatchesTheFullSurfaceInTheRegionAndAfterRefresh) {
   int far_free = 0;
   for (int v : model.reachable.far_vertices) far_free += model.layout.free_index[v] >= 0;
   ASSERT_GT(far_free, 0);
-  const Eigen::RowVector3d c(0.0, 0.0, 0.04);
   const double dt = 0.01;
-  auto contacts_at = [&](int n) {  // a flat punch of radius 20 mm pressed 0.2 mm deeper per step
-    std::vector<ContactConstraint> out;
-    for (int v = 0; v < model.layout.vertex_count; ++v) {
-      const Eigen::RowVector3d x = model.spec.mesh.vertices.row(v);
-      if (x(2) < c(2) - 1e-9 || (x - c).head<2>().norm() > 0.02) continue;
-      ContactConstraint k;
-      k.vertex = v;
-      k.normal = Eigen::Vector3d(0, 0, -1);
-      k.target = Eigen::Vector3d(0, 0, -2e-4 * n);
-      out.push_back(k);
-    }
-    return out;
-  };
   std::vector<Vertices> full_history{full.displacement};
   bool lagged = false;
   for (int n = 1; n <= 10; ++n) {
-    full.contacts = region.contacts = contacts_at(n);
+    full.contacts = region.contacts = punch_at(model, n);
     step(model, full, dt);
     step(model, region, dt);
     full_history.push_back(full.displacement);
@@ -536,6 +543,72 @@ TEST(OrganState, RegionModeMatchesTheFullSurfaceInTheRegionAndAfterRefresh) {
   } catch (const Error& e) {
     EXPECT_EQ(std::string(e.what()),
               "organ_state.surface_interval: must be finite and >= 0 s (0 = the whole surface every step), got -1");
+  }
+}
+
+// bem.surface_precision: single (issue 9 section 4) on the punch above, 10 steps to 2 mm: the full-surface update
+// reads the float copy of the basis, accumulated in double, and adds max |u_single - u_double| / max |u_double| =
+// 2.06e-8 at most over the steps (bound 1e-6), not bit-identical (the float path is taken). The contact solve reads
+// the double columns (forces bit-identical), and so does the region update (region mode: the region rows of a
+// partial step bit-identical to the double state's). The copy is made at load as at build, from the same cache file
+// (the option is not in the key); a compressed basis ignores it.
+TEST(OrganState, SinglePrecisionSurfaceAddsUnderOnePpmOfTheDisplacement) {
+  static const std::shared_ptr<const OrganModel> exact = top_block(SurfacePrecision::double_precision);
+  static const std::shared_ptr<const OrganModel> single = top_block(SurfacePrecision::single_precision);
+  const OrganModel& m = *single;
+  EXPECT_EQ(m.key, exact->key);
+  EXPECT_EQ(exact->basis.single_columns.size(), 0);
+  EXPECT_TRUE(m.basis.single_columns == m.basis.columns.cast<float>());
+  OrganStateOptions region_options;
+  region_options.surface_interval = 0.035;  // dt = 0.01: a full update every 4th step
+  OrganState d = make_organ_state(*exact), s = make_organ_state(m);
+  OrganState dr = make_organ_state(*exact, region_options), sr = make_organ_state(m, region_options);
+  double worst = 0.0;
+  bool differs = false, partial = false;
+  for (int n = 1; n <= 10; ++n) {
+    d.contacts = s.contacts = dr.contacts = sr.contacts = punch_at(m, n);
+    step(*exact, d, 0.01);
+    step(m, s, 0.01);
+    step(*exact, dr, 0.01);
+    step(m, sr, 0.01);
+    ASSERT_EQ(s.phase, OrganPhase::kDeforming);
+    EXPECT_TRUE(s.tool_force[0] == d.tool_force[0]) << "step " << n;
+    worst = std::max(worst, max_row_norm(s.displacement - d.displacement) / max_row_norm(d.displacement));
+    differs |= !(s.displacement.array() == d.displacement.array()).all();
+    if (!sr.surface_current) {  // a partial step: the region read the double columns
+      partial = true;
+      for (int v : m.reachable.vertices)
+        ASSERT_TRUE(sr.displacement.row(v) == dr.displacement.row(v)) << "step " << n << " vertex " << v;
+    }
+  }
+  std::printf("single-precision surface: max |u_single - u_double| / max |u_double| = %.3g\n", worst);
+  EXPECT_LT(worst, 1e-6);
+  EXPECT_TRUE(differs);
+  EXPECT_TRUE(partial);
+  refresh_surface(*exact, dr);
+  refresh_surface(m, sr);  // the far part in single precision too
+  EXPECT_FALSE((sr.displacement.array() == dr.displacement.array()).all());
+  EXPECT_LT(max_row_norm(sr.displacement - dr.displacement), 1e-6 * max_row_norm(dr.displacement));
+
+  // A cached double basis loads with the copy made (same key, same file); a compressed basis ignores the option.
+  const std::string file = ::testing::TempDir() + "organbem_single_precision.obemcache";
+  save_organ_model(*exact, file);
+  std::string why;
+  const std::shared_ptr<const OrganModel> loaded = load_organ_model(m.spec, file, &why);
+  std::remove(file.c_str());
+  ASSERT_TRUE(loaded) << why;
+  EXPECT_TRUE(loaded->basis.single_columns == m.basis.single_columns);
+  OrganModelSpec compressed = m.spec;
+  compressed.options.basis = BasisStorage::compressed;
+  EXPECT_EQ(build_organ_model(compressed)->basis.single_columns.size(), 0);
+
+  ModelOptions bad;
+  bad.surface_precision = static_cast<SurfacePrecision>(7);
+  try {
+    validate_model_options(bad);
+    ADD_FAILURE() << "no error";
+  } catch (const Error& e) {
+    EXPECT_EQ(std::string(e.what()), "bem.surface_precision: must be double or single, got 7");
   }
 }
 

@@ -144,6 +144,11 @@ description: a test scene
   EXPECT_EQ(parse(kScene + "bem: {basis: dense}\n").spec.options.basis, BasisStorage::dense);
   EXPECT_FALSE(parse(kScene).spec.options.basis_tolerance.has_value());  // unset: bem.tolerance
   EXPECT_EQ(parse(kScene + "bem: {basis: compressed, basis_tolerance: 1e-6}\n").spec.options.basis_tolerance, 1e-6);
+  EXPECT_EQ(parse(kScene).spec.options.surface_precision, SurfacePrecision::double_precision);  // unless asked
+  EXPECT_EQ(parse(kScene + "bem: {surface_precision: single}\n").spec.options.surface_precision,
+            SurfacePrecision::single_precision);
+  EXPECT_EQ(parse(kScene + "bem: {surface_precision: double}\n").spec.options.surface_precision,
+            SurfacePrecision::double_precision);
 
   EXPECT_EQ(parse(kScene + "cache: false\n").cache_file, fs::path());
   EXPECT_EQ(parse(kScene + "cache: caches/box.bin\n").cache_file, dir_ / "caches/box.bin");
@@ -296,6 +301,10 @@ TEST_F(SceneTest, OutOfRangeNumbers) {
             "DIR/scene.yaml:12:15: bem.solver: expected dense, compressed or auto, got a list");
   EXPECT_EQ(error_of(kScene + "bem: {basis: hmatrix}\n"),
             "DIR/scene.yaml:12:14: bem.basis: expected dense, compressed or auto, got 'hmatrix'");
+  EXPECT_EQ(error_of(kScene + "bem: {surface_precision: half}\n"),
+            "DIR/scene.yaml:12:26: bem.surface_precision: expected double or single, got 'half'");
+  EXPECT_EQ(error_of(kScene + "bem: {surface_precision: 32}\n"),
+            "DIR/scene.yaml:12:26: bem.surface_precision: expected double or single, got '32'");
   EXPECT_EQ(error_of(kScene + "bem: {basis_tolerance: 0.5}\n"),
             "DIR/scene.yaml:12:24: bem.basis_tolerance: must be in [1e-12, 0.01] (relative accuracy of the compressed "
             "basis; unset: bem.tolerance), got '0.5'");

@@ -15,17 +15,19 @@ namespace organbem::detail {
 /// matrix-vector product on tall matrices here). The additions happen in the same order and are rounded one by one
 /// (no FMA contraction: the build does not enable it), so the result is bit-identical to column-by-column axpys.
 /// No bounds checks; never throws.
-/// `term(j)` gives the j-th (col, f) pair, so that a caller with column indices needs no pointer array.
+/// `term(j)` gives the j-th (col, f) pair, so that a caller with column indices needs no pointer array; col is
+/// const double* or const float* (each entry widened to double: the sum is a double one on float data).
 template <typename Term>
 inline void add_scaled_columns_of(std::size_t count, Term&& term,
                                   const std::vector<std::pair<Eigen::Index, Eigen::Index>>& ranges, double* x) {
+  using Column = decltype(term(std::size_t{0}).first);
   constexpr std::size_t kGroup = 8;
   std::size_t j = 0;
   for (; j + kGroup <= count; j += kGroup) {
-    const double* c[kGroup];
+    Column c[kGroup];
     double f[kGroup];
     for (std::size_t g = 0; g < kGroup; ++g) {
-      const std::pair<const double*, double> t = term(j + g);
+      const auto t = term(j + g);
       c[g] = t.first, f[g] = t.second;
     }
     for (const auto& [b, e] : ranges)
