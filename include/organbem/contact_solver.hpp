@@ -191,18 +191,19 @@ class ContactSolver {
 /// x = base + sum over the active constraints of the basis columns of their vertex times traction / G (scaled
 /// unknowns, n entries): the full-surface response of a solution; O(n k) and memory bound. Face contacts spread over
 /// their corners' columns, which needs the hat areas (#V, e.g. ContactSolver::hat_areas; computed from the mesh,
-/// O(#F), when null and a face contact is active). Never throws (a size mismatch gives x = base).
+/// O(#F), when null and a face contact is active). full_surface: the step's full-surface update, which reads a dense
+/// basis' float columns when it has them (bem.surface_precision: single). Never throws (a size mismatch gives x = base).
 void contact_response(const OrganModel& model, const std::vector<ContactConstraint>& constraints,
                       const ContactSolution& solution, const Eigen::VectorXd& base, Eigen::VectorXd& x,
-                      const Eigen::VectorXd* hat_areas = nullptr);
+                      const Eigen::VectorXd* hat_areas = nullptr, bool full_surface = false);
 
 /// As contact_response, but only on the row ranges [first, second) of x (n entries; resized to base first if it is
-/// not): the other rows keep their values. O(rows k). `hat_areas` as for contact_response. Never throws (a size
-/// mismatch leaves x as it was or = base).
+/// not): the other rows keep their values. O(rows k). `hat_areas` and `full_surface` as for contact_response. Never
+/// throws (a size mismatch leaves x as it was or = base).
 void contact_response_rows(const OrganModel& model, const std::vector<ContactConstraint>& constraints,
                            const ContactSolution& solution, const Eigen::VectorXd& base,
                            const std::vector<std::pair<int, int>>& rows, Eigen::VectorXd& x,
-                           const Eigen::VectorXd* hat_areas = nullptr);
+                           const Eigen::VectorXd* hat_areas = nullptr, bool full_surface = false);
 
 /// Force (N) the organ exerts on tool `tool`: -sum t_v A_v / 3 over its active constraints (as tool_reaction; a face
 /// contact's area is constraint_area), with the hat areas given (ContactSolver::hat_areas); needs no response x.

@@ -51,28 +51,14 @@ inline const double* basis_rows(const DeformationBasis& basis, int column, int b
   return compressed_basis_rows(basis, column, block, buf);
 }
 
-/// Marks the full-surface update on this thread while it lives: add_basis_columns then reads a dense basis'
-/// single_columns when it has them (the region update and the contact solve, outside it, read the double columns).
-/// Nests (restores what it found); never throws.
-class FullSurfaceUpdate {
- public:
-  /// Marks this thread.
-  FullSurfaceUpdate();
-  /// Restores the thread's previous mark.
-  ~FullSurfaceUpdate();
-  FullSurfaceUpdate(const FullSurfaceUpdate&) = delete;             ///< Not copyable.
-  FullSurfaceUpdate& operator=(const FullSurfaceUpdate&) = delete;  ///< Not assignable.
-
- private:
-  bool previous_;  ///< The mark it found.
-};
-
 /// x += sum of factor * column over the terms, on the scalar row ranges [first, second) of x (every row when
 /// `ranges` is empty); x has n entries. Dense: detail::add_scaled_columns (eight columns per pass, in term order,
-/// bit-identical to column-by-column axpys), on single_columns inside a FullSurfaceUpdate when the basis has them
-/// (accumulated in double); compressed: O((n + m) r) through the blocks. No bounds checks on the columns; never throws.
+/// bit-identical to column-by-column axpys), on single_columns for a full-surface update (full_surface) when the basis
+/// has them (accumulated in double); compressed: O((n + m) r) through the blocks. No bounds checks on the columns;
+/// never throws.
 void add_basis_columns(const DeformationBasis& basis, const BasisTerms& terms,
-                       const std::vector<std::pair<Eigen::Index, Eigen::Index>>& ranges, Eigen::VectorXd& x);
+                       const std::vector<std::pair<Eigen::Index, Eigen::Index>>& ranges, Eigen::VectorXd& x,
+                       bool full_surface = false);
 
 /// The response of traction t (3, Pa) at vertex v's load nodes, times f (1 / G, times a corner weight): a dense basis
 /// adds f t_d column(node, d) to x at once, column by column; a compressed one appends the (column, f t_d) terms for

@@ -151,8 +151,9 @@ BasisTerms response_terms(const OrganModel& model,
 
 // x[r] += f * col[r] for every term, on the row ranges given (none: no row; add_basis_columns reads "none" as all).
 void accumulate_rows(const DeformationBasis& basis, const BasisTerms& terms,
-                     const std::vector<std::pair<Eigen::Index, Eigen::Index>>& ranges, Eigen::VectorXd& xv) {
-  if (!ranges.empty()) add_basis_columns(basis, terms, ranges, xv);
+                     const std::vector<std::pair<Eigen::Index, Eigen::Index>>& ranges, Eigen::VectorXd& xv,
+                     bool full_surface) {
+  if (!ranges.empty()) add_basis_columns(basis, terms, ranges, xv, full_surface);
 }
 
 bool response_sizes_match(const OrganModel& model, const std::vector<ContactConstraint>& constraints,
@@ -166,16 +167,17 @@ bool response_sizes_match(const OrganModel& model, const std::vector<ContactCons
 
 void contact_response(const OrganModel& model, const std::vector<ContactConstraint>& constraints,
                       const ContactSolution& solution, const Eigen::VectorXd& base, Eigen::VectorXd& x,
-                      const Eigen::VectorXd* hat_areas) {
+                      const Eigen::VectorXd* hat_areas, bool full_surface) {
   x = base;
   if (!response_sizes_match(model, constraints, solution, base)) return;
-  accumulate_rows(model.basis, response_terms(model, constraints, solution, hat_areas), {{0, x.size()}}, x);
+  accumulate_rows(model.basis, response_terms(model, constraints, solution, hat_areas), {{0, x.size()}}, x,
+                  full_surface);
 }
 
 void contact_response_rows(const OrganModel& model, const std::vector<ContactConstraint>& constraints,
                            const ContactSolution& solution, const Eigen::VectorXd& base,
                            const std::vector<std::pair<int, int>>& rows, Eigen::VectorXd& x,
-                           const Eigen::VectorXd* hat_areas) {
+                           const Eigen::VectorXd* hat_areas, bool full_surface) {
   const Eigen::Index n = model.layout.size();
   if (x.size() != n) x = base;
   if (!response_sizes_match(model, constraints, solution, base)) return;
@@ -185,7 +187,7 @@ void contact_response_rows(const OrganModel& model, const std::vector<ContactCon
     x.segment(b, e - b) = base.segment(b, e - b);
     ranges.emplace_back(b, e);
   }
-  accumulate_rows(model.basis, response_terms(model, constraints, solution, hat_areas), ranges, x);
+  accumulate_rows(model.basis, response_terms(model, constraints, solution, hat_areas), ranges, x, full_surface);
 }
 
 void ContactSolver::reset() { *this = ContactSolver(); }

@@ -492,8 +492,6 @@ void add_vertex_load(const DeformationBasis& basis, int v, const Eigen::Vector3d
 }
 
 namespace {
-thread_local bool full_surface_update = false;  // set by FullSurfaceUpdate
-
 using RowRanges = std::vector<std::pair<Eigen::Index, Eigen::Index>>;
 
 // Dense: the eight-column kernel on `columns` (double or float), reading them by index (no pointer array per call).
@@ -522,14 +520,10 @@ const AddSingleFn kAddSingle = [] {
 }();
 }  // namespace
 
-FullSurfaceUpdate::FullSurfaceUpdate() : previous_(full_surface_update) { full_surface_update = true; }
-
-FullSurfaceUpdate::~FullSurfaceUpdate() { full_surface_update = previous_; }
-
 void add_basis_columns(const DeformationBasis& basis, const BasisTerms& terms, const RowRanges& ranges,
-                       Eigen::VectorXd& x) {
+                       Eigen::VectorXd& x, bool full_surface) {
   if (basis.compressed) basis.compressed->add(terms, ranges, x);
-  else if (full_surface_update && basis.single_columns.size()) kAddSingle(basis.single_columns, terms, ranges, x);
+  else if (full_surface && basis.single_columns.size()) kAddSingle(basis.single_columns, terms, ranges, x);
   else add_dense_columns(basis.columns, terms, ranges, x);
 }
 

@@ -94,9 +94,9 @@ void refresh_surface(const OrganModel& model, OrganState& s) {
   s.surface_current = true;
   const Eigen::Index n = model.layout.size();
   if (s.contact_unknowns.size() != n || s.bem_displacement.rows() != model.layout.vertex_count) return;
-  const FullSurfaceUpdate full;  // the far part: bem.surface_precision
   contact_response_rows(model, solved_constraints(s), solved_solution(s, /*with_unknowns=*/false),
-                        model.basis.prescribed_response, model.reachable.far_rows, s.contact_unknowns, &s.solver.hat_areas());
+                        model.basis.prescribed_response, model.reachable.far_rows, s.contact_unknowns,
+                        &s.solver.hat_areas(), /*full_surface=*/true);  // the far part: bem.surface_precision
   const double lag = s.time - s.surface_time;
   for (int v : model.reachable.far_vertices) {
     const Eigen::RowVector3d old = s.bem_displacement.row(v);
@@ -284,8 +284,8 @@ void commit_step(const OrganModel& model, OrganState& s, StepContext& ctx) {
           for (int v : model.reachable.vertices) set_vertex_displacement(model, sol.x, v, u_bem);
         }
       } else {
-        const FullSurfaceUpdate full;  // the one full-surface update (bem.surface_precision)
-        contact_response(model, contacts, sol, model.basis.prescribed_response, sol.x, &s.solver.hat_areas());
+        contact_response(model, contacts, sol, model.basis.prescribed_response, sol.x, &s.solver.hat_areas(),
+                         /*full_surface=*/true);  // the one full-surface update (bem.surface_precision)
         if (sol.x.size() == model.layout.size() && sol.x.allFinite()) u_bem = vertex_displacement(model, sol.x);
       }
       finite = u_bem.rows() == s.displacement.rows() && u_bem.allFinite();

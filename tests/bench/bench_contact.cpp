@@ -220,13 +220,12 @@ SurfaceCase surface_case(int k) {
   return s;
 }
 
-// The full-surface update of `model` (the step's, in a FullSurfaceUpdate); GB/s of the columns it reads.
+// The full-surface update of `model` (the step's: full_surface); GB/s of the columns it reads.
 void surface_update(benchmark::State& state, const OrganModel& model, double bytes_per_entry) {
   const SurfaceCase s = surface_case(static_cast<int>(state.range(0)));
   Eigen::VectorXd x;
   for (auto _ : state) {
-    const FullSurfaceUpdate full;
-    contact_response(model, s.cons, s.sol, model.basis.prescribed_response, x);
+    contact_response(model, s.cons, s.sol, model.basis.prescribed_response, x, nullptr, /*full_surface=*/true);
     benchmark::DoNotOptimize(x.data());
   }
   const double bytes =
