@@ -120,7 +120,7 @@ class ContactSolver {
   }
   // Frictionless vertex entries (one corner, one unknown): every entry of the list.
   static bool plain(const std::vector<Entry>& entries);
-  struct PlainRows {  // plain row entries in slot order: slot, row of s, normal (3 per row)
+  struct PlainRows {  // plain row entries: slot, row of s, normal (3 per row)
     std::vector<int> slot, out;
     std::vector<double> normal;
   };

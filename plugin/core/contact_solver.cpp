@@ -297,44 +297,32 @@ bool ContactSolver::plain(const std::vector<Entry>& entries) {
 }
 
 ContactSolver::PlainRows ContactSolver::plain_rows(const std::vector<Entry>& rows) const {
-  // In slot order, so that each column's blocks are read forward (the hardware prefetch follows).
   const size_t nr = rows.size();
-  std::vector<std::pair<int, int>> by_slot(nr);  // (slot, entry)
-  for (size_t i = 0; i < nr; ++i) by_slot[i] = {slot_of_[rows[i].corner[0]], static_cast<int>(i)};
-  std::sort(by_slot.begin(), by_slot.end());
   PlainRows t;
   t.slot.resize(nr);
   t.out.resize(nr);
   t.normal.resize(3 * nr);
-  for (size_t q = 0; q < nr; ++q) {
-    const Entry& e = rows[by_slot[q].second];
-    t.slot[q] = by_slot[q].first;
-    t.out[q] = e.offset;
-    for (int d = 0; d < 3; ++d) t.normal[3 * q + d] = e.normal[d];
+  for (size_t i = 0; i < nr; ++i) {
+    t.slot[i] = slot_of_[rows[i].corner[0]];
+    t.out[i] = rows[i].offset;
+    for (int d = 0; d < 3; ++d) t.normal[3 * i + d] = rows[i].normal[d];
   }
   return t;
 }
 
 void ContactSolver::build_plain_columns(const PlainRows& rows, const std::vector<Entry>& cols, Eigen::MatrixXd& s) {
-  // s(i, j) = n_i . (H_ij n_j): the same products in the same order as build_system's general case (the same bits).
+  // s(i, j) = n_i . (H_ij n_j): H(:, j) n_j streamed over every cached slot, then one dot per row (the same products
+  // in the same order as build_system's general case, so the same bits).
   const size_t nr = rows.slot.size();
+  Eigen::Matrix<double, 3, Eigen::Dynamic> w(3, slots_);
   for (const Entry& cj : cols) {
     const int sj = slot_of_[cj.corner[0]];
     ensure_column(sj);
     const double* col = hb_.data() + 9 * static_cast<size_t>(sj) * cap_;
-    const double n0 = cj.normal[0], n1 = cj.normal[1], n2 = cj.normal[2];
+    for (int a = 0; a < slots_; ++a) w.col(a).noalias() = Eigen::Map<const Eigen::Matrix3d>(col + 9 * a) * cj.normal;
     double* out = s.data() + static_cast<size_t>(cj.offset) * s.rows();
-    const int* slot = rows.slot.data();
-    const int* at = rows.out.data();
-    const double* ni = rows.normal.data();
-    for (size_t i = 0; i < nr; ++i, ni += 3) {
-      // Eigen's association for Matrix3d * Vector3d and Vector3d.dot (SSE2 packets: rows 0-1 together, row 2 alone).
-      const double* b = col + 9 * static_cast<size_t>(slot[i]);
-      const double c0 = b[0] * n0 + b[3] * n1 + b[6] * n2;
-      const double c1 = b[1] * n0 + b[4] * n1 + b[7] * n2;
-      const double c2 = b[2] * n0 + (b[5] * n1 + b[8] * n2);
-      out[at[i]] = ni[0] * c0 + ni[1] * c1 + ni[2] * c2;
-    }
+    for (size_t i = 0; i < nr; ++i)
+      out[rows.out[i]] = Eigen::Map<const Eigen::Vector3d>(rows.normal.data() + 3 * i).dot(w.col(rows.slot[i]));
   }
 }
 
@@ -918,6 +906,7 @@ ContactSolution ContactSolver::solve(const OrganModel& model, const std::vector<
   std::vector<Entry> set;
   std::vector<int> set_of_cand(k, -1);
   Eigen::MatrixXd za;
+  Eigen::VectorXd u_all;
   Eigen::VectorXd z = Eigen::VectorXd::Zero(m);
   sol.converged = false;
   auto entry_of = [&](int i, int offset) {
@@ -986,12 +975,12 @@ ContactSolution ContactSolver::solve(const OrganModel& model, const std::vector<
     for (int i = 0; i < k; ++i)
       if (on[i]) z.segment(cand[i].offset, cand[i].stick ? 3 : 1) = za.col(0).segment(set_of_cand[i], cand[i].stick ? 3 : 1);
     const double tol_p = 1e-10 * (za.size() ? za.cwiseAbs().maxCoeff() : 0.0);
-    const std::vector<int> bad = detail::violations(cand, on, z, tol_p, tol_w, [&](int i) {
-      // Gap of a released candidate under the current tractions: n_i . sum_j H_ij t_j - r_i (its row, active columns).
-      double u = 0.0;
-      for (size_t p = 0; p < index.size(); ++p) u += s_all_(cand[i].offset, index[p]) * za(p, 0);
-      return u - r[cand[i].offset];
-    });
+    // Normal displacements at every candidate under the current tractions, n_i . sum_j H_ij t_j: the active columns
+    // of the system, streamed (a released candidate's gap is its entry less its target).
+    u_all.setZero(m);
+    for (size_t p = 0; p < index.size(); ++p) u_all.noalias() += za(static_cast<Eigen::Index>(p), 0) * s_all_.col(index[p]);
+    const std::vector<int> bad = detail::violations(cand, on, z, tol_p, tol_w,
+                                                    [&](int i) { return u_all[cand[i].offset] - r[cand[i].offset]; });
     ++stats_.active_set_iterations;
     if (bad.empty()) {
       sol.converged = true;
