@@ -421,6 +421,7 @@ SceneRunResult run_scene(const Scene& scene, const fs::path& out_dir, const RunO
         if (state.phase == OrganPhase::kDeforming) {
           t_solve.push_back(times.constraint_solve);
           t_update.push_back(times.surface_update);
+          if (!state.surface_current) ++result.region_steps;  // the far part left lagging (surface_interval)
         } else if (before[o] == OrganPhase::kRestoring || state.phase == OrganPhase::kRestoring) {
           t_restore.push_back(times.constraint_solve + times.surface_update);
         }

@@ -49,6 +49,25 @@ class SceneRun : public testing_support::FolderTest {
 
 };
 
+// simulation.surface_interval in a scene run: the deforming steps between full updates update only the region the
+// tools reach (counted; the scene loop must not bring the far part up to date every substep), the forces are those
+// of the run without it bit for bit (the tool sees only the region), and the organ comes back to the same rest. The
+// frames in between differ: the far part's velocity is its mean over the lag, which the restoring phase starts from.
+TEST_F(SceneRun, SurfaceIntervalUpdatesTheRegionBetweenFramesAndChangesNoOutput) {
+  RunOptions options;
+  options.progress = false;
+  options.snapshots = false;
+  const std::string region = replaced(kRunScene, "  fixed: [", "  loadable: {box: {min: [-0.03, -0.03, 0.04], max: [0.03, 0.03, 1]}}\n  fixed: [");
+  const SceneRunResult every = run_scene(scene(region), dir_ / "every", options);
+  const SceneRunResult lagging = run_scene(
+      scene(replaced(region, "gravity: [0, 0, -9.81]}", "gravity: [0, 0, -9.81], surface_interval: 0.05}")),
+      dir_ / "lagging", options);
+  EXPECT_EQ(every.region_steps, 0);
+  EXPECT_GT(lagging.region_steps, 10);  // of about 50 deforming steps, full updates every 25 steps or at a frame
+  EXPECT_EQ(lagging.final_hash, every.final_hash);
+  EXPECT_EQ(read_text(dir_ / "lagging" / "forces.csv"), read_text(dir_ / "every" / "forces.csv"));
+}
+
 TEST_F(SceneRun, WritesForcesFramesAndSummary) {
   RunOptions options;
   options.progress = false;
