@@ -48,11 +48,14 @@ std::shared_ptr<fcl::CollisionGeometryd> fcl_convex(const ConvexHull& h) {
   return std::make_shared<fcl::Convexd>(verts, static_cast<int>(h.triangles.size()), faces);
 }
 
-// Where a sphere or capsule tool can be: a BVH node whose box lies farther than `reach` from it is skipped. Without
-// it the tool's own bounding box decides, and that of a large or tilted tool covers far more of the surface than the
-// tool touches (the benchmark's 0.3 m sphere's box holds the whole block, so every triangle went to FCL's narrow
-// phase). Sphere: the exact box-to-centre distance; capsule: its axis' distance to the box centre less the box's
-// half-diagonal (a lower bound: the distance to a segment is 1-Lipschitz). Other shapes: the box test alone.
+// Where a tool can be: a BVH node whose box lies farther than `reach` from it is skipped. Without it the tool's own
+// bounding box decides, and that of a large or tilted tool covers far more of the surface than the tool touches (the
+// benchmark's 0.3 m sphere's box holds the whole block, so every triangle went to FCL's narrow phase; a tilted
+// instrument shaft's box, most of an organ). Sphere: the exact box-to-centre distance; every other shape through a
+// capsule that contains it: a capsule itself, a cylinder the capsule of its axis and radius, a box, hull or compound
+// the capsule along the longest side of its local bounding box with the half-diagonal of the other two as radius
+// (rounding included); the capsule's axis' distance to the box centre less the box's half-diagonal is a lower bound
+// of the distance (the distance to a segment is 1-Lipschitz), so nothing the tool reaches is skipped.
 struct ToolReach {
   bool active = false;
   Eigen::Vector3d a = Eigen::Vector3d::Zero(), b = Eigen::Vector3d::Zero();  // the core segment (a == b: sphere)
@@ -60,12 +63,34 @@ struct ToolReach {
 
   ToolReach() = default;
   ToolReach(const ToolShape& s, const Pose& pose, double reach) {
-    if (s.kind() != ToolShapeKind::kSphere && s.kind() != ToolShapeKind::kCapsule) return;
-    const double half = s.kind() == ToolShapeKind::kCapsule ? 0.5 * s.length() : 0.0;
     active = true;
-    a = pose * Eigen::Vector3d(0.0, 0.0, -half);
-    b = pose * Eigen::Vector3d(0.0, 0.0, half);
-    radius = s.radius() + s.rounding() + reach;
+    switch (s.kind()) {
+      case ToolShapeKind::kSphere:
+      case ToolShapeKind::kCapsule:
+      case ToolShapeKind::kCylinder: {
+        const double half = s.kind() == ToolShapeKind::kSphere ? 0.0 : 0.5 * s.length();
+        a = pose * Eigen::Vector3d(0.0, 0.0, -half);
+        b = pose * Eigen::Vector3d(0.0, 0.0, half);
+        radius = s.radius() + s.rounding() + reach;
+        return;
+      }
+      default: {
+        const Eigen::AlignedBox3d box = s.local_bounds();  // rounding included
+        if (box.isEmpty()) {
+          active = false;
+          return;
+        }
+        const Eigen::Vector3d h = 0.5 * box.sizes();
+        int k = 0;
+        h.maxCoeff(&k);
+        Eigen::Vector3d e = Eigen::Vector3d::Zero();
+        e[k] = h[k];
+        a = pose * (box.center() - e);
+        b = pose * (box.center() + e);
+        radius = std::sqrt(h.squaredNorm() - h[k] * h[k]) + reach;  // a == b (a point): the exact sphere test
+        return;
+      }
+    }
   }
 
   bool far_from(const fcl::AABBd& bv) const {

@@ -329,6 +329,50 @@ TEST(ContactDetection, SphereAndCapsuleSkipWhatTheyCannotReachAndStillMatchBrute
   EXPECT_LT(visited, boxed / 4);  // the large tools' boxes hold most of the organ; their reach a small part of it
 }
 
+// Cylinders, boxes, hulls and compounds are pruned through a capsule that contains them: a long tilted shaft (the
+// instrument's) visits a small part of what its bounding box holds, and every query still equals brute force (the
+// vertices within the margin by exact distance; every vertex inside the tool on an FCL triangle).
+TEST(ContactDetection, ShaftsBoxesAndHullsSkipWhatTheirCapsuleCannotReach) {
+  const SurfaceMesh m = generate_mesh(MeshRecipe{"kidney", {}});
+  OrganCollider col(m);
+  const Eigen::AlignedBox3d organ = col.bounds();
+  const double margin = 5e-4;
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  const std::vector<ToolShape> tools = {
+      ToolShape::cylinder(0.004, 0.2), ToolShape::box(Vector3d(0.006, 0.008, 0.2)).rounded(0.001),
+      ToolShape::convex_hull({Vector3d(-0.004, -0.004, -0.1), Vector3d(0.004, -0.004, -0.1), Vector3d(0, 0.005, -0.1),
+                              Vector3d(0, 0, 0.1)})};
+  for (const ToolShape& shape : tools) {
+    int boxed = 0, visited = 0, inside = 0;
+    for (int trial = 0; trial < 30; ++trial) {
+      const int v0 = static_cast<int>(rng() % m.vertices.rows());
+      const Vector3d p = m.vertices.row(v0).transpose();
+      const Vector3d out = (p - organ.center()).normalized();
+      // The long axis tilted at random through a point 0..3 mm under the surface at v0.
+      const Pose pose = make_pose(Vector3d(p - 1.5e-3 * (1.0 + u(rng)) * out),
+                                  Eigen::Quaterniond(u(rng), u(rng), u(rng), u(rng)));
+      ContactQueryStats st;
+      const std::vector<VertexContact> r = col.find_contacts(ToolGeometry(shape), pose, margin, &st);
+      ASSERT_EQ(reported_within(r, margin), brute_force(m.vertices, shape, pose, margin))
+          << shape.describe() << " trial " << trial;
+      for (const VertexContact& k : r)
+        if (k.distance < 0.0) {
+          EXPECT_TRUE(k.on_candidate_triangle) << shape.describe() << " trial " << trial << " vertex " << k.vertex;
+          ++inside;
+        }
+      Eigen::AlignedBox3d box = shape.world_bounds(pose);
+      box = Eigen::AlignedBox3d(box.min() - Vector3d::Constant(margin), box.max() + Vector3d::Constant(margin));
+      for (Eigen::Index v = 0; v < m.vertices.rows(); ++v) boxed += box.contains(m.vertices.row(v).transpose());
+      visited += st.box_vertices;
+    }
+    std::printf("%-50s vertices in the boxes %5d, visited %5d, inside %4d\n", shape.describe().c_str(), boxed, visited,
+                inside);
+    EXPECT_GT(inside, 30) << shape.describe();
+    EXPECT_LT(visited, boxed / 3) << shape.describe();
+  }
+}
+
 // A sphere's one-walk query (FCL's triangles and the vertices in reach together) against FCL's own traversal
 // (candidate_triangles) and exact distances: the same contacts, the same triangle flags, the same triangle count.
 TEST(ContactDetection, SphereOneWalkEqualsFclTraversalAndExactDistances) {
