@@ -70,7 +70,8 @@ struct SceneRunResult {
   double run_seconds = 0.0;                     ///< Step loop with outputs.
   long steps = 0;                               ///< Organ steps.
   long region_steps = 0;                        ///< Deforming organ steps that updated only the region the tools
-                                                ///< reach (simulation.surface_interval > 0; the far part lagging).
+                                                ///< reach (simulation.surface_interval > 0; the far part lagging),
+                                                ///< summed over the organs (steps counts substeps once).
   int frames = 0;                               ///< Output frames.
   int snapshots_written = 0;                    ///< PNG files written.
   OrganWarnings organ_warnings;                 ///< Counted problems of the organ state.

@@ -82,7 +82,7 @@ ContactRateReport contact_rate_report(bool quick, const std::filesystem::path& c
       for (char c : s.active) active += c;
       if (i % 10 == 0) {
         const auto t2 = Clock::now();
-        contact_response(m, cons, s, m.basis.prescribed_response, x);
+        contact_response(m, cons, s, m.basis.prescribed_response, x, nullptr, /*full_surface=*/true);
         surface.push_back(seconds_since(t2));
       }
       if (i <= (quick ? 3 : 8)) {  // the from-scratch reference (refactors every active-set iteration)

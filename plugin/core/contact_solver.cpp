@@ -269,6 +269,7 @@ void ContactSolver::compact(const std::vector<int>& keep_vertices) {
   for (int v : keep_vertices)
     if (slot_of_[v] >= 0) old_slots.push_back(slot_of_[v]);
   std::sort(old_slots.begin(), old_slots.end());
+  old_slots.erase(std::unique(old_slots.begin(), old_slots.end()), old_slots.end());  // a vertex listed twice
   const int n = static_cast<int>(old_slots.size());
   const int cap = std::max(64, 2 * n);
   std::vector<double> h(9 * static_cast<size_t>(cap) * cap, 0.0);
@@ -311,18 +312,28 @@ ContactSolver::PlainRows ContactSolver::plain_rows(const std::vector<Entry>& row
 }
 
 void ContactSolver::build_plain_columns(const PlainRows& rows, const std::vector<Entry>& cols, Eigen::MatrixXd& s) {
-  // s(i, j) = n_i . (H_ij n_j): H(:, j) n_j streamed over every cached slot, then one dot per row (the same products
-  // in the same order as build_system's general case, so the same bits).
+  // s(i, j) = n_i . (H_ij n_j): with many rows, H(:, j) n_j streamed over every cached slot and then one dot per row;
+  // with few (a bordered update's one row), each row's block by its slot. The same products in the same order as
+  // build_system's general case either way, so the same bits.
   const size_t nr = rows.slot.size();
-  Eigen::Matrix<double, 3, Eigen::Dynamic> w(3, slots_);
+  const bool stream = 4 * nr >= static_cast<size_t>(slots_);
+  Eigen::Matrix<double, 3, Eigen::Dynamic> w(3, stream ? slots_ : 0);
   for (const Entry& cj : cols) {
     const int sj = slot_of_[cj.corner[0]];
     ensure_column(sj);
     const double* col = hb_.data() + 9 * static_cast<size_t>(sj) * cap_;
-    for (int a = 0; a < slots_; ++a) w.col(a).noalias() = Eigen::Map<const Eigen::Matrix3d>(col + 9 * a) * cj.normal;
     double* out = s.data() + static_cast<size_t>(cj.offset) * s.rows();
-    for (size_t i = 0; i < nr; ++i)
-      out[rows.out[i]] = Eigen::Map<const Eigen::Vector3d>(rows.normal.data() + 3 * i).dot(w.col(rows.slot[i]));
+    const auto normal = [&](size_t i) { return Eigen::Map<const Eigen::Vector3d>(rows.normal.data() + 3 * i); };
+    if (stream) {
+      for (int a = 0; a < slots_; ++a) w.col(a).noalias() = Eigen::Map<const Eigen::Matrix3d>(col + 9 * a) * cj.normal;
+      for (size_t i = 0; i < nr; ++i) out[rows.out[i]] = normal(i).dot(w.col(rows.slot[i]));
+    } else {
+      for (size_t i = 0; i < nr; ++i) {
+        const Eigen::Map<const Eigen::Matrix3d> b(col + 9 * static_cast<size_t>(rows.slot[i]));
+        const Eigen::Vector3d c = b * cj.normal;
+        out[rows.out[i]] = normal(i).dot(c);
+      }
+    }
   }
 }
 
@@ -881,6 +892,12 @@ ContactSolution ContactSolver::solve(const OrganModel& model, const std::vector<
     keep.reserve(k);
     for (const auto& c : cand)
       for (int a = 0; a < c.corners; ++a) keep.push_back(c.corner[a]);
+    // The reference factor's entries and its extensions keep their blocks too: a later bordered update reads them
+    // (a reference vertex that is no candidate now is a left-out unknown of the next preconditioner).
+    for (const Entry& e : ref_)
+      for (int a = 0; a < e.corners; ++a) keep.push_back(e.corner[a]);
+    for (const Extension& x : ext_)
+      for (int a = 0; a < x.entry.corners; ++a) keep.push_back(x.entry.corner[a]);
     compact(keep);
   }
   std::vector<int> slot(k);  // the slot of each candidate's (first) corner; every corner gets one
@@ -945,8 +962,10 @@ ContactSolution ContactSolver::solve(const OrganModel& model, const std::vector<
       new_columns.push_back(all[i]);
       column_built[i] = 1;
     }
-    if (all_plain) build_plain_columns(all_rows, new_columns, s_all_);
-    else if (!new_columns.empty()) build_system(all, new_columns, s_all_, false);
+    if (!new_columns.empty()) {
+      if (all_plain) build_plain_columns(all_rows, new_columns, s_all_);
+      else build_system(all, new_columns, s_all_, false);
+    }
     set.clear();
     index.clear();
     Eigen::Index ma = 0;
@@ -977,8 +996,11 @@ ContactSolution ContactSolver::solve(const OrganModel& model, const std::vector<
     const double tol_p = 1e-10 * (za.size() ? za.cwiseAbs().maxCoeff() : 0.0);
     // Normal displacements at every candidate under the current tractions, n_i . sum_j H_ij t_j: the active columns
     // of the system, streamed (a released candidate's gap is its entry less its target).
+    bool any_released = false;
+    for (int i = 0; i < k && !any_released; ++i) any_released = !on[i] && !cand[i].stick;
     u_all.setZero(m);
-    for (size_t p = 0; p < index.size(); ++p) u_all.noalias() += za(static_cast<Eigen::Index>(p), 0) * s_all_.col(index[p]);
+    for (size_t p = 0; any_released && p < index.size(); ++p)
+      u_all.noalias() += za(static_cast<Eigen::Index>(p), 0) * s_all_.col(index[p]);
     const std::vector<int> bad = detail::violations(cand, on, z, tol_p, tol_w,
                                                     [&](int i) { return u_all[cand[i].offset] - r[cand[i].offset]; });
     ++stats_.active_set_iterations;

@@ -514,16 +514,19 @@ __attribute__((target("avx2"))) void add_single_avx2(const Eigen::MatrixXf& colu
   add_dense_columns(columns, terms, ranges, x);
 }
 using AddSingleFn = void (*)(const Eigen::MatrixXf&, const BasisTerms&, const RowRanges&, Eigen::VectorXd&);
-const AddSingleFn kAddSingle = [] {
-  __builtin_cpu_init();
-  return __builtin_cpu_supports("avx2") ? &add_single_avx2 : &add_dense_columns<Eigen::MatrixXf>;
-}();
+AddSingleFn add_single_kernel() {  // a function-local static: set on first use, whatever the initialisation order
+  static const AddSingleFn kernel = [] {
+    __builtin_cpu_init();
+    return __builtin_cpu_supports("avx2") ? &add_single_avx2 : &add_dense_columns<Eigen::MatrixXf>;
+  }();
+  return kernel;
+}
 }  // namespace
 
 void add_basis_columns(const DeformationBasis& basis, const BasisTerms& terms, const RowRanges& ranges,
                        Eigen::VectorXd& x, bool full_surface) {
   if (basis.compressed) basis.compressed->add(terms, ranges, x);
-  else if (full_surface && basis.single_columns.size()) kAddSingle(basis.single_columns, terms, ranges, x);
+  else if (full_surface && basis.single_columns.size()) add_single_kernel()(basis.single_columns, terms, ranges, x);
   else add_dense_columns(basis.columns, terms, ranges, x);
 }
 
@@ -707,12 +710,15 @@ std::shared_ptr<const OrganModel> build_organ_model(const OrganModelSpec& spec) 
   model->key = organ_model_key(spec);
   CornerColumns cols;
   fill_skeleton(*model, cols);
-  // A dense build refuses what the machine cannot hold instead of being killed half way (n^2 + 2 n columns doubles).
+  // A dense build refuses what the machine cannot hold instead of being killed half way (n^2 + 2 n columns doubles,
+  // and n columns floats for bem.surface_precision: single).
   if (resolved_solver(spec.options, static_cast<int>(spec.mesh.vertices.rows())) == BemSolver::dense) {
     PrecomputeEstimate size;
     size.unknowns = model->layout.size();
     size.columns = model->basis.column_count();
     size.bytes = 8.0 * (double(size.unknowns) * size.unknowns + 2.0 * double(size.unknowns) * size.columns);
+    if (spec.options.surface_precision == SurfacePrecision::single_precision)
+      size.bytes += 4.0 * double(size.unknowns) * size.columns;  // the float copy of the columns
     if (const std::string why = precompute_memory_error(size, available_memory_bytes()); !why.empty())
       throw Error("organ: " + why);
   }

@@ -112,6 +112,48 @@ TEST(ContactSolver, RandomizedContactSetsEqualFromScratchSolves) {
   EXPECT_GT(solver.stats().bordered_solves, 0);
 }
 
+// The compliance cache is compacted while a reference factor lives: a flat punch's disc (every vertex active, the
+// reference) beside many clear candidates fills the cache; then the disc alone, two of its vertices left out and a new
+// one entering, is solved by a bordered update on the reference after the cache dropped the clear candidates. The
+// update reads the reference's blocks, so compaction must keep them (it dropped them: reads at slot -1 under ASan).
+TEST(ContactSolver, CompactionKeepsTheReferenceBlocksABorderedUpdateReads) {
+  const OrganModel& m = box_model();
+  const Vertices& p = m.spec.mesh.vertices;
+  const Eigen::Vector3d down(0.0, 0.0, -1.0);  // from the punch into the organ
+  Constraints disc, clear;
+  int entering = -1;
+  for (int v = 0; v < p.rows(); ++v) {
+    if (p(v, 2) < 0.05 - 1e-9) continue;  // the top face only
+    const double r = std::hypot(p(v, 0), p(v, 1));
+    ContactConstraint k;
+    k.vertex = v;
+    k.normal = down;
+    k.target = (r < 0.016 ? 1e-3 : -2e-3) * down;  // pressed 1 mm in the disc, 2 mm clear outside
+    (r < 0.016 ? disc : clear).push_back(k);
+    if (r >= 0.016 && r < 0.02 && entering < 0) entering = static_cast<int>(clear.size()) - 1;
+  }
+  ASSERT_GT(disc.size(), 10u);
+  ASSERT_GT(clear.size(), 150u);
+  ASSERT_GE(entering, 0);
+  Constraints first = disc;
+  first.insert(first.end(), clear.begin(), clear.end());
+  ContactSolver solver;
+  const ContactSolution a = solver.solve(m, first, m.basis.prescribed_response);
+  expect_same(a, solve_contact(m, first), 1e-9, "disc and clear");
+  ASSERT_EQ(std::count(a.active.begin(), a.active.end(), 1), static_cast<long>(disc.size()));
+  const ContactSolverStats before = solver.stats();
+  Constraints second = disc;
+  second.erase(second.begin() + 4);
+  second.erase(second.begin() + 1);
+  ContactConstraint in = clear[static_cast<size_t>(entering)];
+  in.target = 1e-3 * down;  // pressed like the disc
+  second.push_back(in);
+  expect_same(solver.solve(m, second, m.basis.prescribed_response), solve_contact(m, second), 1e-9, "disc changed");
+  EXPECT_GT(solver.stats().compactions, before.compactions);          // the cache was compacted
+  EXPECT_EQ(solver.stats().factorizations, before.factorizations);    // with the reference kept
+  EXPECT_GT(solver.stats().bordered_solves, before.bordered_solves);  // and updated by bordering
+}
+
 TEST(ContactSolver, TractionsOnlyAndReuse) {
   const OrganModel& m = box_model();
   ContactSolver solver;
