@@ -84,11 +84,13 @@ std::vector<Candidate> select_candidates(const OrganModel& model, const std::vec
     cand.corner_free[0] = cand.free_index;
     all.push_back(cand);
   }
-  std::sort(all.begin(), all.end(), [](const Candidate& a, const Candidate& b) {
+  const auto before = [](const Candidate& a, const Candidate& b) {
     if (a.vertex != b.vertex) return a.vertex < b.vertex;
     if (a.stick != b.stick) return a.stick;
     return a.constraint < b.constraint;
-  });
+  };
+  // Detection lists contacts by vertex already: the (large) candidates are sorted only when they are not.
+  if (!std::is_sorted(all.begin(), all.end(), before)) std::sort(all.begin(), all.end(), before);
   std::vector<Candidate> out;
   out.reserve(all.size());
   for (const Candidate& c : all)
