@@ -299,7 +299,6 @@ struct OrganCollider::Impl {
     fcl::computeBV(sphere, tf, shape_box);
     const Eigen::Vector3d centre = narrow.a;  // a sphere's reaches: one centre, two radii
     const double narrow2 = narrow.radius * narrow.radius, broad2 = broad.radius * broad.radius;
-    const fcl::AABBd query(fcl::Vector3d(box.min()), fcl::Vector3d(box.max()));
     fcl::detail::GJKSolver_libccd<double> solver;
     solver.collision_tolerance = request.gjk_tolerance;
     count = 0;
@@ -308,13 +307,13 @@ struct OrganCollider::Impl {
       const int id = stack.back();
       stack.pop_back();
       const fcl::BVNode<fcl::AABBd>& node = mesh->getBV(id);
-      // FCL's AABB::overlap and ToolReach::far_from inlined, the centre's distance to the box once for both reaches.
-      const auto overlaps = [&](const fcl::AABBd& b) {
-        return !((node.bv.min_.array() > b.max_.array()).any() || (node.bv.max_.array() < b.min_.array()).any());
-      };
+      // ToolReach::far_from inlined, the centre's distance to the box once for both reaches, and FCL's
+      // AABB::overlap inlined for its own test. The vertex walk needs no box test: the query box holds the broad
+      // reach's ball, and each vertex is tested against the box anyway.
       const double d2 = (centre.cwiseMax(node.bv.min_).cwiseMin(node.bv.max_) - centre).squaredNorm();
-      const bool in_fcl = overlaps(shape_box) && !(d2 > narrow2);
-      const bool in_box = overlaps(query) && !(d2 > broad2);
+      const bool in_fcl = !(d2 > narrow2) && !((node.bv.min_.array() > shape_box.max_.array()).any() ||
+                                               (node.bv.max_.array() < shape_box.min_.array()).any());
+      const bool in_box = !(d2 > broad2);
       if (!in_fcl && !in_box) continue;
       if (!node.isLeaf()) {
         stack.push_back(node.leftChild());
