@@ -278,9 +278,10 @@ struct OrganCollider::Impl {
     return tris;
   }
 
-  // fcl_triangles and box_vertices in one walk, for a tool that is one FCL sphere: a node is entered while either
-  // walk would enter it; at a leaf, FCL's own tests (its box overlap, the reach, then its solver's sphere-triangle
-  // test, as its traversal runs them) give the triangle, and the box and reach the vertices. Both tests only shrink
+  // fcl_triangles and box_vertices in one walk, for a tool that is one FCL sphere: a node is entered while FCL's
+  // traversal would enter it or it is within the vertex walk's reach; at a leaf, FCL's own tests (its box overlap, the
+  // reach, then its solver's sphere-triangle test, as its traversal runs them) give the triangle, and the reach and
+  // the box test of each corner the vertices (as box_vertices). FCL's tests only shrink
   // from a node to its children (boxes nest; the sphere's reach is an exact distance), so a leaf whose own tests pass
   // is one FCL's traversal reaches: the same triangles and vertices. False (nothing done) for any other tool.
   bool sphere_walk(const ToolGeometry& tool, const Pose& pose, const Eigen::AlignedBox3d& box, double grow,
