@@ -148,6 +148,10 @@ SupportReport analyse_support(const SurfaceMesh& mesh, const std::vector<char>& 
     for (size_t k = 0; k < ids.size(); ++k) q.row(static_cast<Eigen::Index>(k)) = mesh.vertices.row(ids[k]);
     b.point = q.colwise().mean().transpose();
     q.rowwise() -= b.point.transpose();
+    // At least three rows (zero rows add only zero singular values): the SVD of a one- or two-row matrix has one or
+    // two singular values, and sigma below would read the others uninitialised (the ASan build's RelWithDebInfo
+    // found a single fixed vertex classified as collinear).
+    if (q.rows() < 3) q.conservativeResizeLike(Eigen::MatrixX3d::Zero(3, 3));
     const Eigen::JacobiSVD<Eigen::MatrixX3d> svd(q, Eigen::ComputeFullV);
     const Eigen::Vector3d sigma = svd.singularValues();
     const double zero = tolerance * b.size;
