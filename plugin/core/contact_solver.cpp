@@ -900,10 +900,8 @@ ContactSolution ContactSolver::solve(const OrganModel& model, const std::vector<
       for (int a = 0; a < x.entry.corners; ++a) keep.push_back(x.entry.corner[a]);
     compact(keep);
   }
-  std::vector<int> slot(k);  // the slot of each candidate's (first) corner; every corner gets one
-  for (int i = 0; i < k; ++i) {
-    for (int a = cand[i].corners - 1; a >= 0; --a) slot[i] = ensure_slot(cand[i].corner[a]);
-  }
+  for (int i = 0; i < k; ++i)  // every corner of every candidate gets a slot (in this order: the same layout as before)
+    for (int a = cand[i].corners - 1; a >= 0; --a) ensure_slot(cand[i].corner[a]);
   const int m = cand.back().offset + (cand.back().stick ? 3 : 1);
 
   const double L = model.length_scale;
