@@ -93,9 +93,14 @@ struct ToolReach {
     }
   }
 
+  // Squared distance from point p to the box (0 inside it).
+  static double squared_distance(const Eigen::Vector3d& p, const fcl::AABBd& bv) {
+    return (p.cwiseMax(bv.min_).cwiseMin(bv.max_) - p).squaredNorm();
+  }
+
   bool far_from(const fcl::AABBd& bv) const {
     if (!active) return false;
-    if (a == b) return (a.cwiseMax(bv.min_).cwiseMin(bv.max_) - a).squaredNorm() > radius * radius;
+    if (a == b) return squared_distance(a, bv) > radius * radius;
     const Eigen::Vector3d c = 0.5 * (bv.min_ + bv.max_), ab = b - a;
     const double t = std::clamp((c - a).dot(ab) / ab.squaredNorm(), 0.0, 1.0);
     return (c - a - t * ab).norm() - 0.5 * (bv.max_ - bv.min_).norm() > radius;
@@ -311,7 +316,7 @@ struct OrganCollider::Impl {
       // ToolReach::far_from inlined, the centre's distance to the box once for both reaches, and FCL's
       // AABB::overlap inlined for its own test. The vertex walk needs no box test: the query box holds the broad
       // reach's ball, and each vertex is tested against the box anyway.
-      const double d2 = (centre.cwiseMax(node.bv.min_).cwiseMin(node.bv.max_) - centre).squaredNorm();
+      const double d2 = ToolReach::squared_distance(centre, node.bv);
       const bool in_fcl = !(d2 > narrow2) && !((node.bv.min_.array() > shape_box.max_.array()).any() ||
                                                (node.bv.max_.array() < shape_box.min_.array()).any());
       const bool in_box = !(d2 > broad2);
