@@ -80,7 +80,7 @@ organbem_library(organbem_core core
   ${_core}/bem_layout.cpp ${_core}/boundary_conditions.cpp ${_core}/cluster_tree.cpp ${_core}/compressed_basis.cpp
   ${_core}/contact_friction.cpp
   ${_core}/contact_solve.cpp ${_core}/contact_solver.cpp ${_core}/dense_lu.cpp ${_core}/face_contact.cpp ${_core}/gmres.cpp
-  ${_core}/hmatrix.cpp
+  ${_core}/hlu.cpp ${_core}/hmatrix.cpp
   ${_core}/implicit_coupling.cpp ${_core}/instrument_script.cpp ${_core}/kelvin.cpp ${_core}/material.cpp
   ${_core}/mesh_check.cpp ${_core}/mesh_generate.cpp ${_core}/mesh_topology.cpp ${_core}/organ_model.cpp
   ${_core}/organ_state.cpp ${_core}/precompute_estimate.cpp ${_core}/progress_report.cpp ${_core}/quadrature.cpp

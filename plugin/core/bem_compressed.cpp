@@ -28,6 +28,23 @@ void add_regularisation(const CompressedSystem& s, const Eigen::MatrixXd& x_ext,
   }
 }
 
+// out = A on points r x unknowns c (M on their columns plus D); local: one -1 per extended column (left so).
+void evaluate_unknowns(const CompressedSystem& s, const BemBlockEvaluator& eval, const int* r, int nr, const int* c,
+                       int nc, std::vector<int>& local, Eigen::MatrixXd& out) {
+  std::vector<int> cols(nc);
+  for (int a = 0; a < nc; ++a) local[cols[a] = s.unknown_column[c[a]]] = a;
+  eval.evaluate(r, nr, cols.data(), nc, out);
+  for (int a = 0; a < nr; ++a) {
+    const int i = r[a];
+    const Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>> d(&s.regularisation[9 * static_cast<size_t>(i)]);
+    for (int q = s.reg_offset[i]; q < s.reg_offset[i + 1]; ++q) {
+      const int b = local[s.reg_column[q]];
+      if (b >= 0) out.block<3, 3>(3 * a, 3 * b) += s.reg_weight[q] * d;
+    }
+  }
+  for (int a = 0; a < nc; ++a) local[cols[a]] = -1;
+}
+
 }  // namespace
 
 void CompressedSystem::apply(const Eigen::MatrixXd& x, Eigen::MatrixXd& y) const {
@@ -45,6 +62,11 @@ void CompressedSystem::apply(const Eigen::VectorXd& x, Eigen::VectorXd& y) const
 }
 
 void CompressedSystem::precondition(const Eigen::MatrixXd& r, Eigen::MatrixXd& z) const {
+  if (hlu) {
+    z = r;
+    hlu->solve(z, 0);
+    return;
+  }
   z.resize(r.rows(), r.cols());
 #pragma omp parallel for schedule(dynamic, 4)
   for (size_t l = 0; l < leaf_unknowns.size(); ++l) {
@@ -108,7 +130,7 @@ Eigen::VectorXd CompressedSystem::solve(const Eigen::VectorXd& b, double toleran
 CompressedSystem compress_system(const ScaledGeometry& geo, const BemLayout& layout,
                                  const Eigen::Matrix<double, Eigen::Dynamic, 3>& ubar, const IntegrationRules& rules,
                                  const HMatrixOptions& options, const std::vector<char>& per_element,
-                                 int preconditioner_points) {
+                                 int preconditioner_points, double hlu_tolerance) {
   const BemBlockEvaluator eval(geo, layout, rules, per_element);
   const int npts = eval.row_count(), next = eval.column_count();
   const int nv = static_cast<int>(geo.mesh.vertices.rows());
@@ -154,8 +176,33 @@ CompressedSystem compress_system(const ScaledGeometry& geo, const BemLayout& lay
     s.prescribed_rhs = -s.m.apply(u_ext, options.threads).col(0) - du.col(0);
   }
   s.seconds_compress = since(t0);
-  // Block-Jacobi preconditioner: A on each row leaf's own unknowns (point i is unknown block i), from the evaluator.
   t0 = std::chrono::steady_clock::now();
+  if (hlu_tolerance > 0.0) {
+    // H-LU of A over the unknowns (point i is unknown block i): M on their columns plus D, compressed once more at
+    // the preconditioner's accuracy.
+    std::vector<Eigen::AlignedBox3d> col_boxes(npts);
+    const std::vector<Eigen::AlignedBox3d>& ext_boxes = eval.column_boxes();
+    for (int u = 0; u < npts; ++u) col_boxes[u] = ext_boxes[s.unknown_column[u]];
+    const auto generator = [&s, &eval, next](const int* r, int nr, const int* c, int nc, Eigen::MatrixXd& out) {
+      thread_local std::vector<int> local;
+      if (static_cast<int>(local.size()) < next) local.assign(next, -1);
+      evaluate_unknowns(s, eval, r, nr, c, nc, local, out);
+    };
+    HluOptions ho;
+    ho.tolerance = hlu_tolerance;
+    ho.eta = options.eta;
+    ho.leaf_size = options.leaf_size;
+    ho.threads = options.threads;
+    try {
+      s.hlu = std::make_shared<const HluFactor>(hlu_factor(eval.row_boxes(), col_boxes, generator, ho));
+      s.seconds_preconditioner = since(t0);
+      return s;
+    } catch (const Error&) {
+      // A diagonal block the truncation left singular: block-Jacobi instead (GMRES still reaches its tolerance).
+      s.hlu.reset();
+    }
+  }
+  // Block-Jacobi preconditioner: A on each row leaf's own unknowns (point i is unknown block i), from the evaluator.
   // The largest clusters of at most preconditioner_points points (leaves when that is below the leaf size).
   std::vector<int> stack = {0};
   while (!stack.empty()) {
@@ -174,19 +221,8 @@ CompressedSystem compress_system(const ScaledGeometry& geo, const BemLayout& lay
   for (size_t l = 0; l < s.leaf_unknowns.size(); ++l) {
     const std::vector<int>& u = s.leaf_unknowns[l];
     const int k = static_cast<int>(u.size());
-    std::vector<int> cols(k);
-    for (int a = 0; a < k; ++a) local[cols[a] = s.unknown_column[u[a]]] = a;
     Eigen::MatrixXd blk;
-    eval.evaluate(u.data(), k, cols.data(), k, blk);
-    for (int a = 0; a < k; ++a) {
-      const int i = u[a];
-      const Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>> d(&s.regularisation[9 * static_cast<size_t>(i)]);
-      for (int r = s.reg_offset[i]; r < s.reg_offset[i + 1]; ++r) {
-        const int b = local[s.reg_column[r]];
-        if (b >= 0) blk.block<3, 3>(3 * a, 3 * b) += s.reg_weight[r] * d;
-      }
-    }
-    for (int a = 0; a < k; ++a) local[cols[a]] = -1;
+    evaluate_unknowns(s, eval, u.data(), k, u.data(), k, local, blk);
     s.leaf_lu[l].compute(blk);
   }
   s.seconds_preconditioner = since(t0);

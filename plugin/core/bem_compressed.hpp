@@ -1,6 +1,7 @@
 #pragma once
 // Internal: the mixed BEM system A x = b as a hierarchical matrix, with a block-Jacobi preconditioned GMRES solve.
 #include <functional>
+#include <memory>
 #include <vector>
 
 #include <Eigen/Core>
@@ -8,6 +9,7 @@
 
 #include "bem_assembly.hpp"
 #include "organbem/detail/gmres.hpp"
+#include "organbem/detail/hlu.hpp"
 #include "organbem/detail/hmatrix.hpp"
 
 namespace organbem {
@@ -23,6 +25,7 @@ struct CompressedSystem {
   Eigen::VectorXd prescribed_rhs;     ///< n: -(M + D) u_bar (scaled), as AssembledSystem::prescribed_rhs.
   std::vector<std::vector<int>> leaf_unknowns;            ///< Per preconditioner cluster: its unknown blocks (= points).
   std::vector<Eigen::PartialPivLU<Eigen::MatrixXd>> leaf_lu;  ///< Per preconditioner cluster: LU of A on its unknowns.
+  std::shared_ptr<const HluFactor> hlu; ///< When set: the preconditioner is this H-LU of A (leaf_lu is then empty).
   double seconds_compress = 0.0;      ///< Wall time of the H-matrix (s).
   double seconds_preconditioner = 0.0;///< Wall time of the leaf LUs (s).
 
@@ -32,7 +35,7 @@ struct CompressedSystem {
   void apply(const Eigen::VectorXd& x, Eigen::VectorXd& y) const;
   /// Y = A X for n x k blocks.
   void apply(const Eigen::MatrixXd& x, Eigen::MatrixXd& y) const;
-  /// r <- P^-1 r with P the block diagonal of A over the row leaves.
+  /// r <- P^-1 r with P the H-LU of A when hlu is set, else the block diagonal of A over the row leaves.
   void precondition(const Eigen::VectorXd& r, Eigen::VectorXd& z) const;
   /// Z = P^-1 R for n x k blocks.
   void precondition(const Eigen::MatrixXd& r, Eigen::MatrixXd& z) const;
@@ -48,10 +51,12 @@ struct CompressedSystem {
 
 /// Compresses the system of assemble_system (A and prescribed_rhs, without B) from element integrals only;
 /// per_element (#F or empty) as in BemBlockEvaluator (the elements assemble_system integrates one by one); the
-/// block-Jacobi preconditioner takes the largest row clusters of at most preconditioner_points points (0: leaves).
+/// block-Jacobi preconditioner takes the largest row clusters of at most preconditioner_points points (0: leaves);
+/// hlu_tolerance > 0 replaces it by an H-LU of A (a second, coarser compression) at that relative accuracy.
 CompressedSystem compress_system(const ScaledGeometry& geo, const BemLayout& layout,
                                  const Eigen::Matrix<double, Eigen::Dynamic, 3>& scaled_displacement,
                                  const IntegrationRules& rules, const HMatrixOptions& options,
-                                 const std::vector<char>& per_element = {}, int preconditioner_points = 0);
+                                 const std::vector<char>& per_element = {}, int preconditioner_points = 0,
+                                 double hlu_tolerance = 0.0);
 
 }  // namespace organbem

@@ -63,6 +63,9 @@ constexpr double kGmresFraction = 0.01;
 // Block-Jacobi clusters of up to this many collocation points (a few leaves): 27 GMRES iterations to 1e-9 on a
 // 1002-vertex sphere against 34 with the 48-point leaves, for LUs of at most 480 x 480.
 constexpr int kPreconditionerPoints = 160;
+// The compressed solver's preconditioner: an H-LU of A at this relative accuracy (GMRES then takes 3-5 iterations
+// per basis column instead of 35-45 with block-Jacobi; organbem_bench_hmatrix --benchmark_filter=Preconditioned).
+constexpr double kHluTolerance = 1e-3;
 
 std::string num(double v) { return detail::format_g(v, 6); }
 
@@ -322,7 +325,7 @@ std::vector<char> per_element_flags(const CornerColumns& cols, int nf) {
   return flags;
 }
 
-// A as a hierarchical matrix at bem.tolerance, block-Jacobi over clusters of up to kPreconditionerPoints points.
+// A as a hierarchical matrix at bem.tolerance, preconditioned by its H-LU at kHluTolerance.
 std::shared_ptr<const CompressedSystem> compress_model_system(const OrganModelSpec& spec, const BemLayout& layout,
                                                               double length_scale, const ScaledGeometry& geo,
                                                               const IntegrationRules& rules, const CornerColumns& cols) {
@@ -332,7 +335,7 @@ std::shared_ptr<const CompressedSystem> compress_model_system(const OrganModelSp
   return std::make_shared<CompressedSystem>(compress_system(geo, layout, scaled_displacement(spec, length_scale),
                                                             rules, h,
                                                             per_element_flags(cols, static_cast<int>(geo.elements.size())),
-                                                            kPreconditionerPoints));
+                                                            kPreconditionerPoints, kHluTolerance));
 }
 
 // B (n x m) of the basis from element integrals: one G slot per load node, or per corner for a node with a pressure

@@ -17,6 +17,8 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
+#include <cstdlib>
 #include <map>
 #include <memory>
 #include <numeric>
@@ -135,6 +137,37 @@ void BM_CompressedSolve(benchmark::State& state) {  // GMRES with the block-Jaco
   state.counters["iterations"] = r.iterations;
 }
 
+// Preconditioners side by side on the same H-matrix (eps = 1e-8, the model's default) and the same 96 right-hand
+// sides (random, the worst case for GMRES), solved to 1e-10 as the model's basis columns are:
+//   BM_PreconditionedColumns/<frequency>/0   block-Jacobi over clusters of <= 160 points (kPreconditionerPoints)
+//   BM_PreconditionedColumns/<frequency>/<k> H-LU at eps 10^-k
+// Counters: precond_s (building the preconditioner), precond_MB, iterations (the most any column took), and the
+// time per iteration is the solve of the 96 columns.
+void BM_PreconditionedColumns(benchmark::State& state) {
+  Problem& p = problem(static_cast<int>(state.range(0)));
+  const int k = static_cast<int>(state.range(1));
+  HMatrixOptions o = hm_options();
+  o.tolerance = 1e-8;
+  const CompressedSystem s =
+      compress_system(p.geo, p.layout, p.ubar, p.rules, o, {}, 160, k > 0 ? std::pow(10.0, -k) : 0.0);
+  Eigen::MatrixXd b(s.size(), 96);
+  std::srand(7);
+  b.setRandom();
+  int iterations = 0;
+  for (auto _ : state) {
+    const Eigen::MatrixXd x = s.solve_many(b, 1e-10, &iterations);
+    benchmark::DoNotOptimize(x.data());
+  }
+  sizes(state, p);
+  double bytes = s.hlu ? static_cast<double>(s.hlu->memory_bytes()) : 0.0;
+  for (const auto& lu : s.leaf_lu) bytes += 8.0 * static_cast<double>(lu.matrixLU().size());
+  state.counters["precond_s"] = s.seconds_preconditioner;
+  if (s.hlu) state.counters["hlu_aca_s"] = s.hlu->seconds_build, state.counters["hlu_factor_s"] = s.hlu->seconds_factor;
+  state.counters["precond_MB"] = bytes / 1e6;
+  state.counters["hmatrix_MB"] = static_cast<double>(s.m.memory_bytes()) / 1e6;
+  state.counters["iterations"] = iterations;
+}
+
 void BM_DenseMatvec(benchmark::State& state) {
   Problem& p = problem(static_cast<int>(state.range(0)));
   if (!p.dense) p.dense = std::make_unique<AssembledSystem>(assemble_system(p.geo, p.layout, p.ubar, p.rules, nullptr, 0, 0));
@@ -230,6 +263,10 @@ BENCHMARK(BM_DenseSolve) ORGANBEM_SIZES->Unit(benchmark::kSecond)->Iterations(1)
 BENCHMARK(BM_CompressedSolve) ORGANBEM_SIZES->Unit(benchmark::kSecond)->Iterations(1);
 BENCHMARK(BM_DenseMatvec) ORGANBEM_SIZES->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_CompressedMatvec) ORGANBEM_SIZES->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_PreconditionedColumns)
+    ->ArgNames({"frequency", "hlu"})
+    ->Args({14, 0})->Args({14, 2})->Args({14, 3})->Args({14, 4})->Args({22, 0})->Args({22, 2})->Args({22, 3})->Args({22, 4})
+    ->Unit(benchmark::kSecond)->Iterations(1);
 BENCHMARK(BM_ModelBuild)
     ->ArgNames({"compressed", "frequency"})
     ->Args({0, 14})->Args({1, 14})->Args({0, 22})->Args({1, 22})->Args({1, 32})

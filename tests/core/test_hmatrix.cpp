@@ -1,4 +1,5 @@
-// Hierarchical-matrix BEM (plugin/core/hmatrix.cpp, bem_blocks.cpp, bem_compressed.cpp) against the dense path.
+// Hierarchical-matrix BEM (plugin/core/hmatrix.cpp, hlu.cpp, bem_blocks.cpp, bem_compressed.cpp) against the dense
+// path.
 // References: Hackbusch, "Hierarchical Matrices" (2015), ch. 5 (cluster trees, admissibility), Bebendorf,
 // "Approximation of boundary element matrices", Numer. Math. 86 (2000) (adaptive cross approximation).
 #include <gtest/gtest.h>
@@ -15,6 +16,7 @@
 #include "organbem/detail/cluster_tree.hpp"
 #include "organbem/error.hpp"
 #include "organbem/detail/gmres.hpp"
+#include "organbem/detail/hlu.hpp"
 #include "organbem/detail/hmatrix.hpp"
 #include "organbem/mesh_generate.hpp"
 #include "organbem/detail/verification.hpp"
@@ -177,6 +179,85 @@ TEST(CompressedBem, GmresSolutionMatchesDenseLu) {
                 eps, err, pre.iterations, plain.iterations);
     EXPECT_LT(err, 100.0 * eps);
     EXPECT_LE(pre.iterations, plain.iterations);
+  }
+}
+
+// H-LU (Hackbusch 2015, ch. 7.6; Bebendorf 2008, ch. 2.9): the factors of A in truncated H-arithmetic at eps solve
+// A x = b to about eps times the condition, and make a preconditioner whose GMRES needs far fewer iterations.
+TEST(Hlu, FactorsTheBemSystemToItsToleranceAndPreconditionsGmres) {
+  const Problem p = clamped_sphere(8);  // 642 vertices, 1926 unknowns
+  const Eigen::MatrixXd a = p.dense.at.transpose();
+  const Eigen::VectorXd xd = a.partialPivLu().solve(p.dense.prescribed_rhs);
+  const double block_jacobi_iterations = [&] {
+    const CompressedSystem s = compress_system(p.geo, p.layout, p.ubar, p.rules, options(1e-8));
+    GmresResult r;
+    s.solve(p.dense.prescribed_rhs, 1e-9, &r);
+    return r.iterations;
+  }();
+  for (const double eps : {1e-2, 1e-4, 1e-8}) {
+    const CompressedSystem s = compress_system(p.geo, p.layout, p.ubar, p.rules, options(1e-8), {}, 0, eps);
+    ASSERT_TRUE(s.hlu);
+    EXPECT_TRUE(s.leaf_lu.empty());
+    Eigen::MatrixXd x = p.dense.prescribed_rhs;
+    s.hlu->solve(x);
+    const double direct = (x.col(0) - xd).norm() / xd.norm();
+    GmresResult r;
+    const Eigen::VectorXd xg = s.solve(p.dense.prescribed_rhs, 1e-9, &r);
+    const double iterated = (xg - xd).norm() / xd.norm();
+    std::printf("  H-LU eps %.0e: direct |x - x_dense| / |x_dense| = %.2e, factors %.1f MB (max rank %d); GMRES to 1e-9: "
+                "%d iterations (block-Jacobi %d), error %.2e\n",
+                eps, direct, s.hlu->memory_bytes() / 1e6, s.hlu->max_rank(), r.iterations,
+                static_cast<int>(block_jacobi_iterations), iterated);
+    EXPECT_LT(direct, 100.0 * eps);
+    EXPECT_LT(iterated, 1e-7);  // GMRES to 1e-9 on the eps = 1e-8 H-matrix
+    EXPECT_LT(r.iterations, block_jacobi_iterations);
+    if (eps <= 1e-4) EXPECT_LE(r.iterations, 4);
+  }
+}
+
+TEST(Hlu, RejectsBadOptionsAndNonSquareItems) {
+  const std::vector<Eigen::AlignedBox3d> two(2, Eigen::AlignedBox3d(Eigen::Vector3d::Zero(), Eigen::Vector3d::Ones()));
+  const std::vector<Eigen::AlignedBox3d> three(3, two[0]);
+  const BlockGenerator identity = [](const int* r, int nr, const int* c, int nc, Eigen::MatrixXd& out) {
+    out = Eigen::MatrixXd::Zero(nr, nc);
+    for (int i = 0; i < nr; ++i)
+      for (int j = 0; j < nc; ++j) out(i, j) = r[i] == c[j] ? 1.0 : 0.0;
+  };
+  HluOptions o;
+  o.components = 1;
+  o.tolerance = 1.5;
+  try {
+    hlu_factor(two, two, identity, o);
+    FAIL() << "no error";
+  } catch (const Error& e) {
+    EXPECT_STREQ(e.what(), "H-LU: tolerance must be in (0, 1), got 1.5");
+  }
+  o.tolerance = 1e-6;
+  try {
+    hlu_factor(two, three, identity, o);
+    FAIL() << "no error";
+  } catch (const Error& e) {
+    EXPECT_STREQ(e.what(), "H-LU: 2 row items but 3 column items (the matrix must be square)");
+  }
+  const BlockGenerator zero = [](const int*, int nr, const int*, int nc, Eigen::MatrixXd& out) {
+    out = Eigen::MatrixXd::Zero(nr, nc);
+  };
+  try {
+    hlu_factor(two, two, zero, o);
+    FAIL() << "no error";
+  } catch (const Error& e) {
+    EXPECT_STREQ(e.what(), "H-LU: a diagonal block of rows 0 to 2 (tree order) is singular");
+  }
+  HluFactor f = hlu_factor(three, three, identity, o);
+  Eigen::MatrixXd x = Eigen::MatrixXd::Ones(3, 2);
+  f.solve(x);
+  EXPECT_EQ(x, Eigen::MatrixXd::Ones(3, 2));
+  Eigen::MatrixXd wrong(2, 1);
+  try {
+    f.solve(wrong);
+    FAIL() << "no error";
+  } catch (const Error& e) {
+    EXPECT_STREQ(e.what(), "H-LU: right-hand side of 2 rows, expected 3");
   }
 }
 
