@@ -26,7 +26,7 @@ namespace organbem {
 /// How the BEM system is solved for the basis (bem.solver).
 enum class BemSolver {
   dense,       ///< Dense assembly and LU: exact, O(n^2) memory and O(n^3) time.
-  compressed,  ///< Hierarchical matrix (ACA) and block-Jacobi GMRES to ModelOptions::tolerance.
+  compressed,  ///< Hierarchical matrix (ACA) and H-LU preconditioned GMRES to ModelOptions::tolerance.
   automatic,   ///< dense below kCompressedCrossoverVertices vertices, else compressed.
 };
 
@@ -103,7 +103,7 @@ struct OrganModelSpec {
 /// Wall times of the precompute phases (s).
 struct ModelTimings {
   double assembly_seconds = 0.0;  ///< Boundary integration (compressed: the H-matrix and the right-hand sides B).
-  double factor_seconds = 0.0;    ///< LU factorisation (compressed: the block-Jacobi preconditioner).
+  double factor_seconds = 0.0;    ///< LU factorisation (compressed: the H-LU preconditioner).
   double basis_seconds = 0.0;     ///< Basis columns (LU solves; compressed: GMRES).
   bool from_cache = false;        ///< True when loaded from a cache file.
 };

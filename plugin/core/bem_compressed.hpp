@@ -1,5 +1,6 @@
 #pragma once
-// Internal: the mixed BEM system A x = b as a hierarchical matrix, with a block-Jacobi preconditioned GMRES solve.
+// Internal: the mixed BEM system A x = b as a hierarchical matrix, with a GMRES solve preconditioned by an H-LU of A
+// (or block-Jacobi).
 #include <functional>
 #include <memory>
 #include <vector>

@@ -60,8 +60,8 @@ constexpr double kMinTolerance = 1e-12, kMaxTolerance = 1e-2;
 // the mean and 11 eps in the worst column of a 900-vertex box's basis, 0.01 eps leaves 0.35 and 0.7 eps.
 constexpr double kGmresFraction = 0.01;
 
-// Block-Jacobi clusters of up to this many collocation points (a few leaves): 27 GMRES iterations to 1e-9 on a
-// 1002-vertex sphere against 34 with the 48-point leaves, for LUs of at most 480 x 480.
+// Block-Jacobi clusters (the fallback preconditioner) of up to this many collocation points (a few leaves): 27 GMRES
+// iterations to 1e-9 on a 1002-vertex sphere against 34 with the 48-point leaves, for LUs of at most 480 x 480.
 constexpr int kPreconditionerPoints = 160;
 // The compressed solver's preconditioner: an H-LU of A at this relative accuracy (GMRES then takes 3-5 iterations
 // per basis column instead of 35-45 with block-Jacobi; organbem_bench_hmatrix --benchmark_filter=Preconditioned).

@@ -1,5 +1,5 @@
 // The deformation basis through the compressed BEM (bem.solver: compressed): H-matrix of A, the right-hand sides B
-// from element integrals and block-Jacobi GMRES, against the dense path (assembly + LU) on the same spec.
+// from element integrals and H-LU preconditioned GMRES, against the dense path (assembly + LU) on the same spec.
 #include <gtest/gtest.h>
 
 #include <cstdio>
