@@ -124,7 +124,7 @@ organbem_library(organbem_scene scene ${_bt}/scene_run.cpp)
 target_link_libraries(organbem_scene PUBLIC organbem_io organbem_bullet)
 
 add_executable(organbem_cli plugin/cli/main.cpp plugin/cli/progress_printer.cpp plugin/cli/report.cpp
-  plugin/cli/report_contact.cpp)
+  plugin/cli/report_contact.cpp plugin/cli/report_scaling.cpp)
 set_target_properties(organbem_cli PROPERTIES OUTPUT_NAME organbem INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
 target_link_libraries(organbem_cli PRIVATE organbem organbem_scene)
 

@@ -116,6 +116,34 @@ TEST_F(Cli, ReportHasTheContactRateSectionAndItsIncrementalSolveMatchesTheRefere
   EXPECT_TRUE(fs::exists(dir_ / "rep" / "contact_vs_k.dat"));
 }
 
+// `organbem report --scaling` (issue 14): each build in its own process, its peak resident set measured; the table
+// has both solvers at 1962 vertices, the dense build's peak at least its 8 n^2 bytes of A (5886 unknowns: 277 MB).
+TEST_F(Cli, ReportScalingBuildsEachSolverInItsOwnProcess) {
+  EXPECT_EQ(run("report --scaling 100 --out rep"), 2);
+  EXPECT_TRUE(contains(err_, "organbem report: --scaling: expected a vertex count from 1962 to 1000000, got '100'\n"))
+      << err_;
+  EXPECT_EQ(run("report --only-scaling --out rep"), 2);
+  EXPECT_TRUE(contains(err_, "organbem report: --only-scaling needs --scaling MAX_VERTICES\n")) << err_;
+  EXPECT_EQ(run("report --build-child sparse 6"), 2);
+  EXPECT_EQ(err_, "organbem report --build-child: unknown solver 'sparse'\n");
+  ASSERT_EQ(run("report --scaling 1962 --only-scaling --out rep"), 0) << err_;
+  const std::string md = read_text(dir_ / "rep" / "report.md");
+  ASSERT_TRUE(contains(md, "## Precompute against size: dense and compressed BEM")) << md;
+  for (const std::string solver : {"dense", "compressed"}) {
+    const size_t at = md.find("\n| 1962 | " + solver + " | ");
+    ASSERT_NE(at, std::string::npos) << solver << "\n" << md;
+    std::istringstream row(md.substr(at + 1, md.find('\n', at + 1) - at - 1));
+    std::string cell;
+    std::vector<std::string> cells;
+    while (std::getline(row, cell, '|')) cells.push_back(cell);
+    ASSERT_EQ(cells.size(), 8u) << md;  // "", vertices, solver, build, assembly, factor, columns, peak
+    const double build = std::stod(cells[3]), peak = std::stod(cells[7]);
+    EXPECT_GT(build, 0.0);
+    EXPECT_GT(peak, solver == "dense" ? 8.0 * 5886 * 5886 / (1024.0 * 1024.0) : 10.0) << md;
+  }
+  EXPECT_TRUE(fs::exists(dir_ / "rep" / "scaling.dat"));
+}
+
 TEST_F(Cli, CheckMeshRejectsAnOpenMesh) {
   // A tetrahedron with one face missing.
   write("open.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 2 3 4\n");
