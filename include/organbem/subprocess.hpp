@@ -12,7 +12,6 @@ struct ProgramResult {
   bool started = false;  ///< False if the program could not be spawned (not installed, not executable).
   int exit_status = -1;  ///< Exit status when it exited normally, else -1 (killed by a signal or not started).
   std::string error;     ///< Why it did not start or did not exit with 0 (empty on success).
-  long peak_rss_kb = 0;  ///< The child's peak resident set (KiB, getrusage's ru_maxrss), 0 if it did not start.
   bool ok() const { return started && exit_status == 0; }  ///< Started and exited with status 0.
 };
 

@@ -1,11 +1,10 @@
 /// @file `organbem report --scaling`: dense and compressed precompute against the vertex count (issue 14).
 #include "report_scaling.hpp"
 
-#include <unistd.h>
-
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <fstream>
 #include <iostream>
 #include <sstream>
@@ -47,7 +46,24 @@ bool fit(const std::vector<ScalingRow>& rows, const std::string& solver, bool me
   return true;
 }
 
-// Vertex count where two fitted power laws meet, or a negative number when they do not (compressed grows faster).
+// This process's peak resident set (MiB): VmHWM of /proc/self/status, which starts afresh at exec (getrusage's
+// ru_maxrss of a spawned child would carry the parent's peak over the exec); 0 if unreadable.
+double own_peak_mib() {
+  std::ifstream in("/proc/self/status");
+  std::string line;
+  while (std::getline(in, line))
+    if (line.rfind("VmHWM:", 0) == 0) return std::strtod(line.c_str() + 6, nullptr) / 1024.0;  // kB
+  return 0.0;
+}
+
+// A whole number written in digits only (at most 9), else -1.
+long digits(const std::string& text) {
+  if (text.empty() || text.size() > 9 || text.find_first_not_of("0123456789") != std::string::npos) return -1;
+  return std::strtol(text.c_str(), nullptr, 10);
+}
+
+// Vertex count where two fitted power laws meet ahead of the data, or a negative number when the compressed fit
+// grows at least as fast as the dense one.
 double meeting(double ad, double bd, double ac, double bc) {
   if (!(bd > bc)) return -1.0;
   return std::exp((ac - ad) / (bd - bc));
@@ -62,22 +78,24 @@ int scaling_child(const std::vector<std::string>& args) {
   }
   try {
     const std::string solver = args[1];
-    const int frequency = std::stoi(args[2]);
-    OrganModelSpec spec = pole_loadable_sphere_spec(frequency, kLoadable, 1e4, 0.3);
-    if (solver == "dense") {
-      spec.options.solver = BemSolver::dense;
-    } else if (solver == "compressed") {
-      spec.options.solver = BemSolver::compressed;
-    } else {
+    if (solver != "dense" && solver != "compressed") {
       std::cerr << "organbem report --build-child: unknown solver '" << solver << "'\n";
       return 2;
     }
+    const long frequency = digits(args[2]);
+    if (frequency < 2 || frequency > 100) {
+      std::cerr << "organbem report --build-child: frequency must be a whole number from 2 to 100, got '" << args[2]
+                << "'\n";
+      return 2;
+    }
+    OrganModelSpec spec = pole_loadable_sphere_spec(static_cast<int>(frequency), kLoadable, 1e4, 0.3);
+    spec.options.solver = solver == "dense" ? BemSolver::dense : BemSolver::compressed;
     const auto t0 = std::chrono::steady_clock::now();
     const auto model = build_organ_model(spec);
     const double total = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    std::printf("%d %d %.17g %.17g %.17g %.17g\n", static_cast<int>(spec.mesh.vertices.rows()),
+    std::printf("%d %d %.17g %.17g %.17g %.17g %.17g\n", static_cast<int>(spec.mesh.vertices.rows()),
                 model->basis.column_count(), total, model->timings.assembly_seconds, model->timings.factor_seconds,
-                model->timings.basis_seconds);
+                model->timings.basis_seconds, own_peak_mib());
     return 0;
   } catch (const std::exception& e) {
     std::cerr << "organbem report --build-child: " << e.what() << "\n";
@@ -85,11 +103,10 @@ int scaling_child(const std::vector<std::string>& args) {
   }
 }
 
-ScalingReport scaling_report(const std::string& self, int max_vertices) {
+ScalingReport scaling_report(const std::string& self, int max_vertices, const fs::path& folder) {
   ScalingReport rep;
-  const fs::path tmp = fs::temp_directory_path();
-  const std::string tag = std::to_string(static_cast<long>(::getpid()));
-  const fs::path out = tmp / ("organbem_scaling_" + tag + ".out"), err = tmp / ("organbem_scaling_" + tag + ".err");
+  // The child's output lands in the report's own folder (no shared temporary names), removed afterwards.
+  const fs::path out = folder / "scaling_child.out", err = folder / "scaling_child.err";
   for (const int f : {14, 22, 32, 45, 71}) {
     const int vertices = 10 * f * f + 2;
     if (vertices > max_vertices) break;
@@ -101,9 +118,9 @@ ScalingReport scaling_report(const std::string& self, int max_vertices) {
       row.vertices = vertices;
       std::cerr << "report: scaling, " << solver << " build of " << vertices << " vertices\n";
       const ProgramResult pr = run_program({self, "report", "--build-child", solver, std::to_string(f)}, {}, out, err);
-      row.peak_mb = static_cast<double>(pr.peak_rss_kb) / 1024.0;
       std::ifstream in(out);
-      if (!pr.ok() || !(in >> row.vertices >> row.columns >> row.total_s >> row.assembly_s >> row.factor_s >> row.basis_s)) {
+      if (!pr.ok() || !(in >> row.vertices >> row.columns >> row.total_s >> row.assembly_s >> row.factor_s >>
+                        row.basis_s >> row.peak_mb)) {
         std::ifstream e(err);
         std::string why;
         std::getline(e, why);
@@ -125,13 +142,13 @@ ScalingReport scaling_report(const std::string& self, int max_vertices) {
   if (td && tc) {
     const double n = meeting(ad, rep.dense_time_slope, ac, rep.compressed_time_slope);
     s << (n > 0 ? "the fitted build times meet at about " + fmt("%.0f", n) + " vertices"
-                : std::string("the fitted build times do not meet (the compressed one grows as fast)"));
+                : std::string("the compressed build time grows at least as fast as the dense one (no crossover)"));
   }
   if (pd && pc) {
     const double n = meeting(md, rep.dense_memory_slope, mc, rep.compressed_memory_slope);
     s << (s.tellp() > 0 ? "; " : "")
       << (n > 0 ? "the fitted peaks meet at about " + fmt("%.0f", n) + " vertices"
-                : std::string("the fitted peaks do not meet"));
+                : std::string("the compressed peak grows at least as fast as the dense one (no crossover)"));
   }
   rep.crossover = s.str();
   const double none = std::nan("");
@@ -147,9 +164,9 @@ void write_scaling_section(std::ostream& md, const ScalingReport& r, const fs::p
   md << "Icosphere of radius 50 mm, bottom quarter clamped, G = 10 kPa, nu = 0.3, the " << kLoadable
      << " vertices nearest the top pole loadable (" << 3 * kLoadable
      << " basis columns); each build in its own process (`organbem report --build-child`), peak = that process's "
-        "peak resident set. Compressed: bem.tolerance 1e-8, GMRES preconditioned by the H-LU of A. Dense only up to "
+        "peak resident set (VmHWM, MiB). Compressed: bem.tolerance 1e-8, GMRES preconditioned by the H-LU of A. Dense only up to "
      << kDenseMaxVertices << " vertices (at 10242 it would hold about 7.5 GB for about 7 minutes).\n\n";
-  md << "| vertices | solver | build s | assembly s | factor / preconditioner s | columns s | peak MB |\n"
+  md << "| vertices | solver | build s | assembly s | factor / preconditioner s | columns s | peak MiB |\n"
         "|---|---|---|---|---|---|---|\n";
   for (const ScalingRow& row : r.rows) {
     if (!row.error.empty()) {
@@ -167,14 +184,14 @@ void write_scaling_section(std::ostream& md, const ScalingReport& r, const fs::p
   {
     std::ofstream dat(out / "scaling.dat");
     for (const std::string solver : {"dense", "compressed"}) {
-      dat << "# " << solver << ": vertices build_s peak_MB\n";
+      dat << "# " << solver << ": vertices build_s peak_MiB\n";
       for (const ScalingRow& row : r.rows)
         if (row.solver == solver && row.error.empty()) dat << row.vertices << ' ' << row.total_s << ' ' << row.peak_mb << '\n';
       dat << "\n\n";
     }
     std::ofstream gp(out / "scaling.gp");
     gp << "set terminal pngcairo size 1000,700 noenhanced\nset output 'scaling.png'\nset logscale xy\nset logscale y2\n"
-          "set xlabel 'surface vertices'\nset ylabel 'build time (s)'\nset y2label 'peak memory (MB)'\nset ytics nomirror\n"
+          "set xlabel 'surface vertices'\nset ylabel 'build time (s)'\nset y2label 'peak memory (MiB)'\nset ytics nomirror\n"
           "set y2tics\nset grid\nset key top left\n"
           "set title 'OrganBEM: precompute against size (300 basis columns)'\n"
           "plot 'scaling.dat' index 0 using 1:2 with linespoints lc 1 pt 7 title 'dense, time', "

@@ -18,7 +18,7 @@ struct ScalingRow {
   double assembly_s = 0;    ///< Assembly (compressed: H-matrix and B) (s).
   double factor_s = 0;      ///< LU (compressed: the H-LU preconditioner) (s).
   double basis_s = 0;       ///< Basis columns (s).
-  double peak_mb = 0;       ///< Peak resident set of the child process that built it (MiB).
+  double peak_mb = 0;       ///< Peak resident set (VmHWM) of the child process that built it (MiB).
   std::string error;        ///< Why the build failed (empty on success).
 };
 
@@ -36,9 +36,11 @@ struct ScalingReport {
 /// timings on stdout; returns the exit code.
 int scaling_child(const std::vector<std::string>& args);
 
-/// Runs each build in a child process of the `organbem` binary at `self` (so that each peak is its own), sizes
-/// 1962, 4842, 10242, 20252, 50412 vertices up to max_vertices (dense only to 4842: at 10242 it would hold 7.5 GB).
-ScalingReport scaling_report(const std::string& self, int max_vertices);
+/// Runs each build in a child process of the `organbem` binary at `self` (each reports its own peak), sizes 1962,
+/// 4842, 10242, 20252, 50412 vertices up to max_vertices (dense only to 4842: at 10242 it would hold 7.5 GB); the
+/// children's output goes to `folder` (scaling_child.out / .err, removed afterwards). Never throws for a failed build
+/// (its row carries the error).
+ScalingReport scaling_report(const std::string& self, int max_vertices, const std::filesystem::path& folder);
 
 /// Appends the section to report.md (md) and writes scaling.dat, scaling.gp and scaling.png in `out`.
 void write_scaling_section(std::ostream& md, const ScalingReport& r, const std::filesystem::path& out);

@@ -32,6 +32,13 @@ void add_regularisation(const CompressedSystem& s, const Eigen::MatrixXd& x_ext,
 void evaluate_unknowns(const CompressedSystem& s, const BemBlockEvaluator& eval, const int* r, int nr, const int* c,
                        int nc, std::vector<int>& local, Eigen::MatrixXd& out) {
   std::vector<int> cols(nc);
+  struct Reset {  // local is left all -1 however this returns (a thread_local scratch outlives a throw)
+    std::vector<int>& local;
+    const std::vector<int>& cols;
+    ~Reset() {
+      for (const int col : cols) local[col] = -1;
+    }
+  } reset{local, cols};
   for (int a = 0; a < nc; ++a) local[cols[a] = s.unknown_column[c[a]]] = a;
   eval.evaluate(r, nr, cols.data(), nc, out);
   for (int a = 0; a < nr; ++a) {
@@ -42,7 +49,6 @@ void evaluate_unknowns(const CompressedSystem& s, const BemBlockEvaluator& eval,
       if (b >= 0) out.block<3, 3>(3 * a, 3 * b) += s.reg_weight[q] * d;
     }
   }
-  for (int a = 0; a < nc; ++a) local[cols[a]] = -1;
 }
 
 }  // namespace
@@ -197,9 +203,10 @@ CompressedSystem compress_system(const ScaledGeometry& geo, const BemLayout& lay
       s.hlu = std::make_shared<const HluFactor>(hlu_factor(eval.row_boxes(), col_boxes, generator, ho));
       s.seconds_preconditioner = since(t0);
       return s;
-    } catch (const Error&) {
+    } catch (const HluBreakdown&) {
       // A diagonal block the truncation left singular: block-Jacobi instead (GMRES still reaches its tolerance).
       s.hlu.reset();
+      s.hlu_fallback = true;
     }
   }
   // Block-Jacobi preconditioner: A on each row leaf's own unknowns (point i is unknown block i), from the evaluator.

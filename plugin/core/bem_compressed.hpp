@@ -28,7 +28,8 @@ struct CompressedSystem {
   std::vector<Eigen::PartialPivLU<Eigen::MatrixXd>> leaf_lu;  ///< Per preconditioner cluster: LU of A on its unknowns.
   std::shared_ptr<const HluFactor> hlu; ///< When set: the preconditioner is this H-LU of A (leaf_lu is then empty).
   double seconds_compress = 0.0;      ///< Wall time of the H-matrix (s).
-  double seconds_preconditioner = 0.0;///< Wall time of the leaf LUs (s).
+  double seconds_preconditioner = 0.0;///< Wall time of the preconditioner: the H-LU, or the leaf LUs (s).
+  bool hlu_fallback = false;          ///< The H-LU broke down (HluBreakdown) and block-Jacobi took its place.
 
   /// Unknown count n (3 per block).
   int size() const { return static_cast<int>(3 * unknown_column.size()); }

@@ -179,9 +179,14 @@ void add_low_rank(HluNode& c, const CRef& x, const CRef& y, double alpha, double
 void low_rank_of_dense(const CRef& p, double eps, Mat& u, Mat& v) {
   const Eigen::Index m = p.rows(), n = p.cols(), full = std::min(m, n);
   const double norm = p.norm();
-  if (!(norm > 0.0)) {
+  if (norm == 0.0) {
     u.resize(m, 0);
     v.resize(n, 0);
+    return;
+  }
+  if (!std::isfinite(norm)) {  // kept as it is, for hlu_factor's finiteness check to find
+    u = p;
+    v = Mat::Identity(n, n);
     return;
   }
   unsigned state = 2463534242u;  // deterministic test matrix (xorshift)
@@ -419,13 +424,13 @@ void factor(HluNode& a, double eps) {
     factor(*a.c[3], eps);
     return;
   }
-  if (a.kind != Kind::dense) throw Error("H-LU: a diagonal block is low rank");
-  if (!a.d.allFinite()) throw Error("H-LU: a diagonal block is not finite");
+  if (a.kind != Kind::dense) throw HluBreakdown("H-LU: a diagonal block is low rank");
+  if (!a.d.allFinite()) throw HluBreakdown("H-LU: a diagonal block is not finite");
   a.lu = std::make_unique<Eigen::PartialPivLU<Mat>>(a.d);
   const Eigen::VectorXd diag = a.lu->matrixLU().diagonal().cwiseAbs();
   const double scale = a.d.cwiseAbs().maxCoeff();
   if (!diag.allFinite() || !(diag.minCoeff() > 1e-14 * scale))
-    throw Error("H-LU: a diagonal block of rows " + std::to_string(a.row_begin) + " to " +
+    throw HluBreakdown("H-LU: a diagonal block of rows " + std::to_string(a.row_begin) + " to " +
                 std::to_string(a.row_begin + a.rows) + " (tree order) is singular");
   a.d.resize(0, 0);
 }
@@ -454,6 +459,15 @@ std::unique_ptr<HluNode> build_node(const ClusterTree& tree, const std::vector<E
       for (int j = 0; j < 2; ++j) n->c[2 * i + j] = build_node(tree, col_box, rc.child[i], cc.child[j], d, eta, leaves);
   }
   return n;
+}
+
+bool finite(const HluNode& a) {
+  if (a.kind == Kind::split) {
+    for (const auto& ch : a.c)
+      if (!finite(*ch)) return false;
+    return true;
+  }
+  return a.d.allFinite() && a.u.allFinite() && a.v.allFinite() && (!a.lu || a.lu->matrixLU().allFinite());
 }
 
 void collect(const HluNode& a, std::size_t& entries, int& rank) {
@@ -514,6 +528,9 @@ HluFactor hlu_factor(const std::vector<Eigen::AlignedBox3d>& row_items, const st
   if (!(o.tolerance > 0.0 && o.tolerance < 1.0))
     throw Error("H-LU: tolerance must be in (0, 1), got " + error_number(o.tolerance));
   if (o.components < 1) throw Error("H-LU: components must be at least 1");
+  if (!(o.eta > 0.0 && std::isfinite(o.eta)))
+    throw Error("H-LU: admissibility eta must be positive and finite, got " + error_number(o.eta));
+  if (o.leaf_size < 1) throw Error("H-LU: leaf size must be at least 1, got " + std::to_string(o.leaf_size));
   if (row_items.size() != col_items.size())
     throw Error("H-LU: " + std::to_string(row_items.size()) + " row items but " + std::to_string(col_items.size()) +
                 " column items (the matrix must be square)");
@@ -555,7 +572,7 @@ HluFactor hlu_factor(const std::vector<Eigen::AlignedBox3d>& row_items, const st
       const std::vector<int> ci(tree.order.begin() + cc.begin, tree.order.begin() + cc.end);
       bool done = false;
       if (n.kind == Kind::low_rank) {
-        const int max_rank = n.rows * n.cols / (n.rows + n.cols);
+        const int max_rank = static_cast<int>(static_cast<long long>(n.rows) * n.cols / (n.rows + n.cols));
         if (aca_block(gen, ri, ci, d, o.tolerance, max_rank, n.u, n.v)) {
           recompress(n.u, n.v, o.tolerance);
           done = true;
@@ -590,7 +607,8 @@ HluFactor hlu_factor(const std::vector<Eigen::AlignedBox3d>& row_items, const st
       message = e.what();
     }
   }
-  if (failed) throw Error(message);
+  if (failed) throw HluBreakdown(message);
+  if (!finite(*f.root_)) throw HluBreakdown("H-LU: the factors are not finite");
   f.seconds_factor = since(t1);
   return f;
 }

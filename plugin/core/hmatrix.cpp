@@ -211,7 +211,7 @@ HMatrix build_hmatrix(const std::vector<Eigen::AlignedBox3d>& row_items, const s
         bool done = false;
         if (p.admissible) {
           // Low rank pays while rank (m + n) < m n: beyond that, dense (the product of the factors) is smaller.
-          const int max_rank = blk.rows * blk.cols / (blk.rows + blk.cols);
+          const int max_rank = static_cast<int>(static_cast<long long>(blk.rows) * blk.cols / (blk.rows + blk.cols));
           const double abs_b = absolute * std::sqrt(static_cast<double>(blk.rows) * blk.cols);
           if (aca_block(gen, ri, ci, d, o.tolerance, max_rank, blk.u, blk.v, abs_b)) {
             recompress(blk.u, blk.v, o.tolerance, abs_b);

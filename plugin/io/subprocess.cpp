@@ -3,7 +3,6 @@
 
 #include <fcntl.h>
 #include <spawn.h>
-#include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -67,14 +66,12 @@ ProgramResult run_program(const std::vector<std::string>& argv, const fs::path& 
   }
   r.started = true;
   int status = 0;
-  struct rusage use {};
-  while (::wait4(pid, &status, 0, &use) < 0) {
+  while (::waitpid(pid, &status, 0) < 0) {
     if (errno != EINTR) {
       r.error = std::string("waitpid failed: ") + std::strerror(errno);
       return r;
     }
   }
-  r.peak_rss_kb = use.ru_maxrss;
   if (WIFEXITED(status)) {
     r.exit_status = WEXITSTATUS(status);
     // posix_spawnp reports a failed chdir / exec in the child as exit status 127.

@@ -116,12 +116,20 @@ TEST_F(Cli, ReportHasTheContactRateSectionAndItsIncrementalSolveMatchesTheRefere
   EXPECT_TRUE(fs::exists(dir_ / "rep" / "contact_vs_k.dat"));
 }
 
-// `organbem report --scaling` (issue 14): each build in its own process, its peak resident set measured; the table
-// has both solvers at 1962 vertices, the dense build's peak at least its 8 n^2 bytes of A (5886 unknowns: 277 MB).
+// `organbem report --scaling` (issue 14): each build in its own process, which reports its own peak; the table has
+// both solvers at 1962 vertices, each peak at least its system matrix: dense 8 n^2 bytes of A (5886 unknowns:
+// 264 MiB), compressed its eps = 1e-8 H-matrix (236 MB, organbem_bench_hmatrix's hmatrix_MB at 1962 vertices).
 TEST_F(Cli, ReportScalingBuildsEachSolverInItsOwnProcess) {
-  EXPECT_EQ(run("report --scaling 100 --out rep"), 2);
-  EXPECT_TRUE(contains(err_, "organbem report: --scaling: expected a vertex count from 1962 to 1000000, got '100'\n"))
-      << err_;
+  for (const std::string bad : {"100", "+5000", "60000", "2e4"}) {
+    EXPECT_EQ(run("report --scaling " + bad + " --out rep"), 2);
+    EXPECT_EQ(err_, "organbem report: --scaling: expected a vertex count from 1962 to 50412 (the largest size it "
+                    "builds), got '" + bad + "'\n");
+  }
+  EXPECT_EQ(run("report --out rep --scaling"), 2);
+  EXPECT_EQ(err_, "organbem report: --scaling: expected a vertex count from 1962 to 50412 (the largest size it "
+                  "builds), got ''\n");
+  EXPECT_EQ(run("report --build-child dense 6abc"), 2);
+  EXPECT_EQ(err_, "organbem report --build-child: frequency must be a whole number from 2 to 100, got '6abc'\n");
   EXPECT_EQ(run("report --only-scaling --out rep"), 2);
   EXPECT_TRUE(contains(err_, "organbem report: --only-scaling needs --scaling MAX_VERTICES\n")) << err_;
   EXPECT_EQ(run("report --build-child sparse 6"), 2);
@@ -139,9 +147,10 @@ TEST_F(Cli, ReportScalingBuildsEachSolverInItsOwnProcess) {
     ASSERT_EQ(cells.size(), 8u) << md;  // "", vertices, solver, build, assembly, factor, columns, peak
     const double build = std::stod(cells[3]), peak = std::stod(cells[7]);
     EXPECT_GT(build, 0.0);
-    EXPECT_GT(peak, solver == "dense" ? 8.0 * 5886 * 5886 / (1024.0 * 1024.0) : 10.0) << md;
+    EXPECT_GT(peak, solver == "dense" ? 8.0 * 5886 * 5886 / (1024.0 * 1024.0) : 200.0) << md;
   }
   EXPECT_TRUE(fs::exists(dir_ / "rep" / "scaling.dat"));
+  EXPECT_FALSE(fs::exists(dir_ / "rep" / "scaling_child.out"));
 }
 
 TEST_F(Cli, CheckMeshRejectsAnOpenMesh) {

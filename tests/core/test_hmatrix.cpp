@@ -198,6 +198,7 @@ TEST(Hlu, FactorsTheBemSystemToItsToleranceAndPreconditionsGmres) {
     const CompressedSystem s = compress_system(p.geo, p.layout, p.ubar, p.rules, options(1e-8), {}, 0, eps);
     ASSERT_TRUE(s.hlu);
     EXPECT_TRUE(s.leaf_lu.empty());
+    EXPECT_FALSE(s.hlu_fallback);
     Eigen::MatrixXd x = p.dense.prescribed_rhs;
     s.hlu->solve(x);
     const double direct = (x.col(0) - xd).norm() / xd.norm();
@@ -208,7 +209,7 @@ TEST(Hlu, FactorsTheBemSystemToItsToleranceAndPreconditionsGmres) {
                 "%d iterations (block-Jacobi %d), error %.2e\n",
                 eps, direct, s.hlu->memory_bytes() / 1e6, s.hlu->max_rank(), r.iterations,
                 static_cast<int>(block_jacobi_iterations), iterated);
-    EXPECT_LT(direct, 100.0 * eps);
+    EXPECT_LT(direct, 2.0 * eps);
     EXPECT_LT(iterated, 1e-7);  // GMRES to 1e-9 on the eps = 1e-8 H-matrix
     EXPECT_LT(r.iterations, block_jacobi_iterations);
     if (eps <= 1e-4) EXPECT_LE(r.iterations, 4);
@@ -245,9 +246,19 @@ TEST(Hlu, RejectsBadOptionsAndNonSquareItems) {
   try {
     hlu_factor(two, two, zero, o);
     FAIL() << "no error";
-  } catch (const Error& e) {
+  } catch (const HluBreakdown& e) {
     EXPECT_STREQ(e.what(), "H-LU: a diagonal block of rows 0 to 2 (tree order) is singular");
   }
+  o.eta = 0.0;
+  try {
+    hlu_factor(two, two, identity, o);
+    FAIL() << "no error";
+  } catch (const HluBreakdown&) {
+    FAIL() << "a bad option is not a breakdown";
+  } catch (const Error& e) {
+    EXPECT_STREQ(e.what(), "H-LU: admissibility eta must be positive and finite, got 0");
+  }
+  o.eta = 2.0;
   HluFactor f = hlu_factor(three, three, identity, o);
   Eigen::MatrixXd x = Eigen::MatrixXd::Ones(3, 2);
   f.solve(x);

@@ -56,15 +56,6 @@ TEST_F(Subprocess, FailuresAreReportedNotThrown) {
   EXPECT_FALSE(no_file.started);
 }
 
-// The child's peak resident set comes back (organbem report --scaling reads it): dd holds one 64 MiB block.
-TEST_F(Subprocess, ThePeakResidentSetOfTheChildIsReported) {
-  const ProgramResult r = run_program({"dd", "if=/dev/zero", "of=/dev/null", "bs=64M", "count=1"});
-  ASSERT_TRUE(r.ok()) << r.error;
-  EXPECT_GT(r.peak_rss_kb, 64 * 1024);
-  EXPECT_LT(r.peak_rss_kb, 1024 * 1024);
-  EXPECT_EQ(run_program({"organbem-no-such-program-x"}).peak_rss_kb, 0);
-}
-
 TEST_F(Subprocess, GnuplotScriptNamesArePlain) {
   EXPECT_TRUE(plain_file_name("snapshot_0.350.gp"));
   EXPECT_FALSE(plain_file_name("a'b.gp"));

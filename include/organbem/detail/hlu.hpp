@@ -9,6 +9,7 @@
 
 #include "organbem/detail/cluster_tree.hpp"
 #include "organbem/detail/hmatrix.hpp"
+#include "organbem/error.hpp"
 
 namespace organbem {
 
@@ -19,6 +20,13 @@ struct HluOptions {
   int leaf_size = 32;       ///< Items per leaf cluster, >= 1.
   int components = 3;       ///< Scalars per item, >= 1.
   int threads = 0;          ///< OpenMP threads (0 = default).
+};
+
+/// Thrown by hlu_factor when the factorisation breaks down (a singular diagonal leaf, or factors that are not
+/// finite); the caller may fall back to another preconditioner. Bad options and inputs throw a plain Error.
+class HluBreakdown : public Error {
+ public:
+  using Error::Error;
 };
 
 struct HluNode;
@@ -55,8 +63,9 @@ class HluFactor {
 /// row_items (the collocation points), admissibility of a row cluster against the union of its items' col_items boxes
 /// (the columns' supports), ACA + SVD recompression of admissible blocks to options.tolerance, dense near field; then
 /// the block LU (dense leaves by partial pivoting, off-diagonal blocks by H-triangular solves, Schur complements by
-/// truncated H-matrix products, every truncation to options.tolerance). Throws Error on bad options, item lists of
-/// different sizes, a non-finite entry or a singular or non-finite diagonal leaf.
+/// truncated H-matrix products, every truncation to options.tolerance). Throws Error on bad options (tolerance, eta,
+/// leaf size, components), item lists of different sizes or a non-finite generated entry, and HluBreakdown when a
+/// diagonal leaf is singular or the factors are not finite.
 HluFactor hlu_factor(const std::vector<Eigen::AlignedBox3d>& row_items, const std::vector<Eigen::AlignedBox3d>& col_items,
                      const BlockGenerator& generator, const HluOptions& options);
 
