@@ -265,11 +265,16 @@ Mat dense_product(const HluNode& a, const HluNode& b) {
   return p;
 }
 
-// Products into low-rank blocks up to this many entries are formed dense and truncated once; larger ones by quadrants.
-constexpr double kDenseProductEntries = 512.0 * 512.0;
+// The truncation of one factorisation: eps, and how large a product into a low-rank block may be to be formed dense
+// and truncated once (larger ones go by quadrants).
+struct Trunc {
+  double eps;
+  double dense_entries;
+};
 
 // a b ~ u v^T, truncated to eps.
-void low_rank_product(const HluNode& a, const HluNode& b, double eps, Mat& u, Mat& v) {
+void low_rank_product(const HluNode& a, const HluNode& b, const Trunc& tr, Mat& u, Mat& v) {
+  const double eps = tr.eps;
   if (a.kind == Kind::low_rank) {
     u = a.u;
     v = Mat::Zero(b.cols, a.u.cols());
@@ -282,7 +287,7 @@ void low_rank_product(const HluNode& a, const HluNode& b, double eps, Mat& u, Ma
     if (b.u.cols() > 0) gemv(a, b.u, u, 1.0);
     return;
   }
-  if (a.kind == Kind::split && b.kind == Kind::split && static_cast<double>(a.rows) * b.cols > kDenseProductEntries) {
+  if (a.kind == Kind::split && b.kind == Kind::split && static_cast<double>(a.rows) * b.cols > tr.dense_entries) {
     // The four quadrants' products (each a sum over the inner children), stacked with zero padding, recompressed.
     std::vector<Mat> us, vs;
     std::vector<int> ri, cj;
@@ -291,7 +296,7 @@ void low_rank_product(const HluNode& a, const HluNode& b, double eps, Mat& u, Ma
       for (int j = 0; j < 2; ++j)
         for (int k = 0; k < 2; ++k) {
           Mat pu, pv;
-          low_rank_product(*a.c[2 * i + k], *b.c[2 * k + j], eps, pu, pv);
+          low_rank_product(*a.c[2 * i + k], *b.c[2 * k + j], tr, pu, pv);
           if (pu.cols() == 0) continue;
           total += pu.cols();
           us.push_back(std::move(pu));
@@ -319,7 +324,8 @@ void low_rank_product(const HluNode& a, const HluNode& b, double eps, Mat& u, Ma
 constexpr int kTaskScalars = 600;
 
 // c -= a b.
-void multiply_subtract(HluNode& c, const HluNode& a, const HluNode& b, double eps) {
+void multiply_subtract(HluNode& c, const HluNode& a, const HluNode& b, const Trunc& tr) {
+  const double eps = tr.eps;
   if (a.kind == Kind::low_rank) {
     if (a.u.cols() == 0) return;
     Mat w = Mat::Zero(b.cols, a.u.cols());
@@ -338,14 +344,14 @@ void multiply_subtract(HluNode& c, const HluNode& a, const HluNode& b, double ep
     for (int i = 0; i < 2; ++i)
       for (int j = 0; j < 2; ++j) {
 #pragma omp task default(shared) firstprivate(i, j) if (c.rows > kTaskScalars)
-        for (int k = 0; k < 2; ++k) multiply_subtract(*c.c[2 * i + j], *a.c[2 * i + k], *b.c[2 * k + j], eps);
+        for (int k = 0; k < 2; ++k) multiply_subtract(*c.c[2 * i + j], *a.c[2 * i + k], *b.c[2 * k + j], tr);
       }
 #pragma omp taskwait
     return;
   }
   if (c.kind == Kind::low_rank) {
     Mat u, v;
-    low_rank_product(a, b, eps, u, v);
+    low_rank_product(a, b, tr, u, v);
     add_low_rank(c, u, v, -1.0, eps);
     return;
   }
@@ -353,7 +359,7 @@ void multiply_subtract(HluNode& c, const HluNode& a, const HluNode& b, double ep
 }
 
 // b <- L^-1 b (b's rows are l's).
-void solve_lower_block(const HluNode& l, HluNode& b, double eps) {
+void solve_lower_block(const HluNode& l, HluNode& b, const Trunc& tr) {
   switch (b.kind) {
     case Kind::low_rank:
       if (b.u.cols() > 0) lower(l, b.u);
@@ -370,9 +376,9 @@ void solve_lower_block(const HluNode& l, HluNode& b, double eps) {
       for (int j = 0; j < 2; ++j) {
 #pragma omp task default(shared) firstprivate(j) if (b.rows > kTaskScalars)
         {
-          solve_lower_block(*l.c[0], *b.c[j], eps);
-          multiply_subtract(*b.c[2 + j], *l.c[2], *b.c[j], eps);
-          solve_lower_block(*l.c[3], *b.c[2 + j], eps);
+          solve_lower_block(*l.c[0], *b.c[j], tr);
+          multiply_subtract(*b.c[2 + j], *l.c[2], *b.c[j], tr);
+          solve_lower_block(*l.c[3], *b.c[2 + j], tr);
         }
       }
 #pragma omp taskwait
@@ -381,7 +387,7 @@ void solve_lower_block(const HluNode& l, HluNode& b, double eps) {
 }
 
 // b <- b U^-1 (b's columns are u's).
-void solve_upper_block(const HluNode& u, HluNode& b, double eps) {
+void solve_upper_block(const HluNode& u, HluNode& b, const Trunc& tr) {
   switch (b.kind) {
     case Kind::low_rank:
       if (b.u.cols() > 0) upper_t(u, b.v);
@@ -395,15 +401,15 @@ void solve_upper_block(const HluNode& u, HluNode& b, double eps) {
     case Kind::split:
       if (u.kind != Kind::split) {
         make_dense(b);
-        solve_upper_block(u, b, eps);
+        solve_upper_block(u, b, tr);
         return;
       }
       for (int i = 0; i < 2; ++i) {
 #pragma omp task default(shared) firstprivate(i) if (b.cols > kTaskScalars)
         {
-          solve_upper_block(*u.c[0], *b.c[2 * i], eps);
-          multiply_subtract(*b.c[2 * i + 1], *b.c[2 * i], *u.c[1], eps);
-          solve_upper_block(*u.c[3], *b.c[2 * i + 1], eps);
+          solve_upper_block(*u.c[0], *b.c[2 * i], tr);
+          multiply_subtract(*b.c[2 * i + 1], *b.c[2 * i], *u.c[1], tr);
+          solve_upper_block(*u.c[3], *b.c[2 * i + 1], tr);
         }
       }
 #pragma omp taskwait
@@ -412,16 +418,16 @@ void solve_upper_block(const HluNode& u, HluNode& b, double eps) {
 }
 
 // A = L U in place (a diagonal block).
-void factor(HluNode& a, double eps) {
+void factor(HluNode& a, const Trunc& tr) {
   if (a.kind == Kind::split) {
-    factor(*a.c[0], eps);
+    factor(*a.c[0], tr);
 #pragma omp task default(shared) if (a.rows > kTaskScalars)
-    solve_lower_block(*a.c[0], *a.c[1], eps);
+    solve_lower_block(*a.c[0], *a.c[1], tr);
 #pragma omp task default(shared) if (a.rows > kTaskScalars)
-    solve_upper_block(*a.c[0], *a.c[2], eps);
+    solve_upper_block(*a.c[0], *a.c[2], tr);
 #pragma omp taskwait
-    multiply_subtract(*a.c[3], *a.c[2], *a.c[1], eps);
-    factor(*a.c[3], eps);
+    multiply_subtract(*a.c[3], *a.c[2], *a.c[1], tr);
+    factor(*a.c[3], tr);
     return;
   }
   if (a.kind != Kind::dense) throw HluBreakdown("H-LU: a diagonal block is low rank");
@@ -531,6 +537,8 @@ HluFactor hlu_factor(const std::vector<Eigen::AlignedBox3d>& row_items, const st
   if (!(o.eta > 0.0 && std::isfinite(o.eta)))
     throw Error("H-LU: admissibility eta must be positive and finite, got " + error_number(o.eta));
   if (o.leaf_size < 1) throw Error("H-LU: leaf size must be at least 1, got " + std::to_string(o.leaf_size));
+  if (!(o.dense_product_entries >= 0.0))
+    throw Error("H-LU: dense_product_entries must be at least 0, got " + error_number(o.dense_product_entries));
   if (row_items.size() != col_items.size())
     throw Error("H-LU: " + std::to_string(row_items.size()) + " row items but " + std::to_string(col_items.size()) +
                 " column items (the matrix must be square)");
@@ -601,7 +609,7 @@ HluFactor hlu_factor(const std::vector<Eigen::AlignedBox3d>& row_items, const st
 #pragma omp single
   {
     try {
-      factor(*f.root_, o.tolerance);
+      factor(*f.root_, Trunc{o.tolerance, o.dense_product_entries});
     } catch (const std::exception& e) {
       failed = true;
       message = e.what();

@@ -11,6 +11,7 @@
 #include <Eigen/LU>
 
 #include "../../plugin/core/bem_assembly.hpp"
+#include "../../plugin/core/bem_blocks.hpp"
 #include "../../plugin/core/bem_compressed.hpp"
 #include "../../plugin/core/mesh_topology.hpp"
 #include "organbem/detail/cluster_tree.hpp"
@@ -213,6 +214,39 @@ TEST(Hlu, FactorsTheBemSystemToItsToleranceAndPreconditionsGmres) {
     EXPECT_LT(iterated, 1e-7);  // GMRES to 1e-9 on the eps = 1e-8 H-matrix
     EXPECT_LT(r.iterations, block_jacobi_iterations);
     if (eps <= 1e-4) EXPECT_LE(r.iterations, 4);
+  }
+}
+
+// The two ways a product lands in a low-rank block, formed dense and truncated once (the default up to 512^2 entries)
+// or by quadrants recursively (dense_product_entries = 0: every such product), give factors of the same accuracy.
+TEST(Hlu, ProductsByQuadrantsAndFormedDenseAgree) {
+  const Problem p = clamped_sphere(8);
+  const Eigen::MatrixXd a = p.dense.at.transpose();
+  const Eigen::VectorXd xd = a.partialPivLu().solve(p.dense.prescribed_rhs);
+  const BemBlockEvaluator eval(p.geo, p.layout, p.rules);
+  const int npts = eval.row_count();
+  std::vector<Eigen::AlignedBox3d> cols(npts);
+  const std::vector<Eigen::AlignedBox3d> ext = eval.column_boxes();
+  for (int u = 0; u < npts; ++u) cols[u] = ext[eval.unknown_column(u)];
+  const BlockGenerator dense_a = [&](const int* r, int nr, const int* c, int nc, Eigen::MatrixXd& out) {
+    out.resize(3 * nr, 3 * nc);
+    for (int i = 0; i < nr; ++i)
+      for (int j = 0; j < nc; ++j) out.block<3, 3>(3 * i, 3 * j) = a.block<3, 3>(3 * r[i], 3 * c[j]);
+  };
+  for (const double eps : {1e-3, 1e-6}) {
+    double error[2];
+    for (int way = 0; way < 2; ++way) {
+      HluOptions o;
+      o.tolerance = eps;
+      o.dense_product_entries = way == 0 ? 512.0 * 512.0 : 0.0;
+      const HluFactor f = hlu_factor(eval.row_boxes(), cols, dense_a, o);
+      Eigen::MatrixXd x = p.dense.prescribed_rhs;
+      f.solve(x, 2);
+      error[way] = (x.col(0) - xd).norm() / xd.norm();
+    }
+    std::printf("  eps %.0e: direct H-LU error, products formed dense %.2e, by quadrants %.2e\n", eps, error[0], error[1]);
+    EXPECT_LT(error[0], 2.0 * eps);
+    EXPECT_LT(error[1], 2.0 * eps);
   }
 }
 

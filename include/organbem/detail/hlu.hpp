@@ -20,6 +20,9 @@ struct HluOptions {
   int leaf_size = 32;       ///< Items per leaf cluster, >= 1.
   int components = 3;       ///< Scalars per item, >= 1.
   int threads = 0;          ///< OpenMP threads (0 = default).
+  /// A product that lands in a low-rank block is formed dense and truncated once up to this many entries, else by
+  /// quadrants (recursively, each quadrant truncated, then their sum) (-), >= 0.
+  double dense_product_entries = 512.0 * 512.0;
 };
 
 /// Thrown by hlu_factor when the factorisation breaks down (a singular diagonal leaf, or factors that are not
