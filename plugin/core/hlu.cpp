@@ -15,6 +15,8 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <exception>
+#include <new>
 #include <string>
 
 #include <Eigen/LU>
@@ -270,7 +272,20 @@ Mat dense_product(const HluNode& a, const HluNode& b) {
 struct Trunc {
   double eps;
   double dense_entries;
+  std::exception_ptr* failure;  // the first exception a task caught (an exception may not leave a task); read only
+                                // after the parallel region (the work goes on after a failure, its result unused)
 };
+
+// Runs f, keeping what it throws in *tr.failure (the first one): the body of every task.
+template <class F>
+void guarded(const Trunc& tr, F&& f) {
+  try {
+    f();
+  } catch (...) {
+#pragma omp critical(hlu_task_failure)
+    if (!*tr.failure) *tr.failure = std::current_exception();
+  }
+}
 
 // a b ~ u v^T, truncated to eps.
 void low_rank_product(const HluNode& a, const HluNode& b, const Trunc& tr, Mat& u, Mat& v) {
@@ -344,7 +359,9 @@ void multiply_subtract(HluNode& c, const HluNode& a, const HluNode& b, const Tru
     for (int i = 0; i < 2; ++i)
       for (int j = 0; j < 2; ++j) {
 #pragma omp task default(shared) firstprivate(i, j) if (c.rows > kTaskScalars)
-        for (int k = 0; k < 2; ++k) multiply_subtract(*c.c[2 * i + j], *a.c[2 * i + k], *b.c[2 * k + j], tr);
+        guarded(tr, [&, i, j] {
+          for (int k = 0; k < 2; ++k) multiply_subtract(*c.c[2 * i + j], *a.c[2 * i + k], *b.c[2 * k + j], tr);
+        });
       }
 #pragma omp taskwait
     return;
@@ -375,11 +392,11 @@ void solve_lower_block(const HluNode& l, HluNode& b, const Trunc& tr) {
       }
       for (int j = 0; j < 2; ++j) {
 #pragma omp task default(shared) firstprivate(j) if (b.rows > kTaskScalars)
-        {
+        guarded(tr, [&, j] {
           solve_lower_block(*l.c[0], *b.c[j], tr);
           multiply_subtract(*b.c[2 + j], *l.c[2], *b.c[j], tr);
           solve_lower_block(*l.c[3], *b.c[2 + j], tr);
-        }
+        });
       }
 #pragma omp taskwait
       return;
@@ -406,11 +423,11 @@ void solve_upper_block(const HluNode& u, HluNode& b, const Trunc& tr) {
       }
       for (int i = 0; i < 2; ++i) {
 #pragma omp task default(shared) firstprivate(i) if (b.cols > kTaskScalars)
-        {
+        guarded(tr, [&, i] {
           solve_upper_block(*u.c[0], *b.c[2 * i], tr);
           multiply_subtract(*b.c[2 * i + 1], *b.c[2 * i], *u.c[1], tr);
           solve_upper_block(*u.c[3], *b.c[2 * i + 1], tr);
-        }
+        });
       }
 #pragma omp taskwait
       return;
@@ -422,9 +439,9 @@ void factor(HluNode& a, const Trunc& tr) {
   if (a.kind == Kind::split) {
     factor(*a.c[0], tr);
 #pragma omp task default(shared) if (a.rows > kTaskScalars)
-    solve_lower_block(*a.c[0], *a.c[1], tr);
+    guarded(tr, [&] { solve_lower_block(*a.c[0], *a.c[1], tr); });
 #pragma omp task default(shared) if (a.rows > kTaskScalars)
-    solve_upper_block(*a.c[0], *a.c[2], tr);
+    guarded(tr, [&] { solve_upper_block(*a.c[0], *a.c[2], tr); });
 #pragma omp taskwait
     multiply_subtract(*a.c[3], *a.c[2], *a.c[1], tr);
     factor(*a.c[3], tr);
@@ -505,13 +522,17 @@ void HluFactor::solve(Eigen::MatrixXd& x, int threads) const {
   for (size_t p = 0; p < tree_.order.size(); ++p) xp.middleRows(d * p, d) = x.middleRows(d * tree_.order[p], d);
   const int nt = static_cast<int>(std::max<Eigen::Index>(1, std::min<Eigen::Index>(thread_count(threads), k)));
   const Eigen::Index chunk = (k + nt - 1) / nt;
+  std::exception_ptr failure;  // (bad_alloc) may not leave the parallel region
 #pragma omp parallel for num_threads(nt) schedule(static, 1)
   for (int t = 0; t < nt; ++t) {
     const Eigen::Index c0 = t * chunk, kc = std::min(chunk, k - c0);
     if (kc <= 0) continue;
-    lower(*root_, xp.middleCols(c0, kc));
-    upper(*root_, xp.middleCols(c0, kc));
+    guarded(Trunc{0.0, 0.0, &failure}, [&] {
+      lower(*root_, xp.middleCols(c0, kc));
+      upper(*root_, xp.middleCols(c0, kc));
+    });
   }
+  if (failure) std::rethrow_exception(failure);
   for (size_t p = 0; p < tree_.order.size(); ++p) x.middleRows(d * tree_.order[p], d) = xp.middleRows(d * p, d);
 }
 
@@ -604,18 +625,22 @@ HluFactor hlu_factor(const std::vector<Eigen::AlignedBox3d>& row_items, const st
   if (failed) throw Error(message);
   f.seconds_build = since(t0);
   const auto t1 = std::chrono::steady_clock::now();
-  failed = false;
+  std::exception_ptr failure;
+  const Trunc tr{o.tolerance, o.dense_product_entries, &failure};
 #pragma omp parallel num_threads(nt)
 #pragma omp single
-  {
+  guarded(tr, [&] { factor(*f.root_, tr); });
+  if (failure) {
     try {
-      factor(*f.root_, Trunc{o.tolerance, o.dense_product_entries});
+      std::rethrow_exception(failure);
+    } catch (const std::bad_alloc&) {
+      throw HluBreakdown("H-LU: out of memory while factoring");
+    } catch (const HluBreakdown&) {
+      throw;
     } catch (const std::exception& e) {
-      failed = true;
-      message = e.what();
+      throw HluBreakdown(e.what());
     }
   }
-  if (failed) throw HluBreakdown(message);
   if (!finite(*f.root_)) throw HluBreakdown("H-LU: the factors are not finite");
   f.seconds_factor = since(t1);
   return f;

@@ -25,8 +25,9 @@ struct HluOptions {
   double dense_product_entries = 512.0 * 512.0;
 };
 
-/// Thrown by hlu_factor when the factorisation breaks down (a singular diagonal leaf, or factors that are not
-/// finite); the caller may fall back to another preconditioner. Bad options and inputs throw a plain Error.
+/// Thrown by hlu_factor when the factorisation breaks down (a singular diagonal leaf, factors that are not finite,
+/// or memory running out while factoring); the caller may fall back to another preconditioner. Bad options and
+/// inputs throw a plain Error.
 class HluBreakdown : public Error {
  public:
   using Error::Error;
@@ -68,7 +69,8 @@ class HluFactor {
 /// the block LU (dense leaves by partial pivoting, off-diagonal blocks by H-triangular solves, Schur complements by
 /// truncated H-matrix products, every truncation to options.tolerance). Throws Error on bad options (tolerance, eta,
 /// leaf size, components), item lists of different sizes or a non-finite generated entry, and HluBreakdown when a
-/// diagonal leaf is singular or the factors are not finite.
+/// diagonal leaf is singular, the factors are not finite or memory runs out while factoring (no exception leaves
+/// its OpenMP tasks: each keeps the first one, rethrown after the factorisation).
 HluFactor hlu_factor(const std::vector<Eigen::AlignedBox3d>& row_items, const std::vector<Eigen::AlignedBox3d>& col_items,
                      const BlockGenerator& generator, const HluOptions& options);
 
