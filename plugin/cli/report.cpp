@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "organbem/detail/format.hpp"
 #include "organbem/error.hpp"
 #include "organbem/mesh_generate.hpp"
 #include "organbem/subprocess.hpp"
@@ -110,12 +111,7 @@ double full_update_seconds(const VerificationResult& r) {
   return r.full_seconds > 0 ? r.full_seconds : r.timings.assembly_seconds + r.timings.factor_seconds + r.direct_seconds;
 }
 
-std::string fmt(const char* f, double v) {
-  if (!std::isfinite(v)) return "-";
-  char buf[64];
-  std::snprintf(buf, sizeof(buf), f, v);
-  return buf;
-}
+constexpr auto& fmt = detail::format_cell;
 
 int usage(std::ostream& o, int code) {
   o << "usage: organbem report [--quick] [--scaling MAX_VERTICES [--only-scaling]] --out DIR\n"

@@ -9,6 +9,7 @@
 #include <iostream>
 #include <sstream>
 
+#include "organbem/detail/format.hpp"
 #include "organbem/error.hpp"
 #include "organbem/organ_model.hpp"
 #include "organbem/subprocess.hpp"
@@ -23,12 +24,7 @@ namespace fs = std::filesystem;
 constexpr int kLoadable = 100;       // loadable vertices nearest the pole (300 columns)
 constexpr int kDenseMaxVertices = 4842;
 
-std::string fmt(const char* f, double v) {
-  if (!std::isfinite(v)) return "-";
-  char buf[64];
-  std::snprintf(buf, sizeof(buf), f, v);
-  return buf;
-}
+constexpr auto& fmt = detail::format_cell;
 
 // Least-squares slope and intercept of log y against log x over rows of one solver; false with fewer than 2 rows.
 bool fit(const std::vector<ScalingRow>& rows, const std::string& solver, bool memory, double& slope, double& intercept) {

@@ -12,4 +12,13 @@ inline std::string format_g(double v, int significant = 6) {
   return buffer;
 }
 
+/// v by the printf format `f` (one double conversion, e.g. "%.3f"), or "-" when v is not finite: the cells of the
+/// report's tables. Never throws but bad_alloc.
+inline std::string format_cell(const char* f, double v) {
+  if (!(v == v) || v - v != 0.0) return "-";  // NaN, or an infinity
+  char buffer[64];
+  std::snprintf(buffer, sizeof buffer, f, v);
+  return buffer;
+}
+
 }  // namespace organbem::detail
