@@ -141,8 +141,7 @@ int report_command(const std::vector<std::string>& args) {
       only_scaling = true;
     } else if (args[i] == "--scaling") {
       const std::string v = i + 1 < args.size() ? args[++i] : "";
-      const bool digits_only = !v.empty() && v.size() <= 9 && v.find_first_not_of("0123456789") == std::string::npos;
-      const long n = digits_only ? std::strtol(v.c_str(), nullptr, 10) : -1;
+      const long n = parse_digits(v);
       if (n < 1962 || n > 50412) {
         std::cerr << "organbem report: --scaling: expected a vertex count from 1962 to 50412 (the largest size it "
                      "builds), got '" << v << "'\n";

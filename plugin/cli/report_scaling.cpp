@@ -52,12 +52,6 @@ double own_peak_mib() {
   return 0.0;
 }
 
-// A whole number written in digits only (at most 9), else -1.
-long digits(const std::string& text) {
-  if (text.empty() || text.size() > 9 || text.find_first_not_of("0123456789") != std::string::npos) return -1;
-  return std::strtol(text.c_str(), nullptr, 10);
-}
-
 // Vertex count where two fitted power laws meet ahead of the data, or a negative number when the compressed fit
 // grows at least as fast as the dense one.
 double meeting(double ad, double bd, double ac, double bc) {
@@ -66,6 +60,11 @@ double meeting(double ad, double bd, double ac, double bc) {
 }
 
 }  // namespace
+
+long parse_digits(const std::string& text) {
+  if (text.empty() || text.size() > 9 || text.find_first_not_of("0123456789") != std::string::npos) return -1;
+  return std::strtol(text.c_str(), nullptr, 10);
+}
 
 int scaling_child(const std::vector<std::string>& args) {
   if (args.size() != 3) {
@@ -78,7 +77,7 @@ int scaling_child(const std::vector<std::string>& args) {
       std::cerr << "organbem report --build-child: unknown solver '" << solver << "'\n";
       return 2;
     }
-    const long frequency = digits(args[2]);
+    const long frequency = parse_digits(args[2]);
     if (frequency < 2 || frequency > 100) {
       std::cerr << "organbem report --build-child: frequency must be a whole number from 2 to 100, got '" << args[2]
                 << "'\n";

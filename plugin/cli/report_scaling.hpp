@@ -32,6 +32,9 @@ struct ScalingReport {
   std::string crossover;              ///< Where the fits cross (a sentence).
 };
 
+/// A whole number written in digits only (at most 9: no sign, space or exponent), else -1.
+long parse_digits(const std::string& text);
+
 /// The hidden child `organbem report --build-child SOLVER FREQUENCY`: builds the model and prints one line of
 /// timings on stdout; returns the exit code.
 int scaling_child(const std::vector<std::string>& args);

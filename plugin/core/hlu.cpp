@@ -241,7 +241,8 @@ void add_dense(HluNode& c, const CRef& p, double alpha, double eps) {
   }
 }
 
-// a b as a dense matrix (a.rows x b.cols).
+// a b as a dense matrix (a.rows x b.cols) for operands that are dense or split (a low-rank operand makes a
+// low-rank product: low_rank_product).
 Mat dense_product(const HluNode& a, const HluNode& b) {
   Mat p = Mat::Zero(a.rows, b.cols);
   if (b.kind == Kind::dense) {
@@ -251,16 +252,6 @@ Mat dense_product(const HluNode& a, const HluNode& b) {
     const Mat at = a.d.transpose();
     gemv_t(b, at, pt, 1.0);
     p = pt.transpose();
-  } else if (b.kind == Kind::low_rank) {
-    if (b.u.cols() == 0) return p;
-    Mat w = Mat::Zero(a.rows, b.u.cols());
-    gemv(a, b.u, w, 1.0);
-    p.noalias() = w * b.v.transpose();
-  } else if (a.kind == Kind::low_rank) {
-    if (a.u.cols() == 0) return p;
-    Mat w = Mat::Zero(b.cols, a.u.cols());
-    gemv_t(b, a.v, w, 1.0);
-    p.noalias() = a.u * w.transpose();
   } else {
     gemv(a, to_dense(b), p, 1.0);
   }
@@ -276,14 +267,14 @@ struct Trunc {
                                 // after the parallel region (the work goes on after a failure, its result unused)
 };
 
-// Runs f, keeping what it throws in *tr.failure (the first one): the body of every task.
+// Runs f, keeping what it throws in *failure (the first one): the body of every task and parallel loop.
 template <class F>
-void guarded(const Trunc& tr, F&& f) {
+void guarded(std::exception_ptr* failure, F&& f) {
   try {
     f();
   } catch (...) {
 #pragma omp critical(hlu_task_failure)
-    if (!*tr.failure) *tr.failure = std::current_exception();
+    if (!*failure) *failure = std::current_exception();
   }
 }
 
@@ -341,35 +332,22 @@ constexpr int kTaskScalars = 600;
 // c -= a b.
 void multiply_subtract(HluNode& c, const HluNode& a, const HluNode& b, const Trunc& tr) {
   const double eps = tr.eps;
-  if (a.kind == Kind::low_rank) {
-    if (a.u.cols() == 0) return;
-    Mat w = Mat::Zero(b.cols, a.u.cols());
-    gemv_t(b, a.v, w, 1.0);
-    add_low_rank(c, a.u, w, -1.0, eps);
-    return;
-  }
-  if (b.kind == Kind::low_rank) {
-    if (b.u.cols() == 0) return;
-    Mat w = Mat::Zero(a.rows, b.u.cols());
-    gemv(a, b.u, w, 1.0);
-    add_low_rank(c, w, b.v, -1.0, eps);
+  // A low-rank operand or target: the product as u v^T (exact for a low-rank operand), then added.
+  if (a.kind == Kind::low_rank || b.kind == Kind::low_rank || c.kind == Kind::low_rank) {
+    Mat u, v;
+    low_rank_product(a, b, tr, u, v);
+    add_low_rank(c, u, v, -1.0, eps);
     return;
   }
   if (c.kind == Kind::split && a.kind == Kind::split && b.kind == Kind::split) {
     for (int i = 0; i < 2; ++i)
       for (int j = 0; j < 2; ++j) {
 #pragma omp task default(shared) firstprivate(i, j) if (c.rows > kTaskScalars)
-        guarded(tr, [&, i, j] {
+        guarded(tr.failure, [&, i, j] {
           for (int k = 0; k < 2; ++k) multiply_subtract(*c.c[2 * i + j], *a.c[2 * i + k], *b.c[2 * k + j], tr);
         });
       }
 #pragma omp taskwait
-    return;
-  }
-  if (c.kind == Kind::low_rank) {
-    Mat u, v;
-    low_rank_product(a, b, tr, u, v);
-    add_low_rank(c, u, v, -1.0, eps);
     return;
   }
   add_dense(c, dense_product(a, b), -1.0, eps);
@@ -392,7 +370,7 @@ void solve_lower_block(const HluNode& l, HluNode& b, const Trunc& tr) {
       }
       for (int j = 0; j < 2; ++j) {
 #pragma omp task default(shared) firstprivate(j) if (b.rows > kTaskScalars)
-        guarded(tr, [&, j] {
+        guarded(tr.failure, [&, j] {
           solve_lower_block(*l.c[0], *b.c[j], tr);
           multiply_subtract(*b.c[2 + j], *l.c[2], *b.c[j], tr);
           solve_lower_block(*l.c[3], *b.c[2 + j], tr);
@@ -423,7 +401,7 @@ void solve_upper_block(const HluNode& u, HluNode& b, const Trunc& tr) {
       }
       for (int i = 0; i < 2; ++i) {
 #pragma omp task default(shared) firstprivate(i) if (b.cols > kTaskScalars)
-        guarded(tr, [&, i] {
+        guarded(tr.failure, [&, i] {
           solve_upper_block(*u.c[0], *b.c[2 * i], tr);
           multiply_subtract(*b.c[2 * i + 1], *b.c[2 * i], *u.c[1], tr);
           solve_upper_block(*u.c[3], *b.c[2 * i + 1], tr);
@@ -439,9 +417,9 @@ void factor(HluNode& a, const Trunc& tr) {
   if (a.kind == Kind::split) {
     factor(*a.c[0], tr);
 #pragma omp task default(shared) if (a.rows > kTaskScalars)
-    guarded(tr, [&] { solve_lower_block(*a.c[0], *a.c[1], tr); });
+    guarded(tr.failure, [&] { solve_lower_block(*a.c[0], *a.c[1], tr); });
 #pragma omp task default(shared) if (a.rows > kTaskScalars)
-    guarded(tr, [&] { solve_upper_block(*a.c[0], *a.c[2], tr); });
+    guarded(tr.failure, [&] { solve_upper_block(*a.c[0], *a.c[2], tr); });
 #pragma omp taskwait
     multiply_subtract(*a.c[3], *a.c[2], *a.c[1], tr);
     factor(*a.c[3], tr);
@@ -527,7 +505,7 @@ void HluFactor::solve(Eigen::MatrixXd& x, int threads) const {
   for (int t = 0; t < nt; ++t) {
     const Eigen::Index c0 = t * chunk, kc = std::min(chunk, k - c0);
     if (kc <= 0) continue;
-    guarded(Trunc{0.0, 0.0, &failure}, [&] {
+    guarded(&failure, [&] {
       lower(*root_, xp.middleCols(c0, kc));
       upper(*root_, xp.middleCols(c0, kc));
     });
@@ -629,7 +607,7 @@ HluFactor hlu_factor(const std::vector<Eigen::AlignedBox3d>& row_items, const st
   const Trunc tr{o.tolerance, o.dense_product_entries, &failure};
 #pragma omp parallel num_threads(nt)
 #pragma omp single
-  guarded(tr, [&] { factor(*f.root_, tr); });
+  guarded(tr.failure, [&] { factor(*f.root_, tr); });
   if (failure) {
     try {
       std::rethrow_exception(failure);
